@@ -1,0 +1,10 @@
+"""dsd-bench: Gymnasium environments and benchmarks for the action representations of
+discrete-token vision-language-action policies (raw delta-EEF vs. Direction-Scale
+Decomposition, with BIN, BEAST and FAST tokenizers).
+
+>>> import dsd_bench
+>>> dsd_bench.__version__
+'0.1.0'
+"""
+
+__version__ = "0.1.0"

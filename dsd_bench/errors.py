@@ -1,0 +1,49 @@
+"""The package's exception types.
+
+Every error dsd-bench raises on bad input derives from :class:`DSDBenchError`
+and from the matching builtin (``ValueError``, ``TypeError``, ...), so both
+``except dsd_bench.errors.ShapeError`` and ``except ValueError`` work. Messages
+name the argument, what was received and what was expected.
+"""
+
+from __future__ import annotations
+
+
+class DSDBenchError(Exception):
+    """Base class of every error raised by dsd-bench."""
+
+
+class ShapeError(DSDBenchError, ValueError):
+    """An array has the wrong shape or last dimension."""
+
+
+class NonFiniteError(DSDBenchError, ValueError):
+    """An array holds NaN or infinite values."""
+
+
+class LayoutError(DSDBenchError, ValueError):
+    """An :class:`~dsd_bench.actions.ActionLayout` is malformed or does not match an array."""
+
+
+class StatisticsError(DSDBenchError, ValueError):
+    """Dataset statistics are malformed, missing, or for the wrong dimension."""
+
+
+class TokenError(DSDBenchError, ValueError):
+    """Tokens lie outside the vocabulary or have the wrong length."""
+
+
+class DecodeError(TokenError):
+    """A token sequence cannot be decoded into an action chunk."""
+
+
+class NotFittedError(DSDBenchError, RuntimeError):
+    """A tokenizer, codec or normalizer was used before ``fit``."""
+
+
+class UnknownNameError(DSDBenchError, ValueError):
+    """A name (codec, suite, policy, dataset) is not one of the known ones."""
+
+
+class ArgumentTypeError(DSDBenchError, TypeError):
+    """An argument has the wrong type."""

@@ -6,6 +6,7 @@ Run ``dsd-bench --help`` for the list; each sub-command's ``--help`` documents i
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
 import numpy as np
@@ -58,6 +59,11 @@ def cmd_convert(args) -> int:
     return 0
 
 
+# Modules that each expose ``add_parser(subparsers)`` registering one sub-command.
+_COMMAND_MODULES: tuple[str, ...] = (
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dsd-bench", description=__doc__.splitlines()[0])
     from dsd_bench import __version__
@@ -68,6 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=8, help="number of demo actions to print (default 8)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random demo actions (default 0)")
     p.set_defaults(func=cmd_convert)
+    for name in _COMMAND_MODULES:
+        importlib.import_module(name).add_parser(sub)
     return parser
 
 

@@ -73,14 +73,14 @@ class ArmSpec:
         return tuple(names)
 
 
-def _per_arm(value, arms: int, name: str, kind):
-    if isinstance(value, (list, tuple)):
-        if len(value) != arms:
-            raise LayoutError(f"{name}: expected one entry per arm ({arms}), received {len(value)}: {value!r}")
-        return tuple(value)
-    if not isinstance(value, kind):
-        raise LayoutError(f"{name}: expected {kind.__name__} or a tuple of them, received {value!r}")
-    return (value,) * arms
+def _per_arm(value, arms: int, name: str, kind, kind_name: str) -> tuple:
+    values = tuple(value) if isinstance(value, (list, tuple)) else (value,) * arms
+    if len(values) != arms:
+        raise LayoutError(f"{name}: expected one entry per arm ({arms}), received {len(values)}: {value!r}")
+    for v in values:
+        if not isinstance(v, kind):
+            raise LayoutError(f"{name}: expected {kind_name} or a tuple of them, received {value!r}")
+    return values
 
 
 @dataclass(frozen=True)
@@ -98,8 +98,8 @@ class ActionLayout:
     def __post_init__(self):
         if isinstance(self.arms, bool) or not isinstance(self.arms, (int, np.integer)) or self.arms < 1:
             raise LayoutError(f"arms: expected a positive integer, received {self.arms!r}")
-        rotations = _per_arm(self.rotation, int(self.arms), "rotation", str)
-        grippers = _per_arm(self.gripper, int(self.arms), "gripper", (bool, np.bool_))
+        rotations = _per_arm(self.rotation, int(self.arms), "rotation", str, "str")
+        grippers = _per_arm(self.gripper, int(self.arms), "gripper", (bool, np.bool_), "bool")
         for r in rotations:
             if r not in ROTATIONS:
                 raise LayoutError(f"rotation: expected one of {ROTATIONS}, received {r!r}")

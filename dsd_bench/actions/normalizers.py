@@ -4,7 +4,8 @@
   ``clip(2 (x - q01) / (q99 - q01 + 1e-8) - 1, -1, 1)`` where ``mask`` is true
   (the gripper is masked out and passes unchanged); channels whose ``min == max``
   map to 0. Unlike upstream, the inverse uses the same ``+ 1e-8`` so that
-  ``denormalize(normalize(x)) == x`` for every ``x`` inside ``[q01, q99]``.
+  ``denormalize(normalize(x)) == x`` for every ``x`` inside ``[q01, q99]``
+  (and a normalized +1 maps back to ``q99 + 1e-8``).
 * :class:`ScaleNormalizer`: for DSD actions, normalizes only the scale channels
   (``s_pos``, ``s_ori``) of *physical* magnitudes (stored scale times a
   per-dataset multiplicative factor) from ``[low, high]`` to ``[-1, 1]``.

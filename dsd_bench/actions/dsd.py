@@ -22,6 +22,8 @@ contiguous channel planes of cache-sized blocks, and take every sine and cosine
 from one SIMD ``tan`` of the quarter angle (``sin h = 2t/(1+t^2)``,
 ``cos h = (1-t^2)/(1+t^2)``, ``t = tan(h/2)``), which keeps full float
 accuracy and is several times cheaper than numpy's float64 ``sin``/``cos``.
+A single float64 action (a 1-D array, the per-env-step case) takes a scalar
+path (:mod:`dsd_bench.actions._single`) that avoids numpy's per-call overhead.
 
 >>> import numpy as np
 >>> from dsd_bench.actions import raw_to_dsd, dsd_to_raw
@@ -38,6 +40,7 @@ import numpy as np
 
 from dsd_bench.actions._checks import as_float_array, check_finite, check_last_dim
 from dsd_bench.actions.layout import ActionLayout, ArmSpec
+from dsd_bench.actions._single import dsd_to_raw_one, raw_to_dsd_one
 from dsd_bench.actions.rotations import canonical_pi_axis
 from dsd_bench.errors import LayoutError, ShapeError
 
@@ -190,6 +193,8 @@ def raw_to_dsd(actions, layout: ActionLayout | None = None) -> np.ndarray:
     a = as_float_array(actions, "actions")
     check_last_dim(a, layout.raw_dim, "actions", f"raw actions of {layout!r}")
     check_finite(a, "actions")
+    if a.ndim == 1 and a.dtype == np.float64:
+        return np.array(raw_to_dsd_one(a.tolist(), layout))
     return _blockwise(_to_dsd_kernel(layout), a, layout.dsd_dim)
 
 
@@ -286,4 +291,6 @@ def dsd_to_raw(dsd, layout: ActionLayout | None = None, *, min_norm: float = MIN
     d = as_float_array(dsd, "dsd")
     check_last_dim(d, layout.dsd_dim, "dsd", f"DSD actions of {layout!r}")
     check_finite(d, "dsd")
+    if d.ndim == 1 and d.dtype == np.float64:
+        return np.array(dsd_to_raw_one(d.tolist(), layout, min_norm))
     return _blockwise(_to_raw_kernel(layout, min_norm), d, layout.raw_dim)

@@ -206,3 +206,26 @@ def test_problem3_direction_survives_a_change_of_statistics():
 def test_bad_input_raises(fn, arg, kwargs, err, match):
     with pytest.raises(err, match=match):
         fn(arg, **kwargs)
+
+
+@pytest.mark.parametrize("layout", [ActionLayout(), ActionLayout(arms=2, rotation=("rotvec", "none")), ActionLayout(rotation="none", gripper=False)])
+def test_single_action_path_agrees_with_batched_kernels(layout):
+    rng = np.random.default_rng(7)
+    raws = rng.uniform(-4, 4, (300, layout.raw_dim))
+    raws[:5] = 0.0
+    raws[5, :] = np.pi  # RPY (pi, pi, pi) is the identity up to rounding: its axis is noise
+    batched = raw_to_dsd(raws, layout)
+    single = np.array([raw_to_dsd(r, layout) for r in raws])
+    defined = np.ones(len(raws), bool)
+    defined[5] = False
+    np.testing.assert_allclose(single[defined], batched[defined], atol=1e-13)
+    back_batched = dsd_to_raw(batched, layout)
+    back_single = np.array([dsd_to_raw(d, layout) for d in batched])
+    np.testing.assert_allclose(back_single, back_batched, atol=1e-12)
+
+
+def test_single_action_edges_round_trip():
+    for raw in edge_raw():
+        assert_same_command(raw, dsd_to_raw(raw_to_dsd(raw)), 1e-9)
+    with pytest.raises(ShapeError, match="n_pos direction of action 0"):
+        dsd_to_raw(np.array([0.1, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]))

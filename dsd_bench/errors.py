@@ -47,3 +47,7 @@ class UnknownNameError(DSDBenchError, ValueError):
 
 class ArgumentTypeError(DSDBenchError, TypeError):
     """An argument has the wrong type."""
+
+
+class AdapterError(DSDBenchError, ValueError):
+    """No action adapter describes an env's native action convention, or an adapter is malformed."""

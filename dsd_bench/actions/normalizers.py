@@ -199,6 +199,15 @@ class ScaleNormalizer:
         out[..., self.scale_index] = s / self._factor(dataset, d.dtype)
         return out
 
+    def denormalize_list(self, normalized: list, dataset: str | None = None) -> list:
+        """:meth:`denormalize` for one action given as a list of floats (the per-env-step path)."""
+        factor = self._factor(dataset, np.float64).tolist()
+        out = list(normalized)
+        for k, i in enumerate(self.scale_index.tolist()):
+            lo, hi = float(self.low[k]), float(self.high[k])
+            out[i] = (0.5 * (out[i] + 1.0) * (hi - lo) + lo) / factor[k]
+        return out
+
     def to_dict(self) -> dict:
         return {"high": self.high.tolist(), "low": self.low.tolist(), "layout": self.layout.to_dict(),
                 "factors": {k: v.tolist() for k, v in self.factors.items()}}

@@ -56,6 +56,7 @@ class ActionAdapter:
     high: np.ndarray
     clip: str = "direction"
     _groups: tuple = field(init=False, repr=False, compare=False)
+    _scalar: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         dim = self.layout.raw_dim
@@ -76,6 +77,10 @@ class ActionAdapter:
                 groups.append(np.arange(r + 3, r + 6))
             r += spec.raw_dim
         object.__setattr__(self, "_groups", tuple(groups))
+        centre, half = 0.5 * (self.low + self.high), 0.5 * (self.high - self.low)
+        object.__setattr__(self, "_scalar", (self.gain.tolist(), self.offset.tolist(), self.low.tolist(),
+                                             self.high.tolist(), centre.tolist(), half.tolist(),
+                                             [g.tolist() for g in groups]))
 
     @classmethod
     def linear(cls, name: str, layout: ActionLayout, units, gripper_sign: float = 1.0, gripper_offset: float = 0.0,
@@ -109,6 +114,8 @@ class ActionAdapter:
         if raw.shape[-1:] != (self.layout.raw_dim,):
             raise ShapeError(f"raw: expected shape (..., {self.layout.raw_dim}) for adapter {self.name!r}, "
                              f"received {raw.shape}")
+        if raw.ndim == 1:
+            return np.array(self.to_native_list(raw.tolist()))
         native = raw * self.gain + self.offset
         if self.clip == "direction":
             centre = 0.5 * (self.low + self.high)
@@ -118,6 +125,18 @@ class ActionAdapter:
                 shrink = 1.0 / np.maximum(dev.max(axis=-1, keepdims=True), 1.0)
                 native[..., idx] = centre[idx] + (native[..., idx] - centre[idx]) * shrink
         return np.clip(native, self.low, self.high)
+
+    def to_native_list(self, raw: list) -> list:
+        """:meth:`to_native` for one action as a list of floats (the per-env-step path, no numpy overhead)."""
+        gain, offset, low, high, centre, half, groups = self._scalar
+        native = [r * g + o for r, g, o in zip(raw, gain, offset)]
+        if self.clip == "direction":
+            for idx in groups:
+                dev = max(abs(native[i] - centre[i]) / half[i] for i in idx)
+                if dev > 1.0:
+                    for i in idx:
+                        native[i] = centre[i] + (native[i] - centre[i]) / dev
+        return [min(max(x, lo), hi) for x, lo, hi in zip(native, low, high)]
 
     def to_raw(self, native) -> np.ndarray:
         """Native ``(..., raw_dim)`` -> raw physical (the exact inverse of the linear map, no clipping)."""

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 
-from dsd_bench.actions import ActionLayout, ScaleNormalizer, dsd_to_raw
+from dsd_bench.actions import ActionLayout, ScaleNormalizer
+from dsd_bench.actions._single import dsd_to_raw_one
+from dsd_bench.actions.dsd import MIN_DIRECTION_NORM
 from dsd_bench.errors import AdapterError, ArgumentTypeError, NonFiniteError, ShapeError
 from dsd_bench.wrappers.adapters import ActionAdapter, adapter_for
 
@@ -87,12 +91,13 @@ class DSDActionWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         if a.shape != (self.layout.dsd_dim,):
             raise ShapeError(f"action: expected shape ({self.layout.dsd_dim},) "
                              f"(DSD {', '.join(self.layout.dsd_names)}), received {a.shape}")
-        if not np.isfinite(a).all():
-            raise NonFiniteError(f"action: expected finite values, received {a.tolist()}")
+        values = a.tolist()
+        if not all(map(math.isfinite, values)):
+            raise NonFiniteError(f"action: expected finite values, received {values}")
         if self.scale_normalizer is not None:
-            a = self.scale_normalizer.denormalize(a)
-        raw = dsd_to_raw(a, self.layout)
-        return self.adapter.to_native(raw).astype(self._native_dtype, copy=False)
+            values = self.scale_normalizer.denormalize_list(values)
+        raw = dsd_to_raw_one(values, self.layout, MIN_DIRECTION_NORM)
+        return np.array(self.adapter.to_native_list(raw), dtype=self._native_dtype)
 
     def action(self, action):
         return self.dsd_to_native(action)

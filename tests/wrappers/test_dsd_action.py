@@ -142,3 +142,15 @@ def test_box_clip_and_inverse():
     np.testing.assert_allclose(a.to_native([0.02, 0.005, 0, 1.0]), [1, 0.5, 0, -1])
     np.testing.assert_allclose(a.to_raw(a.to_native([0.002, -0.005, 0.001, 0.3])), [0.002, -0.005, 0.001, 0.3])
     assert adapter_for(EchoEnv()).name == "echo"
+
+
+def test_per_step_list_paths_agree_with_batched_numpy_paths():
+    rng = np.random.default_rng(5)
+    adapter = ActionAdapter.linear("rv", ActionLayout(rotation="rotvec"), units=[0.05] * 3 + [0.5] * 3 + [1])
+    raws = rng.normal(0, 0.05, (200, 7))
+    batched = adapter.to_native(raws)  # 2-D input: numpy path
+    single = np.array([adapter.to_native_list(r.tolist()) for r in raws])
+    np.testing.assert_allclose(single, batched, atol=1e-15)
+    norm = ScaleNormalizer(high=[0.05, 0.5], factors={"cm": 0.01})
+    d = rng.uniform(-1, 1, (50, 9))
+    np.testing.assert_allclose([norm.denormalize_list(x.tolist(), "cm") for x in d], norm.denormalize(d, "cm"), rtol=1e-15)

@@ -1,0 +1,24 @@
+"""Chunk tokenizers: normalized action chunks ``(..., T, D)`` <-> integer tokens ``(..., L)``.
+
+* :class:`UniformBinTokenizer` - BIN: ``B`` equal-width bins per value, ``T * D`` tokens.
+* :class:`BSplineTokenizer` - BEAST: quantized B-spline control points, ``n_ctrl * D`` tokens.
+* :class:`FASTTokenizer` - FAST: DCT + rounding + byte-level BPE, variable length, padded.
+
+All share the protocol of :class:`~dsd_bench.tokenizers.base.ChunkTokenizer`
+(``encode``, ``decode``, ``vocab_size``, ``tokens_per_chunk``, ``fit``,
+``to_dict``/``from_dict``). They see *normalized* chunks; the named pipelines that
+add a representation and a normalizer are in :mod:`dsd_bench.codecs`.
+
+>>> import numpy as np
+>>> from dsd_bench.tokenizers import UniformBinTokenizer, tokenizer_from_dict
+>>> tok = UniformBinTokenizer(chunk_len=2, dim=1)
+>>> tokenizer_from_dict(tok.to_dict()).encode(np.array([[[-1.0], [1.0]]]))
+array([[  0, 255]])
+"""
+
+from dsd_bench.tokenizers.base import ChunkTokenizer, tokenizer_from_dict
+from dsd_bench.tokenizers.bspline import BSplineTokenizer
+from dsd_bench.tokenizers.fast import FASTTokenizer
+from dsd_bench.tokenizers.uniform import UniformBinTokenizer
+
+__all__ = ["ChunkTokenizer", "UniformBinTokenizer", "BSplineTokenizer", "FASTTokenizer", "tokenizer_from_dict"]

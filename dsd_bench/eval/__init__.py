@@ -1,0 +1,1 @@
+"""Evaluation: episode records, the run harness, statistics, tables and plots."""

@@ -22,12 +22,12 @@ dsd-bench's additions. Files without them (upstream OpenVLA files) load too.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from dsd_bench._io import write_json_atomic
 from dsd_bench.actions._checks import as_float_array, check_finite, check_last_dim
 from dsd_bench.actions.dsd import raw_to_dsd
 from dsd_bench.actions.layout import ActionLayout
@@ -162,12 +162,7 @@ def _guess_layout(dim: int) -> ActionLayout:
 
 def save_statistics(path, stats) -> None:
     """Write several :class:`DatasetStatistics` into one JSON file keyed by name (atomic rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        json.dump({s.name: s.to_block() for s in stats}, f, indent=2)
-    os.replace(tmp, path)
+    write_json_atomic(path, {s.name: s.to_block() for s in stats})
 
 
 def load_statistics(path) -> dict[str, DatasetStatistics]:

@@ -25,9 +25,11 @@ import math
 import os
 from pathlib import Path
 
+from dsd_bench._io import write_json_atomic  # noqa: F401  (re-exported for the harness)
 from dsd_bench.errors import DSDBenchError
 
-__all__ = ["TERMINATIONS", "RECORD_FIELDS", "RecordError", "make_record", "read_records", "RecordWriter", "episode_key"]
+__all__ = ["TERMINATIONS", "RECORD_FIELDS", "RecordError", "make_record", "read_records", "RecordWriter", "episode_key",
+           "write_json_atomic"]
 
 TERMINATIONS = ("success", "safety_stop", "terminated", "truncated")
 RECORD_FIELDS = ("suite", "task", "task_id", "episode", "seed", "success", "steps", "termination", "return",
@@ -98,15 +100,3 @@ class RecordWriter:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def write_json_atomic(path, data) -> None:
-    """Write JSON to ``path`` through a temporary file and ``os.replace`` (readers never see half a file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=2)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)

@@ -51,3 +51,7 @@ class ArgumentTypeError(DSDBenchError, TypeError):
 
 class AdapterError(DSDBenchError, ValueError):
     """No action adapter describes an env's native action convention, or an adapter is malformed."""
+
+
+class OutOfRangeError(DSDBenchError, ValueError):
+    """A number lies outside the range where it has a meaning (a count below its minimum, a threshold past its cutoff)."""

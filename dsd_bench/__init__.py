@@ -8,3 +8,7 @@ Decomposition, with BIN, BEAST and FAST tokenizers).
 """
 
 __version__ = "0.1.0"
+
+from dsd_bench.envs import register_envs as _register_envs
+
+_register_envs()

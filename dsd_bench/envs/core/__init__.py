@@ -1,0 +1,16 @@
+"""Shared building blocks of the dsd-bench MuJoCo suites: the arm, its controller, rendering.
+
+* :mod:`~dsd_bench.envs.core.arm`: the 7-DoF Franka-like primitive arm and scene MJCF;
+* :mod:`~dsd_bench.envs.core.controller`: delta-EEF control (goal pose, DLS IK, servos);
+* :mod:`~dsd_bench.envs.core.render`: headless camera rendering and pinhole projection;
+* :mod:`~dsd_bench.envs.core.options`: argument checks shared by the env constructors.
+
+Importing this package imports nothing heavy; the submodules import :mod:`mujoco`.
+It sets ``MUJOCO_GL=egl`` unless the variable is already set, because MuJoCo picks
+its OpenGL backend once, when it is first imported, and every env here renders
+headless.
+"""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")

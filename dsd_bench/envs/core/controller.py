@@ -1,0 +1,160 @@
+"""Delta-EEF control of the core arm: a goal pose, damped least-squares IK, joint servos.
+
+Each control step (:meth:`DeltaEEFController.apply`):
+
+1. the goal pose integrates the raw action: ``p_goal += dp`` (world frame, m) and
+   ``R_goal = R(rpy) @ R_goal`` with ``R(rpy) = Rz(yaw) Ry(pitch) Rx(roll)`` (a
+   rotation about world axes through the tcp);
+2. the goal position is clipped to the workspace box and to within ``max_lead`` of
+   the measured tcp, so a blocked arm never winds up a far-away goal;
+3. one damped least-squares IK step from the measured joint angles,
+   ``dq = J^T (J J^T + lambda^2 I)^-1 e`` with ``e = (p_goal - p, log(R_goal R^T))``,
+   plus a null-space pull towards the home posture, gives joint targets;
+4. the joint position servos (``kp``/``kv`` in :mod:`dsd_bench.envs.core.arm`) track
+   those targets over the physics substeps; the fingers get ``g`` mapped from
+   ``[-1, 1]`` (open .. closed) to their opening range.
+
+>>> import mujoco, numpy as np
+>>> from dsd_bench.envs.core.arm import scene_xml
+>>> model = mujoco.MjModel.from_xml_string(scene_xml())
+>>> data = mujoco.MjData(model)
+>>> ctrl = DeltaEEFController(model, data)
+>>> ctrl.reset_to_home()
+>>> start = ctrl.tcp_pos.copy()
+>>> for _ in range(10):
+...     ctrl.apply(np.array([0.0, 0.01, 0.0]), np.eye(3), -1.0)
+...     mujoco.mj_step(model, data, nstep=10)
+>>> bool(abs(ctrl.tcp_pos[1] - start[1] - 0.1) < 0.01)
+True
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from dsd_bench.envs.core.arm import FINGER_RANGE, HOME_QPOS, JOINT_RANGES
+
+__all__ = ["DeltaEEFController", "rotation_error"]
+
+
+def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """World-frame rotation vector ``log(target @ current.T)`` of two 3x3 matrices."""
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, (target @ current.T).ravel())
+    err = np.empty(3)
+    mujoco.mju_quat2Vel(err, quat, 1.0)
+    return err
+
+
+class DeltaEEFController:
+    """Goal-pose integrator + one-step damped least-squares IK + joint position servos.
+
+    ``workspace`` is a ``(2, 3)`` array of the lowest and highest goal position (m).
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, prefix: str = "", *,
+                 workspace=((0.2, -0.45, 0.08), (0.8, 0.45, 0.9)), max_lead: float = 0.05,
+                 damping: float = 0.05, nullspace_gain: float = 0.2):
+        self.model, self.data = model, data
+        self.site = model.site(f"{prefix}tcp").id
+        joints = [model.joint(f"{prefix}joint{i}") for i in range(1, 8)]
+        self.qpos_idx = np.array([j.qposadr[0] for j in joints])
+        self.dof_idx = np.array([j.dofadr[0] for j in joints])
+        self.finger_qpos_idx = np.array([model.joint(f"{prefix}finger_{s}").qposadr[0] for s in ("left", "right")])
+        self.arm_act = np.array([model.actuator(f"{prefix}act{i}").id for i in range(1, 8)])
+        self.finger_act = np.array([model.actuator(f"{prefix}act_finger_{s}").id for s in ("left", "right")])
+        self.workspace = np.asarray(workspace, float)
+        self.max_lead = float(max_lead)
+        self.damping2 = float(damping) ** 2
+        self.nullspace_gain = float(nullspace_gain)
+        self.home = HOME_QPOS.copy()
+        self._jac = np.zeros((6, model.nv))
+        self.goal_pos = np.zeros(3)
+        self.goal_rot = np.eye(3)
+
+    # -- measured state -------------------------------------------------------------
+    @property
+    def tcp_pos(self) -> np.ndarray:
+        return self.data.site_xpos[self.site]
+
+    @property
+    def tcp_rot(self) -> np.ndarray:
+        return self.data.site_xmat[self.site].reshape(3, 3)
+
+    @property
+    def finger_opening(self) -> float:
+        """Distance between the finger pads (m), 0 closed .. 0.08 open."""
+        return float(self.data.qpos[self.finger_qpos_idx].sum())
+
+    # -- resets ---------------------------------------------------------------------
+    def set_joints(self, qpos: np.ndarray, gripper: float = -1.0) -> None:
+        """Teleport the arm to ``qpos`` at rest, servo targets and goal on the new pose."""
+        d = self.data
+        d.qpos[self.qpos_idx] = qpos
+        d.qvel[:] = 0.0
+        d.ctrl[self.arm_act] = qpos
+        self._set_gripper(gripper)
+        d.qpos[self.finger_qpos_idx] = d.ctrl[self.finger_act]
+        mujoco.mj_forward(self.model, d)
+        self.goal_pos = self.tcp_pos.copy()
+        self.goal_rot = self.tcp_rot.copy()
+
+    def reset_to_home(self, gripper: float = -1.0) -> None:
+        self.set_joints(self.home, gripper)
+
+    def solve_ik(self, pos, rot, q_init=None, iters: int = 100, tol: float = 1e-5) -> np.ndarray:
+        """Joint angles placing the tcp at ``pos``/``rot`` (iterated DLS on kinematics only).
+
+        Leaves ``data`` at the solution's kinematics; raises ``ValueError`` if unreachable.
+        """
+        m, d = self.model, self.data
+        d.qpos[self.qpos_idx] = self.home if q_init is None else q_init
+        pos, rot = np.asarray(pos, float), np.asarray(rot, float)
+        for _ in range(iters):
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            err = np.concatenate([pos - self.tcp_pos, rotation_error(rot, self.tcp_rot)])
+            if np.linalg.norm(err) < tol:
+                return d.qpos[self.qpos_idx].copy()
+            d.qpos[self.qpos_idx] = np.clip(d.qpos[self.qpos_idx] + self._dls(err, 1e-4, 0.0), *JOINT_RANGES.T)
+        raise ValueError(f"solve_ik: pose pos={pos.tolist()} not reached in {iters} iterations "
+                         f"(residual {np.linalg.norm(err):.2e}, expected < {tol:.0e})")
+
+    # -- control --------------------------------------------------------------------
+    def _dls(self, err: np.ndarray, damping2: float | None = None, gain: float | None = None) -> np.ndarray:
+        damping2 = self.damping2 if damping2 is None else damping2
+        gain = self.nullspace_gain if gain is None else gain
+        jac = self._jac
+        mujoco.mj_jacSite(self.model, self.data, jac[:3], jac[3:], self.site)
+        j = jac[:, self.dof_idx]
+        jjt = j @ j.T
+        jjt[np.diag_indices(6)] += damping2
+        dq = j.T @ np.linalg.solve(jjt, err)
+        q = self.data.qpos[self.qpos_idx]
+        # null-space pull towards the home posture: (I - J^+ J) k (q_home - q)
+        if gain:
+            pull = gain * (self.home - q)
+            jjt[np.diag_indices(6)] += 1e-8 - damping2  # an (almost) exact projection
+            dq += pull - j.T @ np.linalg.solve(jjt, j @ pull)
+        return dq
+
+    def _set_gripper(self, g: float) -> None:
+        opening = FINGER_RANGE[1] - (np.clip(g, -1.0, 1.0) + 1.0) * 0.5 * (FINGER_RANGE[1] - FINGER_RANGE[0])
+        self.data.ctrl[self.finger_act] = opening
+
+    def apply(self, dpos: np.ndarray, drot: np.ndarray, gripper: float) -> None:
+        """Integrate one raw delta (``dpos`` m, ``drot`` 3x3 world rotation) into the goal
+        and set the servo targets; the caller then steps the physics."""
+        tcp = self.tcp_pos
+        goal = np.clip(self.goal_pos + dpos, self.workspace[0], self.workspace[1])
+        lead = goal - tcp
+        dist = np.linalg.norm(lead)
+        if dist > self.max_lead:
+            goal = tcp + lead * (self.max_lead / dist)
+        self.goal_pos = goal
+        self.goal_rot = drot @ self.goal_rot
+        err = np.concatenate([goal - tcp, rotation_error(self.goal_rot, self.tcp_rot)])
+        q_target = self.data.qpos[self.qpos_idx] + self._dls(err)
+        self.data.ctrl[self.arm_act] = np.clip(q_target, *JOINT_RANGES.T)
+        self._set_gripper(gripper)

@@ -1,0 +1,333 @@
+"""``DSD/LightTrack-v0``: trace a shape with a light marker on a 7-DoF arm's gripper."""
+
+from __future__ import annotations
+
+import string
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from dsd_bench.actions.rotations import matrix_to_rpy, rpy_to_matrix
+from dsd_bench.envs.core.arm import scene_xml  # importing dsd_bench.envs.core sets MUJOCO_GL first
+from dsd_bench.envs.core.controller import DeltaEEFController, rotation_error
+from dsd_bench.envs.core.options import EnvOptionError, EpisodeOverError, check_choice, check_int, check_positive
+from dsd_bench.envs.core.render import CameraRenderer, camera_intrinsics, project_points
+from dsd_bench.errors import NonFiniteError, ShapeError
+
+import mujoco  # noqa: E402,I001  (after dsd_bench.envs.core)
+
+__all__ = ["LightTrackEnv", "SHAPES", "shape_vertices", "shape_path"]
+
+#: Shape vertices in the vertical plane of motion, as ``(y, z)`` offsets from the
+#: start (m); vertex 0 is the start, the path visits them in order and closes.
+SHAPES: dict[str, np.ndarray] = {
+    # apex at the top -> bottom right (as the camera sees it) -> bottom left -> apex
+    "triangle": np.array([[0.0, 0.0], [0.13, -0.22], [-0.13, -0.22]]),
+    # top left -> top right -> bottom right -> bottom left -> top left
+    "square": np.array([[0.0, 0.0], [0.2, 0.0], [0.2, -0.2], [0.0, -0.2]]),
+}
+#: Nominal start of each shape (world x, y, z, m): the shape lies in the plane x = 0.45.
+STARTS: dict[str, np.ndarray] = {
+    "triangle": np.array([0.45, 0.0, 0.45]),
+    "square": np.array([0.45, -0.1, 0.45]),
+}
+INSTRUCTION_CHARSET = frozenset(string.ascii_letters + string.digits + " .,'-")
+_CONTROL_HZ = 20
+_TIMESTEP = 0.005
+_SUBSTEPS = round(1 / (_CONTROL_HZ * _TIMESTEP))
+_MAX_DPOS, _MAX_DROT = 0.05, 0.5
+
+_SCENE = """
+<light name="key" pos="1.2 -0.6 1.6" dir="-0.6 0.3 -0.8" diffuse="0.5 0.5 0.5" castshadow="false"/>
+<geom name="backdrop" type="box" size="0.02 1.2 0.8" pos="-0.45 0 0.8" rgba="0.12 0.13 0.16 1"
+      contype="0" conaffinity="0"/>
+<camera name="front" pos="1.55 0 0.36" xyaxes="0 1 0 0 0 1" fovy="26"/>
+"""
+
+
+def shape_vertices(shape: str, start) -> np.ndarray:
+    """``(n, 3)`` world vertices of ``shape`` anchored at ``start`` (vertex 0 = start)."""
+    check_choice(shape, "shape", SHAPES)
+    yz = SHAPES[shape]
+    out = np.repeat(np.asarray(start, float)[None], len(yz), axis=0)
+    out[:, 1:] += yz
+    return out
+
+
+def shape_path(shape: str, start) -> np.ndarray:
+    """The closed polyline ``(n + 1, 3)``: the vertices and the start again."""
+    v = shape_vertices(shape, start)
+    return np.concatenate([v, v[:1]])
+
+
+class LightTrackEnv(gym.Env):
+    """Trace a triangle (or a square) in a vertical plane with the light on the gripper.
+
+    ## Description
+
+    A 7-DoF Franka-like arm (:mod:`dsd_bench.envs.core.arm`, MuJoCo primitives) carries
+    an emissive light marker at its tool-centre point (tcp). A fixed camera ``front``
+    faces the vertical plane ``x = 0.45 m`` in which the marker moves. The task, after
+    the paper's *Motion Tracking with Speed Varying Demonstrations*: trace the shape,
+    starting at vertex 0, and return to the start. The episode records the marker's
+    path in 3-D and in the camera image; :mod:`dsd_bench.metrics.path` scores it
+    against the demonstrations' mean path with DTW.
+
+    ## Action Space
+
+    ``Box(low, high, (7,), float64)``: the paper's raw delta-EEF action per control
+    step (20 Hz), ``(dx, dy, dz, roll, pitch, yaw, g)``:
+
+    | index | meaning | unit | bounds |
+    |---|---|---|---|
+    | 0-2 | tcp translation, world frame | m per step | +-0.05 |
+    | 3-5 | rotation ``R = Rz(yaw) Ry(pitch) Rx(roll)`` about world axes at the tcp | rad per step | +-0.5 |
+    | 6 | gripper, -1 open .. +1 closed | - | [-1, 1] |
+
+    Values outside the bounds are clipped. The controller
+    (:class:`~dsd_bench.envs.core.controller.DeltaEEFController`) integrates the
+    action into a goal pose (``p += dp``, ``R_goal = R @ R_goal``, goal kept within
+    5 cm of the measured tcp), takes one damped least-squares IK step and lets joint
+    position servos track it over 10 physics substeps of 5 ms.
+
+    ## Observation Space
+
+    A ``Dict``:
+
+    * ``"image"`` (only with ``obs_mode="image"``, the default):
+      ``Box(0, 255, (height, width, 3), uint8)``, the ``front`` camera (shadows,
+      reflections, skybox and haze off);
+    * ``"state"``: ``Box((7,), float32)``, the proprioceptive state ``(x, y, z, roll,
+      pitch, yaw, opening)``: tcp position (m, world frame), tcp orientation as RPY in
+      the action's convention (the tcp frame is world-aligned at the home posture,
+      gripper pointing down, so RPY stays near 0), finger opening (m, 0 .. 0.08);
+    * ``"instruction"``: ``Text``, e.g. ``"trace the triangle with the light and return
+      to the start"``.
+
+    ``obs_mode="state"`` drops the image and never creates an OpenGL context.
+
+    ## Rewards
+
+    1.0 on the step that ends the episode successfully, else 0.0. Score rollouts with
+    :mod:`dsd_bench.metrics.path`, not with the reward.
+
+    ## Starting State
+
+    The arm starts at rest with the tcp world-aligned at the shape's nominal start plus a
+    uniform offset in ``[-start_jitter, start_jitter]`` in y and z (``self.np_random``,
+    seeded by ``reset(seed=...)``); the whole shape moves with the start.
+
+    ## Episode End
+
+    The episode **terminates** when
+
+    1. *success*: the path is covered - the marker has come within ``cover_tolerance``
+       (0.04 m) of every vertex after the start, in order - and it then is within
+       ``return_radius`` (0.025 m) of its start **from below**: lower than the start
+       (``z < z_start``) while inside that ball. A marker that enters the ball from above
+       does not end the episode until it drops below the start's height, so an
+       overshoot through the start from above is not a return;
+    2. *safety stop*: the maximum-rotation guard fires - the tcp orientation is more than
+       ``max_rotation`` (0.6 rad) away from its start orientation
+       (``info["safety_stop"] = True``).
+
+    It **truncates** after ``max_steps`` (400) steps. (``gym.make``'s own
+    ``max_episode_steps`` adds a ``TimeLimit`` wrapper outside the env, whose
+    truncating step's ``info`` lacks the path; read ``env.unwrapped.marker_path`` then,
+    or pass ``max_steps``.)
+
+    ## Info
+
+    Every step: ``marker_pos`` (3,) (world, m) and ``marker_pixel`` (2,) (``(u, v)``:
+    column, row of the ``front`` camera image, projected with its intrinsics
+    ``env.unwrapped.camera_matrix`` at the env's image size); ``start`` (3,);
+    ``waypoints_reached`` (vertices after the start reached so far), ``path_covered``,
+    ``distance_to_start``, ``rotation_deviation`` (rad), ``safety_stop``, ``is_success``.
+    On the step that terminates or truncates, also the whole episode's ``marker_path``
+    ``(t + 1, 3)`` and ``marker_path_pixels`` ``(t + 1, 2)``, from the reset on (also
+    at any time as ``env.unwrapped.marker_path`` / ``.marker_path_pixels``).
+
+    ## Arguments
+
+    ``gym.make("DSD/LightTrack-v0", render_mode=None, obs_mode="image", shape="triangle",
+    width=128, height=128, max_steps=400, start_jitter=0.01,
+    return_radius=0.025, cover_tolerance=0.04, max_rotation=0.6)``. The step limit is
+    the env's own (the registration sets no ``TimeLimit``) so that ``info`` can carry
+    the whole path. ``render_mode="rgb_array"`` makes ``render()`` return the camera
+    image.
+
+    >>> import gymnasium as gym, numpy as np
+    >>> import dsd_bench
+    >>> env = gym.make("DSD/LightTrack-v0", obs_mode="state", max_steps=3)
+    >>> obs, info = env.reset(seed=0)
+    >>> sorted(obs), obs["state"].shape
+    (['instruction', 'state'], (7,))
+    >>> for _ in range(3):
+    ...     obs, reward, terminated, truncated, info = env.step(np.zeros(7))
+    >>> truncated, info["marker_path"].shape, info["marker_path_pixels"].shape
+    (True, (4, 3), (4, 2))
+    >>> env.close()
+
+    ## Version History
+
+    * v0: initial release (triangle and square, 20 Hz, primitive Franka-like arm).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": _CONTROL_HZ}
+
+    def __init__(self, render_mode: str | None = None, *, obs_mode: str = "image", shape: str = "triangle",
+                 width: int = 128, height: int = 128, max_steps: int = 400,
+                 start_jitter: float = 0.01, return_radius: float = 0.025, cover_tolerance: float = 0.04,
+                 max_rotation: float = 0.6):
+        if render_mode is not None:
+            check_choice(render_mode, "render_mode", self.metadata["render_modes"])
+        self.render_mode = render_mode
+        self.obs_mode = check_choice(obs_mode, "obs_mode", ("image", "state"))
+        self.shape = check_choice(shape, "shape", SHAPES)
+        self.width = check_int(width, "width", minimum=1)
+        self.height = check_int(height, "height", minimum=1)
+        self.max_steps = check_int(max_steps, "max_steps", minimum=1)
+        self.start_jitter = check_positive(start_jitter, "start_jitter", allow_zero=True)
+        if self.start_jitter > 0.05:
+            raise EnvOptionError(f"start_jitter: expected at most 0.05 m, received {start_jitter}")
+        self.return_radius = check_positive(return_radius, "return_radius")
+        self.cover_tolerance = check_positive(cover_tolerance, "cover_tolerance")
+        self.max_rotation = check_positive(max_rotation, "max_rotation")
+        self.instruction = f"trace the {shape} with the light and return to the start"
+
+        self.model = mujoco.MjModel.from_xml_string(scene_xml(
+            _SCENE, offscreen=(max(640, self.width), max(480, self.height)), timestep=_TIMESTEP, marker=True))
+        self.data = mujoco.MjData(self.model)
+        self.controller = DeltaEEFController(self.model, self.data)
+        self._cam = self.model.camera("front").id
+        mujoco.mj_forward(self.model, self.data)
+        self.camera_matrix = camera_intrinsics(self.model, self._cam, self.width, self.height)
+        self._cam_pos = self.data.cam_xpos[self._cam].copy()
+        self._cam_rot = self.data.cam_xmat[self._cam].reshape(3, 3).copy()
+        self._q_start = self.controller.solve_ik(STARTS[shape], np.eye(3))
+        self._renderer = None
+
+        self.action_space = spaces.Box(
+            low=np.array([-_MAX_DPOS] * 3 + [-_MAX_DROT] * 3 + [-1.0]),
+            high=np.array([_MAX_DPOS] * 3 + [_MAX_DROT] * 3 + [1.0]), dtype=np.float64)
+        obs = {
+            "state": spaces.Box(low=np.array([-2, -2, -2, -np.pi, -np.pi, -np.pi, 0], np.float32),
+                                high=np.array([2, 2, 2, np.pi, np.pi, np.pi, 0.08], np.float32), dtype=np.float32),
+            "instruction": spaces.Text(max_length=96, charset=INSTRUCTION_CHARSET),
+        }
+        if self.obs_mode == "image":
+            obs["image"] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
+        self.observation_space = spaces.Dict(obs)
+        self._steps = self._reached = 0
+        self._path = np.zeros((self.max_steps + 1, 3))
+        self._pixels = np.zeros((self.max_steps + 1, 2))
+        self._set_start(np.asarray(STARTS[shape], float))
+
+    # -- helpers ----------------------------------------------------------------------
+    def _set_start(self, start: np.ndarray) -> None:
+        self.start = start
+        self.vertices = shape_vertices(self.shape, start)
+
+    def _render_image(self) -> np.ndarray:
+        if self._renderer is None:
+            self._renderer = CameraRenderer(self.model, self._cam, self.width, self.height)
+        return self._renderer.render(self.data)
+
+    def _obs(self) -> dict:
+        ctrl = self.controller
+        state = np.empty(7, np.float32)
+        state[:3] = ctrl.tcp_pos
+        state[3:6] = matrix_to_rpy(ctrl.tcp_rot)
+        state[6] = ctrl.finger_opening
+        obs = {"state": state, "instruction": self.instruction}
+        if self.obs_mode == "image":
+            obs["image"] = self._render_image()
+        return obs
+
+    def _record(self) -> None:
+        n = self._steps
+        self._path[n] = self.controller.tcp_pos
+        self._pixels[n] = project_points(self._path[n], self._cam_pos, self._cam_rot, self.camera_matrix)
+
+    @property
+    def marker_path(self) -> np.ndarray:
+        """``(t + 1, 3)`` marker positions (world, m) from the reset to now (a copy)."""
+        return self._path[: self._steps + 1].copy()
+
+    @property
+    def marker_path_pixels(self) -> np.ndarray:
+        """``(t + 1, 2)`` marker pixels ``(u, v)`` in the ``front`` camera image (a copy)."""
+        return self._pixels[: self._steps + 1].copy()
+
+    def _info(self, safety_stop: bool = False, success: bool = False, rot_dev: float = 0.0,
+              done: bool = False) -> dict:
+        pos = self._path[self._steps]
+        info = {
+            "marker_pos": pos.copy(), "marker_pixel": self._pixels[self._steps].copy(), "start": self.start.copy(),
+            "waypoints_reached": self._reached, "path_covered": self._reached == len(self.vertices) - 1,
+            "distance_to_start": float(np.linalg.norm(pos - self.start)),
+            "rotation_deviation": rot_dev, "safety_stop": safety_stop, "is_success": success,
+        }
+        if done:
+            info["marker_path"] = self.marker_path
+            info["marker_path_pixels"] = self.marker_path_pixels
+        return info
+
+    # -- gymnasium API ----------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options:
+            raise EnvOptionError(f"reset: options are not supported, received {sorted(options)}")
+        mujoco.mj_resetData(self.model, self.data)  # also clears solver warm starts
+        offset = np.zeros(3)
+        offset[1:] = self.np_random.uniform(-self.start_jitter, self.start_jitter, 2)
+        q = self.controller.solve_ik(STARTS[self.shape] + offset, np.eye(3), q_init=self._q_start)
+        self.controller.set_joints(q, gripper=-1.0)
+        self._rot0 = self.controller.tcp_rot.copy()
+        self._steps = 0
+        self._reached = 0
+        self._set_start(self.controller.tcp_pos.copy())
+        self._record()
+        return self._obs(), self._info()
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (7,):
+            raise ShapeError(f"action: expected shape (7,) (dx, dy, dz, roll, pitch, yaw, g), "
+                             f"received shape {a.shape}")
+        if not np.isfinite(a).all():
+            raise NonFiniteError(f"action: expected finite values, received {a.tolist()}")
+        if self._steps >= self.max_steps:
+            raise EpisodeOverError(f"step: the episode already has its {self.max_steps} steps (max_steps); "
+                                   "call reset() first")
+        a = np.clip(a, self.action_space.low, self.action_space.high)
+        ctrl = self.controller
+        ctrl.apply(a[:3], rpy_to_matrix(a[3:6]), a[6])
+        mujoco.mj_step(self.model, self.data, nstep=_SUBSTEPS)
+        self._steps += 1
+        self._record()
+        pos = self._path[self._steps]
+
+        if self._reached < len(self.vertices) - 1:
+            if np.linalg.norm(pos - self.vertices[self._reached + 1]) < self.cover_tolerance:
+                self._reached += 1
+        covered = self._reached == len(self.vertices) - 1
+        rot_dev = float(np.linalg.norm(rotation_error(ctrl.tcp_rot, self._rot0)))
+        safety_stop = rot_dev > self.max_rotation
+        success = (not safety_stop and covered and pos[2] < self.start[2]
+                   and np.linalg.norm(pos - self.start) < self.return_radius)
+        terminated = bool(safety_stop or success)
+        truncated = bool(not terminated and self._steps >= self.max_steps)
+        info = self._info(safety_stop, success, rot_dev, done=terminated or truncated)
+        return self._obs(), float(success), terminated, truncated, info
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self._render_image()
+        return None
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -11,9 +11,9 @@ from gymnasium import spaces
 from dsd_bench.actions.rotations import matrix_to_rpy, rpy_to_matrix
 from dsd_bench.envs.core.arm import scene_xml  # importing dsd_bench.envs.core sets MUJOCO_GL first
 from dsd_bench.envs.core.controller import DeltaEEFController, rotation_error
-from dsd_bench.envs.core.options import EnvOptionError, EpisodeOverError, check_choice, check_int, check_positive
+from dsd_bench.envs.core.options import EpisodeOverError, check_choice, check_int, check_positive
 from dsd_bench.envs.core.render import CameraRenderer, camera_intrinsics, project_points
-from dsd_bench.errors import NonFiniteError, ShapeError
+from dsd_bench.errors import NonFiniteError, OutOfRangeError, ShapeError, UnknownNameError
 
 import mujoco  # noqa: E402,I001  (after dsd_bench.envs.core)
 
@@ -190,7 +190,7 @@ class LightTrackEnv(gym.Env):
         self.max_steps = check_int(max_steps, "max_steps", minimum=1)
         self.start_jitter = check_positive(start_jitter, "start_jitter", allow_zero=True)
         if self.start_jitter > 0.05:
-            raise EnvOptionError(f"start_jitter: expected at most 0.05 m, received {start_jitter}")
+            raise OutOfRangeError(f"start_jitter: expected at most 0.05 m, received {start_jitter}")
         self.return_radius = check_positive(return_radius, "return_radius")
         self.cover_tolerance = check_positive(cover_tolerance, "cover_tolerance")
         self.max_rotation = check_positive(max_rotation, "max_rotation")
@@ -278,7 +278,7 @@ class LightTrackEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if options:
-            raise EnvOptionError(f"reset: options are not supported, received {sorted(options)}")
+            raise UnknownNameError(f"reset: expected no options, received {sorted(options)}")
         mujoco.mj_resetData(self.model, self.data)  # also clears solver warm starts
         offset = np.zeros(3)
         offset[1:] = self.np_random.uniform(-self.start_jitter, self.start_jitter, 2)

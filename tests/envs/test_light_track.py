@@ -14,9 +14,9 @@ import pytest  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import dsd_bench  # noqa: E402,F401
-from dsd_bench.envs.core.options import EnvOptionError, EpisodeOverError  # noqa: E402
+from dsd_bench.envs.core.options import EpisodeOverError  # noqa: E402
 from dsd_bench.envs.light_track import LightTrackEnv, shape_vertices  # noqa: E402
-from dsd_bench.errors import ArgumentTypeError, NonFiniteError, ShapeError, UnknownNameError  # noqa: E402
+from dsd_bench.errors import ArgumentTypeError, NonFiniteError, OutOfRangeError, ShapeError, UnknownNameError  # noqa: E402
 
 ENV_ID = "DSD/LightTrack-v0"
 
@@ -196,12 +196,12 @@ def test_actions_are_clipped_to_the_box():
     (dict(shape="circle"), UnknownNameError, r"shape: expected one of \['triangle', 'square'\], received 'circle'"),
     (dict(obs_mode="pixels"), UnknownNameError, "obs_mode: expected one of"),
     (dict(render_mode="human"), UnknownNameError, "render_mode: expected one of"),
-    (dict(width=0), EnvOptionError, "width: expected an integer >= 1, received 0"),
+    (dict(width=0), OutOfRangeError, "width: expected an integer >= 1, received 0"),
     (dict(height=64.0), ArgumentTypeError, "height: expected an integer, received float"),
-    (dict(max_steps=0), EnvOptionError, "max_steps: expected an integer >= 1"),
-    (dict(start_jitter=0.1), EnvOptionError, "start_jitter: expected at most 0.05 m"),
-    (dict(start_jitter=-0.01), EnvOptionError, "start_jitter: expected a finite number >= 0"),
-    (dict(return_radius=0.0), EnvOptionError, "return_radius: expected a finite number > 0"),
+    (dict(max_steps=0), OutOfRangeError, "max_steps: expected an integer >= 1"),
+    (dict(start_jitter=0.1), OutOfRangeError, "start_jitter: expected at most 0.05 m"),
+    (dict(start_jitter=-0.01), OutOfRangeError, "start_jitter: expected a finite number >= 0"),
+    (dict(return_radius=0.0), OutOfRangeError, "return_radius: expected a finite number > 0"),
     (dict(max_rotation="big"), ArgumentTypeError, "max_rotation: expected a number, received str"),
 ])
 def test_bad_options(kwargs, error, match):
@@ -218,5 +218,5 @@ def test_bad_actions_and_reset_options():
         env.step(np.zeros((1, 7)))
     with pytest.raises(NonFiniteError, match="action: expected finite values"):
         env.step(np.array([np.nan, 0, 0, 0, 0, 0, 0]))
-    with pytest.raises(EnvOptionError, match=r"reset: options are not supported, received \['speed'\]"):
+    with pytest.raises(UnknownNameError, match=r"reset: expected no options, received \['speed'\]"):
         env.reset(options={"speed": 1})

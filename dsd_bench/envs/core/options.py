@@ -7,20 +7,16 @@
 >>> check_int(0, "width", minimum=1)
 Traceback (most recent call last):
 ...
-dsd_bench.envs.core.options.EnvOptionError: width: expected an integer >= 1, received 0
+dsd_bench.errors.OutOfRangeError: width: expected an integer >= 1, received 0
 """
 
 from __future__ import annotations
 
 import numbers
 
-from dsd_bench.errors import ArgumentTypeError, DSDBenchError, UnknownNameError
+from dsd_bench.errors import ArgumentTypeError, DSDBenchError, OutOfRangeError, UnknownNameError
 
-__all__ = ["EnvOptionError", "EpisodeOverError", "check_int", "check_positive", "check_choice"]
-
-
-class EnvOptionError(DSDBenchError, ValueError):
-    """An environment option has a value outside its documented range."""
+__all__ = ["EpisodeOverError", "check_int", "check_positive", "check_choice"]
 
 
 class EpisodeOverError(DSDBenchError, RuntimeError):
@@ -31,7 +27,7 @@ def check_int(value, name: str, minimum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ArgumentTypeError(f"{name}: expected an integer, received {type(value).__name__} {value!r}")
     if minimum is not None and value < minimum:
-        raise EnvOptionError(f"{name}: expected an integer >= {minimum}, received {value}")
+        raise OutOfRangeError(f"{name}: expected an integer >= {minimum}, received {value}")
     return int(value)
 
 
@@ -40,7 +36,7 @@ def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
         raise ArgumentTypeError(f"{name}: expected a number, received {type(value).__name__} {value!r}")
     if not (value >= 0 if allow_zero else value > 0) or value != value or value == float("inf"):
         bound = ">= 0" if allow_zero else "> 0"
-        raise EnvOptionError(f"{name}: expected a finite number {bound}, received {value}")
+        raise OutOfRangeError(f"{name}: expected a finite number {bound}, received {value}")
     return float(value)
 
 

@@ -1,0 +1,72 @@
+"""``dsd-bench demos``: generate scripted, speed-varied demonstrations as a Minari dataset.
+
+Thin over :func:`dsd_bench.demos.lighttrack.generate_lighttrack_dataset`; writes
+``OUT/<dataset-id>/`` (Minari HDF5 files, ``dataset_statistics.json``,
+``generation.json``) atomically, and prints the dataset's ``d_demo``.
+
+>>> import argparse
+>>> parser = argparse.ArgumentParser(prog="dsd-bench")
+>>> add_parser(parser.add_subparsers(dest="command"))
+>>> args = parser.parse_args(["demos", "--suite", "lighttrack", "--speeds", "5", "--reps", "10", "--out", "d"])
+>>> args.speeds, args.reps, args.shape, args.image_size
+(5, 10, 'triangle', None)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+SUITES = ("lighttrack",)
+
+
+def cmd_demos(args) -> int:
+    """Generate scripted speed-varied demos (a Minari dataset plus its statistics JSON)."""
+    from dsd_bench.demos.lighttrack import (DatasetExistsError, dataset_paths, demo_speeds,
+                                            generate_lighttrack_dataset, load_lighttrack_dataset)
+    from dsd_bench.metrics.path import PAPER_D_DEMO, demo_distance
+
+    try:
+        path = generate_lighttrack_dataset(
+            args.out, n_speeds=args.speeds, reps=args.reps, seed=args.seed, shape=args.shape,
+            max_steps=args.max_steps, image_size=args.image_size, dataset_id=args.dataset_id,
+            overwrite=args.overwrite, progress=not args.quiet)
+    except DatasetExistsError as exc:
+        print(f"dsd-bench demos: {exc}", file=sys.stderr)
+        return 1
+    ds = load_lighttrack_dataset(path)
+    speeds = demo_speeds(args.speeds)
+    print(f"dataset: {path}")
+    print(f"episodes: {ds.total_episodes}, steps: {ds.total_steps}, speeds (mm/step at 20 Hz): "
+          + ", ".join(f"{1000 * s:.2f}" for s in speeds))
+    print(f"statistics: {path / 'dataset_statistics.json'}")
+    if ds.total_episodes >= 2:
+        d_demo = demo_distance(dataset_paths(ds, "pixels"))
+        print(f"d_demo (camera image plane): {d_demo:.6f}  (paper, real robot: {PAPER_D_DEMO})")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, received {value}")
+    return value
+
+
+def add_parser(subparsers) -> None:
+    """Register the ``demos`` sub-command."""
+    p = subparsers.add_parser("demos", help=cmd_demos.__doc__, description=cmd_demos.__doc__)
+    p.add_argument("--suite", choices=SUITES, default="lighttrack", help="which suite's demos (default lighttrack)")
+    p.add_argument("--speeds", type=_positive_int, default=5,
+                   help="number of speeds, evenly spaced over 5-15 mm/step (default 5)")
+    p.add_argument("--reps", type=_positive_int, default=10, help="repetitions per speed (default 10)")
+    p.add_argument("--out", required=True, help="directory the dataset goes into (a local Minari data dir)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the env resets and operator variation (default 0)")
+    p.add_argument("--shape", choices=("triangle", "square"), default="triangle", help="path shape (default triangle)")
+    p.add_argument("--max-steps", type=_positive_int, default=400, help="episode step limit (default 400)")
+    p.add_argument("--image-size", type=_positive_int, default=None,
+                   help="also store square camera images of this size (JPEG-encoded by Minari: lossy)")
+    p.add_argument("--dataset-id", default=None, help="Minari dataset id (default lighttrack-<shape>-v0)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset of that id")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_demos)

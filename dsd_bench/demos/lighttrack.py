@@ -1,0 +1,298 @@
+"""Scripted speed-varied demonstrations for ``DSD/LightTrack-v0``, written as a Minari dataset.
+
+For each of ``n_speeds`` speeds (``numpy.linspace`` over :data:`SPEED_RANGE`, 5 to 15
+mm per 20-Hz step: a 3x span) and each of ``reps`` repetitions, a closed-loop
+:class:`~dsd_bench.demos.tracker.PathTracer` with an
+:class:`~dsd_bench.demos.tracker.OperatorStyle` traces the shape until the env ends
+the episode (the marker returns to its start from below). Repetition ``k`` of speed
+``i`` draws its env seed and its style from ``SeedSequence(seed).spawn`` - the same
+``seed`` gives the same dataset.
+
+**What a dataset stores** (Minari HDF5, ``<out>/<dataset_id>/``):
+
+* ``observations``: ``state`` (float32 ``(T + 1, 7)``: tcp position, RPY, finger
+  opening) and ``instruction`` (text), exactly; with ``image_size`` also ``image``
+  (uint8 ``(T + 1, s, s, 3)``, ``s >= 32``: Minari 0.5 decodes no smaller images) -
+  Minari's HDF5 storage **JPEG-encodes** uint8 images, so stored images are lossy (a
+  few grey levels); the state is lossless;
+* ``actions``: the raw 7-D delta-EEF actions (float64 ``(T, 7)``) as commanded;
+* ``rewards``, ``terminations``, ``truncations``;
+* ``infos``: ``marker_pos`` ``(T + 1, 3)`` (world, m), ``marker_pixel``
+  ``(T + 1, 2)`` (``front`` camera ``(u, v)`` at the env's 128 x 128 default, or at
+  ``image_size``), ``speed`` (m/step) and ``repetition`` per step;
+* ``dataset_statistics.json`` beside Minari's files: the actions' statistics
+  (:class:`~dsd_bench.actions.DatasetStatistics`, OpenVLA schema plus DSD scales),
+  with the state as ``proprio``.
+
+Writing is atomic: everything goes to a temporary directory under ``out`` that is
+renamed into place at the end, so an interrupted run leaves no half-written dataset
+(and a rerun that finds the finished dataset returns it without regenerating).
+
+>>> import tempfile, minari
+>>> with tempfile.TemporaryDirectory() as out:
+...     path = generate_lighttrack_dataset(out, n_speeds=2, reps=1, max_steps=6, progress=False)
+...     ds = load_lighttrack_dataset(path)
+...     (ds.total_episodes, ds.total_steps, path.name)
+(2, 12, 'lighttrack-triangle-v0')
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dsd_bench.demos.tracker import OperatorStyle, PathTracer
+from dsd_bench.envs.core.options import check_int
+from dsd_bench.errors import DSDBenchError, ShapeError
+
+__all__ = ["SPEED_RANGE", "Demo", "demo_speeds", "rollout", "generate_demos", "write_minari_dataset",
+           "generate_lighttrack_dataset", "load_lighttrack_dataset", "dataset_paths", "DatasetExistsError"]
+
+#: Slowest and fastest demonstration speed (m per control step, 20 Hz): 0.1 .. 0.3 m/s.
+SPEED_RANGE = (0.005, 0.015)
+STATISTICS_FILE = "dataset_statistics.json"
+_SETTINGS_FILE = "generation.json"
+
+
+class DatasetExistsError(DSDBenchError, FileExistsError):
+    """The dataset directory exists and ``overwrite`` was not asked for."""
+
+
+@dataclass
+class Demo:
+    """One scripted episode (arrays over steps; ``T`` actions, ``T + 1`` observations)."""
+
+    actions: np.ndarray
+    states: np.ndarray
+    marker_pos: np.ndarray
+    marker_pixel: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+    truncated: bool
+    speed: float
+    repetition: int
+    seed: int
+    instruction: str
+    images: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def success(self) -> bool:
+        return bool(self.rewards[-1] > 0) if len(self.rewards) else False
+
+
+def demo_speeds(n_speeds: int, speed_range=SPEED_RANGE) -> np.ndarray:
+    """``n_speeds`` speeds evenly spaced over ``speed_range`` (m/step), slowest first.
+
+    >>> demo_speeds(5)
+    array([0.005 , 0.0075, 0.01  , 0.0125, 0.015 ])
+    """
+    check_int(n_speeds, "n_speeds", minimum=1)
+    lo, hi = speed_range
+    return np.linspace(lo, hi, n_speeds) if n_speeds > 1 else np.array([0.5 * (lo + hi)])
+
+
+def rollout(env, policy, seed: int | None = None, *, speed: float = float("nan"), repetition: int = 0) -> Demo:
+    """Run ``policy`` (a :class:`PathTracer`-like callable on the state) for one episode of ``env``."""
+    obs, info = env.reset(seed=seed)
+    policy.reset(info["start"])
+    states, images, actions, rewards = [obs["state"]], [], [], []
+    if "image" in obs:
+        images.append(obs["image"])
+    terminated = truncated = False
+    while not (terminated or truncated):
+        a = policy(obs["state"])
+        obs, r, terminated, truncated, info = env.step(a)
+        actions.append(a)
+        rewards.append(r)
+        states.append(obs["state"])
+        if "image" in obs:
+            images.append(obs["image"])
+    return Demo(actions=np.asarray(actions), states=np.asarray(states), marker_pos=info["marker_path"],
+                marker_pixel=info["marker_path_pixels"], rewards=np.asarray(rewards, float),
+                terminated=bool(terminated), truncated=bool(truncated), speed=float(speed),
+                repetition=int(repetition), seed=-1 if seed is None else int(seed),
+                instruction=obs["instruction"], images=np.asarray(images) if images else None)
+
+
+def _make_env(shape: str, max_steps: int, image_size: int | None):
+    import gymnasium as gym
+
+    import dsd_bench  # noqa: F401  (registers the env ids)
+
+    kwargs = dict(shape=shape, max_steps=max_steps)
+    if image_size is None:
+        kwargs["obs_mode"] = "state"
+    else:
+        kwargs.update(obs_mode="image", width=image_size, height=image_size)
+    return gym.make("DSD/LightTrack-v0", **kwargs)
+
+
+def generate_demos(shape: str = "triangle", n_speeds: int = 5, reps: int = 10, seed: int = 0, *,
+                   max_steps: int = 400, image_size: int | None = None,
+                   style: OperatorStyle | None = OperatorStyle(), speed_range=SPEED_RANGE,
+                   progress: bool = True, env=None) -> list[Demo]:
+    """``n_speeds * reps`` scripted demos, speed-major (all repetitions of the slowest first)."""
+    from tqdm.auto import tqdm
+
+    from dsd_bench.envs.light_track import shape_path
+
+    check_int(reps, "reps", minimum=1)
+    check_int(seed, "seed", minimum=0)
+    speeds = demo_speeds(n_speeds, speed_range)
+    own_env = env is None
+    env = _make_env(shape, max_steps, image_size) if own_env else env
+    children = np.random.SeedSequence(seed).spawn(len(speeds) * reps)
+    offsets = shape_path(shape, np.zeros(3))
+    demos = []
+    try:
+        with tqdm(total=len(children), desc=f"lighttrack {shape} demos", unit="demo", disable=not progress) as bar:
+            for i, speed in enumerate(speeds):
+                for k in range(reps):
+                    ss = children[i * reps + k]
+                    env_seed = int(ss.generate_state(1)[0])
+                    rng = np.random.default_rng(ss.spawn(1)[0])
+                    tracer = PathTracer(offsets, float(speed), style=style, rng=rng if style else None)
+                    demos.append(rollout(env, tracer, env_seed, speed=float(speed), repetition=k))
+                    bar.update(1)
+    finally:
+        if own_env:
+            env.close()
+    return demos
+
+
+@contextlib.contextmanager
+def _minari_root(path: Path):
+    """Point Minari's ``MINARI_DATASETS_PATH`` at ``path`` for the duration (then restore)."""
+    old = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(path)
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = old
+
+
+def _episode_buffer(i: int, demo: Demo):
+    from minari.data_collector import EpisodeBuffer
+
+    n_obs = len(demo.states)
+    obs = {"state": demo.states, "instruction": [demo.instruction] * n_obs}
+    if demo.images is not None:
+        obs["image"] = demo.images
+    infos = {"marker_pos": demo.marker_pos, "marker_pixel": demo.marker_pixel,
+             "speed": np.full(n_obs, demo.speed), "repetition": np.full(n_obs, demo.repetition, np.int64)}
+    terms = np.zeros(len(demo.actions), bool)
+    truncs = np.zeros(len(demo.actions), bool)
+    terms[-1], truncs[-1] = demo.terminated, demo.truncated
+    return EpisodeBuffer(id=i, seed=demo.seed, observations=obs, actions=demo.actions,
+                         rewards=demo.rewards.tolist(), terminations=terms.tolist(),
+                         truncations=truncs.tolist(), infos=infos)
+
+
+def write_minari_dataset(demos: list[Demo], out, dataset_id: str, env, *, overwrite: bool = False,
+                         description: str | None = None, extra_files: dict[str, str] | None = None) -> Path:
+    """Write ``demos`` as Minari dataset ``dataset_id`` under ``out`` (atomically) plus its statistics.
+
+    ``extra_files`` maps file names to text written beside the statistics. Returns the
+    dataset directory ``out/dataset_id``.
+    """
+    import minari
+
+    from dsd_bench.actions import DatasetStatistics
+
+    if not demos:
+        raise ShapeError("demos: expected at least one demo, received an empty list")
+    out = Path(out)
+    final = out / dataset_id
+    if final.exists() and not overwrite:
+        raise DatasetExistsError(f"{final}: exists; pass overwrite=True (--overwrite) to replace it")
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dataset_id.replace('/', '_')}.", dir=out))
+    try:
+        with _minari_root(tmp), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="`author_email` is set to None", category=UserWarning)
+            minari.create_dataset_from_buffers(
+                dataset_id=dataset_id, buffer=[_episode_buffer(i, d) for i, d in enumerate(demos)], env=env,
+                eval_env=env,
+                algorithm_name="dsd_bench.demos.tracker.PathTracer (scripted, speed-varied)",
+                author="dsd-bench", code_permalink="https://github.com/dsd-bench/dsd-bench",
+                description=description, data_format="hdf5")
+        stats = DatasetStatistics.from_actions(np.concatenate([d.actions for d in demos]), name=dataset_id,
+                                               num_trajectories=len(demos),
+                                               proprio=np.concatenate([d.states for d in demos]))
+        stats.to_json(tmp / dataset_id / STATISTICS_FILE)
+        for name, text in (extra_files or {}).items():
+            (tmp / dataset_id / name).write_text(text)
+        if final.exists():
+            shutil.rmtree(final)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp / dataset_id, final)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return final
+
+
+def generate_lighttrack_dataset(out, n_speeds: int = 5, reps: int = 10, seed: int = 0, *,
+                                shape: str = "triangle", max_steps: int = 400,
+                                image_size: int | None = None, dataset_id: str | None = None,
+                                overwrite: bool = False, progress: bool = True) -> Path:
+    """Generate the scripted demos and write them under ``out``; returns the dataset directory.
+
+    A finished dataset with the same id and settings is returned as it is (resuming a
+    run that stopped after writing); with other settings it needs ``overwrite=True``.
+    """
+    dataset_id = dataset_id or f"lighttrack-{shape}-v0"
+    settings = dict(n_speeds=n_speeds, reps=reps, seed=seed, shape=shape, max_steps=max_steps,
+                    image_size=image_size)
+    final = Path(out) / dataset_id
+    settings_file = final / _SETTINGS_FILE
+    if final.exists() and not overwrite:
+        if settings_file.exists() and json.loads(settings_file.read_text()) == settings:
+            return final
+        raise DatasetExistsError(f"{final}: exists with other settings; pass overwrite=True (--overwrite) "
+                                 f"to replace it (asked for {settings})")
+    if image_size is not None:
+        # Minari 0.5 JPEG-encodes every uint8 image but decodes only spaces of at least 32 x 32
+        check_int(image_size, "image_size", minimum=32)
+    env = _make_env(shape, max_steps, image_size)
+    try:
+        demos = generate_demos(shape, n_speeds, reps, seed, max_steps=max_steps,
+                               image_size=image_size, progress=progress, env=env)
+        speeds = demo_speeds(n_speeds)
+        desc = (f"Scripted {shape} tracing for DSD/LightTrack-v0: {n_speeds} speeds "
+                f"({speeds[0] * 1000:.1f}-{speeds[-1] * 1000:.1f} mm/step at 20 Hz) x {reps} repetitions, seed {seed}. "
+                "Stores state and instruction observations" + (" and JPEG-encoded (lossy) images" if image_size else "")
+                + "; infos carry the marker path in 3-D and in the front camera's pixels.")
+        return write_minari_dataset(demos, out, dataset_id, env, overwrite=True, description=desc,
+                                    extra_files={_SETTINGS_FILE: json.dumps(settings, indent=1)})
+    finally:
+        env.close()
+
+
+def load_lighttrack_dataset(path):
+    """Load a dataset written by :func:`generate_lighttrack_dataset` from its directory."""
+    import minari
+
+    path = Path(path)
+    with _minari_root(path.parent):
+        return minari.load_dataset(path.name)
+
+
+def dataset_paths(dataset, space: str = "pixels") -> list[np.ndarray]:
+    """Every episode's marker path: ``"pixels"`` ``(T + 1, 2)`` or ``"world"`` ``(T + 1, 3)``."""
+    key = {"pixels": "marker_pixel", "world": "marker_pos"}
+    if space not in key:
+        from dsd_bench.errors import UnknownNameError
+
+        raise UnknownNameError(f"space: expected one of {list(key)}, received {space!r}")
+    return [np.asarray(ep.infos[key[space]]) for ep in dataset.iterate_episodes()]

@@ -39,7 +39,7 @@ class TokenizedActionWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             if not hasattr(codec, attr):
                 raise ArgumentTypeError(f"codec: expected a dsd_bench codec (make_codec(...)), "
                                         f"received {type(codec).__name__} without {attr!r}")
-        if not getattr(codec, "is_fitted", True):
+        if not getattr(codec, "fitted", True):
             raise NotFittedError(f"codec {getattr(codec, 'name', codec)!r}: is not fitted; call codec.fit(...) "
                                  "with demonstration chunks (or load a fitted codec) before wrapping an env")
         self.codec = codec

@@ -36,7 +36,8 @@ import numpy as np
 from dsd_bench.actions import ActionLayout
 from dsd_bench.errors import AdapterError, ShapeError
 
-__all__ = ["ActionAdapter", "adapter_for", "robosuite_adapter", "metaworld_adapter", "fetch_adapter"]
+__all__ = ["ActionAdapter", "adapter_for", "dsd_bench_adapter", "robosuite_adapter", "metaworld_adapter",
+           "fetch_adapter"]
 
 
 @dataclass(frozen=True)
@@ -200,7 +201,18 @@ def fetch_adapter(env) -> ActionAdapter:
                                 gripper_sign=-1.0, low=env.action_space.low, high=env.action_space.high)
 
 
+def dsd_bench_adapter(env) -> ActionAdapter:
+    """This package's envs: the native action *is* the raw physical action (7-D RPY per arm + gripper)."""
+    space = env.action_space
+    dim = space.shape[0] if len(space.shape) == 1 else -1
+    if dim % 7:
+        raise AdapterError(f"{type(env.unwrapped).__name__}: expected a (7k,)-D raw action space, received {space}")
+    return ActionAdapter.identity(ActionLayout(arms=dim // 7), space.low, space.high, name=env.unwrapped.spec.id
+                                  if env.unwrapped.spec is not None else type(env.unwrapped).__name__)
+
+
 _KNOWN = (
+    ("dsd_bench.envs", dsd_bench_adapter),
     ("robosuite", robosuite_adapter),
     ("metaworld", metaworld_adapter),
     ("gymnasium_robotics.envs.fetch", fetch_adapter),

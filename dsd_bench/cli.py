@@ -62,6 +62,7 @@ def cmd_convert(args) -> int:
 # Modules that each expose ``add_parser(subparsers)`` registering one sub-command.
 _COMMAND_MODULES: tuple[str, ...] = (
     "dsd_bench.cli_demos",
+    "dsd_bench.cli_analyze",
 )
 
 

@@ -1,0 +1,85 @@
+"""``dsd-bench analyze``: the Problems 1-3 diagnostics, one table row per codec.
+
+Thin over :func:`dsd_bench.metrics.representation.analyze`. Without ``--data`` it
+uses two synthetic datasets of speed-varied chunks
+(:func:`~dsd_bench.metrics.representation.synthetic_datasets`); ``--data PATH``
+reads a ``.npz`` file of raw chunks ``(N, T, 7)``, one array per dataset (the
+first two, or those named by ``--datasets``, form the pair). Prints the table
+and writes ``OUT/analysis.md`` and ``OUT/analysis.json``.
+
+>>> import argparse
+>>> parser = argparse.ArgumentParser(prog="dsd-bench")
+>>> add_parser(parser.add_subparsers(dest="command"))
+>>> args = parser.parse_args(["analyze", "--codecs", "BIN", "DSD-BIN"])
+>>> args.codecs, args.chunk_len, args.data
+(['BIN', 'DSD-BIN'], 20, None)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+DEFAULT_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
+
+
+def load_chunks(path, names=None) -> dict:
+    """``{dataset: raw chunks}`` from a ``.npz`` file (no pickles), in file order or the order of ``names``."""
+    import numpy as np
+
+    from dsd_bench.errors import UnknownNameError
+
+    with np.load(path, allow_pickle=False) as f:
+        data = {k: f[k] for k in f.files}
+    if names:
+        missing = [n for n in names if n not in data]
+        if missing:
+            raise UnknownNameError(f"--datasets: {missing} are not in {path} (it holds {sorted(data)})")
+        data = {n: data[n] for n in names}
+    return data
+
+
+def cmd_analyze(args) -> int:
+    """Measure speed invariance, cross-dataset token agreement and direction distortion per codec."""
+    from dsd_bench.metrics.representation import analyze, format_markdown
+
+    data = load_chunks(args.data, args.datasets) if args.data else None
+    rows = analyze(args.codecs, data=data, chunk_len=args.chunk_len, n_chunks=args.n_chunks, seed=args.seed)
+    a, b = rows[0]["datasets"]
+    source = f"`{args.data}`" if args.data else f"synthetic (seed {args.seed}, {args.n_chunks} chunks each)"
+    table = format_markdown(rows)
+    text = (f"# Representation diagnostics\n\nData: {source}; datasets A = `{a}`, B = `{b}`.\n"
+            f"Speed invariance: A's chunks at speed factors 0.5, 0.75, 1.5, 2 against 1 (direction tokens).\n"
+            f"Agreement: A's chunks encoded with A's and with B's statistics (all tokens).\n"
+            f"Distortion: A's chunks encoded with A's statistics, decoded with B's (translation angle).\n\n"
+            f"{table}\n")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, content in (("analysis.md", text), ("analysis.json", json.dumps(
+            {"data": str(args.data) if args.data else "synthetic", "seed": args.seed, "rows": rows}, indent=2))):
+        tmp = out / (name + ".tmp")
+        tmp.write_text(content)
+        os.replace(tmp, out / name)
+    print(table)
+    print(f"written: {out / 'analysis.md'}, {out / 'analysis.json'}")
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    """Register the ``analyze`` sub-command."""
+    from dsd_bench.codecs import CODEC_NAMES
+
+    p = subparsers.add_parser("analyze", help=cmd_analyze.__doc__, description=cmd_analyze.__doc__)
+    p.add_argument("--codecs", nargs="+", choices=CODEC_NAMES, default=list(DEFAULT_CODECS),
+                   help="codecs to compare (default: BIN DSD-BIN BEAST DSD-BEAST)")
+    p.add_argument("--data", default=None,
+                   help="a .npz file of raw chunks (N, T, 7), one array per dataset (default: synthetic data)")
+    p.add_argument("--datasets", nargs=2, default=None, metavar=("A", "B"),
+                   help="which two arrays of --data to compare (default: the first two)")
+    p.add_argument("--chunk-len", type=int, default=20, help="steps per synthetic chunk (default 20)")
+    p.add_argument("--n-chunks", type=int, default=200, help="synthetic chunks per dataset (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic data (default 0)")
+    p.add_argument("--out", default="analysis", help="folder for analysis.md and analysis.json (default ./analysis)")
+    p.set_defaults(func=cmd_analyze)

@@ -200,8 +200,8 @@ class Codec:
         normalized = np.concatenate([self._normalize(a, name).reshape(-1, self.chunk_len, self.dim)
                                      for name, a in chunks.items()])
         if self.family == "BIN":
-            grip = normalized[..., self.gripper_index].reshape(-1, len(self.gripper_index))
-            self.tokenizer = self._bin_tokenizer(grip.min(0), grip.max(0)) if grip.shape[0] else self.tokenizer
+            grip = normalized[..., self.gripper_index]
+            self.tokenizer = self._bin_tokenizer(grip.min(axis=(0, 1)), grip.max(axis=(0, 1)))
         else:
             self.tokenizer.fit(normalized)
         return self

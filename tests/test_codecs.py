@@ -237,3 +237,37 @@ def test_errors(data, fitted):
         make_codec("DSD-BIN").fit(data, scale_factors={"x": 2.0})
     with pytest.raises(DecodeError, match="expected 140"):
         fitted["FAST"].decode(np.array([[5, 1] + [0] * 139]), dataset="bridge")
+
+
+def test_two_arms_and_no_gripper_layouts():
+    rng = np.random.default_rng(7)
+    two = ActionLayout(arms=2)
+    x = rng.normal(0, 0.01, (8, 6, 14))
+    x[..., [6, 13]] = 1.0
+    codec = make_codec("DSD-BIN", chunk_len=6, layout=two).fit({"a": x})
+    assert codec.tokens_per_chunk == 6 * 18
+    back = codec.decode(codec.encode(x))
+    assert np.abs(back[..., [0, 1, 2, 7, 8, 9]] - x[..., [0, 1, 2, 7, 8, 9]]).max() < 5e-4
+    w = codec.loss_weights(np.zeros((1, 6, 14)) + np.array([0.0] * 7 + [0.01] * 7)).reshape(6, 18)
+    assert (w[:, 3:9] == 0.1).all() and (w[:, 12:18] == 1).all()   # arm 0 still, arm 1 moving
+    bare = ActionLayout(gripper=False)
+    y = rng.normal(0, 0.01, (8, 6, 6))
+    for name in ("BIN", "DSD-BEAST"):
+        c = make_codec(name, chunk_len=6, layout=bare).fit({"a": y})
+        assert c.decode(c.encode(y)).shape == y.shape
+
+
+def test_more_error_paths(data, fitted):
+    from dsd_bench.errors import ArgumentTypeError, LayoutError
+
+    with pytest.raises(ArgumentTypeError, match="expected a non-empty mapping"):
+        make_codec("BIN").fit([data["bridge"]])
+    with pytest.raises(LayoutError, match="expected an ActionLayout or None, received dict"):
+        make_codec("BIN", layout={"arms": 1})
+    shared_raw = make_codec("BIN", chunk_len=T, shared=True).fit(data)
+    assert np.array_equal(shared_raw.encode(data["bridge"][:2], dataset="bridge"),
+                          shared_raw.encode(data["bridge"][:2], dataset="viola"))
+    with pytest.raises(StatisticsError, match="shares one pooled set of statistics"):
+        shared_raw.add_dataset(DatasetStatistics.from_actions(data["bridge"].reshape(-1, 7), "x"))
+    with pytest.raises(StatisticsError, match="codec JSON: not valid JSON"):
+        codec_from_json("{not json")

@@ -129,3 +129,13 @@ def test_errors():
     d["low"] = [[0.0]]
     with pytest.raises(StatisticsError, match=r"expected shape \(10, 2\)"):
         BSplineTokenizer.from_dict(d)
+
+
+def test_parameter_errors():
+    with pytest.raises(ShapeError, match="n_ctrl: expected an integer >= 1, received 0"):
+        BSplineTokenizer(n_ctrl=0)
+    with pytest.raises(NotFittedError, match="dimension are unknown"):
+        BSplineTokenizer().tokens_per_chunk()
+    from dsd_bench.errors import UnknownNameError
+    with pytest.raises(UnknownNameError, match="expected type 'bspline', received 'fast'"):
+        BSplineTokenizer.from_dict({"type": "fast"})

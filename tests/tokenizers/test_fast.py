@@ -117,3 +117,13 @@ def test_errors(fitted):
         FASTTokenizer(scale=0)
     with pytest.raises(TokenError, match="more than pad_to=3"):
         tok.encode(x[:2], pad_to=3)
+
+
+def test_parameter_errors():
+    from dsd_bench.errors import ShapeError, UnknownNameError
+    with pytest.raises(TokenError, match="vocab_size: expected an integer >= 3, received 2"):
+        FASTTokenizer(vocab_size=2)
+    with pytest.raises(ShapeError, match="at least one chunk to train on"):
+        FASTTokenizer().fit(np.zeros((0, T, D)))
+    with pytest.raises(UnknownNameError, match="expected type 'fast', received 'bspline'"):
+        FASTTokenizer.from_dict({"type": "bspline"})

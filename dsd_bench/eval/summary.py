@@ -1,0 +1,124 @@
+"""Per-task and overall blocks of a run's episode records (the ``summary.json`` layout).
+
+One block per ``(suite, task_id)`` and one over all records, as LeRobot's
+``eval_info.json`` has them. Every block holds ``n``, ``successes``,
+``success_rate`` (pooled over episodes), its Wilson 95 % interval, the mean number
+of steps and the count of each termination; blocks whose episodes carry a path
+metric (LightTrack) also hold ``dtw_mean``/``dtw_best`` (minimum)/``dtw_std`` and
+``score_mean``/``score_best`` (maximum) over the ``n_dtw`` episodes that have one.
+
+>>> from dsd_bench.eval.records import make_record
+>>> recs = [make_record(suite="lighttrack", task="triangle", task_id=0, episode=i, seed=i, success=i < 3,
+...                     steps=100 + i, termination="success" if i < 3 else "safety_stop", dtw=0.01 * (i + 1),
+...                     score=90.0 - 10 * i) for i in range(4)]
+>>> s = summarize(recs)
+>>> t = s["tasks"][0]
+>>> t["successes"], t["success_rate"], t["terminations"]["safety_stop"], t["dtw_best"], t["score_best"]
+(3, 0.75, 1, 0.01, 90.0)
+>>> s["overall"]["n"], round(s["overall"]["dtw_mean"], 3)
+(4, 0.025)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dsd_bench.eval.records import TERMINATIONS, RecordError
+from dsd_bench.eval.stats import wilson_interval
+
+__all__ = ["summarize", "summary_document", "format_overall", "SCHEMA_VERSION"]
+
+SCHEMA_VERSION = 1
+_RESERVED = ("schema_version", "episodes", "tasks", "overall")
+
+
+def _mean(values):
+    return float(np.mean(values)) if len(values) else None
+
+
+def _block(records) -> dict:
+    n = len(records)
+    successes = sum(bool(r["success"]) for r in records)
+    low, high = wilson_interval(successes, n)
+    steps = [r["steps"] for r in records if r.get("steps") is not None]
+    block = {
+        "n": n,
+        "successes": successes,
+        "success_rate": successes / n,
+        "wilson_low": low,
+        "wilson_high": high,
+        "mean_steps": _mean(steps),
+        "terminations": {t: sum(r["termination"] == t for r in records) for t in TERMINATIONS},
+    }
+    dtw = [r["dtw"] for r in records if r.get("dtw") is not None]
+    score = [r["score"] for r in records if r.get("score") is not None]
+    if dtw or score:
+        block.update({
+            "n_dtw": len(dtw),
+            "dtw_mean": _mean(dtw),
+            "dtw_best": float(min(dtw)) if dtw else None,
+            "dtw_std": float(np.std(dtw, ddof=1)) if len(dtw) > 1 else None,
+            "score_mean": _mean(score),
+            "score_best": float(max(score)) if score else None,
+        })
+    return block
+
+
+def summarize(records) -> dict:
+    """``{"tasks": [per-task blocks, sorted by (suite, task_id)], "overall": block}`` of a list of records."""
+    records = list(records)
+    if not records:
+        raise RecordError("summarize: no episode records (is the results file empty?)")
+    groups: dict[tuple, list] = {}
+    for r in records:
+        groups.setdefault((r.get("suite"), r["task_id"]), []).append(r)
+    tasks = []
+    for (suite, task_id), recs in sorted(groups.items(), key=lambda kv: (str(kv[0][0]), kv[0][1])):
+        tasks.append({"suite": suite, "task_id": task_id, "task": recs[0].get("task"), **_block(recs)})
+    suites = sorted({str(r.get("suite")) for r in records})
+    return {"tasks": tasks, "overall": {"suite": suites[0] if len(suites) == 1 else None, **_block(records)}}
+
+
+def summary_document(records, meta: dict) -> dict:
+    """The ``summary.json`` document: ``{"schema_version": 1, **meta, "episodes", "tasks", "overall"}``.
+
+    ``episodes`` are the records without their (long) ``path``; ``meta`` carries what
+    produced the run (package version, git commit, env spec, codec, seeds, policy, suite)
+    and may not use the keys this function writes.
+
+    >>> from dsd_bench.eval.records import make_record
+    >>> doc = summary_document([make_record(suite="s", task="t", task_id=0, episode=0, seed=0, success=True,
+    ...                                     steps=3, termination="success", path=[[0, 0], [1, 1]])], {"policy": "p"})
+    >>> list(doc), "path" in doc["episodes"][0]
+    (['schema_version', 'policy', 'episodes', 'tasks', 'overall'], False)
+    """
+    clash = sorted(set(meta) & set(_RESERVED))
+    if clash:
+        raise RecordError(f"summary_document: meta may not set {clash}; those keys are written from the records")
+    records = list(records)
+    return {"schema_version": SCHEMA_VERSION, **meta,
+            "episodes": [{k: v for k, v in r.items() if k != "path"} for r in records],
+            **summarize(records)}
+
+
+def format_overall(summary: dict) -> str:
+    """One line per block of a summary: success rate with its Wilson interval, and the path metrics if any.
+
+    >>> from dsd_bench.eval.records import make_record
+    >>> recs = [make_record(suite="s", task="t", task_id=0, episode=i, seed=i, success=i > 0, steps=5,
+    ...                     termination="success" if i else "truncated") for i in range(4)]
+    >>> print(format_overall(summarize(recs)))
+    s task 0 (t): 3/4 = 75.0 % success (95 % Wilson CI 30.1-95.4 %)
+    overall: 3/4 = 75.0 % success (95 % Wilson CI 30.1-95.4 %)
+    """
+    def line(head, b):
+        text = (f"{head}: {b['successes']}/{b['n']} = {100 * b['success_rate']:.1f} % success "
+                f"(95 % Wilson CI {100 * b['wilson_low']:.1f}-{100 * b['wilson_high']:.1f} %)")
+        if b.get("dtw_mean") is not None:
+            text += f"; DTW x1e-2 mean {100 * b['dtw_mean']:.3f}, best {100 * b['dtw_best']:.3f}"
+        if b.get("score_mean") is not None:
+            text += f"; Score mean {b['score_mean']:.2f}, best {b['score_best']:.2f}"
+        return text
+
+    lines = [line(f"{t['suite']} task {t['task_id']} ({t['task']})", t) for t in summary["tasks"]]
+    return "\n".join(lines + [line("overall", summary["overall"])])

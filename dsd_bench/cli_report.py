@@ -1,0 +1,169 @@
+"""``dsd-bench report``, ``dsd-bench compare`` and ``dsd-bench leaderboard {submit,build,check}``.
+
+Thin over :mod:`dsd_bench.eval.report`, :mod:`dsd_bench.eval.plots` and :mod:`dsd_bench.leaderboard`.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+_RESULTS_HELP = "a run directory (with episodes.jsonl), an episodes .jsonl file, or a directory of run directories"
+
+
+def _out_dir(args, first) -> Path:
+    from dsd_bench.eval.report import default_out_dir
+
+    return Path(args.out) if args.out else default_out_dir(first)
+
+
+def _reference(suite: str, file=None):
+    """The reference path: from ``file`` (JSON list, or object with ``"reference"``), else ``suite``'s scorer."""
+    import json
+
+    from dsd_bench.errors import UnknownNameError
+    from dsd_bench.eval.suites import get_suite
+
+    if file is not None:
+        data = json.loads(Path(file).read_text())
+        return data["reference"] if isinstance(data, dict) else data
+    try:
+        scorer = get_suite(suite).make_scorer(0)
+    except UnknownNameError:
+        return None
+    return getattr(scorer, "reference", None)
+
+
+def _cmd_report(args) -> int:
+    from dsd_bench.eval import report as rep
+
+    runs = rep.load_runs(args.results)
+    data = rep.report(runs)
+    text = rep.render_report(data)
+    out = _out_dir(args, args.results[0])
+    written = rep.write_outputs(out, "report", text, rep.report_rows(data), data)
+    if args.plots:
+        from dsd_bench.eval.plots import plot_paths, plot_success_rates
+
+        written.append(plot_success_rates(runs, out / "success.png"))
+        path_suites = sorted({r["suite"] for run in runs for r in run.records if r.get("path")})
+        for suite in path_suites:
+            ref = _reference(suite, args.reference)
+            if ref is not None:
+                per_run = [(run.label, [r for r in run.records if r.get("suite") == suite]) for run in runs]
+                written.append(plot_paths(per_run, ref, out / f"paths-{suite}.png", title=suite))
+    print(text)
+    print("written: " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from dsd_bench.eval import report as rep
+
+    a, b = rep.load_runs([args.a, args.b])
+    data = rep.compare(a, b, n_boot=args.n_boot, seed=args.seed)
+    text = rep.render_compare(data)
+    written = rep.write_outputs(_out_dir(args, args.a), "compare", text, rep.compare_rows(data), data)
+    print(text)
+    print("written: " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _cmd_submit(args) -> int:
+    from dsd_bench.leaderboard import submit
+
+    path = submit(args.results, args.name, args.run_command, args.dir, force=args.force)
+    print(f"wrote {path}; now run `dsd-bench leaderboard build` and commit both")
+    return 0
+
+
+def _cmd_build(args) -> int:
+    from dsd_bench.leaderboard import build
+
+    build(args.dir, plots=not args.no_plots)
+    print(f"wrote {Path(args.dir) / 'README.md'}")
+    return 0
+
+
+def _cmd_check(args) -> int:
+    from dsd_bench.leaderboard import check
+
+    problems = check(args.dir)
+    for p in problems:
+        print(f"leaderboard: {p}", file=sys.stderr)
+    if not problems:
+        print(f"leaderboard {args.dir}: all submissions valid, README.md up to date")
+    return 1 if problems else 0
+
+
+def _usage(parser):
+    def show_help(args) -> int:
+        parser.print_help()
+        return 2
+
+    return show_help
+
+
+def _guarded(func, name: str):
+    """Report the package's own errors (bad input) as one line on stderr and exit status 1, not a traceback."""
+    def run(args) -> int:
+        from dsd_bench.errors import DSDBenchError
+
+        try:
+            return func(args)
+        except (DSDBenchError, FileNotFoundError) as exc:
+            print(f"dsd-bench {name}: error: {exc}", file=sys.stderr)
+            return 1
+
+    run.__doc__ = func.__doc__
+    return run
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "report", help="success rates (Wilson 95 %% CI) and LightTrack DTW/Score tables of finished runs",
+        description="Tables over one or more runs: success rate per task and suite with Wilson 95 %% intervals; "
+                    "for LightTrack the paper's DTW (x1e-2) and Score averages and bests, one row per run. "
+                    "Prints markdown and writes report.md, report.csv and report.json.")
+    p.add_argument("results", nargs="+", metavar="RESULTS", help=_RESULTS_HELP)
+    p.add_argument("--out", default=None, help="output directory (default: the first run's directory)")
+    p.add_argument("--plots", action="store_true",
+                   help="also write success.png and, for path suites, paths-<suite>.png against the reference")
+    p.add_argument("--reference", default=None, metavar="FILE",
+                   help="reference path for the path figure: a JSON list of [u, v] or an object with 'reference' "
+                        "(default: the suite's own, generated from its demos on first use)")
+    p.set_defaults(func=_guarded(_cmd_report, "report"))
+
+    p = subparsers.add_parser(
+        "compare", help="paired comparison B - A of two runs: bootstrap CI, exact McNemar, Holm",
+        description="Match the episodes of A and B by (suite, task_id, episode, seed) and report B - A per suite: "
+                    "success difference with a paired, task-stratified bootstrap 95 %% CI and the exact McNemar "
+                    "p-value (Holm-adjusted across suites); for LightTrack also DTW and Score differences. "
+                    "Writes compare.md, compare.csv and compare.json.")
+    p.add_argument("a", metavar="A", help=_RESULTS_HELP)
+    p.add_argument("b", metavar="B", help=_RESULTS_HELP)
+    p.add_argument("--out", default=None, help="output directory (default: A's directory)")
+    p.add_argument("--n-boot", type=int, default=10000, help="bootstrap resamples (default 10000)")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    p.set_defaults(func=_guarded(_cmd_compare, "compare"))
+
+    p = subparsers.add_parser("leaderboard", help="submit a run, rebuild or check leaderboard/",
+                              description="Leaderboard submissions (data) and the README generated from them.")
+    p.set_defaults(func=_usage(p))
+    sub = p.add_subparsers(dest="leaderboard_command", metavar="ACTION")
+    s = sub.add_parser("submit", help="write submissions/<slug>.json from a run",
+                       description="Make a submission from a run directory's summary.json and write it to "
+                                   "submissions/<slug of NAME>.json.")
+    s.add_argument("results", metavar="RESULTS", help="run directory with summary.json, or that file")
+    s.add_argument("--name", required=True, help="display name of the entry")
+    s.add_argument("--command", dest="run_command", default=None,
+                   help="the exact command that produced the run (required unless the run recorded it)")
+    s.add_argument("--force", action="store_true", help="overwrite an existing submission of that name")
+    s.set_defaults(func=_guarded(_cmd_submit, "leaderboard submit"))
+    s = sub.add_parser("build", help="regenerate README.md and plots/ from submissions/")
+    s.add_argument("--no-plots", action="store_true", help="only README.md")
+    s.set_defaults(func=_guarded(_cmd_build, "leaderboard build"))
+    s = sub.add_parser("check", help="validate every submission and check README.md is up to date (exit 1 if not)")
+    s.set_defaults(func=_guarded(_cmd_check, "leaderboard check"))
+    for s in sub.choices.values():
+        s.add_argument("--dir", default="leaderboard", help="the leaderboard directory (default ./leaderboard)")

@@ -1,0 +1,227 @@
+import copy
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from dsd_bench import leaderboard as lb
+from dsd_bench.cli import main
+from dsd_bench.eval.records import RecordWriter, make_record
+from dsd_bench.eval.summary import summary_document
+from dsd_bench.leaderboard import SubmissionError, make_submission, validate_submission
+
+REPO_BOARD = Path(__file__).resolve().parents[1] / "leaderboard"
+COMMAND = "dsd-bench run --suite lighttrack --policy ref --codec BIN --episodes 3 --seed 0"
+
+
+def _run_dir(tmp_path, name="bin", codec="BIN", wins=(1, 1, 0), dtw=(0.02, 0.01, 0.04), meta=None):
+    """A synthetic run directory as the harness writes it (episodes.jsonl + summary.json)."""
+    out = tmp_path / "runs" / name
+    recs = [make_record(suite="lighttrack", task="trace", task_id=0, episode=i, seed=10 + i, success=bool(w),
+                        steps=50 + i, termination="success" if w else "safety_stop", dtw=d,
+                        score=max(0.0, 100 * (0.05 - d) / (0.05 - 0.005768)), path=[[0, 0], [1, 1]],
+                        policy="ref", codec=codec) for i, (w, d) in enumerate(zip(wins, dtw))]
+    with RecordWriter(out / "episodes.jsonl") as w:
+        for r in recs:
+            w.write(r)
+    meta = {"dsd_bench_version": "0.1.0", "git_commit": "0123456789abcdef0123456789abcdef01234567",
+            "suite": "lighttrack", "policy": "ref", "codec": codec, "seeds": {"0": [10, 11, 12]}, **(meta or {})}
+    (out / "summary.json").write_text(json.dumps(summary_document(recs, meta)))
+    return out
+
+
+@pytest.fixture
+def board(tmp_path):
+    d = tmp_path / "leaderboard"
+    (d / "submissions").mkdir(parents=True)
+    shutil.copy(REPO_BOARD / "schema.json", d / "schema.json")
+    return d
+
+
+@pytest.fixture
+def submission(tmp_path, board):
+    return make_submission(_run_dir(tmp_path), "BIN baseline", COMMAND, date="2025-01-02", leaderboard_dir=board)
+
+
+# ----------------------------------------------------------------------------- the checked-in leaderboard
+
+
+def test_checked_in_leaderboard_is_valid_and_up_to_date():
+    assert lb.check(REPO_BOARD) == []
+    for path in sorted((REPO_BOARD / "submissions").glob("*.json")):
+        validate_submission(json.loads(path.read_text()), REPO_BOARD)
+
+
+def test_empty_leaderboard_says_so():
+    assert "No submissions yet." in (REPO_BOARD / "README.md").read_text()
+    assert lb.render_readme([]).endswith("No submissions yet.\n")
+
+
+# ----------------------------------------------------------------------------- making submissions
+
+
+def test_make_submission_from_run_dir(submission):
+    s = submission
+    assert (s["name"], s["policy"], s["codec"], s["suite"], s["date"]) == \
+        ("BIN baseline", "ref", "BIN", "lighttrack", "2025-01-02")
+    assert s["command"] == COMMAND and s["n_episodes"] == 3 and s["seeds"] == {"0": [10, 11, 12]}
+    o = s["overall"]
+    assert (o["n"], o["successes"], o["safety_stops"]) == (3, 2, 1)
+    assert o["dtw_best"] == 0.01 and o["dtw_mean"] == pytest.approx(0.07 / 3)
+    assert s["tasks"][0]["task"] == "trace"
+
+
+def test_make_submission_accepts_summary_file_and_dict(tmp_path, board):
+    run = _run_dir(tmp_path, meta={"command": COMMAND})
+    a = make_submission(run / "summary.json", "x", date="2025-01-02", leaderboard_dir=board)
+    b = make_submission(json.loads((run / "summary.json").read_text()), "x", date="2025-01-02", leaderboard_dir=board)
+    assert a == b and a["command"] == COMMAND
+
+
+def test_make_submission_errors(tmp_path, board):
+    with pytest.raises(SubmissionError, match="missing not found; expected a run directory with summary.json"):
+        make_submission(tmp_path / "missing", "x", COMMAND, leaderboard_dir=board)
+    run = _run_dir(tmp_path)
+    with pytest.raises(SubmissionError, match=r"\$.command: the run does not record its command"):
+        make_submission(run, "x", leaderboard_dir=board)
+    no_commit = _run_dir(tmp_path, name="nc", meta={"git_commit": None})
+    with pytest.raises(SubmissionError, match=r"\$.git_commit: the run's summary lacks it"):
+        make_submission(no_commit, "x", COMMAND, leaderboard_dir=board)
+    doc = json.loads((run / "summary.json").read_text())
+    doc["episodes"][0]["suite"] = "other"
+    with pytest.raises(SubmissionError, match=r"covers one suite, the run holds \['lighttrack', 'other'\]"):
+        make_submission(doc, "x", COMMAND, leaderboard_dir=board)
+    (tmp_path / "broken.json").write_text("{")
+    with pytest.raises(SubmissionError, match="is not valid JSON"):
+        make_submission(tmp_path / "broken.json", "x", COMMAND, leaderboard_dir=board)
+    with pytest.raises(SubmissionError, match=r"\$.name: '!!!' has no letters or digits"):
+        lb.slugify("!!!")
+    with pytest.raises(SubmissionError, match="schema: .* not found"):
+        lb.load_schema(tmp_path)
+
+
+# ----------------------------------------------------------------------------- schema rejections
+
+
+def _set(data, path, value):
+    *head, last = path
+    for p in head:
+        data = data[p]
+    if value is KeyError:
+        del data[last]
+    else:
+        data[last] = value
+
+
+@pytest.mark.parametrize("path, value, match", [
+    (("name",), KeyError, r"submission \$: 'name' is a required property"),
+    (("name",), "", r"submission \$.name: '' does not match"),
+    (("date",), "2 Jan 2025", r"submission \$.date: '2 Jan 2025' does not match"),
+    (("git_commit",), "not-a-sha", r"submission \$.git_commit"),
+    (("dsd_bench_version",), "v1", r"submission \$.dsd_bench_version"),
+    (("command",), "", r"submission \$.command"),
+    (("schema_version",), 2, r"submission \$.schema_version: 1 was expected"),
+    (("extra",), 1, r"submission \$: Additional properties are not allowed \('extra' was unexpected\)"),
+    (("n_episodes",), 0, r"submission \$.n_episodes: 0 is less than the minimum of 1"),
+    (("seeds", "0"), [], r"submission \$.seeds.0: \[\] should be non-empty"),
+    (("seeds", "x"), [1], r"submission \$.seeds"),
+    (("tasks",), [], r"submission \$.tasks: \[\] should be non-empty"),
+    (("tasks", 0, "n"), 0, r"submission \$.tasks\[0\].n: 0 is less than the minimum of 1"),
+    (("tasks", 0, "task_id"), "zero", r"submission \$.tasks\[0\].task_id: 'zero' is not of type 'integer'"),
+    (("tasks", 0, "bogus"), 1, r"submission \$.tasks\[0\]: Additional properties"),
+    (("overall", "success_rate"), 1.5, r"submission \$.overall.success_rate: 1.5 is greater than the maximum of 1"),
+    (("overall", "score_best"), 101, r"submission \$.overall.score_best"),
+    (("overall", "wilson_low"), KeyError, r"submission \$.overall: 'wilson_low' is a required property"),
+    # consistency the schema cannot state
+    (("overall", "wilson_low"), 0.1, r"submission \$.overall.wilson_low: 0.1 is not the Wilson 95 % bound"),
+    (("overall", "success_rate"), 0.5, r"submission \$.overall.success_rate: 0.5 is not successes / n"),
+    (("overall", "successes"), 4, r"submission \$.overall.successes: 4 successes out of n = 3"),
+    (("tasks", 0, "dtw_best"), 0.5, r"submission \$.tasks\[0\].dtw_best: 0.5 is worse than the mean"),
+    (("n_episodes",), 4, r"submission \$.n_episodes: 4 is not overall.n = 3"),
+    (("seeds", "0"), [1, 2], r"submission \$.seeds.0: expected 3 seeds for task 0"),
+    (("seeds", "7"), [1], r"submission \$.seeds: seeds for task ids \['7'\] that have no task block"),
+])
+def test_schema_rejects_with_field_path(submission, board, path, value, match):
+    bad = copy.deepcopy(submission)
+    _set(bad, path, value)
+    with pytest.raises(SubmissionError, match=match):
+        validate_submission(bad, board)
+
+
+def test_task_counts_must_add_up(submission, board):
+    bad = copy.deepcopy(submission)
+    bad["tasks"].append({**bad["tasks"][0], "task_id": 1})
+    bad["seeds"]["1"] = [1, 2, 3]
+    with pytest.raises(SubmissionError, match=r"\$.overall.n: 3 is not the sum over tasks, 6"):
+        validate_submission(bad, board)
+    bad["tasks"][1]["task_id"] = 0
+    with pytest.raises(SubmissionError, match=r"\$.tasks\[0\].task_id: task_id 0 appears more than once"):
+        validate_submission(bad, board)
+
+
+# ----------------------------------------------------------------------------- build and check
+
+
+def _two_submissions(tmp_path, board):
+    lb.submit(_run_dir(tmp_path, "bin"), "BIN", COMMAND, board)
+    lb.submit(_run_dir(tmp_path, "dsd", codec="DSD-BIN", wins=(1, 1, 1), dtw=(0.01, 0.012, 0.015)), "DSD-BIN",
+              COMMAND.replace("BIN", "DSD-BIN"), board)
+
+
+def test_build_is_deterministic_sorted_and_checked(tmp_path, board):
+    _two_submissions(tmp_path, board)
+    assert sorted(p.name for p in (board / "submissions").glob("*.json")) == ["bin.json", "dsd-bin.json"]
+    assert "README.md is not what" in lb.check(board)[0]
+    text = lb.build(board)
+    assert lb.build(board) == text == (board / "README.md").read_text()
+    assert lb.check(board) == []
+    rows = [line for line in text.splitlines() if line.startswith("| 1 ") or line.startswith("| 2 ")]
+    assert rows[0].startswith("| 1 | DSD-BIN |") and rows[1].startswith("| 2 | BIN |")  # higher mean Score first
+    assert "## `lighttrack`" in text and "![lighttrack success rates](plots/lighttrack.png)" in text
+    assert "- BIN: `" + COMMAND + "`" in text
+    assert (board / "plots" / "lighttrack.png").read_bytes()[:4] == b"\x89PNG"
+    # a hand edit of the README is caught
+    (board / "README.md").write_text(text + "edited\n")
+    assert lb.check(board) == ["README.md is not what `dsd-bench leaderboard build` generates from submissions/; "
+                               "run it and commit the result"]
+
+
+def test_build_drops_stale_plots_and_check_reports_bad_files(tmp_path, board):
+    (board / "plots").mkdir()
+    (board / "plots" / "old-suite.png").write_bytes(b"x")
+    assert lb.build(board).endswith("No submissions yet.\n")
+    assert not (board / "plots" / "old-suite.png").exists()
+    (board / "submissions" / "broken.json").write_text("{")
+    good = make_submission(_run_dir(tmp_path), "Good one", COMMAND, leaderboard_dir=board)
+    (board / "submissions" / "wrong-name.json").write_text(json.dumps(good))
+    problems = lb.check(board)
+    assert problems[0].startswith("submissions/broken.json: not valid JSON")
+    assert problems[1] == "submissions/wrong-name.json: the file for name 'Good one' must be good-one.json"
+    with pytest.raises(SubmissionError, match="cannot build the leaderboard: submissions/broken.json"):
+        lb.build(board)
+
+
+def test_submit_refuses_to_overwrite(tmp_path, board):
+    run = _run_dir(tmp_path)
+    path = lb.submit(run, "BIN", COMMAND, board)
+    with pytest.raises(SubmissionError, match=r"bin.json already exists; choose another --name or pass --force"):
+        lb.submit(run, "BIN", COMMAND, board)
+    assert lb.submit(run, "BIN", COMMAND, board, force=True) == path
+
+
+def test_leaderboard_cli(tmp_path, board, capsys):
+    run = _run_dir(tmp_path)
+    assert main(["leaderboard", "submit", str(run), "--name", "BIN", "--command", COMMAND, "--dir", str(board)]) == 0
+    assert "now run `dsd-bench leaderboard build`" in capsys.readouterr().out
+    assert main(["leaderboard", "check", "--dir", str(board)]) == 1
+    assert "README.md is not what" in capsys.readouterr().err
+    assert main(["leaderboard", "build", "--dir", str(board), "--no-plots"]) == 0
+    assert not (board / "plots").exists()
+    assert main(["leaderboard", "check", "--dir", str(board)]) == 0
+    assert "all submissions valid" in capsys.readouterr().out
+    assert main(["leaderboard", "submit", str(run), "--name", "BIN", "--dir", str(board)]) == 1
+    assert "dsd-bench leaderboard submit: error: submission $.command" in capsys.readouterr().err
+    assert main(["leaderboard", "submit", str(run), "--name", "BIN", "--command", "x", "--dir", str(board)]) == 1
+    assert "already exists" in capsys.readouterr().err
+    assert main(["leaderboard"]) == 2

@@ -63,6 +63,7 @@ def cmd_convert(args) -> int:
 _COMMAND_MODULES: tuple[str, ...] = (
     "dsd_bench.cli_demos",
     "dsd_bench.cli_analyze",
+    "dsd_bench.cli_run",
     "dsd_bench.cli_report",
 )
 

@@ -1,0 +1,45 @@
+"""``dsd-bench run``: evaluate a policy on a suite (see :func:`dsd_bench.eval.runner.run`)."""
+
+from __future__ import annotations
+
+import json
+
+
+def _cmd_run(args) -> int:
+    from dsd_bench.eval.runner import run
+    from dsd_bench.eval.summary import format_overall
+
+    overrides = {}
+    if args.max_steps is not None:
+        overrides["max_steps"] = args.max_steps
+    codec = args.codec
+    summary = run(args.suite, args.policy, episodes=args.episodes, seed=args.seed, workers=args.workers,
+                  out=args.out, resume=args.resume, codec=codec, progress=not args.quiet, **overrides)
+    print(format_overall(summary))
+    print(f"results: {args.out}/episodes.jsonl, {args.out}/summary.json")
+    if args.json:
+        print(json.dumps(summary["overall"], indent=2))
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    from dsd_bench.eval.policies import BUILTIN_POLICIES
+    from dsd_bench.eval.suites import SUITES
+
+    p = subparsers.add_parser(
+        "run", help="evaluate a policy on a suite; writes episodes.jsonl and summary.json",
+        description="Evaluate POLICY on every task of SUITE. Episode seeds derive from --seed, so results do not "
+                    "depend on --workers. Records are flushed per episode; --resume skips finished ones.")
+    p.add_argument("--suite", required=True, help=f"suite name: one of {sorted(SUITES)}")
+    p.add_argument("--policy", required=True,
+                   help=f"one of {list(BUILTIN_POLICIES)}, a checkpoint directory, or module:factory")
+    p.add_argument("--codec", default=None, help="codec name (BIN, DSD-BIN, ...) for token-emitting policies")
+    p.add_argument("--episodes", type=int, default=None, help="episodes per task (default: the suite's)")
+    p.add_argument("--seed", type=int, default=0, help="run seed; per-episode seeds derive from it (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="parallel sub-envs (AsyncVectorEnv when > 1; default 1)")
+    p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
+    p.add_argument("--resume", action="store_true", help="continue a run in --out, skipping recorded episodes")
+    p.add_argument("--max-steps", type=int, default=None, help="override the env's episode step limit")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="also print the overall block as JSON")
+    p.set_defaults(func=_cmd_run)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import shlex
+import sys
 
 
 def _cmd_run(args) -> int:
@@ -14,7 +16,8 @@ def _cmd_run(args) -> int:
         overrides["max_steps"] = args.max_steps
     codec = args.codec
     summary = run(args.suite, args.policy, episodes=args.episodes, seed=args.seed, workers=args.workers,
-                  out=args.out, resume=args.resume, codec=codec, progress=not args.quiet, **overrides)
+                  out=args.out, resume=args.resume, codec=codec, progress=not args.quiet,
+                  command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]), **overrides)
     print(format_overall(summary))
     print(f"results: {args.out}/episodes.jsonl, {args.out}/summary.json")
     if args.json:

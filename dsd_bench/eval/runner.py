@@ -118,10 +118,13 @@ def _run_task(suite, task_id, pending, policy_spec, codec, dataset, workers, env
 
     scorer = suite.make_scorer(task_id)
     workers = max(1, min(workers, len(pending)))
+    policies = [load_policy(policy_spec, suite, codec) for _ in range(workers)]
+    # a policy may need other observations than the suite's default (e.g. 64x64 images)
+    env_overrides = {**getattr(policies[0], "env_overrides", {}), **env_overrides}
     envs = _make_vector_env(suite, task_id, workers, env_overrides)
     space = envs.single_action_space
     todo = deque(pending)
-    slots = [_Slot() for _ in range(workers)]
+    slots = [_Slot(policy=p) for p in policies]
     done_records = []
     low = tuple(np.asarray(space.low, float).tolist())
     high = tuple(np.asarray(space.high, float).tolist())
@@ -134,7 +137,6 @@ def _run_task(suite, task_id, pending, policy_spec, codec, dataset, workers, env
             if todo:
                 episode, seed = todo.popleft()
                 slot.key, slot.steps, slot.ret, slot.t0 = (task_id, episode, seed), 0, 0.0, time.perf_counter()
-                slot.policy = slot.policy or load_policy(policy_spec, suite, codec)
                 slot.policy.reset(TaskInfo(suite.name, task_id, suite.tasks[task_id], seed, space.shape[0], low, high))
                 slot.queue = deque()
                 seeds[i] = seed
@@ -189,12 +191,15 @@ def _run_task(suite, task_id, pending, policy_spec, codec, dataset, workers, env
 
 def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, workers: int = 1,
         out="runs/latest", resume: bool = False, codec=None, dataset: str | None = None,
-        progress: bool = True, **env_overrides) -> dict:
+        progress: bool = True, command: str | None = None, **env_overrides) -> dict:
     """Evaluate ``policy`` on every task of ``suite``; write ``episodes.jsonl`` and ``summary.json`` in ``out``.
 
     ``codec``: a fitted codec (or its name, which then needs a policy that provides a
     fitted one) used to decode token-emitting policies. ``env_overrides`` go to
-    ``gym.make`` (e.g. ``max_steps=...``, ``obs_mode="image"``). Returns the summary.
+    ``gym.make`` (e.g. ``max_steps=...``, ``obs_mode="image"``), on top of the
+    policy's own ``env_overrides`` attribute if it has one. ``command`` (the command
+    line that started the run) is kept in the summary for leaderboard submissions.
+    Returns the summary.
     """
     from tqdm.auto import tqdm
 
@@ -249,7 +254,7 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
         "dsd_bench_version": __version__, "git_commit": _git_commit(), "suite": suite_obj.name, "policy": policy,
         "codec": codec_name, "codec_json": codec_json, "seed": seed, "episodes_per_task": n,
         "env_id": suite_obj.env_id, "env_spec": env_spec, "env_overrides": env_overrides,
-        "seeds": {str(t): episode_seeds(seed, t, n) for t in plan},
+        "seeds": {str(t): episode_seeds(seed, t, n) for t in plan}, "command": command,
     })
     write_json_atomic(out / SUMMARY_FILE, summary)
     return summary

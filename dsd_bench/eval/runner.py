@@ -98,12 +98,25 @@ def _next_chunk(policy, obs, codec, dataset):
     return out[None] if out.ndim == 1 else out
 
 
+def _final_info_only(env):
+    """Pass ``info`` on only at an episode's end: the harness reads nothing else, and per-step infos
+    would cross the worker pipes and be merged by the vector env on every step."""
+    import gymnasium as gym
+
+    class FinalInfoOnly(gym.Wrapper):
+        def step(self, action):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            return obs, reward, terminated, truncated, info if terminated or truncated else {}
+
+    return FinalInfoOnly(env)
+
+
 def _make_vector_env(suite, task_id: int, workers: int, env_overrides: dict):
     import gymnasium as gym
     from gymnasium.vector import AutoresetMode
 
     def make():
-        return suite.make_env(task_id, **env_overrides)
+        return _final_info_only(suite.make_env(task_id, **env_overrides))
 
     fns = [make] * workers
     if workers == 1:

@@ -33,7 +33,11 @@ def _import(ref: str):
 
 @dataclass(frozen=True)
 class Suite:
-    """One suite: ``tasks[task_id]`` is a task's instruction; ``task_kwargs[task_id]`` its env kwargs."""
+    """One suite: ``tasks[task_id]`` is a task's instruction; ``task_kwargs[task_id]`` its env kwargs.
+
+    ``env_kwargs`` apply to every task; policies that need other observations
+    (images) override them through their ``env_overrides`` attribute.
+    """
 
     name: str
     env_id: str
@@ -125,7 +129,8 @@ SUITES: dict[str, Suite] = {
         name="lighttrack", env_id="DSD/LightTrack-v0", tasks=(_LIGHTTRACK_TASK,),
         task_kwargs=({"shape": "triangle"},), default_episodes=10,
         scripted="dsd_bench.baselines.scripted:LightTrackScriptedPolicy",
-        scorer="dsd_bench.eval.suites:LightTrackScorer"),
+        scorer="dsd_bench.eval.suites:LightTrackScorer",
+        env_kwargs={"obs_mode": "state"}),  # image policies ask for images through their env_overrides
 }
 
 

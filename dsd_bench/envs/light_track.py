@@ -105,7 +105,9 @@ class LightTrackEnv(gym.Env):
     * ``"instruction"``: ``Text``, e.g. ``"trace the triangle with the light and return
       to the start"``.
 
-    ``obs_mode="state"`` drops the image and never creates an OpenGL context.
+    ``obs_mode="state"`` drops the image and never creates an OpenGL context. With
+    ``gymnasium.vector.AsyncVectorEnv`` pass ``shared_memory=False``: Gymnasium's shared
+    memory does not carry ``Text`` (the instruction arrives as blanks).
 
     ## Rewards
 

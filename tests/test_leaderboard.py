@@ -54,8 +54,14 @@ def test_checked_in_leaderboard_is_valid_and_up_to_date():
 
 
 def test_empty_leaderboard_says_so():
-    assert "No submissions yet." in (REPO_BOARD / "README.md").read_text()
     assert lb.render_readme([]).endswith("No submissions yet.\n")
+
+
+def test_checked_in_board_lists_every_submission():
+    names = [json.loads(p.read_text())["name"] for p in sorted((REPO_BOARD / "submissions").glob("*.json"))]
+    readme = (REPO_BOARD / "README.md").read_text()
+    assert all(name in readme for name in names)
+    assert ("No submissions yet." in readme) == (not names)
 
 
 # ----------------------------------------------------------------------------- making submissions

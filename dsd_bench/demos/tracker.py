@@ -60,12 +60,12 @@ class PathTracer:
             raise ShapeError(f"path: expected shape (n >= 2, 3), received {path.shape}")
         if style is not None and rng is None:
             raise ArgumentTypeError("rng: expected a numpy.random.Generator with a style, received None")
-        self.path = path
-        seg = np.diff(path, axis=0)
-        self._seg_len = np.linalg.norm(seg, axis=1)
-        keep = self._seg_len > 1e-9
+        keep = np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9  # drop repeated points
+        if not keep.any():
+            raise ShapeError(f"path: expected at least two distinct points, received {len(path)} equal ones")
         self.path = np.concatenate([path[:1], path[1:][keep]])
-        seg, self._seg_len = seg[keep], self._seg_len[keep]
+        seg = np.diff(self.path, axis=0)
+        self._seg_len = np.linalg.norm(seg, axis=1)
         self._seg_dir = seg / self._seg_len[:, None]
         self._cum = np.concatenate([[0.0], np.cumsum(self._seg_len)])
         self.length = float(self._cum[-1])

@@ -241,7 +241,7 @@ class LightTrackEnv(gym.Env):
         state = np.empty(7, np.float32)
         state[:3] = ctrl.tcp_pos
         state[3:6] = matrix_to_rpy(ctrl.tcp_rot)
-        state[6] = ctrl.finger_opening
+        state[6] = min(max(ctrl.finger_opening, 0.0), 0.08)  # soft joint limits may overshoot by a hair
         obs = {"state": state, "instruction": self.instruction}
         if self.obs_mode == "image":
             obs["image"] = self._render_image()

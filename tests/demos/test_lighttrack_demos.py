@@ -154,6 +154,8 @@ def test_errors(tmp_path):
         generate_demos(reps=0, progress=False)
     with pytest.raises(ShapeError, match=r"path: expected shape \(n >= 2, 3\), received \(3, 2\)"):
         PathTracer(np.zeros((3, 2)), 0.01)
+    with pytest.raises(ShapeError, match="path: expected at least two distinct points, received 3 equal"):
+        PathTracer(np.ones((3, 3)), 0.01)
     with pytest.raises(ArgumentTypeError, match="rng: expected a numpy.random.Generator"):
         PathTracer(np.eye(3), 0.01, style=OperatorStyle())
     with pytest.raises(ShapeError, match=r"state: expected shape \(7,\)"):

@@ -26,6 +26,8 @@ do not collide unless ``arm_collisions=True`` (the fingers then collide too).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = ["HOME_QPOS", "JOINT_RANGES", "FINGER_RANGE", "arm_xml", "scene_xml"]
@@ -58,6 +60,7 @@ _TCP_OFFSET = 0.1034  # flange to finger-tip centre, m
 _HAND_QUAT = "0.9238795 0 0 -0.3826834"  # the Panda hand's -45 deg about the flange z
 
 
+@functools.lru_cache(maxsize=None)
 def _tcp_site_quat() -> str:
     """The ``tcp`` site's quaternion in the hand frame: world-aligned at HOME_QPOS."""
     import mujoco
@@ -72,9 +75,6 @@ def _tcp_site_quat() -> str:
     return " ".join(f"{q:.10f}" for q in quat)
 
 
-_TCP_QUAT_CACHE: list[str] = []
-
-
 def arm_xml(prefix: str = "", base_pos: str = "0 0 0", *, arm_collisions: bool = False,
             marker: bool = False, _tcp_quat: str | None = None) -> tuple[str, str]:
     """The arm's ``<body>`` tree and its ``<actuator>`` entries, as two MJCF strings.
@@ -83,9 +83,7 @@ def arm_xml(prefix: str = "", base_pos: str = "0 0 0", *, arm_collisions: bool =
     ``marker=True`` adds an emissive light sphere (geom ``{prefix}marker``) at the tcp.
     """
     if _tcp_quat is None:
-        if not _TCP_QUAT_CACHE:
-            _TCP_QUAT_CACHE.append(_tcp_site_quat())
-        _tcp_quat = _TCP_QUAT_CACHE[0]
+        _tcp_quat = _tcp_site_quat()
     col = 'contype="1" conaffinity="1"' if arm_collisions else 'contype="0" conaffinity="0"'
     p = prefix
     body = [f'<body name="{p}link0" pos="{base_pos}">',

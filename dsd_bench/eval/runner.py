@@ -17,6 +17,7 @@ episode; ``resume=True`` skips the episodes already in ``episodes.jsonl``.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import time
 from collections import deque
@@ -115,14 +116,23 @@ def _make_vector_env(suite, task_id: int, workers: int, env_overrides: dict):
     import gymnasium as gym
     from gymnasium.vector import AutoresetMode
 
+    threads = str(max(1, (os.cpu_count() or 1) // workers))
+
     def make():
+        # Mesa's software rasterizer spreads each frame over every core; with several workers
+        # that oversubscribes the machine, so each worker's GL context gets its share of threads.
+        if workers > 1:
+            os.environ.setdefault("LP_NUM_THREADS", threads)
         return _final_info_only(suite.make_env(task_id, **env_overrides))
 
     fns = [make] * workers
     if workers == 1:
         return gym.vector.SyncVectorEnv(fns, autoreset_mode=AutoresetMode.DISABLED)
-    # forkserver: a fork of a threaded parent (tqdm, numba, BLAS threads) can deadlock its children
-    return gym.vector.AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.DISABLED, context="forkserver")
+    # forkserver: a fork of a threaded parent (tqdm, numba, BLAS threads) can deadlock its children.
+    # No shared memory: gymnasium's shared-memory path for Text spaces blanks the instruction and is
+    # ~10x slower per step here than pickling the (small) observations through the pipes.
+    return gym.vector.AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.DISABLED, context="forkserver",
+                                     shared_memory=False)
 
 
 def _run_task(suite, task_id, pending, policy_spec, codec, dataset, workers, env_overrides, writer, bar, meta):

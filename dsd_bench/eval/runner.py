@@ -234,6 +234,12 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     n = suite_obj.default_episodes if episodes is None else int(episodes)
     if n < 1 or workers < 1:
         raise RunConfigError(f"episodes and workers: expected >= 1, received episodes={n}, workers={workers}")
+    if isinstance(codec, str):
+        from dsd_bench.codecs import CODEC_NAMES
+        from dsd_bench.errors import UnknownNameError
+
+        if codec not in CODEC_NAMES:
+            raise UnknownNameError(f"codec: expected one of {list(CODEC_NAMES)}, received {codec!r}")
     codec_json = codec.to_json() if hasattr(codec, "to_json") else codec
     codec_name = getattr(codec, "name", codec)
     out = Path(out)

@@ -94,6 +94,8 @@ def test_lighttrack_records_carry_dtw_score_and_path(tmp_path):
          r"policy: expected one of \['scripted', 'random'\], a checkpoint directory, or 'module:factory'"),
         (dict(suite="lighttrack", policy="nosuchmodule:make"), UnknownNameError, r"cannot import 'make' from module"),
         (dict(suite="lighttrack", policy="random", episodes=0), RunConfigError, r"expected >= 1, received episodes=0"),
+        (dict(suite="lighttrack", policy="random", codec="DSD-ZIP"), UnknownNameError,
+         r"codec: expected one of \['BIN', 'DSD-BIN', .*received 'DSD-ZIP'"),
     ],
 )
 def test_bad_arguments(tmp_path, kwargs, err, match):

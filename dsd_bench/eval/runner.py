@@ -223,6 +223,11 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     policy's own ``env_overrides`` attribute if it has one. ``command`` (the command
     line that started the run) is kept in the summary for leaderboard submissions.
     Returns the summary.
+
+    With ``workers > 1`` the sub-envs run in processes started by ``forkserver``:
+    a script that calls :func:`run` must guard its entry point with
+    ``if __name__ == "__main__":`` (as for any ``multiprocessing`` code), and
+    ``python - <<EOF`` scripts cannot use workers.
     """
     from tqdm.auto import tqdm
 

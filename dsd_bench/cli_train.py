@@ -1,0 +1,99 @@
+"""``dsd-bench train``: train the reference VLA policy on LightTrack demos (needs the ``torch`` extra).
+
+Thin over :func:`dsd_bench.baselines.train.train`; every field of
+:class:`~dsd_bench.baselines.train.TrainConfig` is a flag whose help is the field's
+docstring, on top of the ``--config`` preset. A rerun with the same flags resumes
+from the last checkpoint in ``--out`` (or does nothing if it finished).
+
+>>> import argparse
+>>> parser = argparse.ArgumentParser(prog="dsd-bench")
+>>> add_parser(parser.add_subparsers(dest="command"))
+>>> args = parser.parse_args(["train", "--suite", "lighttrack", "--codec", "BIN", "--out", "ck", "--steps", "5"])
+>>> cfg = config_from_args(args)
+>>> cfg.codec, cfg.steps, cfg.obs, cfg.horizon
+('BIN', 5, 'both', 10)
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import fields
+
+_SKIP = {"codec", "seed", "obs"}  # explicit flags below
+
+
+def _field_type(f):
+    t = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+    return {"int": int, "float": float, "str": str}.get(t)
+
+
+def _channels(text: str) -> tuple:
+    return tuple(int(x) for x in text.split(",") if x.strip())
+
+
+def config_from_args(args):
+    """The :class:`TrainConfig` of parsed arguments: the preset, then every flag that was given."""
+    from dsd_bench.baselines.train import TrainConfig
+
+    overrides = {f.name: getattr(args, f.name) for f in fields(TrainConfig)
+                 if getattr(args, f.name, None) is not None}
+    return TrainConfig.preset(args.config, **overrides)
+
+
+def cmd_train(args) -> int:
+    """Train the reference VLA policy; writes a checkpoint directory (safetensors + JSON)."""
+    from dsd_bench.baselines.train import DemosError, train
+    from dsd_bench.baselines.vla import CheckpointError
+    from dsd_bench.errors import DSDBenchError
+
+    try:
+        cfg = config_from_args(args)
+        state = train(cfg, args.out, demos=args.demos, progress=not args.quiet)
+    except (DemosError, CheckpointError) as exc:
+        print(f"dsd-bench train: {exc}", file=sys.stderr)
+        return 1
+    except DSDBenchError as exc:
+        print(f"dsd-bench train: {exc}", file=sys.stderr)
+        return 2
+    m = state.get("metrics", {})
+    print(f"checkpoint: {args.out} (step {state['step']}, train {state.get('train_seconds', 0):.0f} s, "
+          f"train loss {m.get('train_loss', float('nan')):.4f}, val loss {m.get('val_loss', float('nan')):.4f}, "
+          f"val token acc {m.get('val_token_acc', float('nan')):.3f})")
+    print(f"evaluate: dsd-bench run --suite lighttrack --policy {args.out}")
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    """Register the ``train`` sub-command (flags from :class:`TrainConfig`'s field docstrings)."""
+    from dsd_bench.baselines.train import PRESETS, TrainConfig, field_docs
+    from dsd_bench.codecs import CODEC_NAMES
+
+    docs = field_docs(TrainConfig)
+    p = subparsers.add_parser(
+        "train", help=cmd_train.__doc__,
+        description=cmd_train.__doc__ + " Every timestep of every demo is a sample with its next-chunk_len "
+        "actions (padded at a demo's end by zero motion with the last gripper value). A rerun resumes.")
+    p.add_argument("--suite", choices=("lighttrack",), default="lighttrack", help="suite (default lighttrack)")
+    p.add_argument("--codec", choices=CODEC_NAMES, default=None, help=docs["codec"] + " (default DSD-BIN)")
+    p.add_argument("--demos", default=None,
+                   help="dataset directory written by `dsd-bench demos --suite lighttrack --image-size 64 --out DIR` "
+                        "(DIR/lighttrack-triangle-v0); default: generate the 50 demos once into the cache "
+                        "($DSD_BENCH_CACHE or ~/.cache/dsd-bench)")
+    p.add_argument("--out", required=True, help="checkpoint directory (resumed if it holds an unfinished run)")
+    p.add_argument("--config", choices=sorted(PRESETS), default="small",
+                   help="preset: small (CPU, 64x64 images + proprioception) or base (one GPU); default small")
+    p.add_argument("--seed", type=int, default=None, help=docs["seed"] + " (default 0)")
+    p.add_argument("--obs", choices=("image", "state", "both"), default=None, help=docs["obs"] + " (default both)")
+    defaults = TrainConfig()
+    for f in fields(TrainConfig):
+        if f.name in _SKIP:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        kind = _channels if f.name == "cnn_channels" else _field_type(f)
+        default = getattr(defaults, f.name)
+        if isinstance(default, tuple):
+            default = ",".join(str(x) for x in default)
+        p.add_argument(flag, dest=f.name, type=kind, default=None,
+                       help=f"{docs.get(f.name, '')} (small default {default})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)

@@ -82,9 +82,9 @@ def _blockwise(kernel, x: np.ndarray, out_dim: int) -> np.ndarray:
     return np.moveaxis(buf.reshape((out_dim,) + x.shape[:-1]), 0, -1)
 
 
-def _sincos(h: np.ndarray):
-    """``sin(h), cos(h)`` from ``t = tan(h/2)`` (one SIMD call, exact to rounding)."""
-    t = np.tan(h * h.dtype.type(0.5))
+def _half_sincos(angle: np.ndarray):
+    """``sin(angle/2), cos(angle/2)`` from ``t = tan(angle/4)`` (one SIMD call, exact to rounding)."""
+    t = np.tan(angle * angle.dtype.type(0.25))
     t2 = t * t
     inv = t2 + 1
     np.reciprocal(inv, out=inv)
@@ -95,21 +95,25 @@ def _sincos(h: np.ndarray):
     return t, c
 
 
-def _unit_planes(x, y, z, norm, sign=1):
-    """``sign * (x, y, z) / norm`` with ``e3`` where the norm is zero."""
+def _unit_planes(x, y, z, norm, sign=1, out=None):
+    """``sign * (x, y, z) / norm`` with ``e3`` where the norm is zero (into ``out`` rows if given)."""
     zero = norm == 0
     any_zero = bool(zero.any())
     inv = sign / (np.where(zero, 1, norm) if any_zero else norm)
-    nx, ny, nz = x * inv, y * inv, z * inv
+    if out is None:
+        out = np.empty((3,) + np.shape(x), dtype=np.result_type(x))
+    np.multiply(x, inv, out=out[0])
+    np.multiply(y, inv, out=out[1])
+    np.multiply(z, inv, out=out[2])
     if any_zero:
-        nx[zero], ny[zero], nz[zero] = 0, 0, 1
-    return nx, ny, nz
+        out[0][zero], out[1][zero], out[2][zero] = 0, 0, 1
+    return out
 
 
-def _rpy_angle_axis(rpy):
-    """``(3, n)`` RPY planes -> rotation angle in ``[0, pi]`` and unit axis planes."""
+def _rpy_angle_axis(rpy, angle_out, axis_out):
+    """``(3, n)`` RPY planes -> rotation angle in ``[0, pi]`` and unit axis, written into the out rows."""
     dtype = rpy.dtype
-    (sr, sp, sy), (cr, cp, cy) = _sincos(rpy * dtype.type(0.5))
+    (sr, sp, sy), (cr, cp, cy) = _half_sincos(rpy)
     cpcy, spsy, cpsy, spcy = cp * cy, sp * sy, cp * sy, sp * cy
     w = cr * cpcy + sr * spsy
     x = sr * cpcy - cr * spsy
@@ -117,36 +121,31 @@ def _rpy_angle_axis(rpy):
     z = cr * cpsy - sr * spcy
     # (w, x, y, z) and -(w, x, y, z) are the same rotation: take w >= 0 by folding the sign into 1/s.
     sign = np.copysign(dtype.type(1), w)
-    w = np.abs(w)
+    np.abs(w, out=w)
     s = np.sqrt(x * x + y * y + z * z)
-    angle = np.arctan2(s, w)
-    angle += angle
-    axis = _unit_planes(x, y, z, s, sign)
+    np.arctan2(s, w, out=angle_out)
+    angle_out += angle_out
+    _unit_planes(x, y, z, s, sign, out=axis_out)
     at_pi = w <= 8 * np.finfo(dtype).eps
     if at_pi.any():
-        n = np.stack(axis)
-        n[:, at_pi] = canonical_pi_axis(n[:, at_pi].T).T
-        axis = (n[0], n[1], n[2])
-    return angle, axis
+        axis_out[:, at_pi] = canonical_pi_axis(axis_out[:, at_pi].T).T
 
 
-def _rotvec_angle_axis(rx, ry, rz):
-    """Rotation-vector planes -> angle in ``[0, pi]`` (wrapped, same rotation) and unit axis planes."""
+def _rotvec_angle_axis(rv, angle_out, axis_out):
+    """``(3, n)`` rotation-vector planes -> angle in ``[0, pi]`` (wrapped, same rotation) and unit axis."""
+    rx, ry, rz = rv
     theta = np.sqrt(rx * rx + ry * ry + rz * rz)
-    nx, ny, nz = _unit_planes(rx, ry, rz, theta)
+    _unit_planes(rx, ry, rz, theta, out=axis_out)
     pi = theta.dtype.type(np.pi)
     if (theta > pi).any():
         theta = np.mod(theta, 2 * pi)
         wrap = theta > pi
         theta = np.where(wrap, 2 * pi - theta, theta)
-        sign = np.where(wrap, -1, 1).astype(theta.dtype)
-        nx, ny, nz = nx * sign, ny * sign, nz * sign
+        axis_out[:, wrap] *= -1
+    angle_out[:] = theta
     at_pi = theta == pi
     if at_pi.any():
-        n = np.stack([nx, ny, nz])
-        n[:, at_pi] = canonical_pi_axis(n[:, at_pi].T).T
-        nx, ny, nz = n[0], n[1], n[2]
-    return theta, (nx, ny, nz)
+        axis_out[:, at_pi] = canonical_pi_axis(axis_out[:, at_pi].T).T
 
 
 def _to_dsd_kernel(layout: ActionLayout):
@@ -155,22 +154,16 @@ def _to_dsd_kernel(layout: ActionLayout):
         r = d = 0
         for spec in layout.specs:
             px, py, pz = a[r], a[r + 1], a[r + 2]
-            s_pos = np.sqrt(px * px + py * py + pz * pz)
-            out[d] = s_pos
-            col = d + 1
-            if spec.rotation == "rpy":
-                s_ori, n_ori = _rpy_angle_axis(a[r + 3:r + 6])
-            elif spec.rotation == "rotvec":
-                s_ori, n_ori = _rotvec_angle_axis(a[r + 3], a[r + 4], a[r + 5])
-            if spec.has_rotation:
-                out[col] = s_ori
-                col += 1
+            s_pos = np.sqrt(px * px + py * py + pz * pz, out=out[d])
+            col = d + 1 + spec.has_rotation
             if spec.gripper:
                 out[col] = a[r + spec.raw_dim - 1]
                 col += 1
-            out[col:col + 3] = _unit_planes(px, py, pz, s_pos)
-            if spec.has_rotation:
-                out[col + 3:col + 6] = n_ori
+            _unit_planes(px, py, pz, s_pos, out=out[col:col + 3])
+            if spec.rotation == "rpy":
+                _rpy_angle_axis(a[r + 3:r + 6], out[d + 1], out[col + 3:col + 6])
+            elif spec.rotation == "rotvec":
+                _rotvec_angle_axis(a[r + 3:r + 6], out[d + 1], out[col + 3:col + 6])
             r += spec.raw_dim
             d += spec.dsd_dim
         return out
@@ -218,15 +211,13 @@ def _to_raw_kernel(layout: ActionLayout, min_norm: float):
         for spec in layout.specs:
             n = c + 1 + spec.has_rotation + int(spec.gripper)
             k = dsd[c] * _inverse_norm(dsd[n], dsd[n + 1], dsd[n + 2], "n_pos", min_norm, offset)
-            out[r], out[r + 1], out[r + 2] = dsd[n] * k, dsd[n + 1] * k, dsd[n + 2] * k
+            np.multiply(dsd[n:n + 3], k, out=out[r:r + 3])
             if spec.has_rotation:
                 inv = _inverse_norm(dsd[n + 3], dsd[n + 4], dsd[n + 5], "n_ori", min_norm, offset)
                 if spec.rotation == "rotvec":
-                    k = dsd[c + 1] * inv
-                    out[r + 3], out[r + 4], out[r + 5] = dsd[n + 3] * k, dsd[n + 4] * k, dsd[n + 5] * k
+                    np.multiply(dsd[n + 3:n + 6], dsd[c + 1] * inv, out=out[r + 3:r + 6])
                 else:
-                    out[r + 3], out[r + 4], out[r + 5] = _angle_axis_rpy(
-                        dsd[c + 1], dsd[n + 3] * inv, dsd[n + 4] * inv, dsd[n + 5] * inv)
+                    _angle_axis_rpy(dsd[c + 1], dsd[n + 3:n + 6], inv, out[r + 3:r + 6])
             if spec.gripper:
                 out[r + spec.raw_dim - 1] = dsd[c + 1 + spec.has_rotation]
             r += spec.raw_dim
@@ -236,18 +227,20 @@ def _to_raw_kernel(layout: ActionLayout, min_norm: float):
     return kernel
 
 
-def _angle_axis_rpy(angle, nx, ny, nz):
-    """Angle and unit-axis planes -> roll, pitch, yaw planes (yaw = 0 at gimbal lock).
+def _angle_axis_rpy(angle, axis, inv_norm, out):
+    """Angle and axis planes (axis scaled by ``inv_norm`` to unit) -> roll, pitch, yaw rows of ``out``.
 
     Through the quaternion's matrix entries; yaw from the first column, then
     ``Rz(yaw)^T R = Ry(pitch) Rx(roll)`` read off entries of magnitude ~1, so roll
     and pitch stay accurate arbitrarily close to gimbal lock (as
-    :func:`~dsd_bench.actions.rotations.matrix_to_rpy`).
+    :func:`~dsd_bench.actions.rotations.matrix_to_rpy`); yaw = 0 at gimbal lock.
     """
     dtype = angle.dtype
-    s, w = _sincos(angle * dtype.type(0.5))
-    x, y, z = nx * s, ny * s, nz * s
-    x2, y2, z2 = x + x, y + y, z + z
+    s, w = _half_sincos(angle)
+    s *= inv_norm
+    x, y, z = axis * s
+    s += s
+    x2, y2, z2 = axis * s
     xx, yy, zz = x * x2, y * y2, z * z2
     xy, xz, yz = x * y2, x * z2, y * z2
     wx, wy, wz = w * x2, w * y2, w * z2
@@ -263,16 +256,16 @@ def _angle_axis_rpy(angle, nx, ny, nz):
     if lock.any():
         safe = np.where(lock, 1, h)
         cy, sy = np.where(lock, 1, r00 / safe), np.where(lock, 0, r10 / safe)
-        yaw = np.where(lock, 0, np.arctan2(r10, r00))
+        out[2] = np.where(lock, 0, np.arctan2(r10, r00))
         m00 = np.where(lock, r00, h)
     else:
         inv = 1 / h
         cy, sy = r00 * inv, r10 * inv
-        yaw = np.arctan2(r10, r00)
+        np.arctan2(r10, r00, out=out[2])
         m00 = h
-    pitch = np.arctan2(-r20, m00)
-    roll = np.arctan2(sy * r02 - cy * r12, cy * r11 - sy * r01)
-    return roll, pitch, yaw
+    np.negative(r20, out=r20)
+    np.arctan2(r20, m00, out=out[1])
+    np.arctan2(sy * r02 - cy * r12, cy * r11 - sy * r01, out=out[0])
 
 
 def dsd_to_raw(dsd, layout: ActionLayout | None = None, *, min_norm: float = MIN_DIRECTION_NORM) -> np.ndarray:

@@ -1,0 +1,96 @@
+"""Reference VLA policy throughput on the CPU, ``small`` config, per codec: training samples/s, inference chunks/s.
+
+Run: ``python benchmarks/bench_policy.py [--steps 60] [--chunks 200] [--codecs BIN DSD-BIN BEAST DSD-BEAST]``
+
+Data: synthetic LightTrack-sized samples (64x64 uint8 images, 7-D state, the
+instruction, speed-varied 20-step chunks); the throughput does not depend on the
+pixel values. Training runs :func:`dsd_bench.baselines.train.train` (its own loop:
+batching, forward, weighted loss, backward, AdamW, one final validation and save)
+and divides ``steps * batch_size`` by its ``train_seconds``. Inference loads the
+checkpoint with ``load_checkpoint_policy`` and times ``act`` (one observation ->
+tokens -> decoded raw chunk) against the bare network forward measured in the same
+run (``decode share`` = the part of ``act`` spent outside the network). Ratios are
+against BIN, measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+INSTR = "trace the triangle with the light and return to the start"
+
+
+def synthetic_samples(n_eps: int = 50, seed: int = 0):
+    from dsd_bench.baselines.train import samples_from_episodes
+
+    rng = np.random.default_rng(seed)
+    eps = []
+    for e in range(n_eps):
+        steps = int(rng.integers(50, 160))
+        speed = 0.005 + 0.01 * (e % 5) / 4
+        a = np.zeros((steps, 7))
+        ang = np.cumsum(rng.normal(0, 0.05, steps))
+        a[:, 1], a[:, 2] = speed * np.cos(ang), speed * np.sin(ang)
+        a[:, 3:6] = rng.normal(0, 2e-3, (steps, 3))
+        a[:, 6] = -1.0
+        st = np.zeros((steps + 1, 7), np.float32)
+        st[:, :3] = np.concatenate([np.zeros((1, 3)), np.cumsum(a[:, :3], 0)])
+        img = rng.integers(0, 255, (steps + 1, 64, 64, 3), dtype=np.uint8)
+        eps.append((a, st, INSTR, img))
+    return samples_from_episodes(eps, 20, need_images=True)
+
+
+def main(argv=None) -> None:
+    import torch
+
+    from dsd_bench.baselines import load_checkpoint_policy
+    from dsd_bench.baselines.train import TrainConfig, train
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=60, help="training steps timed per codec (default 60)")
+    parser.add_argument("--chunks", type=int, default=200, help="inference calls timed per codec (default 200)")
+    parser.add_argument("--codecs", nargs="+", default=["BIN", "DSD-BIN", "BEAST", "DSD-BEAST"])
+    args = parser.parse_args(argv)
+    samples = synthetic_samples()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for codec in args.codecs:
+            cfg = TrainConfig.preset("small", codec=codec, steps=args.steps, warmup_steps=5, val_every=10 ** 6,
+                                     save_every=10 ** 6, val_samples=32)
+            out = Path(tmp) / codec
+            state = train(cfg, out, demos=(samples, None), progress=False, log=lambda *a: None)
+            train_sps = args.steps * cfg.batch_size / state["train_seconds"]
+            policy = load_checkpoint_policy(out)
+            obs = {"image": samples.images[0], "state": samples.states[0], "instruction": INSTR}
+            for _ in range(5):
+                policy.act(obs)
+            t0 = time.perf_counter()
+            for _ in range(args.chunks):
+                policy.act(obs)
+            act_s = (time.perf_counter() - t0) / args.chunks
+            inp = policy.model.prepare({"image": obs["image"][None], "state": obs["state"][None],
+                                        "words": policy.vocab.encode([INSTR], policy.model.cfg.max_words)})
+            with torch.inference_mode():
+                t0 = time.perf_counter()
+                for _ in range(args.chunks):
+                    policy.model(inp)
+                net_s = (time.perf_counter() - t0) / args.chunks
+            rows.append((codec, policy.codec.tokens_per_chunk, train_sps, 1 / act_s, 1 - net_s / act_s,
+                         state["train_seconds"] / args.steps * 1200))
+    base_train, base_inf = rows[0][2], rows[0][3]
+    print(f"small config ({TrainConfig.preset('small').threads} torch thread, batch "
+          f"{TrainConfig.preset('small').batch_size}), {len(samples)} synthetic samples, torch {torch.__version__}")
+    print(f"{'codec':10s} {'tokens':>6s} {'train samples/s':>16s} {'vs ' + rows[0][0]:>8s} {'chunks/s':>9s} "
+          f"{'vs ' + rows[0][0]:>8s} {'decode share':>12s} {'1200 steps':>10s}")
+    for codec, L, tr, inf, dec, full in rows:
+        print(f"{codec:10s} {L:6d} {tr:16.0f} {tr / base_train:7.2f}x {inf:9.1f} {inf / base_inf:7.2f}x "
+              f"{100 * dec:11.0f}% {full:9.0f}s")
+
+
+if __name__ == "__main__":
+    main()

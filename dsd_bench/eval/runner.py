@@ -3,9 +3,11 @@
 Episode ``e`` of task ``t`` uses the seed ``episode_seeds(seed, t, n)[e]`` for both
 the env reset and the policy, so the results do not depend on ``workers``: each
 worker is one sub-env of a Gymnasium vector env (``AsyncVectorEnv`` for
-``workers > 1``, autoreset disabled), and the harness resets a sub-env with the
-next pending episode's seed as soon as it finishes one. Records are flushed per
-episode; ``resume=True`` skips the episodes already in ``episodes.jsonl``.
+``workers > 1``) that holds its own policy and plays whole episodes
+(``call("play_pending")``: one round trip per episode, not per step, so the
+workers run in parallel even for envs that step in a fraction of a millisecond).
+Records are written and flushed per episode in the main process; ``resume=True``
+skips the episodes already in ``episodes.jsonl``.
 
 >>> import tempfile
 >>> from dsd_bench.eval.runner import run
@@ -21,7 +23,6 @@ import os
 import subprocess
 import time
 from collections import deque
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -45,41 +46,12 @@ def episode_seeds(seed: int, task_id: int, n: int) -> list[int]:
     return [int(s) for s in np.random.SeedSequence([seed, task_id]).generate_state(n)]
 
 
-@dataclass
-class _Slot:
-    """One sub-env's current episode."""
-
-    key: tuple | None = None
-    policy: object = None
-    queue: deque | None = None
-    steps: int = 0
-    ret: float = 0.0
-    t0: float = 0.0
-
-
 def _git_commit() -> str | None:
     try:
         return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
                               cwd=Path(__file__).resolve().parent, check=True).stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
         return None
-
-
-def _index(obs, i):
-    if isinstance(obs, dict):
-        return {k: _index(v, i) for k, v in obs.items()}
-    return obs[i]
-
-
-def _info_at(infos: dict, i: int) -> dict:
-    out = {}
-    for k, v in infos.items():
-        if k.startswith("_"):
-            continue
-        mask = infos.get("_" + k)
-        if mask is None or mask[i]:
-            out[k] = _info_at(v, i) if isinstance(v, dict) else v[i]
-    return out
 
 
 def _termination(terminated: bool, info: dict) -> tuple[bool, str]:
@@ -99,114 +71,102 @@ def _next_chunk(policy, obs, codec, dataset):
     return out[None] if out.ndim == 1 else out
 
 
-def _final_info_only(env):
-    """Pass ``info`` on only at an episode's end: the harness reads nothing else, and per-step infos
-    would cross the worker pipes and be merged by the vector env on every step."""
+def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None) -> dict:
+    """Run one episode of ``env`` with ``policy`` (reset with ``task.seed``); return what a record needs."""
+    t0 = time.perf_counter()
+    space = env.action_space
+    policy.reset(task)
+    obs, info = env.reset(seed=task.seed)
+    steps, ret, queue = 0, 0.0, deque()
+    terminated = truncated = False
+    while not (terminated or truncated):
+        if not queue:
+            queue.extend(_next_chunk(policy, obs, codec, dataset))
+        obs, reward, terminated, truncated, info = env.step(np.clip(queue.popleft(), space.low, space.high))
+        steps += 1
+        ret += float(reward)
+    return {"steps": steps, "return": ret, "terminated": bool(terminated), "info": info,
+            "wall_time_s": round(time.perf_counter() - t0, 4)}
+
+
+def _make_vector_env(suite, task_id: int, workers: int, env_overrides: dict, policy_spec, codec, dataset):
     import gymnasium as gym
-
-    class FinalInfoOnly(gym.Wrapper):
-        def step(self, action):
-            obs, reward, terminated, truncated, info = self.env.step(action)
-            return obs, reward, terminated, truncated, info if terminated or truncated else {}
-
-    return FinalInfoOnly(env)
-
-
-def _make_vector_env(suite, task_id: int, workers: int, env_overrides: dict):
-    import gymnasium as gym
-    from gymnasium.vector import AutoresetMode
 
     threads = str(max(1, (os.cpu_count() or 1) // workers))
 
+    class EpisodeWorkerEnv(gym.Wrapper):
+        """Lives in one vector-env worker and plays whole episodes there with its own policy.
+
+        The harness sets ``pending`` (a ``TaskInfo`` or ``None``) on every sub-env with
+        ``set_attr`` and collects results with ``call("play_pending")``: one round trip
+        per episode instead of one per step, so the workers really run in parallel.
+        """
+
+        def __init__(self, env):
+            super().__init__(env)
+            self.pending = None
+            self._policy = None
+
+        def play_pending(self):
+            task, self.pending = self.pending, None
+            if task is None:
+                return None
+            if self._policy is None:
+                self._policy = load_policy(policy_spec, suite, codec)
+            return play_episode(self.env, self._policy, task, codec, dataset)
+
     def make():
-        # Mesa's software rasterizer spreads each frame over every core; with several workers
-        # that oversubscribes the machine, so each worker's GL context gets its share of threads.
         if workers > 1:
+            # Mesa's software rasterizer spreads each frame over every core; with several workers
+            # that oversubscribes the machine, so each worker's GL context gets its share of threads.
+            # (BLAS thread counts stay as they are: they change float summation order, and results
+            # must not depend on the number of workers.)
             os.environ.setdefault("LP_NUM_THREADS", threads)
-        return _final_info_only(suite.make_env(task_id, **env_overrides))
+        return EpisodeWorkerEnv(suite.make_env(task_id, **env_overrides))
 
     fns = [make] * workers
     if workers == 1:
-        return gym.vector.SyncVectorEnv(fns, autoreset_mode=AutoresetMode.DISABLED)
+        return gym.vector.SyncVectorEnv(fns)
     # forkserver: a fork of a threaded parent (tqdm, numba, BLAS threads) can deadlock its children.
-    # No shared memory: gymnasium's shared-memory path for Text spaces blanks the instruction and is
-    # ~10x slower per step here than pickling the (small) observations through the pipes.
-    return gym.vector.AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.DISABLED, context="forkserver",
-                                     shared_memory=False)
+    return gym.vector.AsyncVectorEnv(fns, context="forkserver", shared_memory=False)
 
 
 def _run_task(suite, task_id, pending, policy_spec, codec, dataset, workers, env_overrides, writer, bar, meta):
-    """Run ``pending`` ``(episode, seed)`` pairs of one task on ``workers`` sub-envs."""
-    from tqdm.auto import tqdm  # noqa: F401  (bar is created by the caller)
-
+    """Run ``pending`` ``(episode, seed)`` pairs of one task, ``workers`` episodes at a time."""
     scorer = suite.make_scorer(task_id)
+    if scorer is not None:
+        _ = scorer.reference if hasattr(scorer, "reference") else None  # build cached data before forking
     workers = max(1, min(workers, len(pending)))
-    policies = [load_policy(policy_spec, suite, codec) for _ in range(workers)]
+    probe = load_policy(policy_spec, suite, codec)
     # a policy may need other observations than the suite's default (e.g. 64x64 images)
-    env_overrides = {**getattr(policies[0], "env_overrides", {}), **env_overrides}
-    envs = _make_vector_env(suite, task_id, workers, env_overrides)
+    env_overrides = {**getattr(probe, "env_overrides", {}), **env_overrides}
+    envs = _make_vector_env(suite, task_id, workers, env_overrides, policy_spec, codec, dataset)
     space = envs.single_action_space
-    todo = deque(pending)
-    slots = [_Slot(policy=p) for p in policies]
-    done_records = []
     low = tuple(np.asarray(space.low, float).tolist())
     high = tuple(np.asarray(space.high, float).tolist())
-
-    def start(indices, obs_holder):
-        seeds = [None] * workers
-        mask = np.zeros(workers, bool)
-        for i in indices:
-            slot = slots[i]
-            if todo:
-                episode, seed = todo.popleft()
-                slot.key, slot.steps, slot.ret, slot.t0 = (task_id, episode, seed), 0, 0.0, time.perf_counter()
-                slot.policy.reset(TaskInfo(suite.name, task_id, suite.tasks[task_id], seed, space.shape[0], low, high))
-                slot.queue = deque()
-                seeds[i] = seed
-            else:
-                slot.key = None
-                seeds[i] = 0
-            mask[i] = True
-        obs, _ = envs.reset(seed=seeds, options={"reset_mask": mask})
-        for i in indices:
-            obs_holder[i] = _index(obs, i)
-
-    current = [None] * workers
+    todo = deque(pending)
+    done_records = []
     try:
-        start(range(workers), current)
-        while any(s.key is not None for s in slots):
-            actions = np.zeros((workers,) + space.shape, space.dtype)
-            for i, slot in enumerate(slots):
-                if slot.key is None:
+        while todo:
+            batch = [todo.popleft() if todo else None for _ in range(workers)]
+            tasks = [None if b is None else
+                     TaskInfo(suite.name, task_id, suite.tasks[task_id], b[1], space.shape[0], low, high)
+                     for b in batch]
+            envs.set_attr("pending", tasks)
+            results = envs.call("play_pending")
+            for b, res in zip(batch, results):
+                if b is None:
                     continue
-                if not slot.queue:
-                    slot.queue.extend(_next_chunk(slot.policy, current[i], codec, dataset))
-                actions[i] = np.clip(slot.queue.popleft(), space.low, space.high)
-            obs, rewards, terms, truncs, infos = envs.step(actions)
-            finished = []
-            for i, slot in enumerate(slots):
-                current[i] = _index(obs, i)
-                if slot.key is None:
-                    if terms[i] or truncs[i]:
-                        finished.append(i)
-                    continue
-                slot.steps += 1
-                slot.ret += float(rewards[i])
-                if terms[i] or truncs[i]:
-                    info = _info_at(infos, i)
-                    success, why = _termination(bool(terms[i]), info)
-                    extra = scorer(info) if scorer is not None else {}
-                    rec = make_record(suite=suite.name, task=suite.tasks[task_id], task_id=task_id,
-                                      episode=slot.key[1], seed=slot.key[2], success=success, steps=slot.steps,
-                                      termination=why, policy=meta["policy"], codec=meta["codec"],
-                                      wall_time_s=round(time.perf_counter() - slot.t0, 4),
-                                      **{"return": slot.ret}, **extra)
-                    writer.write(rec)
-                    done_records.append(rec)
-                    bar.update(1)
-                    finished.append(i)
-            if finished:
-                start(finished, current)
+                info = res["info"]
+                success, why = _termination(res["terminated"], info)
+                extra = scorer(info) if scorer is not None else {}
+                rec = make_record(suite=suite.name, task=suite.tasks[task_id], task_id=task_id, episode=b[0],
+                                  seed=b[1], success=success, steps=res["steps"], termination=why,
+                                  policy=meta["policy"], codec=meta["codec"], wall_time_s=res["wall_time_s"],
+                                  **{"return": res["return"]}, **extra)
+                writer.write(rec)
+                done_records.append(rec)
+                bar.update(1)
     finally:
         envs.close()
     return done_records

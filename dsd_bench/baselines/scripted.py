@@ -74,6 +74,7 @@ def evaluate_lighttrack(policy, episodes: int = 10, seed: int = 1000, *, demos=N
 
     import dsd_bench  # noqa: F401
     from dsd_bench.eval.policies import TaskInfo
+    from dsd_bench.eval.runner import play_episode
     from dsd_bench.metrics.path import demo_distance, path_distance, reference_path, score
 
     if demos is None:
@@ -83,19 +84,12 @@ def evaluate_lighttrack(policy, episodes: int = 10, seed: int = 1000, *, demos=N
     pixels = [d.marker_pixel for d in demos]
     reference, d_demo = reference_path(pixels), demo_distance(pixels)
     env = gym.make("DSD/LightTrack-v0", obs_mode="state", shape=shape, max_steps=max_steps)
+    low, high = tuple(env.action_space.low), tuple(env.action_space.high)
     dtws, successes = [], []
     try:
         for i in range(episodes):
-            obs, info = env.reset(seed=seed + i)
-            policy.reset(TaskInfo("lighttrack", 0, obs["instruction"], seed=seed + i,
-                                  action_low=tuple(env.action_space.low), action_high=tuple(env.action_space.high)))
-            done = False
-            while not done:
-                for a in np.atleast_2d(policy.act(obs)):
-                    obs, _, terminated, truncated, info = env.step(a)
-                    done = terminated or truncated
-                    if done:
-                        break
+            task = TaskInfo("lighttrack", 0, env.unwrapped.instruction, seed=seed + i, action_low=low, action_high=high)
+            info = play_episode(env, policy, task)["info"]
             dtws.append(path_distance(info["marker_path_pixels"], reference))
             successes.append(bool(info["is_success"]))
     finally:

@@ -11,11 +11,15 @@ True
 
 from __future__ import annotations
 
-__all__ = ["register_envs", "ENV_IDS"]
+__all__ = ["register_envs", "ENV_IDS", "suites"]
 
 #: Every env id this package registers, with its entry point.
 ENV_IDS: dict[str, str] = {
     "DSD/LightTrack-v0": "dsd_bench.envs.light_track:LightTrackEnv",
+    "DSD/LIBERO-Spatial-v0": "dsd_bench.envs.libero_style:LiberoSpatialEnv",
+    "DSD/LIBERO-Object-v0": "dsd_bench.envs.libero_style:LiberoObjectEnv",
+    "DSD/LIBERO-Goal-v0": "dsd_bench.envs.libero_style:LiberoGoalEnv",
+    "DSD/LIBERO-Long-v0": "dsd_bench.envs.libero_style:LiberoLongEnv",
 }
 
 
@@ -26,3 +30,10 @@ def register_envs() -> None:
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry_point)
+
+
+def suites() -> dict[str, tuple[str, ...]]:
+    """The LIBERO-style suites: name -> task instructions (see :func:`dsd_bench.envs.libero_style.suites`)."""
+    from dsd_bench.envs.libero_style import suites as _suites
+
+    return _suites()

@@ -15,7 +15,9 @@ Names in the compiled model (with ``prefix=""``):
   gripper points along the site's -z axis.
 
 Bodies carry ``gravcomp="1"`` (the joint servos never fight gravity) and arm geoms
-do not collide unless ``arm_collisions=True`` (the fingers then collide too).
+do not collide unless ``arm_collisions=True``: then links and fingers (pads with
+``condim=4``, friction 1.5) collide with the floor and with geoms whose ``conaffinity``
+has bit 2 set (``conaffinity="3"``), never with each other.
 
 >>> import mujoco
 >>> from dsd_bench.envs.core.arm import scene_xml, HOME_QPOS
@@ -76,15 +78,18 @@ def _tcp_site_quat() -> str:
 
 
 def arm_xml(prefix: str = "", base_pos: str = "0 0 0", *, arm_collisions: bool = False,
-            marker: bool = False, _tcp_quat: str | None = None) -> tuple[str, str]:
+            marker: bool = False, wrist_camera: bool = False, _tcp_quat: str | None = None) -> tuple[str, str]:
     """The arm's ``<body>`` tree and its ``<actuator>`` entries, as two MJCF strings.
 
     ``prefix`` is prepended to every name (for several arms in one scene);
-    ``marker=True`` adds an emissive light sphere (geom ``{prefix}marker``) at the tcp.
+    ``marker=True`` adds an emissive light sphere (geom ``{prefix}marker``) at the tcp;
+    ``wrist_camera=True`` adds a camera ``{prefix}wrist`` on the hand looking along the fingers.
     """
     if _tcp_quat is None:
         _tcp_quat = _tcp_site_quat()
-    col = 'contype="1" conaffinity="1"' if arm_collisions else 'contype="0" conaffinity="0"'
+    # with collisions: contype 2 / conaffinity 1 - the arm touches the floor and any geom whose
+    # conaffinity has bit 2 set (scene objects use conaffinity="3"), never itself
+    col = 'contype="2" conaffinity="1"' if arm_collisions else 'contype="0" conaffinity="0"'
     p = prefix
     body = [f'<body name="{p}link0" pos="{base_pos}">',
             f'<geom type="cylinder" size="0.08 0.05" pos="0 0 0.05" rgba="0.2 0.2 0.22 1" {col}/>']
@@ -94,7 +99,8 @@ def arm_xml(prefix: str = "", base_pos: str = "0 0 0", *, arm_collisions: bool =
         body.append(f'<body name="{p}link{i}" pos="{pos}" quat="{quat}" gravcomp="1">')
         body.append(f'<joint name="{p}joint{i}" axis="0 0 1" range="{lo} {hi}" armature="0.1" damping="2"/>')
         body.append(f'<geom type="capsule" fromto="{fromto}" size="{radius}" mass="{mass}" rgba="{rgba}" {col}/>')
-    fcol = 'contype="1" conaffinity="1" friction="1.5 0.01 0.001"' if arm_collisions else col
+    fcol = (col + ' condim="4" friction="1.5 0.05 0.001" solref="0.01 1" solimp="0.95 0.99 0.001"'
+            if arm_collisions else col)
     body.append(f'<body name="{p}hand" pos="0 0 0.107" quat="{_HAND_QUAT}" gravcomp="1">')
     body.append(f'<geom type="box" size="0.025 0.09 0.025" pos="0 0 0.03" mass="0.6" rgba="0.92 0.92 0.94 1" {col}/>')
     for side, sign in (("left", 1), ("right", -1)):
@@ -104,6 +110,8 @@ def arm_xml(prefix: str = "", base_pos: str = "0 0 0", *, arm_collisions: bool =
         body.append(f'<geom type="box" size="0.01 0.008 0.027" pos="0 {sign * 0.008} 0.027" mass="0.05" '
                     f'rgba="0.25 0.25 0.28 1" {fcol}/>')
         body.append("</body>")
+    if wrist_camera:
+        body.append(f'<camera name="{p}wrist" pos="0.0 0.06 -0.01" xyaxes="1 0 0 0 -0.94 -0.34" fovy="70"/>')
     body.append(f'<site name="{p}tcp" pos="0 0 {_TCP_OFFSET}" quat="{_tcp_quat}" size="0.005" rgba="1 0 0 0"/>')
     if marker:
         body.append(f'<geom name="{p}marker" type="sphere" size="0.012" pos="0 0 {_TCP_OFFSET}" '
@@ -118,18 +126,22 @@ def arm_xml(prefix: str = "", base_pos: str = "0 0 0", *, arm_collisions: bool =
 
 def scene_xml(worldbody: str = "", *, offscreen: tuple[int, int] = (640, 480), timestep: float = 0.005,
               arm_collisions: bool = False, marker: bool = False, assets: str = "",
+              wrist_camera: bool = False, extra: str = "", option: str = "",
               _tcp_quat: str | None = None) -> str:
     """A complete MJCF scene: floor, a head light, the arm at the origin and ``worldbody``.
 
     ``worldbody`` holds the suite's own bodies, cameras and lights (MJCF text);
     ``offscreen`` is the largest (width, height) any renderer of this model will use;
-    ``assets`` is extra ``<asset>`` content (textures, materials).
+    ``assets`` is extra ``<asset>`` content (textures, materials); ``extra`` is MJCF
+    appended after ``<actuator>`` (e.g. ``<contact>`` exclusions); ``wrist_camera``: see
+    :func:`arm_xml`; ``option`` holds extra ``<option>`` attributes (e.g. ``'cone="elliptic"'``).
     """
-    body, act = arm_xml(arm_collisions=arm_collisions, marker=marker, _tcp_quat=_tcp_quat)
+    body, act = arm_xml(arm_collisions=arm_collisions, marker=marker, wrist_camera=wrist_camera,
+                        _tcp_quat=_tcp_quat)
     w, h = offscreen
     return f"""<mujoco model="dsd_bench_arm">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timestep}" integrator="implicitfast"/>
+  <option timestep="{timestep}" integrator="implicitfast" {option}/>
   <visual>
     <global offwidth="{w}" offheight="{h}"/>
     <quality shadowsize="0" offsamples="0"/>
@@ -148,4 +160,5 @@ def scene_xml(worldbody: str = "", *, offscreen: tuple[int, int] = (640, 480), t
   <actuator>
     {act}
   </actuator>
+  {extra}
 </mujoco>"""

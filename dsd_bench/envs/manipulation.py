@@ -1,0 +1,398 @@
+"""Shared tabletop manipulation core: primitive objects, articulated fixtures, scene MJCF, predicates.
+
+A scene is the core arm (:mod:`dsd_bench.envs.core.arm`, fingers colliding) on a
+table whose top is the plane ``z = 0`` (the arm's base stands on it), plus
+
+* **objects** - free bodies made of MuJoCo primitives, each with its body origin at
+  the centre of its *bottom* face (so a resting object has ``z = 0``); see
+  :data:`OBJECT_KINDS`: ``bowl`` (thin-walled, holds small things), ``basket``
+  (a large thin-walled box), ``plate``, ``box``, ``can``, ``bottle``, ``ramekin``;
+* **fixtures** - bodies fixed to the table, at fixed poses (:data:`FIXTURES`):
+  ``cabinet`` (three drawers ``top_drawer``/``middle_drawer``/``bottom_drawer`` on
+  slide joints, opening towards the robot, a hook handle each, a flat top),
+  ``stove`` (a burner plate and a knob lever on a hinge) and ``rack`` (a railed shelf).
+
+Named **regions** are box sites ``region_<name>`` (:data:`REGIONS`): the cabinet
+top, each drawer's inside, the stove burner, the area in front of the stove, the
+rack top. Objects also act as regions (``In(a, "basket")``).
+
+Grasps hold by contact and friction only (no welds): the finger pads and every
+object use ``condim=4`` (torsional friction), sliding friction 1.5 (pads) / 1.0
+(objects) and a stiff ``solref``; the finger servos squeeze with ~7 N.
+
+Predicates (:class:`Predicates`), after LIBERO's BDDL predicates:
+
+* ``On(a, b)``: ``a`` touches ``b``, ``a``'s bottom is above ``b``'s bottom and
+  their xy distance is < 0.03 m (``b`` an object); for a region ``b``: ``a`` touches
+  the region's body and ``a``'s xy lies inside the region box;
+* ``In(a, b)``: ``a`` touches ``b`` (or the region's body) and ``a``'s centre lies
+  inside ``b``'s inner box (a region's box);
+* ``Open(d)``: the drawer is out by >= 0.08 m; ``Closed(d)``: by <= 0.01 m;
+* ``TurnOn(stove)``: the knob is turned by >= 0.5 rad.
+
+>>> import mujoco
+>>> xml = scene_xml([ObjectSpec("bowl", "bowl"), ObjectSpec("plate", "plate")], ("cabinet",))
+>>> model = mujoco.MjModel.from_xml_string(xml)
+>>> [model.joint(j).name for j in range(9, model.njnt)]
+['top_drawer_slide', 'middle_drawer_slide', 'bottom_drawer_slide', 'bowl_joint', 'plate_joint']
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dsd_bench.envs.core.arm import scene_xml as arm_scene_xml
+from dsd_bench.errors import UnknownNameError
+
+import mujoco  # noqa: E402,I001  (after dsd_bench.envs.core sets MUJOCO_GL)
+
+__all__ = ["OBJECT_KINDS", "FIXTURES", "REGIONS", "DRAWERS", "ObjectSpec", "scene_xml", "Predicates",
+           "OPEN_THRESHOLD", "CLOSED_THRESHOLD", "TURN_ON_THRESHOLD", "ON_XY_TOLERANCE"]
+
+ON_XY_TOLERANCE = 0.03
+OPEN_THRESHOLD = 0.08
+CLOSED_THRESHOLD = 0.01
+TURN_ON_THRESHOLD = 0.5
+
+#: Object kinds: default size (see each builder) and mass (kg). ``size`` meanings:
+#: bowl/basket ``(half width, height)``; plate ``(radius, height)``; box ``(hx, hy, height)``;
+#: can/bottle/ramekin ``(radius, height)``.
+OBJECT_KINDS: dict[str, dict] = {
+    "bowl": {"size": (0.03, 0.035), "mass": 0.12},
+    "basket": {"size": (0.085, 0.07), "mass": 0.6},
+    "plate": {"size": (0.065, 0.012), "mass": 0.2},
+    "box": {"size": (0.025, 0.02, 0.05), "mass": 0.12},
+    "can": {"size": (0.025, 0.07), "mass": 0.15},
+    "bottle": {"size": (0.02, 0.12), "mass": 0.15},
+    "ramekin": {"size": (0.028, 0.03), "mass": 0.15},
+}
+_WALL = 0.006
+_OBJ_CONTACT = 'contype="1" conaffinity="3" condim="4" friction="1.0 0.02 0.001" solref="0.01 1" solimp="0.95 0.99 0.001"'
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One free object: ``name`` (unique), ``kind`` (:data:`OBJECT_KINDS`), ``size`` (kind default if None), ``rgba``."""
+
+    name: str
+    kind: str
+    size: tuple | None = None
+    rgba: tuple = (0.6, 0.6, 0.6, 1.0)
+
+    def __post_init__(self):
+        if self.kind not in OBJECT_KINDS:
+            raise UnknownNameError(f"ObjectSpec.kind: expected one of {sorted(OBJECT_KINDS)}, received {self.kind!r}")
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise UnknownNameError(f"ObjectSpec.name: expected an identifier, received {self.name!r}")
+        if self.size is None:
+            object.__setattr__(self, "size", tuple(OBJECT_KINDS[self.kind]["size"]))
+        if len(self.size) != len(OBJECT_KINDS[self.kind]["size"]):
+            raise UnknownNameError(f"ObjectSpec.size: expected {len(OBJECT_KINDS[self.kind]['size'])} numbers "
+                                   f"for kind {self.kind!r}, received {self.size!r}")
+
+    @property
+    def height(self) -> float:
+        return float(self.size[-1])
+
+    @property
+    def half_width(self) -> float:
+        """Half of the object's extent across the gripper's closing direction (world y at yaw 0)."""
+        return float(self.size[1] if self.kind == "box" else self.size[0])
+
+    def inner_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(centre offset from the body origin, half extents) of the volume ``In(., self)`` accepts."""
+        if self.kind in ("bowl", "basket"):
+            hw, h = self.size
+            return np.array([0, 0, h / 2 + 0.01]), np.array([hw - _WALL, hw - _WALL, h / 2 + 0.01])
+        hx = self.size[0]
+        return np.array([0, 0, self.height]), np.array([hx, hx, self.height])
+
+
+def _walled(name, hw, h, rgba, mass):
+    """A box of thin walls: a floor and four walls (bowls, the basket)."""
+    c = " ".join(map(str, rgba))
+    m = mass / 5
+    t = _WALL
+    g = [f'<geom type="box" size="{hw} {hw} {t / 2}" pos="0 0 {t / 2}" mass="{m}" rgba="{c}" {_OBJ_CONTACT}/>']
+    for sx, sy, ex, ey in ((1, 0, t / 2, hw), (-1, 0, t / 2, hw), (0, 1, hw, t / 2), (0, -1, hw, t / 2)):
+        g.append(f'<geom type="box" size="{ex} {ey} {(h - t) / 2}" pos="{sx * (hw - t / 2)} {sy * (hw - t / 2)} {(h + t) / 2}" '
+                 f'mass="{m}" rgba="{c}" {_OBJ_CONTACT}/>')
+    return g
+
+
+def _object_xml(o: ObjectSpec, index: int = 0) -> str:
+    c = " ".join(map(str, o.rgba))
+    mass = OBJECT_KINDS[o.kind]["mass"]
+    s = o.size
+    if o.kind in ("bowl", "basket"):
+        geoms = _walled(o.name, s[0], s[1], o.rgba, mass)
+    elif o.kind == "box":
+        geoms = [f'<geom type="box" size="{s[0]} {s[1]} {s[2] / 2}" pos="0 0 {s[2] / 2}" mass="{mass}" rgba="{c}" {_OBJ_CONTACT}/>']
+    elif o.kind in ("bottle", "can"):
+        # box colliders (exact box-box contacts: a cylinder between flat pads gets one jumping contact
+        # point and squirts out), cylinders for the eye
+        r, h = s
+        vis = 'contype="0" conaffinity="0" mass="0"'
+        if o.kind == "can":
+            geoms = [f'<geom type="box" size="{r * 0.94} {r * 0.94} {h / 2}" pos="0 0 {h / 2}" mass="{mass}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
+                     f'<geom type="cylinder" size="{r} {h / 2}" pos="0 0 {h / 2}" rgba="{c}" {vis}/>']
+        else:
+            geoms = [f'<geom type="box" size="{r * 0.94} {r * 0.94} {h * 0.35}" pos="0 0 {h * 0.35}" mass="{mass * 0.8}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
+                     f'<geom type="box" size="{r * 0.5} {r * 0.5} {h * 0.15}" pos="0 0 {h * 0.85}" mass="{mass * 0.2}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
+                     f'<geom type="cylinder" size="{r} {h * 0.35}" pos="0 0 {h * 0.35}" rgba="{c}" {vis}/>',
+                     f'<geom type="cylinder" size="{r * 0.55} {h * 0.15}" pos="0 0 {h * 0.85}" rgba="{c}" {vis}/>']
+    else:  # plate, ramekin: cylinders
+        geoms = [f'<geom type="cylinder" size="{s[0]} {s[1] / 2}" pos="0 0 {s[1] / 2}" mass="{mass}" rgba="{c}" {_OBJ_CONTACT}/>']
+    return (f'<body name="{o.name}" pos="{-1 - 0.3 * index} 0 0">'
+            f'<freejoint name="{o.name}_joint"/>' + "".join(geoms) + "</body>")
+
+
+# -- fixtures (fixed poses; x forward from the robot base, y left) ---------------------------------
+CABINET_POS = np.array([0.70, 0.30])
+STOVE_POS = np.array([0.60, -0.28])
+RACK_POS = np.array([0.72, -0.02])
+_CAB = {"hx": 0.10, "hy": 0.12, "drawer_h": 0.08, "base": 0.01, "travel": 0.16}
+DRAWERS = ("top_drawer", "middle_drawer", "bottom_drawer")
+HANDLE_OFFSET = 0.065  # handle bar in front of the drawer face (m)
+HANDLE_Z = _CAB["drawer_h"] / 2 - 0.012  # handle height above the drawer floor body
+_WOOD = "0.55 0.38 0.22 1"
+_FIX_CONTACT = 'contype="1" conaffinity="3" condim="4" friction="1.0 0.02 0.001" solref="0.01 1"'
+
+
+def drawer_z(name: str) -> float:
+    """Height (m) of a drawer's floor."""
+    i = 2 - DRAWERS.index(name)  # bottom drawer = 0
+    return _CAB["base"] + i * _CAB["drawer_h"] + 0.008
+
+
+def cabinet_height() -> float:
+    return _CAB["base"] + 3 * _CAB["drawer_h"] + 0.01
+
+
+def drawer_front_x() -> float:
+    """x of a closed drawer's front face (towards the robot)."""
+    return float(CABINET_POS[0] - _CAB["hx"])
+
+
+def _cabinet_xml() -> tuple[str, list[str]]:
+    cx, cy = CABINET_POS
+    hx, hy, dh, base = _CAB["hx"], _CAB["hy"], _CAB["drawer_h"], _CAB["base"]
+    top = cabinet_height()
+    t = 0.008
+    g = [f'<body name="cabinet" pos="{cx} {cy} 0">',
+         f'<geom type="box" size="{hx} {hy} {base / 2}" pos="0 0 {base / 2}" rgba="{_WOOD}" {_FIX_CONTACT}/>',
+         f'<geom type="box" size="{hx} {hy} {t / 2}" pos="0 0 {top - t / 2}" rgba="{_WOOD}" {_FIX_CONTACT}/>',
+         f'<geom type="box" size="{t / 2} {hy} {top / 2}" pos="{hx - t / 2} 0 {top / 2}" rgba="{_WOOD}" {_FIX_CONTACT}/>']
+    for s in (1, -1):
+        g.append(f'<geom type="box" size="{hx} {t / 2} {top / 2}" pos="0 {s * (hy - t / 2)} {top / 2}" rgba="{_WOOD}" {_FIX_CONTACT}/>')
+    g.append(f'<site name="region_cabinet_top" type="box" size="{hx - 0.02} {hy - 0.02} 0.005" pos="0 0 {top}" rgba="0 0 0 0"/>')
+    excludes = []
+    dhx, dhy = hx - 0.012, hy - 0.012
+    for name in DRAWERS:
+        z0 = drawer_z(name)
+        wall = dh - 0.03
+        g.append(f'<body name="{name}" pos="0 0 {z0}">')
+        g.append(f'<joint name="{name}_slide" type="slide" axis="-1 0 0" range="0 {_CAB["travel"]}" damping="8" '
+                 f'frictionloss="0.5" armature="0.2"/>')
+        g.append(f'<geom type="box" size="{dhx} {dhy} 0.004" pos="0 0 0" mass="0.5" rgba="{_WOOD}" {_FIX_CONTACT}/>')
+        g.append(f'<geom name="{name}_front" type="box" size="0.006 {hy} {dh / 2 - 0.004}" pos="{-hx + 0.006} 0 {dh / 2 - 0.012}" '
+                 f'mass="0.2" rgba="0.62 0.44 0.27 1" {_FIX_CONTACT}/>')
+        g.append(f'<geom type="box" size="0.004 {dhy} {wall / 2}" pos="{dhx} 0 {wall / 2}" mass="0.1" rgba="{_WOOD}" {_FIX_CONTACT}/>')
+        for s in (1, -1):
+            g.append(f'<geom type="box" size="{dhx} 0.004 {wall / 2}" pos="0 {s * dhy} {wall / 2}" mass="0.1" rgba="{_WOOD}" {_FIX_CONTACT}/>')
+        # hook handle: a bar along y, 5 cm in front of the face, on two posts
+        hz = HANDLE_Z
+        g.append(f'<geom name="{name}_handle" type="capsule" fromto="{-hx - HANDLE_OFFSET} -0.05 {hz} {-hx - HANDLE_OFFSET} 0.05 {hz}" size="0.006" '
+                 f'mass="0.05" rgba="0.8 0.8 0.82 1" {_FIX_CONTACT}/>')
+        for s in (1, -1):
+            g.append(f'<geom type="box" size="{HANDLE_OFFSET / 2} 0.005 0.005" pos="{-hx - HANDLE_OFFSET / 2} {s * 0.05} {hz}" mass="0.02" '
+                     f'rgba="0.8 0.8 0.82 1" {_FIX_CONTACT}/>')
+        g.append(f'<site name="region_{name}" type="box" size="{dhx - 0.01} {dhy - 0.01} {wall / 2 + 0.01}" '
+                 f'pos="0 0 {wall / 2 + 0.004}" rgba="0 0 0 0"/>')
+        g.append("</body>")
+        excludes.append(f'<exclude body1="cabinet" body2="{name}"/>')
+    for a, b in ((0, 1), (1, 2), (0, 2)):
+        excludes.append(f'<exclude body1="{DRAWERS[a]}" body2="{DRAWERS[b]}"/>')
+    g.append("</body>")
+    return "\n".join(g), excludes
+
+
+STOVE_H = 0.03
+KNOB_LEVER = 0.06
+
+
+def knob_pos() -> np.ndarray:
+    """World position of the knob hinge (its lever points along +y at angle 0)."""
+    return np.array([STOVE_POS[0] - 0.115, STOVE_POS[1] - 0.04, STOVE_H])
+
+
+def _stove_xml() -> tuple[str, list[str]]:
+    sx, sy = STOVE_POS
+    k = knob_pos()
+    g = [f'<body name="stove" pos="{sx} {sy} 0">',
+         f'<geom type="box" size="0.09 0.09 {STOVE_H / 2}" pos="0 0 {STOVE_H / 2}" rgba="0.15 0.15 0.16 1" {_FIX_CONTACT}/>',
+         f'<geom type="cylinder" size="0.055 0.002" pos="0 0 {STOVE_H}" rgba="0.35 0.1 0.08 1" contype="0" conaffinity="0"/>',
+         f'<site name="region_stove_burner" type="box" size="0.06 0.06 0.01" pos="0 0 {STOVE_H}" rgba="0 0 0 0"/>',
+         '<site name="region_stove_front" type="box" size="0.05 0.07 0.02" pos="-0.22 0.0 0.01" rgba="0 0 0 0"/>',
+         "</body>",
+         f'<body name="stove_knob" pos="{k[0]} {k[1]} {k[2]}">',
+         '<joint name="stove_knob_hinge" type="hinge" axis="0 0 -1" range="0 1.3" damping="0.3" frictionloss="0.05"/>',
+         '<geom type="cylinder" size="0.012 0.02" pos="0 0 0.02" mass="0.05" rgba="0.8 0.8 0.8 1" '
+         f'{_FIX_CONTACT}/>',
+         f'<geom type="box" size="0.006 {KNOB_LEVER / 2} 0.02" pos="0 {KNOB_LEVER / 2} 0.025" mass="0.02" rgba="0.85 0.2 0.1 1" '
+         f'{_FIX_CONTACT}/>',
+         "</body>"]
+    return "\n".join(g), ['<exclude body1="stove" body2="stove_knob"/>']
+
+
+RACK_H = 0.06
+
+
+def _rack_xml() -> tuple[str, list[str]]:
+    rx, ry = RACK_POS
+    c = "0.45 0.45 0.5 1"
+    g = [f'<body name="rack" pos="{rx} {ry} 0">',
+         f'<geom type="box" size="0.06 0.09 {RACK_H / 2}" pos="0 0 {RACK_H / 2}" rgba="{c}" {_FIX_CONTACT}/>',
+         f'<geom type="capsule" fromto="0.06 -0.09 {RACK_H + 0.02} 0.06 0.09 {RACK_H + 0.02}" size="0.005" rgba="{c}" {_FIX_CONTACT}/>',
+         f'<site name="region_rack" type="box" size="0.05 0.08 0.01" pos="0 0 {RACK_H}" rgba="0 0 0 0"/>',
+         "</body>"]
+    return "\n".join(g), []
+
+
+#: Fixture name -> MJCF builder.
+FIXTURES = {"cabinet": _cabinet_xml, "stove": _stove_xml, "rack": _rack_xml}
+#: Region name -> the fixture that holds it.
+REGIONS = {"cabinet_top": "cabinet", "top_drawer": "cabinet", "middle_drawer": "cabinet",
+           "bottom_drawer": "cabinet", "stove_burner": "stove", "stove_front": "stove", "rack": "rack"}
+_REGION_BODY = {"cabinet_top": "cabinet", "top_drawer": "top_drawer", "middle_drawer": "middle_drawer",
+                "bottom_drawer": "bottom_drawer", "stove_burner": "stove", "stove_front": None, "rack": "rack"}
+
+_SCENE = """
+<light name="key" pos="1.0 -0.8 1.8" dir="-0.4 0.4 -0.8" diffuse="0.55 0.55 0.55" castshadow="false"/>
+<camera name="agentview" pos="1.35 0 0.75" xyaxes="0 1 0 -0.5 0 0.87" fovy="45"/>
+"""
+
+
+def scene_xml(objects, fixtures=(), *, offscreen=(640, 480), timestep: float = 0.005) -> str:
+    """MJCF of the arm, ``objects`` (:class:`ObjectSpec` s), ``fixtures`` (names in :data:`FIXTURES`) and cameras
+    ``agentview`` (in front of the table, facing the robot) and ``wrist`` (on the hand)."""
+    body, excludes = [_SCENE], []
+    for f in fixtures:
+        if f not in FIXTURES:
+            raise UnknownNameError(f"fixtures: expected names in {sorted(FIXTURES)}, received {f!r}")
+        xml, ex = FIXTURES[f]()
+        body.append(xml)
+        excludes += ex
+    body += [_object_xml(o, i) for i, o in enumerate(objects)]
+    extra = "<contact>" + "".join(excludes) + "</contact>" if excludes else ""
+    return arm_scene_xml("\n".join(body), offscreen=offscreen, timestep=timestep, arm_collisions=True,
+                         wrist_camera=True, extra=extra,
+                         option='cone="elliptic" impratio="10"')
+
+
+def _box_contains(point, center, rot, half, dims=3) -> bool:
+    local = rot.T @ (np.asarray(point) - center)
+    return bool(np.all(np.abs(local[:dims]) <= half[:dims]))
+
+
+@dataclass
+class Predicates:
+    """State-based goal predicates over a compiled scene (``objects``: the :class:`ObjectSpec` s in it)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    objects: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.objects = {o.name: o for o in self.objects} if not isinstance(self.objects, dict) else self.objects
+        self._body = {}
+        for name in list(self.objects) + [r for r in _REGION_BODY.values() if r] + ["stove_knob"]:
+            bid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+            if bid >= 0:
+                self._body[name] = bid
+
+    # -- helpers --------------------------------------------------------------------
+    def _check(self, name, kinds=("object", "region")):
+        if "object" in kinds and name in self.objects:
+            return "object"
+        if "region" in kinds and name in REGIONS and mujoco.mj_name2id(
+                self.model, mujoco.mjtObj.mjOBJ_SITE, f"region_{name}") >= 0:
+            return "region"
+        valid = (sorted(self.objects) if "object" in kinds else []) + (
+            [r for r in REGIONS if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, f"region_{r}") >= 0]
+            if "region" in kinds else [])
+        raise UnknownNameError(f"predicate argument: expected one of {valid}, received {name!r}")
+
+    def pos(self, name) -> np.ndarray:
+        return self.data.xpos[self._body[name]]
+
+    def touching(self, a: str, b: str) -> bool:
+        """Whether any geom of body ``a`` touches any geom of body ``b``."""
+        ba, bb = self._body[a], self._body[b]
+        d, gb = self.data, self.model.geom_bodyid
+        for i in range(d.ncon):
+            c = d.contact[i]
+            b1, b2 = gb[c.geom1], gb[c.geom2]
+            if (b1 == ba and b2 == bb) or (b1 == bb and b2 == ba):
+                return True
+        return False
+
+    def _region(self, name):
+        sid = self.model.site(f"region_{name}").id
+        return self.data.site_xpos[sid], self.data.site_xmat[sid].reshape(3, 3), self.model.site_size[sid]
+
+    # -- predicates -----------------------------------------------------------------
+    def on(self, a: str, b: str) -> bool:
+        self._check(a, ("object",))
+        pa = self.pos(a)
+        if self._check(b) == "object":
+            pb = self.pos(b)
+            return bool(pa[2] > pb[2] and np.linalg.norm(pa[:2] - pb[:2]) < ON_XY_TOLERANCE and self.touching(a, b))
+        center, rot, half = self._region(b)
+        owner = _REGION_BODY[b]
+        if owner is not None and not self.touching(a, owner):
+            return False
+        return bool(pa[2] >= center[2] - 0.01 and _box_contains(pa, center, rot, half, dims=2))
+
+    def inside(self, a: str, b: str) -> bool:
+        self._check(a, ("object",))
+        pa = self.pos(a)
+        if self._check(b) == "object":
+            offset, half = self.objects[b].inner_box()
+            rot = self.data.xmat[self._body[b]].reshape(3, 3)
+            center = self.pos(b) + rot @ offset
+            return bool(self.touching(a, b) and _box_contains(pa, center, rot, half))
+        center, rot, half = self._region(b)
+        owner = _REGION_BODY[b]
+        return bool((owner is None or self.touching(a, owner)) and _box_contains(pa, center, rot, half))
+
+    def drawer_opening(self, drawer: str) -> float:
+        if drawer not in DRAWERS or drawer not in self._body:
+            raise UnknownNameError(f"drawer: expected one of {[d for d in DRAWERS if d in self._body]}, received {drawer!r}")
+        return float(self.data.qpos[self.model.joint(f"{drawer}_slide").qposadr[0]])
+
+    def open(self, drawer: str) -> bool:
+        return self.drawer_opening(drawer) >= OPEN_THRESHOLD
+
+    def closed(self, drawer: str) -> bool:
+        return self.drawer_opening(drawer) <= CLOSED_THRESHOLD
+
+    def knob_angle(self) -> float:
+        if "stove_knob" not in self._body:
+            raise UnknownNameError("TurnOn: this scene has no stove")
+        return float(self.data.qpos[self.model.joint("stove_knob_hinge").qposadr[0]])
+
+    def turned_on(self, stove: str = "stove") -> bool:
+        if stove != "stove":
+            raise UnknownNameError(f"TurnOn: expected 'stove', received {stove!r}")
+        return self.knob_angle() >= TURN_ON_THRESHOLD
+
+    def evaluate(self, predicate: tuple) -> bool:
+        """Evaluate ``("On", a, b)``, ``("In", a, b)``, ``("Open", d)``, ``("Closed", d)``, ``("TurnOn", "stove")``."""
+        name, *args = predicate
+        fn = {"On": self.on, "In": self.inside, "Open": self.open, "Closed": self.closed, "TurnOn": self.turned_on}
+        if name not in fn:
+            raise UnknownNameError(f"predicate: expected one of {sorted(fn)}, received {name!r}")
+        return fn[name](*args)

@@ -48,6 +48,7 @@ class _View:
         self.spec = spec
         self.index = {o.name: i for i, o in enumerate(spec.objects)}
         self.obs = None
+        self.yaw_goal = 0.0  # gripper yaw every primitive steers towards (rad)
 
     @property
     def tcp(self) -> np.ndarray:
@@ -61,6 +62,16 @@ class _View:
         i = self.index[name]
         return np.asarray(self.obs["objects"][7 * i:7 * i + 3], float)
 
+    def yaw(self, name) -> float:
+        """The object's rotation about the vertical (rad), from its quaternion."""
+        i = self.index[name]
+        w, x, y, z = (float(q) for q in self.obs["objects"][7 * i + 3:7 * i + 7])
+        return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+    @property
+    def tcp_yaw(self) -> float:
+        return float(self.obs["state"][5])
+
     def drawer(self, name) -> float:
         return float(self.obs["objects"][7 * 8 + _DRAWER_IDX[name]])
 
@@ -68,11 +79,17 @@ class _View:
         return float(self.obs["objects"][7 * 8 + 3])
 
 
-def _action(dp, g):
+def _action(dp, g, v: _View | None = None):
     a = np.zeros(7)
     a[:3] = dp
+    if v is not None:  # steer the gripper's yaw towards the current goal
+        a[5] = np.clip(_wrap(v.yaw_goal - v.tcp_yaw), -0.15, 0.15)
     a[6] = g
     return a
+
+
+def _wrap(angle: float) -> float:
+    return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
 def move_to(v: _View, target, g: float, tol: float = 0.005, speed: float = _SPEED, max_steps: int = 80):
@@ -81,14 +98,14 @@ def move_to(v: _View, target, g: float, tol: float = 0.005, speed: float = _SPEE
         goal = np.asarray(target(v) if callable(target) else target, float)
         e = goal - v.tcp
         n = np.linalg.norm(e)
-        if n < tol:
+        if n < tol and abs(_wrap(v.yaw_goal - v.tcp_yaw)) < 0.03:
             return
-        yield _action(e * min(1.0, speed / n), g)
+        yield _action(e * min(1.0, speed / n), g, v)
 
 
 def wait(v: _View, g: float, steps: int):
     for _ in range(steps):
-        yield _action(np.zeros(3), g)
+        yield _action(np.zeros(3), g, v)
 
 
 def travel(v: _View, xy, z_safe: float, g: float):
@@ -104,18 +121,21 @@ def grasp_height(obj) -> float:
     h = obj.height
     if obj.kind == "bowl":
         return 0.018
-    if obj.kind == "bottle":
-        return 0.4 * h
+    if obj.kind == "bottle":  # on the wide body (up to 0.75 h), the hand (4.8 cm above the tcp) clear of the top
+        return max(0.45 * h, h - 0.042)
     if obj.kind == "ramekin":
         return 0.015
-    return float(np.clip(0.65 * h, 0.015, h - 0.01))  # above the centre of mass: the object hangs, never tips
+    return float(np.clip(max(0.65 * h, h - 0.042), 0.015, h - 0.01))  # above the centre of mass: the object hangs, never tips
 
 
 def pick(v: _View, name: str, attempts: int = 3):
     """Reach above ``name``, descend open, close, lift; retry if the object did not come up."""
     obj = v.spec.object(name)
     gz = grasp_height(obj)
+    period = np.pi if obj.kind == "box" and obj.size[0] != obj.size[1] else np.pi / 2
     for _ in range(attempts):
+        yaw = v.yaw(name)
+        v.yaw_goal = yaw - period * np.round(yaw / period)  # align the pads with the object's faces
         z0 = v.pos(name)[2]
         z_safe = max(0.22, z0 + obj.height + 0.08)
         yield from wait(v, -1.0, 3)
@@ -151,6 +171,7 @@ def place(v: _View, name: str, target, carry: float = 0.30):
 
 def push(v: _View, name: str, goal_xy, radius: float, tol: float = 0.012):
     """Push ``name`` (on the table) with the closed gripper until its centre is within ``tol`` of ``goal_xy``."""
+    v.yaw_goal = 0.0
     goal_xy = np.asarray(goal_xy, float)
 
     def behind(v, depth):
@@ -167,13 +188,14 @@ def push(v: _View, name: str, goal_xy, radius: float, tol: float = 0.012):
             break
         tgt = np.array([*behind(v, 0.03), 0.012])
         e = tgt - v.tcp
-        yield _action(e * min(1.0, 0.012 / max(np.linalg.norm(e), 1e-9)), 1.0)
+        yield _action(e * min(1.0, 0.012 / max(np.linalg.norm(e), 1e-9)), 1.0, v)
     tcp = v.tcp
     yield from move_to(v, [tcp[0], tcp[1], 0.12], 1.0, tol=0.01)
 
 
 def open_drawer(v: _View, drawer: str, target: float = 0.14):
     """Hook the closed fingers behind the drawer's handle bar and pull it out."""
+    v.yaw_goal = 0.0
     hz = drawer_z(drawer) + HANDLE_Z
     y = CABINET_POS[1]
     front = lambda v: drawer_front_x() - v.drawer(drawer)  # noqa: E731
@@ -186,6 +208,7 @@ def open_drawer(v: _View, drawer: str, target: float = 0.14):
 
 def close_drawer(v: _View, drawer: str):
     """Push the drawer's handle bar back to closed."""
+    v.yaw_goal = 0.0
     hz = drawer_z(drawer) + HANDLE_Z
     y = CABINET_POS[1]
     bar = lambda v: drawer_front_x() - v.drawer(drawer) - HANDLE_OFFSET  # noqa: E731
@@ -199,6 +222,7 @@ def close_drawer(v: _View, drawer: str):
 
 def turn_knob(v: _View):
     """Push the stove knob's lever forward (it turns the knob past the on threshold)."""
+    v.yaw_goal = 0.0
     k = knob_pos()
     y = k[1] + 0.045
     z = k[2] + 0.03
@@ -256,7 +280,7 @@ def plan(v: _View, spec):
     for pred in spec.goal:
         yield from PLANNERS[pred[0]](v, spec, *pred[1:])
     while True:
-        yield _action(np.zeros(3), -1.0)
+        yield _action(np.zeros(3), -1.0, v)
 
 
 class ScriptedLiberoPolicy:

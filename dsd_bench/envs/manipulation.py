@@ -30,6 +30,9 @@ Predicates (:class:`Predicates`), after LIBERO's BDDL predicates:
 * ``Open(d)``: the drawer is out by >= 0.08 m; ``Closed(d)``: by <= 0.01 m;
 * ``TurnOn(stove)``: the knob is turned by >= 0.5 rad.
 
+Importing this module does not import :mod:`mujoco` (task specs are plain data);
+:class:`Predicates` needs a compiled model.
+
 >>> import mujoco
 >>> xml = scene_xml([ObjectSpec("bowl", "bowl"), ObjectSpec("plate", "plate")], ("cabinet",))
 >>> model = mujoco.MjModel.from_xml_string(xml)
@@ -45,8 +48,6 @@ import numpy as np
 
 from dsd_bench.envs.core.arm import scene_xml as arm_scene_xml
 from dsd_bench.errors import UnknownNameError
-
-import mujoco  # noqa: E402,I001  (after dsd_bench.envs.core sets MUJOCO_GL)
 
 __all__ = ["OBJECT_KINDS", "FIXTURES", "REGIONS", "DRAWERS", "ObjectSpec", "scene_xml", "Predicates",
            "OPEN_THRESHOLD", "CLOSED_THRESHOLD", "TURN_ON_THRESHOLD", "ON_XY_TOLERANCE"]
@@ -139,10 +140,10 @@ def _object_xml(o: ObjectSpec, index: int = 0) -> str:
             geoms = [f'<geom type="box" size="{r * 0.94} {r * 0.94} {h / 2}" pos="0 0 {h / 2}" mass="{mass}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
                      f'<geom type="cylinder" size="{r} {h / 2}" pos="0 0 {h / 2}" rgba="{c}" {vis}/>']
         else:
-            geoms = [f'<geom type="box" size="{r * 0.94} {r * 0.94} {h * 0.35}" pos="0 0 {h * 0.35}" mass="{mass * 0.8}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
-                     f'<geom type="box" size="{r * 0.5} {r * 0.5} {h * 0.15}" pos="0 0 {h * 0.85}" mass="{mass * 0.2}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
-                     f'<geom type="cylinder" size="{r} {h * 0.35}" pos="0 0 {h * 0.35}" rgba="{c}" {vis}/>',
-                     f'<geom type="cylinder" size="{r * 0.55} {h * 0.15}" pos="0 0 {h * 0.85}" rgba="{c}" {vis}/>']
+            geoms = [f'<geom type="box" size="{r * 0.94} {r * 0.94} {h * 0.375}" pos="0 0 {h * 0.375}" mass="{mass * 0.8}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
+                     f'<geom type="box" size="{r * 0.5} {r * 0.5} {h * 0.125}" pos="0 0 {h * 0.875}" mass="{mass * 0.2}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
+                     f'<geom type="cylinder" size="{r} {h * 0.375}" pos="0 0 {h * 0.375}" rgba="{c}" {vis}/>',
+                     f'<geom type="cylinder" size="{r * 0.55} {h * 0.125}" pos="0 0 {h * 0.875}" rgba="{c}" {vis}/>']
     else:  # plate, ramekin: cylinders
         geoms = [f'<geom type="cylinder" size="{s[0]} {s[1] / 2}" pos="0 0 {s[1] / 2}" mass="{mass}" rgba="{c}" {_OBJ_CONTACT}/>']
     return (f'<body name="{o.name}" pos="{-1 - 0.3 * index} 0 0">'
@@ -204,10 +205,10 @@ def _cabinet_xml() -> tuple[str, list[str]]:
             g.append(f'<geom type="box" size="{dhx} 0.004 {wall / 2}" pos="0 {s * dhy} {wall / 2}" mass="0.1" rgba="{_WOOD}" {_FIX_CONTACT}/>')
         # hook handle: a bar along y, 5 cm in front of the face, on two posts
         hz = HANDLE_Z
-        g.append(f'<geom name="{name}_handle" type="capsule" fromto="{-hx - HANDLE_OFFSET} -0.05 {hz} {-hx - HANDLE_OFFSET} 0.05 {hz}" size="0.006" '
+        g.append(f'<geom name="{name}_handle" type="capsule" fromto="{-hx - HANDLE_OFFSET} -0.097 {hz} {-hx - HANDLE_OFFSET} 0.097 {hz}" size="0.006" '
                  f'mass="0.05" rgba="0.8 0.8 0.82 1" {_FIX_CONTACT}/>')
         for s in (1, -1):
-            g.append(f'<geom type="box" size="{HANDLE_OFFSET / 2} 0.005 0.005" pos="{-hx - HANDLE_OFFSET / 2} {s * 0.05} {hz}" mass="0.02" '
+            g.append(f'<geom type="box" size="{HANDLE_OFFSET / 2} 0.005 0.005" pos="{-hx - HANDLE_OFFSET / 2} {s * 0.097} {hz}" mass="0.02" '
                      f'rgba="0.8 0.8 0.82 1" {_FIX_CONTACT}/>')
         g.append(f'<site name="region_{name}" type="box" size="{dhx - 0.01} {dhy - 0.01} {wall / 2 + 0.01}" '
                  f'pos="0 0 {wall / 2 + 0.004}" rgba="0 0 0 0"/>')
@@ -301,11 +302,13 @@ def _box_contains(point, center, rot, half, dims=3) -> bool:
 class Predicates:
     """State-based goal predicates over a compiled scene (``objects``: the :class:`ObjectSpec` s in it)."""
 
-    model: mujoco.MjModel
-    data: mujoco.MjData
+    model: "mujoco.MjModel"  # noqa: F821
+    data: "mujoco.MjData"  # noqa: F821
     objects: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        import mujoco
+
         self.objects = {o.name: o for o in self.objects} if not isinstance(self.objects, dict) else self.objects
         self._body = {}
         for name in list(self.objects) + [r for r in _REGION_BODY.values() if r] + ["stove_knob"]:
@@ -315,6 +318,8 @@ class Predicates:
 
     # -- helpers --------------------------------------------------------------------
     def _check(self, name, kinds=("object", "region")):
+        import mujoco
+
         if "object" in kinds and name in self.objects:
             return "object"
         if "region" in kinds and name in REGIONS and mujoco.mj_name2id(
@@ -348,13 +353,13 @@ class Predicates:
         self._check(a, ("object",))
         pa = self.pos(a)
         if self._check(b) == "object":
-            pb = self.pos(b)
+            pb = self.pos(b)  # the cheap tests first; the contact scan last
             return bool(pa[2] > pb[2] and np.linalg.norm(pa[:2] - pb[:2]) < ON_XY_TOLERANCE and self.touching(a, b))
         center, rot, half = self._region(b)
         owner = _REGION_BODY[b]
-        if owner is not None and not self.touching(a, owner):
+        if not (pa[2] >= center[2] - 0.01 and _box_contains(pa, center, rot, half, dims=2)):
             return False
-        return bool(pa[2] >= center[2] - 0.01 and _box_contains(pa, center, rot, half, dims=2))
+        return owner is None or self.touching(a, owner)
 
     def inside(self, a: str, b: str) -> bool:
         self._check(a, ("object",))
@@ -363,10 +368,10 @@ class Predicates:
             offset, half = self.objects[b].inner_box()
             rot = self.data.xmat[self._body[b]].reshape(3, 3)
             center = self.pos(b) + rot @ offset
-            return bool(self.touching(a, b) and _box_contains(pa, center, rot, half))
+            return bool(_box_contains(pa, center, rot, half) and self.touching(a, b))
         center, rot, half = self._region(b)
         owner = _REGION_BODY[b]
-        return bool((owner is None or self.touching(a, owner)) and _box_contains(pa, center, rot, half))
+        return bool(_box_contains(pa, center, rot, half) and (owner is None or self.touching(a, owner)))
 
     def drawer_opening(self, drawer: str) -> float:
         if drawer not in DRAWERS or drawer not in self._body:

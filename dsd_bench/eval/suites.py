@@ -134,6 +134,21 @@ SUITES: dict[str, Suite] = {
 }
 
 
+def _libero_suites() -> dict[str, Suite]:
+    """``libero-{spatial,object,goal,long}``: 10 tasks each (DSD/LIBERO-*-v0); each episode's seed picks one
+    of the task's 50 fixed initial states."""
+    from dsd_bench.envs.libero_tasks import suites  # plain data, no mujoco
+
+    return {f"libero-{name}": Suite(
+        name=f"libero-{name}", env_id=f"DSD/LIBERO-{name.capitalize()}-v0", tasks=tasks,
+        task_kwargs=tuple({"task_id": i} for i in range(len(tasks))), default_episodes=50,
+        scripted=f"dsd_bench.baselines.libero_scripted:Libero{name.capitalize()}ScriptedPolicy",
+        env_kwargs={"obs_mode": "state"}) for name, tasks in suites().items()}
+
+
+SUITES.update(_libero_suites())
+
+
 def get_suite(name: str) -> Suite:
     """The suite called ``name`` (case-insensitive), or an error listing the known ones."""
     key = name.lower()

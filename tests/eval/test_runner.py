@@ -89,7 +89,8 @@ def test_lighttrack_records_carry_dtw_score_and_path(tmp_path):
 @pytest.mark.parametrize(
     "kwargs, err, match",
     [
-        (dict(suite="libero-nowhere", policy="random"), UnknownNameError, r"suite: expected one of \['lighttrack'"),
+        (dict(suite="libero-nowhere", policy="random"), UnknownNameError,
+         r"suite: expected one of \[.*'lighttrack'.*received 'libero-nowhere'"),
         (dict(suite="lighttrack", policy="telepathy"), UnknownNameError,
          r"policy: expected one of \['scripted', 'random'\], a checkpoint directory, or 'module:factory'"),
         (dict(suite="lighttrack", policy="nosuchmodule:make"), UnknownNameError, r"cannot import 'make' from module"),

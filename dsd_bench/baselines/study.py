@@ -42,7 +42,7 @@ import numpy as np
 
 from dsd_bench.errors import UnknownNameError
 
-__all__ = ["STUDY_CODECS", "run_study", "summarize_policy", "study_table", "render_markdown"]
+__all__ = ["STUDY_CODECS", "run_study", "summarize_policy", "study_table", "rollout_deltas", "render_markdown"]
 
 STUDY_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
 RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST"}
@@ -89,6 +89,37 @@ def _delta_ci(raw, dsd, seed: int = 0):
         return {"value": float(b[0] - a[0]), "low": None, "high": None, "n_seeds": 1}
     r = paired_bootstrap(a, b, np.zeros(len(a)), n_boot=10000, seed=seed)
     return {"value": r.difference, "low": r.low, "high": r.high, "n_seeds": len(a)}
+
+
+def rollout_deltas(records: dict, seed: int = 0) -> dict:
+    """Per-rollout paired deltas: DSD rollout ``(s, e)`` against raw rollout ``(s, e)`` (same training seed ``s``,
+    same evaluation episode ``e``, hence the same start), bootstrapped within training seeds.
+
+    ``records[codec][seed]`` is a list of harness records; returns ``{dsd codec: {"dtw": ci, "score": ci,
+    "vs": raw, "n_pairs": n}}`` with DTW in the metric's units (pairs where either DTW is undefined dropped).
+    """
+    from dsd_bench.eval.stats import paired_bootstrap
+
+    out = {}
+    for dsd, raw in RAW_OF.items():
+        if dsd not in records or raw not in records:
+            continue
+        entry = {"vs": raw}
+        for metric in ("dtw", "score"):
+            a, b, strata = [], [], []
+            for s in sorted(set(records[dsd]) & set(records[raw])):
+                by_ep = {r["episode"]: r for r in records[raw][s]}
+                for r in records[dsd][s]:
+                    q = by_ep.get(r["episode"])
+                    if q is not None and r.get(metric) is not None and q.get(metric) is not None:
+                        a.append(q[metric])
+                        b.append(r[metric])
+                        strata.append(s)
+            if a:
+                res = paired_bootstrap(a, b, strata, n_boot=10000, seed=seed)
+                entry[metric] = {"value": res.difference, "low": res.low, "high": res.high, "n_pairs": len(a)}
+        out[dsd] = entry
+    return out
 
 
 def study_table(per_policy: dict) -> dict:
@@ -154,6 +185,14 @@ def render_markdown(doc: dict) -> str:
               "[95 % bootstrap interval over seeds]. Deltas pair DSD seed s with raw seed s.", ""]
     lines += _metric_section(t, codecs, "dtw", "DTW distance (x1e-2), lower is better", 100)
     lines += _metric_section(t, codecs, "score", "Score with 0.05 cutoff, higher is better", 1)
+    if t.get("rollout_delta"):
+        lines += ["## Per-rollout paired deltas (DSD minus raw; pairs share training seed and start)", "",
+                  "| Method | Δ DTW (x1e-2) | Δ Score | pairs |", "|---|---|---|---|"]
+        for c, d in t["rollout_delta"].items():
+            n = d.get("score", {}).get("n_pairs", 0)
+            lines.append(f"| {c} vs. {d['vs']} | {_fmt(d.get('dtw'), 100, True)} | {_fmt(d.get('score'), 1, True)} | "
+                         f"{n} |")
+        lines += [""]
     lines += ["## Rollouts", "", "| Method | seeds | rollouts | success rate | safety stops | no DTW | "
               "train s / run |", "|---|---|---|---|---|---|---|"]
     for c in codecs:
@@ -241,6 +280,13 @@ def run_study(codecs=STUDY_CODECS, seeds: int = 3, out="leaderboard/lighttrack_s
     return write()
 
 
+def _records_by(policies) -> dict:
+    out: dict = {}
+    for p in policies:
+        out.setdefault(p["codec"], {})[p["seed"]] = p["records"]
+    return out
+
+
 def _document(codecs, seeds_list, episodes, eval_seed, config, base, command, reduction, notes, d_demo,
               per_policy, policies) -> dict:
     done = sorted({p["seed"] for p in policies})
@@ -255,5 +301,5 @@ def _document(codecs, seeds_list, episodes, eval_seed, config, base, command, re
                      f"(5 speeds x 10 reps, seed 0). Evaluation: {episodes} rollouts per policy through "
                      f"dsd_bench.eval.runner.run with run seed {eval_seed} (the same start positions for every "
                      f"policy); {len(seeds_list)} training seeds per codec."),
-           "table": study_table(per_policy),
+           "table": {**study_table(per_policy), "rollout_delta": rollout_deltas(_records_by(policies))},
            "policies": [{k: v for k, v in p.items() if k != "records"} for p in policies]}

@@ -85,3 +85,15 @@ def test_run_study_skips_trained_checkpoints_and_finished_evaluations(tmp_path, 
     assert {p.name for p in tmp_path.iterdir()} >= {"study.md", "study.json", "paths.png"}
     S.run_study(["BIN", "DSD-BIN"], 2, tmp_path, **kw)
     assert len(calls["run"]) == 4                       # finished evaluations are not rerun
+
+
+def test_rollout_deltas_pair_by_seed_and_episode():
+    def recs(vals):
+        return [{"episode": e, "dtw": d, "score": s} for e, (d, s) in enumerate(vals)]
+
+    records = {"BEAST": {0: recs([(0.02, 50.0), (None, 0.0)]), 1: recs([(0.03, 40.0)])},
+               "DSD-BEAST": {0: recs([(0.01, 70.0), (0.02, 60.0)]), 1: recs([(0.02, 45.0)])}}
+    d = S.rollout_deltas(records)["DSD-BEAST"]
+    assert d["vs"] == "BEAST" and d["score"]["n_pairs"] == 3 and d["dtw"]["n_pairs"] == 2
+    assert d["score"]["value"] == pytest.approx((20 + 60 + 5) / 3)
+    assert d["dtw"]["value"] == pytest.approx(-0.01)

@@ -38,6 +38,7 @@ __all__ = ["ScriptedLiberoPolicy", "LiberoSpatialScriptedPolicy", "LiberoObjectS
            "LiberoGoalScriptedPolicy", "LiberoLongScriptedPolicy", "PLANNERS", "plan", "grasp_height"]
 
 _SPEED = 0.02  # m per step
+_CARRY_SPEED = 0.012  # m per step while holding an object (gentler accelerations)
 _DRAWER_IDX = {"top_drawer": 0, "middle_drawer": 1, "bottom_drawer": 2}
 
 
@@ -108,12 +109,12 @@ def wait(v: _View, g: float, steps: int):
         yield _action(np.zeros(3), g, v)
 
 
-def travel(v: _View, xy, z_safe: float, g: float):
+def travel(v: _View, xy, z_safe: float, g: float, speed: float = _SPEED):
     """Rise to ``z_safe`` (if lower), move across at that height, above ``xy``."""
     if v.tcp[2] < z_safe - 0.02:
         tcp = v.tcp
-        yield from move_to(v, [tcp[0], tcp[1], z_safe], g, tol=0.01)
-    yield from move_to(v, lambda v: [*(xy(v) if callable(xy) else xy), z_safe], g, tol=0.008)
+        yield from move_to(v, [tcp[0], tcp[1], z_safe], g, tol=0.01, speed=speed)
+    yield from move_to(v, lambda v: [*(xy(v) if callable(xy) else xy), z_safe], g, tol=0.008, speed=speed)
 
 
 def grasp_height(obj) -> float:
@@ -143,8 +144,9 @@ def pick(v: _View, name: str, attempts: int = 3):
         yield from move_to(v, lambda v: v.pos(name) + [0, 0, gz + 0.03], -1.0, tol=0.004)
         yield from move_to(v, lambda v: v.pos(name) + [0, 0, gz], -1.0, tol=0.003, speed=0.01)
         yield from wait(v, 1.0, 8)
-        yield from move_to(v, lambda v: [*v.tcp[:2], z0 + gz + 0.06], 1.0, tol=0.01)
-        if v.pos(name)[2] > z0 + 0.03:
+        yield from move_to(v, lambda v: [*v.tcp[:2], z0 + gz + 0.06], 1.0, tol=0.01, speed=_CARRY_SPEED)
+        held = np.linalg.norm(v.pos(name) + [0, 0, gz] - v.tcp) < 0.03 and v.opening > 0.01
+        if held and v.pos(name)[2] > z0 + 0.03:
             return True
         yield from wait(v, -1.0, 4)
     return False
@@ -162,7 +164,7 @@ def place(v: _View, name: str, target, carry: float = 0.30):
 
     _, zt = target(v)
     z_carry = max(carry, zt + (v.tcp[2] - v.pos(name)[2]) + 0.05)
-    yield from travel(v, tcp_xy, z_carry, 1.0)
+    yield from travel(v, tcp_xy, z_carry, 1.0, speed=_CARRY_SPEED)
     yield from move_to(v, low, 1.0, tol=0.005, speed=0.015)
     yield from wait(v, -1.0, 6)
     tcp = v.tcp
@@ -251,7 +253,22 @@ def _in_target(spec, a, b):
     if b in _DRAWER_IDX:
         return lambda v: ([drawer_front_x() - v.drawer(b) + 0.05, CABINET_POS[1]], drawer_z(b) + 0.012)
     tb = spec.object(b)
-    return lambda v: (v.pos(b)[:2], v.pos(b)[2] + tb.height + 0.015)
+    if tb.kind != "basket":
+        return lambda v: (v.pos(b)[:2], v.pos(b)[2] + tb.height + 0.015)
+    spot = tb.size[0] * 0.5  # four spots in the basket: take the one farthest from what is already there
+    offsets = np.array([[spot, spot], [spot, -spot], [-spot, spot], [-spot, -spot]])
+    others = [o.name for o in spec.objects if o.name not in (a, b)]
+    choice = {}
+
+    def target(v):
+        if "xy" not in choice:  # chosen once, when the object is about to be carried there
+            centre = v.pos(b)[:2]
+            near = [v.pos(o)[:2] for o in others if np.all(np.abs(v.pos(o)[:2] - centre) < tb.size[0])]
+            gaps = [min([np.linalg.norm(centre + d - p) for p in near], default=1.0) for d in offsets]
+            choice["xy"] = offsets[int(np.argmax(gaps))]
+        return v.pos(b)[:2] + choice["xy"], v.pos(b)[2] + tb.height + 0.015
+
+    return target
 
 
 def _pick_place(target_fn):

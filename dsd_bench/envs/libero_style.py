@@ -9,8 +9,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from dsd_bench.actions.rotations import matrix_to_rpy, rpy_to_matrix
-from dsd_bench.envs.core.controller import DeltaEEFController
+from dsd_bench.actions.rotations import rpy_to_matrix
+from dsd_bench.envs.core.controller import DeltaEEFController, delta_eef_action_space, proprio_space, proprio_state
 from dsd_bench.envs.core.options import EpisodeOverError, check_choice, check_int
 from dsd_bench.envs.core.render import CameraRenderer
 from dsd_bench.envs.libero_tasks import (INIT_STATE_SEED, INSTRUCTION_CHARSET, MAX_OBJECTS, N_INIT_STATES,
@@ -27,7 +27,6 @@ __all__ = ["LiberoStyleEnv", "init_states", "OBJECTS_DIM",  # and, re-exported f
 OBJECTS_DIM = MAX_OBJECTS * 7 + len(DRAWERS) + 1
 _CONTROL_HZ, _TIMESTEP = 20, 0.005
 _SUBSTEPS = round(1 / (_CONTROL_HZ * _TIMESTEP))
-_MAX_DPOS, _MAX_DROT = 0.05, 0.5
 _SETTLE_STEPS = 10
 _FINGER_KP = 800.0
 _FINGER_DAMPING = 10.0
@@ -166,7 +165,15 @@ class LiberoStyleEnv(gym.Env):
     * ``DSD/LIBERO-Object-v0``: pick one of ten groceries and place it in the basket;
     * ``DSD/LIBERO-Goal-v0``: ten goals in one scene (drawers, stove, rack, bowl, plate,
       cream cheese, wine bottle);
-    * ``DSD/LIBERO-Long-v0``: ten two-stage tasks.
+    * ``DSD/LIBERO-Long-v0``: ten two-stage tasks (turn on the stove and put the moka
+      pot on it, put the bowl in the top drawer and close it, two groceries into the
+      basket, two mugs onto two plates, ...). Long task 1 uses the top drawer where
+      LIBERO's uses the bottom one: the drawers' hook handles overhang a lower drawer's
+      opening.
+
+    Objects are primitives (a "bowl" is a 6 x 6 cm thin-walled square box, a can a
+    square prism drawn as a cylinder); the fixtures sit at fixed poses
+    (:mod:`dsd_bench.envs.manipulation`).
 
     ## Action Space
 
@@ -263,12 +270,9 @@ class LiberoStyleEnv(gym.Env):
         self.model, self.data = self._scene.model, self._scene.data
         self.controller = self._scene.controller
         self._renderers: dict = {}
-        self.action_space = spaces.Box(
-            low=np.array([-_MAX_DPOS] * 3 + [-_MAX_DROT] * 3 + [-1.0]),
-            high=np.array([_MAX_DPOS] * 3 + [_MAX_DROT] * 3 + [1.0]), dtype=np.float64)
+        self.action_space = delta_eef_action_space()
         obs = {
-            "state": spaces.Box(low=np.array([-2, -2, -2, -np.pi, -np.pi, -np.pi, 0], np.float32),
-                                high=np.array([2, 2, 2, np.pi, np.pi, np.pi, 0.08], np.float32), dtype=np.float32),
+            "state": proprio_space(),
             "objects": spaces.Box(-10.0, 10.0, (OBJECTS_DIM,), np.float32),
             "instruction": spaces.Text(max_length=160, charset=INSTRUCTION_CHARSET),
         }
@@ -290,12 +294,7 @@ class LiberoStyleEnv(gym.Env):
         return self._renderers[cam].render(self.data)
 
     def _obs(self) -> dict:
-        ctrl = self.controller
-        state = np.empty(7, np.float32)
-        state[:3] = ctrl.tcp_pos
-        state[3:6] = matrix_to_rpy(ctrl.tcp_rot)
-        state[6] = min(max(ctrl.finger_opening, 0.0), 0.08)
-        obs = {"state": state, "objects": np.clip(self._scene.objects_vector(), -10, 10),
+        obs = {"state": proprio_state(self.controller), "objects": np.clip(self._scene.objects_vector(), -10, 10),
                "instruction": self.instruction}
         if self.obs_mode == "image":
             for c in self.cameras:

@@ -18,7 +18,12 @@ rack top. Objects also act as regions (``In(a, "basket")``).
 
 Grasps hold by contact and friction only (no welds): the finger pads and every
 object use ``condim=4`` (torsional friction), sliding friction 1.5 (pads) / 1.0
-(objects) and a stiff ``solref``; the finger servos squeeze with ~7 N.
+(objects), elliptic friction cones with ``impratio=10``; cans and bottles collide as
+square prisms (a cylinder between flat pads gets one wandering contact point and
+squirts out) and look like cylinders; bowl and basket walls are 6 mm thick.
+:class:`~dsd_bench.envs.libero_style.LiberoStyleEnv` stiffens the finger servos
+(800 N/m, ~19 N squeeze) and rate-limits their targets (8 mm per control step) so a
+closing finger never tunnels through a wall.
 
 Predicates (:class:`Predicates`), after LIBERO's BDDL predicates:
 

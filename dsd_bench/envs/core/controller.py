@@ -35,7 +35,38 @@ import numpy as np
 
 from dsd_bench.envs.core.arm import FINGER_RANGE, HOME_QPOS, JOINT_RANGES
 
-__all__ = ["DeltaEEFController", "rotation_error"]
+__all__ = ["DeltaEEFController", "rotation_error", "MAX_DPOS", "MAX_DROT", "delta_eef_action_space",
+           "proprio_space", "proprio_state"]
+
+#: Bounds of the raw delta-EEF action: translation per step (m) and rotation per step (rad).
+MAX_DPOS, MAX_DROT = 0.05, 0.5
+
+
+def delta_eef_action_space():
+    """``Box((7,), float64)`` of the raw action ``(dx, dy, dz, roll, pitch, yaw, g)`` (+-0.05 m, +-0.5 rad, [-1, 1])."""
+    from gymnasium import spaces
+
+    return spaces.Box(low=np.array([-MAX_DPOS] * 3 + [-MAX_DROT] * 3 + [-1.0]),
+                      high=np.array([MAX_DPOS] * 3 + [MAX_DROT] * 3 + [1.0]), dtype=np.float64)
+
+
+def proprio_space():
+    """``Box((7,), float32)`` of :func:`proprio_state`."""
+    from gymnasium import spaces
+
+    return spaces.Box(low=np.array([-2, -2, -2, -np.pi, -np.pi, -np.pi, 0], np.float32),
+                      high=np.array([2, 2, 2, np.pi, np.pi, np.pi, 0.08], np.float32), dtype=np.float32)
+
+
+def proprio_state(controller: "DeltaEEFController") -> np.ndarray:
+    """``(x, y, z, roll, pitch, yaw, opening)`` float32: tcp position, RPY (``R = Rz Ry Rx``), finger opening."""
+    from dsd_bench.actions.rotations import matrix_to_rpy
+
+    state = np.empty(7, np.float32)
+    state[:3] = controller.tcp_pos
+    state[3:6] = matrix_to_rpy(controller.tcp_rot)
+    state[6] = min(max(controller.finger_opening, 0.0), 0.08)  # soft joint limits may overshoot by a hair
+    return state
 
 
 def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:

@@ -59,6 +59,16 @@ class _View:
     def opening(self) -> float:
         return float(self.obs["state"][6])
 
+    def point(self, name, height: float) -> np.ndarray:
+        """The point ``height`` up the object's own vertical axis from its bottom centre (tilts with it)."""
+        i = self.index[name]
+        q = np.asarray(self.obs["objects"][7 * i + 3:7 * i + 7], float)
+        w, x, y, z = q / max(np.linalg.norm(q), 1e-9)
+        axis = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+        p = self.pos(name) + height * axis
+        p[2] = max(p[2], 0.015)
+        return p
+
     def pos(self, name) -> np.ndarray:
         i = self.index[name]
         return np.asarray(self.obs["objects"][7 * i:7 * i + 3], float)
@@ -93,15 +103,22 @@ def _wrap(angle: float) -> float:
     return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
-def move_to(v: _View, target, g: float, tol: float = 0.005, speed: float = _SPEED, max_steps: int = 80):
-    """Straight-line reach of ``target`` (a point or a function of the view), gripper held at ``g``."""
-    for _ in range(max_steps):
+def move_to(v: _View, target, g: float, tol: float = 0.005, speed: float = _SPEED, max_steps: int = 80,
+            abort=None):
+    """Straight-line reach of ``target`` (a point or a function of the view), gripper held at ``g``.
+
+    The speed ramps up by 4 mm/step per step (no jerk that shakes a held object loose).
+    Returns False (at once) when ``abort(view)`` becomes true, else True."""
+    for k in range(max_steps):
+        if abort is not None and abort(v):
+            return False
         goal = np.asarray(target(v) if callable(target) else target, float)
         e = goal - v.tcp
         n = np.linalg.norm(e)
         if n < tol and abs(_wrap(v.yaw_goal - v.tcp_yaw)) < 0.03:
-            return
-        yield _action(e * min(1.0, speed / n), g, v)
+            return True
+        yield _action(e * min(1.0, min(speed, 0.004 * (k + 1)) / n), g, v)
+    return True
 
 
 def wait(v: _View, g: float, steps: int):
@@ -109,12 +126,14 @@ def wait(v: _View, g: float, steps: int):
         yield _action(np.zeros(3), g, v)
 
 
-def travel(v: _View, xy, z_safe: float, g: float, speed: float = _SPEED):
-    """Rise to ``z_safe`` (if lower), move across at that height, above ``xy``."""
+def travel(v: _View, xy, z_safe: float, g: float, speed: float = _SPEED, abort=None):
+    """Rise to ``z_safe`` (if lower), move across at that height, above ``xy``; False if aborted."""
     if v.tcp[2] < z_safe - 0.02:
         tcp = v.tcp
-        yield from move_to(v, [tcp[0], tcp[1], z_safe], g, tol=0.01, speed=speed)
-    yield from move_to(v, lambda v: [*(xy(v) if callable(xy) else xy), z_safe], g, tol=0.008, speed=speed)
+        if not (yield from move_to(v, [tcp[0], tcp[1], z_safe], g, tol=0.01, speed=speed, abort=abort)):
+            return False
+    return (yield from move_to(v, lambda v: [*(xy(v) if callable(xy) else xy), z_safe], g, tol=0.008,
+                               speed=speed, abort=abort))
 
 
 def grasp_height(obj) -> float:
@@ -140,20 +159,27 @@ def pick(v: _View, name: str, attempts: int = 3):
         z0 = v.pos(name)[2]
         z_safe = max(0.22, z0 + obj.height + 0.08)
         yield from wait(v, -1.0, 3)
-        yield from travel(v, lambda v: v.pos(name)[:2], z_safe, -1.0)
-        yield from move_to(v, lambda v: v.pos(name) + [0, 0, gz + 0.03], -1.0, tol=0.004)
-        yield from move_to(v, lambda v: v.pos(name) + [0, 0, gz], -1.0, tol=0.003, speed=0.01)
+        yield from travel(v, lambda v: v.point(name, gz)[:2], z_safe, -1.0)
+        yield from move_to(v, lambda v: v.point(name, gz) + [0, 0, 0.03], -1.0, tol=0.004)
+        yield from move_to(v, lambda v: v.point(name, gz), -1.0, tol=0.003, speed=0.01)
         yield from wait(v, 1.0, 8)
         yield from move_to(v, lambda v: [*v.tcp[:2], z0 + gz + 0.06], 1.0, tol=0.01, speed=_CARRY_SPEED)
-        held = np.linalg.norm(v.pos(name) + [0, 0, gz] - v.tcp) < 0.03 and v.opening > 0.01
-        if held and v.pos(name)[2] > z0 + 0.03:
+        if holding(v, name) and v.pos(name)[2] > z0 + 0.03:
             return True
         yield from wait(v, -1.0, 4)
     return False
 
 
+def holding(v: _View, name: str) -> bool:
+    """Whether the observation shows ``name`` between the fingers."""
+    return bool(np.linalg.norm(v.point(name, grasp_height(v.spec.object(name))) - v.tcp) < 0.03
+                and v.opening > 0.01)
+
+
 def place(v: _View, name: str, target, carry: float = 0.30):
-    """Carry ``name`` (held) so that *it* ends above ``target(v) -> (xy, bottom z)``, lower, release, retreat."""
+    """Carry ``name`` (held) so that *it* ends above ``target(v) -> (xy, bottom z)``, lower, release, retreat.
+
+    Returns False if the object is dropped on the way (the caller picks it up again)."""
     def tcp_xy(v):
         xy, _ = target(v)
         return np.asarray(xy) + (v.tcp[:2] - v.pos(name)[:2])  # compensate the in-hand offset
@@ -164,11 +190,15 @@ def place(v: _View, name: str, target, carry: float = 0.30):
 
     _, zt = target(v)
     z_carry = max(carry, zt + (v.tcp[2] - v.pos(name)[2]) + 0.05)
-    yield from travel(v, tcp_xy, z_carry, 1.0, speed=_CARRY_SPEED)
-    yield from move_to(v, low, 1.0, tol=0.005, speed=0.015)
+    dropped = lambda v: not holding(v, name)  # noqa: E731
+    if not (yield from travel(v, tcp_xy, z_carry, 1.0, speed=_CARRY_SPEED, abort=dropped)):
+        return False
+    if not (yield from move_to(v, low, 1.0, tol=0.005, speed=0.015, abort=dropped)):
+        return False
     yield from wait(v, -1.0, 6)
     tcp = v.tcp
     yield from move_to(v, [tcp[0], tcp[1], tcp[2] + 0.08], -1.0, tol=0.01)
+    return True
 
 
 def push(v: _View, name: str, goal_xy, radius: float, tol: float = 0.012):
@@ -277,8 +307,11 @@ def _pick_place(target_fn):
             goal = {"stove_front": STOVE_POS + [-0.22, 0.0]}.get(b)
             yield from push(v, a, goal if goal is not None else target_fn(spec, a, b)(v)[0], spec.object(a).size[0])
             return
-        if (yield from pick(v, a)):
-            yield from place(v, a, target_fn(spec, a, b))
+        for _ in range(3):  # re-pick after a drop
+            if not (yield from pick(v, a)):
+                return
+            if (yield from place(v, a, target_fn(spec, a, b))):
+                return
     return planner
 
 

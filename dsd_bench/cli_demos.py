@@ -1,6 +1,10 @@
-"""``dsd-bench demos``: generate scripted, speed-varied demonstrations as a Minari dataset.
+"""``dsd-bench demos``: generate scripted demonstrations as a Minari dataset.
 
-Thin over :func:`dsd_bench.demos.lighttrack.generate_lighttrack_dataset`; writes
+For ``--suite lighttrack`` (speed-varied) thin over
+:func:`dsd_bench.demos.lighttrack.generate_lighttrack_dataset`; for ``--suite
+libero-{spatial,object,goal,long}`` over
+:func:`dsd_bench.demos.libero_style.generate_libero_dataset` (``--reps`` initial states
+per task, successful episodes kept). Writes
 ``OUT/<dataset-id>/`` (Minari HDF5 files, ``dataset_statistics.json``,
 ``generation.json``) atomically, and prints the dataset's ``d_demo``.
 
@@ -17,11 +21,30 @@ from __future__ import annotations
 import argparse
 import sys
 
-SUITES = ("lighttrack",)
+SUITES = ("lighttrack", "libero-spatial", "libero-object", "libero-goal", "libero-long")
+
+
+def _cmd_libero(args) -> int:
+    from dsd_bench.demos.libero_style import generate_libero_dataset
+    from dsd_bench.demos.lighttrack import DatasetExistsError
+
+    try:
+        path, kept, tried = generate_libero_dataset(
+            args.out, args.suite.removeprefix("libero-"), states_per_task=args.reps, image_size=args.image_size,
+            dataset_id=args.dataset_id, overwrite=args.overwrite, progress=not args.quiet)
+    except DatasetExistsError as exc:
+        print(f"dsd-bench demos: {exc}", file=sys.stderr)
+        return 1
+    print(f"dataset: {path}")
+    print(f"episodes: {kept} successful of {tried} scripted ({args.reps} initial states per task)")
+    print(f"statistics: {path / 'dataset_statistics.json'}")
+    return 0
 
 
 def cmd_demos(args) -> int:
-    """Generate scripted speed-varied demos (a Minari dataset plus its statistics JSON)."""
+    """Generate scripted demos (a Minari dataset plus its statistics JSON)."""
+    if args.suite.startswith("libero-"):
+        return _cmd_libero(args)
     from dsd_bench.demos.lighttrack import (DatasetExistsError, dataset_paths, demo_speeds,
                                             generate_lighttrack_dataset, load_lighttrack_dataset)
     from dsd_bench.metrics.path import PAPER_D_DEMO, demo_distance
@@ -59,7 +82,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--suite", choices=SUITES, default="lighttrack", help="which suite's demos (default lighttrack)")
     p.add_argument("--speeds", type=_positive_int, default=5,
                    help="number of speeds, evenly spaced over 5-15 mm/step (default 5)")
-    p.add_argument("--reps", type=_positive_int, default=10, help="repetitions per speed (default 10)")
+    p.add_argument("--reps", type=_positive_int, default=10,
+                   help="repetitions per speed; for libero-*: initial states per task (default 10)")
     p.add_argument("--out", required=True, help="directory the dataset goes into (a local Minari data dir)")
     p.add_argument("--seed", type=int, default=0, help="seed of the env resets and operator variation (default 0)")
     p.add_argument("--shape", choices=("triangle", "square"), default="triangle", help="path shape (default triangle)")

@@ -247,8 +247,7 @@ def run_study(codecs=STUDY_CODECS, seeds: int = 3, out="leaderboard/lighttrack_s
         (out / "study.md").write_text(render_markdown(doc))
         runs = [(c, [r for p in policies if p["codec"] == c for r in p["records"]]) for c in codecs
                 if any(p["codec"] == c for p in policies)]
-        plot_paths(runs, scorer.reference, out / "paths.png",
-                   title=f"LightTrack: {episodes} rollouts x {len(seeds_list)} seeds per codec")
+        plot_paths(runs, scorer.reference, out / "paths.png")  # panel titles name codec and counts
         return doc
 
     for seed in seeds_list:          # seed-major: a partial study still has every codec

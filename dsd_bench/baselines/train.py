@@ -124,7 +124,7 @@ class TrainConfig:
     threads: int = 0
     """torch CPU threads (0: torch's default)"""
     device: str = "cpu"
-    """torch device (cpu, cuda)"""
+    """torch device (cpu, cuda, or auto: cuda when available, else cpu)"""
 
     def __post_init__(self):
         from dsd_bench.codecs import CODEC_NAMES
@@ -177,10 +177,10 @@ PRESETS: dict[str, dict] = {
     # 64x64 images + proprioception; 0.17 M parameters; 1200 x 32 samples (~8 epochs of the 50 demos'
     # 4,566 steps); one torch thread: on a shared 2-core machine two threads oversubscribe (4x slower)
     "small": dict(batch_size=32, steps=1200, threads=1, val_every=300, save_every=300),
-    # sized for one GPU: ~10 M parameters, 128x128 images
+    # sized for one GPU: 12 M parameters, 128x128 images (not run on a GPU yet: no GPU was available)
     "base": dict(image_size=128, cnn_channels=(32, 64, 128, 256, 256), d_model=384, n_layers=6, n_heads=8,
                  ff_mult=4, dropout=0.1, steps=20000, batch_size=128, lr=3e-4, warmup_steps=500,
-                 val_every=1000, save_every=1000, threads=0, device="cuda"),
+                 val_every=1000, save_every=1000, threads=0, device="auto"),
 }
 
 
@@ -384,7 +384,7 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
         samples, stats_dict = load_samples(path, cfg)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
-    device = torch.device(cfg.device)
+    device = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if cfg.device == "auto" else cfg.device)
 
     rng = np.random.default_rng(cfg.seed)
     n_eps = int(samples.episode.max()) + 1

@@ -89,7 +89,7 @@ def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None) -> dict:
             "wall_time_s": round(time.perf_counter() - t0, 4)}
 
 
-def _make_vector_env(suite, task_id: int, workers: int, env_overrides: dict, policy_spec, codec, dataset):
+def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, policy_spec, codec, dataset):
     import gymnasium as gym
 
     threads = str(max(1, (os.cpu_count() or 1) // workers))
@@ -99,13 +99,16 @@ def _make_vector_env(suite, task_id: int, workers: int, env_overrides: dict, pol
 
         The harness sets ``pending`` (a ``TaskInfo`` or ``None``) on every sub-env with
         ``set_attr`` and collects results with ``call("play_pending")``: one round trip
-        per episode instead of one per step, so the workers really run in parallel.
+        per episode instead of one per step, so the workers really run in parallel. The
+        worker keeps one env per task it has seen, so a multi-task suite starts its
+        workers once per run.
         """
 
         def __init__(self, env):
             super().__init__(env)
             self.pending = None
             self._policy = None
+            self._envs = {first_task: env}
 
         def play_pending(self):
             task, self.pending = self.pending, None
@@ -113,7 +116,13 @@ def _make_vector_env(suite, task_id: int, workers: int, env_overrides: dict, pol
                 return None
             if self._policy is None:
                 self._policy = load_policy(policy_spec, suite, codec)
-            return play_episode(self.env, self._policy, task, codec, dataset)
+            if task.task_id not in self._envs:
+                self._envs[task.task_id] = suite.make_env(task.task_id, **env_overrides)
+            return play_episode(self._envs[task.task_id], self._policy, task, codec, dataset)
+
+        def close(self):
+            for env in self._envs.values():
+                env.close()
 
     def make():
         if workers > 1:
@@ -122,7 +131,7 @@ def _make_vector_env(suite, task_id: int, workers: int, env_overrides: dict, pol
             # (BLAS thread counts stay as they are: they change float summation order, and results
             # must not depend on the number of workers.)
             os.environ.setdefault("LP_NUM_THREADS", threads)
-        return EpisodeWorkerEnv(suite.make_env(task_id, **env_overrides))
+        return EpisodeWorkerEnv(suite.make_env(first_task, **env_overrides))
 
     fns = [make] * workers
     if workers == 1:
@@ -131,45 +140,41 @@ def _make_vector_env(suite, task_id: int, workers: int, env_overrides: dict, pol
     return gym.vector.AsyncVectorEnv(fns, context="forkserver", shared_memory=False)
 
 
-def _run_task(suite, task_id, pending, policy_spec, codec, dataset, workers, env_overrides, writer, bar, meta):
-    """Run ``pending`` ``(episode, seed)`` pairs of one task, ``workers`` episodes at a time."""
-    scorer = suite.make_scorer(task_id)
-    if scorer is not None:
-        _ = scorer.reference if hasattr(scorer, "reference") else None  # build cached data before forking
+def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_overrides, writer, bar, meta):
+    """Run ``pending`` ``(task_id, episode, seed)`` triples, ``workers`` episodes at a time."""
+    scorers = {t: suite.make_scorer(t) for t in sorted({p[0] for p in pending})}
+    for scorer in scorers.values():
+        if scorer is not None and hasattr(scorer, "reference"):
+            scorer.reference  # build cached reference data before the workers start
     workers = max(1, min(workers, len(pending)))
     probe = load_policy(policy_spec, suite, codec)
     # a policy may need other observations than the suite's default (e.g. 64x64 images)
     env_overrides = {**getattr(probe, "env_overrides", {}), **env_overrides}
-    envs = _make_vector_env(suite, task_id, workers, env_overrides, policy_spec, codec, dataset)
+    envs = _make_vector_env(suite, pending[0][0], workers, env_overrides, policy_spec, codec, dataset)
     space = envs.single_action_space
     low = tuple(np.asarray(space.low, float).tolist())
     high = tuple(np.asarray(space.high, float).tolist())
     todo = deque(pending)
-    done_records = []
     try:
         while todo:
             batch = [todo.popleft() if todo else None for _ in range(workers)]
-            tasks = [None if b is None else
-                     TaskInfo(suite.name, task_id, suite.tasks[task_id], b[1], space.shape[0], low, high)
-                     for b in batch]
-            envs.set_attr("pending", tasks)
-            results = envs.call("play_pending")
-            for b, res in zip(batch, results):
+            envs.set_attr("pending", [None if b is None else TaskInfo(
+                suite.name, b[0], suite.tasks[b[0]], b[2], space.shape[0], low, high) for b in batch])
+            for b, res in zip(batch, envs.call("play_pending")):
                 if b is None:
                     continue
+                task_id, episode, seed = b
                 info = res["info"]
                 success, why = _termination(res["terminated"], info)
+                scorer = scorers[task_id]
                 extra = scorer(info) if scorer is not None else {}
-                rec = make_record(suite=suite.name, task=suite.tasks[task_id], task_id=task_id, episode=b[0],
-                                  seed=b[1], success=success, steps=res["steps"], termination=why,
-                                  policy=meta["policy"], codec=meta["codec"], wall_time_s=res["wall_time_s"],
-                                  **{"return": res["return"]}, **extra)
-                writer.write(rec)
-                done_records.append(rec)
+                writer.write(make_record(
+                    suite=suite.name, task=suite.tasks[task_id], task_id=task_id, episode=episode, seed=seed,
+                    success=success, steps=res["steps"], termination=why, policy=meta["policy"],
+                    codec=meta["codec"], wall_time_s=res["wall_time_s"], **{"return": res["return"]}, **extra))
                 bar.update(1)
     finally:
         envs.close()
-    return done_records
 
 
 def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, workers: int = 1,
@@ -225,16 +230,13 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     write_json_atomic(run_path, config)
 
     done = {episode_key(r) for r in existing}
-    plan = {t: [(e, s) for e, s in enumerate(episode_seeds(seed, t, n)) if (t, e, s) not in done]
-            for t in range(len(suite_obj.tasks))}
+    tasks = range(len(suite_obj.tasks))
+    pending = [(t, e, s) for t in tasks for e, s in enumerate(episode_seeds(seed, t, n)) if (t, e, s) not in done]
     meta = {"policy": policy, "codec": codec_name}
-    total = sum(len(p) for p in plan.values())
-    with RecordWriter(episodes_path) as writer, tqdm(total=total, desc=f"{suite_obj.name} / {policy}", unit="ep",
-                                                     disable=not progress) as bar:
-        for task_id, pending in plan.items():
-            if pending:
-                _run_task(suite_obj, task_id, pending, policy, codec, dataset, workers, env_overrides, writer, bar,
-                          meta)
+    with RecordWriter(episodes_path) as writer, tqdm(total=len(pending), desc=f"{suite_obj.name} / {policy}",
+                                                     unit="ep", disable=not progress) as bar:
+        if pending:
+            _run_episodes(suite_obj, pending, policy, codec, dataset, workers, env_overrides, writer, bar, meta)
 
     records = sorted(read_records(episodes_path), key=episode_key)
     env_spec = None
@@ -248,7 +250,7 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
         "dsd_bench_version": __version__, "git_commit": _git_commit(), "suite": suite_obj.name, "policy": policy,
         "codec": codec_name, "codec_json": codec_json, "seed": seed, "episodes_per_task": n,
         "env_id": suite_obj.env_id, "env_spec": env_spec, "env_overrides": env_overrides,
-        "seeds": {str(t): episode_seeds(seed, t, n) for t in plan}, "command": command,
+        "seeds": {str(t): episode_seeds(seed, t, n) for t in tasks}, "command": command,
     })
     write_json_atomic(out / SUMMARY_FILE, summary)
     return summary

@@ -68,7 +68,7 @@ def plot_paths(runs, reference, out_path, n: int = 256, title: str | None = None
     if not runs:
         raise ShapeError("plot_paths: expected at least one run, received none")
     ref = resample_arc_length(normalize_path(reference), n)
-    fig = _figure(3.2 * len(runs), 3.6)
+    fig = _figure(3.2 * len(runs), 3.9, layout="constrained")  # constrained: titles never clip
     axes = fig.subplots(1, len(runs), squeeze=False)[0]
     for ax, (label, records) in zip(axes, runs):
         ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.6, label="reference", zorder=3)
@@ -93,7 +93,6 @@ def plot_paths(runs, reference, out_path, n: int = 256, title: str | None = None
     axes[0].legend(loc="lower left", fontsize=8, frameon=False)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
     return _save(fig, out_path)
 
 

@@ -42,7 +42,7 @@ def test_plot_paths_one_panel_per_run(tmp_path):
     out = plot_paths([("BIN", recs), Run("DSD-BIN", tmp_path, _records("DSD-BIN"))], _triangle(), tmp_path / "p.png",
                      title="lighttrack")
     assert out == tmp_path / "p.png"
-    assert _png_shape(out) == (360, 640, 4)  # 3.2 in per panel x 100 dpi
+    assert _png_shape(out) == (390, 640, 4)  # 3.2 in per panel x 3.9 in x 100 dpi
 
 
 def test_plot_paths_accepts_mapping_and_rejects_empty(tmp_path):

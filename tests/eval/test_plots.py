@@ -46,7 +46,7 @@ def test_plot_paths_one_panel_per_run(tmp_path):
 
 
 def test_plot_paths_accepts_mapping_and_rejects_empty(tmp_path):
-    assert _png_shape(plot_paths({"only": _records("BIN")}, _triangle(), tmp_path / "one.png")) == (360, 320, 4)
+    assert _png_shape(plot_paths({"only": _records("BIN")}, _triangle(), tmp_path / "one.png")) == (390, 320, 4)
     with pytest.raises(ShapeError, match="at least one run"):
         plot_paths([], _triangle(), tmp_path / "none.png")
     with pytest.raises(ShapeError, match=r"expected an array shaped \(N, 2\) or \(N, 3\)"):

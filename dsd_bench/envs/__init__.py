@@ -20,6 +20,7 @@ ENV_IDS: dict[str, str] = {
     "DSD/LIBERO-Object-v0": "dsd_bench.envs.libero_style:LiberoObjectEnv",
     "DSD/LIBERO-Goal-v0": "dsd_bench.envs.libero_style:LiberoGoalEnv",
     "DSD/LIBERO-Long-v0": "dsd_bench.envs.libero_style:LiberoLongEnv",
+    "DSD/Bridge-v0": "dsd_bench.envs.bridge_like:BridgeLikeEnv",
 }
 
 

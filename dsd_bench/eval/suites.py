@@ -149,6 +149,18 @@ def _libero_suites() -> dict[str, Suite]:
 SUITES.update(_libero_suites())
 
 
+def _bridge_suite() -> Suite:
+    """``bridge``: DSD/Bridge-v0's 4 SimplerEnv-like tasks; each episode's seed picks one of 25 configurations."""
+    from dsd_bench.envs.bridge_tasks import BRIDGE_TASKS  # plain data, no mujoco
+
+    return Suite(name="bridge", env_id="DSD/Bridge-v0", tasks=tuple(t.instruction for t in BRIDGE_TASKS),
+                 task_kwargs=tuple({"task_id": i} for i in range(len(BRIDGE_TASKS))), default_episodes=25,
+                 scripted="dsd_bench.baselines.bridge_scripted:BridgeScriptedPolicy", env_kwargs={"obs_mode": "state"})
+
+
+SUITES["bridge"] = _bridge_suite()
+
+
 def get_suite(name: str) -> Suite:
     """The suite called ``name`` (case-insensitive), or an error listing the known ones."""
     key = name.lower()

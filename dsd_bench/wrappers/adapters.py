@@ -237,3 +237,25 @@ def adapter_for(env) -> ActionAdapter:
         "known: this package's envs, robosuite (OSC_POSE), Meta-World v3, Gymnasium-Robotics Fetch. Describe your "
         "env with adapter=ActionAdapter.linear(name, ActionLayout(...), units=[...]) and pass it to the wrapper"
     )
+
+
+def bridge_v2_adapter() -> ActionAdapter:
+    """Bridge V2 / SimplerEnv-WidowX convention: ``(dx, dy, dz)`` m, ``(roll, pitch, yaw)`` rad, gripper in
+    ``[0, 1]`` with **1 = open** (dsd-bench's -1 open / +1 close maps as ``native = 0.5 - 0.5 g``).
+
+    The native box is +-0.05 m and +-0.5 rad per step (``DSD/Bridge-v0``'s bounds), gripper ``[0, 1]``.
+
+    >>> import numpy as np
+    >>> a = bridge_v2_adapter()
+    >>> a.to_native(np.array([0.01, 0.0, -0.02, 0.0, 0.0, 0.1, -1.0])).tolist()   # open
+    [0.01, 0.0, -0.02, 0.0, 0.0, 0.1, 1.0]
+    >>> float(a.to_native(np.array([0, 0, 0, 0, 0, 0, 1.0]))[6])                    # closed
+    0.0
+    """
+    low = np.array([-0.05] * 3 + [-0.5] * 3 + [0.0])
+    high = np.array([0.05] * 3 + [0.5] * 3 + [1.0])
+    return ActionAdapter.linear("bridge-v2", ActionLayout(rotation="rpy"), units=[1.0] * 7, gripper_sign=-0.5,
+                                gripper_offset=0.5, low=low, high=high)
+
+
+__all__.append("bridge_v2_adapter")

@@ -82,24 +82,30 @@ class DeltaEEFController:
     """Goal-pose integrator + one-step damped least-squares IK + joint position servos.
 
     ``workspace`` is a ``(2, 3)`` array of the lowest and highest goal position (m).
+    ``arm`` describes another primitive arm (any object with ``n_joints``, ``home``,
+    ``joint_ranges`` and ``finger_range``, e.g. :data:`dsd_bench.envs.core.widowx.WIDOWX`);
+    ``None`` is the Franka-like arm of :mod:`dsd_bench.envs.core.arm`.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, prefix: str = "", *,
                  workspace=((0.2, -0.45, 0.08), (0.8, 0.45, 0.9)), max_lead: float = 0.05,
-                 damping: float = 0.05, nullspace_gain: float = 0.2):
+                 damping: float = 0.05, nullspace_gain: float = 0.2, arm=None):
         self.model, self.data = model, data
+        n = 7 if arm is None else int(arm.n_joints)
+        self.joint_ranges = JOINT_RANGES if arm is None else np.asarray(arm.joint_ranges, float)
+        self.finger_range = FINGER_RANGE if arm is None else tuple(arm.finger_range)
         self.site = model.site(f"{prefix}tcp").id
-        joints = [model.joint(f"{prefix}joint{i}") for i in range(1, 8)]
+        joints = [model.joint(f"{prefix}joint{i}") for i in range(1, n + 1)]
         self.qpos_idx = np.array([j.qposadr[0] for j in joints])
         self.dof_idx = np.array([j.dofadr[0] for j in joints])
         self.finger_qpos_idx = np.array([model.joint(f"{prefix}finger_{s}").qposadr[0] for s in ("left", "right")])
-        self.arm_act = np.array([model.actuator(f"{prefix}act{i}").id for i in range(1, 8)])
+        self.arm_act = np.array([model.actuator(f"{prefix}act{i}").id for i in range(1, n + 1)])
         self.finger_act = np.array([model.actuator(f"{prefix}act_finger_{s}").id for s in ("left", "right")])
         self.workspace = np.asarray(workspace, float)
         self.max_lead = float(max_lead)
         self.damping2 = float(damping) ** 2
         self.nullspace_gain = float(nullspace_gain)
-        self.home = HOME_QPOS.copy()
+        self.home = (HOME_QPOS if arm is None else np.asarray(arm.home, float)).copy()
         self._jac = np.zeros((6, model.nv))
         self.goal_pos = np.zeros(3)
         self.goal_rot = np.eye(3)
@@ -148,7 +154,7 @@ class DeltaEEFController:
             err = np.concatenate([pos - self.tcp_pos, rotation_error(rot, self.tcp_rot)])
             if np.linalg.norm(err) < tol:
                 return d.qpos[self.qpos_idx].copy()
-            d.qpos[self.qpos_idx] = np.clip(d.qpos[self.qpos_idx] + self._dls(err, 1e-4, 0.0), *JOINT_RANGES.T)
+            d.qpos[self.qpos_idx] = np.clip(d.qpos[self.qpos_idx] + self._dls(err, 1e-4, 0.0), *self.joint_ranges.T)
         raise ValueError(f"solve_ik: pose pos={pos.tolist()} not reached in {iters} iterations "
                          f"(residual {np.linalg.norm(err):.2e}, expected < {tol:.0e})")
 
@@ -171,7 +177,8 @@ class DeltaEEFController:
         return dq
 
     def _set_gripper(self, g: float) -> None:
-        opening = FINGER_RANGE[1] - (np.clip(g, -1.0, 1.0) + 1.0) * 0.5 * (FINGER_RANGE[1] - FINGER_RANGE[0])
+        lo, hi = self.finger_range
+        opening = hi - (np.clip(g, -1.0, 1.0) + 1.0) * 0.5 * (hi - lo)
         self.data.ctrl[self.finger_act] = opening
 
     def apply(self, dpos: np.ndarray, drot: np.ndarray, gripper: float) -> None:
@@ -187,5 +194,5 @@ class DeltaEEFController:
         self.goal_rot = drot @ self.goal_rot
         err = np.concatenate([goal - tcp, rotation_error(self.goal_rot, self.tcp_rot)])
         q_target = self.data.qpos[self.qpos_idx] + self._dls(err)
-        self.data.ctrl[self.arm_act] = np.clip(q_target, *JOINT_RANGES.T)
+        self.data.ctrl[self.arm_act] = np.clip(q_target, *self.joint_ranges.T)
         self._set_gripper(gripper)

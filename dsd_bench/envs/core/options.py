@@ -44,3 +44,40 @@ def check_choice(value, name: str, choices) -> str:
     if value not in choices:
         raise UnknownNameError(f"{name}: expected one of {list(choices)}, received {value!r}")
     return value
+
+
+def init_state_option(options: dict | None, n_states: int, rng) -> int:
+    """The ``init_state`` of ``reset(options=...)`` (``rng`` picks one when absent); no other option is accepted.
+
+    >>> import numpy as np
+    >>> init_state_option({"init_state": 3}, 25, np.random.default_rng(0))
+    3
+    """
+    options = dict(options or {})
+    index = options.pop("init_state", None)
+    if options:
+        raise UnknownNameError(f"reset: expected options among ['init_state'], received {sorted(options)}")
+    if index is None:
+        return int(rng.integers(n_states))
+    if isinstance(index, bool) or not isinstance(index, numbers.Integral) or not 0 <= index < n_states:
+        raise OutOfRangeError(f"init_state: expected an integer in 0..{n_states - 1}, received {index!r}")
+    return int(index)
+
+
+def check_delta_action(action, steps: int, max_steps: int):
+    """A finite ``(7,)`` float64 delta-EEF action of an episode that has steps left, else the matching error."""
+    import numpy as np
+
+    from dsd_bench.errors import NonFiniteError, ShapeError
+
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != (7,):
+        raise ShapeError(f"action: expected shape (7,) (dx, dy, dz, roll, pitch, yaw, g), received shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise NonFiniteError(f"action: expected finite values, received {a.tolist()}")
+    if steps >= max_steps:
+        raise EpisodeOverError(f"step: the episode already has its {max_steps} steps (max_steps); call reset() first")
+    return a
+
+
+__all__ += ["init_state_option", "check_delta_action"]

@@ -4,8 +4,11 @@ Thin over :func:`dsd_bench.metrics.representation.analyze`. Without ``--data`` i
 uses two synthetic datasets of speed-varied chunks
 (:func:`~dsd_bench.metrics.representation.synthetic_datasets`); ``--data PATH``
 reads a ``.npz`` file of raw chunks ``(N, T, 7)``, one array per dataset (the
-first two, or those named by ``--datasets``, form the pair). Prints the table
-and writes ``OUT/analysis.md`` and ``OUT/analysis.json``.
+first two, or those named by ``--datasets``, form the pair). ``--mixture DIR``
+reads a mixture written by ``dsd-bench demos --mixture`` (actions converted to
+physical units, cut into ``--chunk-len`` windows) and reports every dataset pair,
+plus each dataset's percentile statistics. Prints the table(s) and writes
+``OUT/analysis.md`` and ``OUT/analysis.json``.
 
 >>> import argparse
 >>> parser = argparse.ArgumentParser(prog="dsd-bench")
@@ -41,10 +44,55 @@ def load_chunks(path, names=None) -> dict:
     return data
 
 
+def _write(out, text: str, payload: dict) -> None:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, content in (("analysis.md", text), ("analysis.json", json.dumps(payload, indent=2))):
+        tmp = out / (name + ".tmp")
+        tmp.write_text(content)
+        os.replace(tmp, out / name)
+
+
+def _cmd_mixture(args) -> int:
+    import itertools
+
+    import numpy as np
+
+    from dsd_bench.demos.mixture import load_mixture_actions, mixture_chunks
+    from dsd_bench.metrics.representation import analyze, format_markdown
+
+    actions = load_mixture_actions(args.mixture)
+    chunks = mixture_chunks(actions, args.chunk_len)
+    names = list(chunks)
+    lines = [f"# Representation diagnostics: mixture `{args.mixture}`\n",
+             "Per-dataset physical actions (m, rad): 1st / 99th percentiles of dx, dy, dz; chunks of "
+             f"{args.chunk_len} steps.\n", "| dataset | episodes | chunks | q01 (dx, dy, dz) | q99 (dx, dy, dz) |",
+             "|---|---|---|---|---|"]
+    stats = {}
+    for n in names:
+        flat = np.concatenate(actions[n])
+        q01, q99 = np.percentile(flat[:, :3], 1, axis=0), np.percentile(flat[:, :3], 99, axis=0)
+        stats[n] = {"q01": q01.tolist(), "q99": q99.tolist(), "chunks": int(len(chunks[n]))}
+        lines.append(f"| {n} | {len(actions[n])} | {len(chunks[n])} | {np.round(q01, 4).tolist()} | "
+                     f"{np.round(q99, 4).tolist()} |")
+    pairs = {}
+    for a, b in itertools.combinations(names, 2):
+        rows = analyze(args.codecs, data={a: chunks[a], b: chunks[b]}, seed=args.seed)
+        pairs[f"{a}|{b}"] = rows
+        lines += ["", f"## A = `{a}`, B = `{b}`", "", format_markdown(rows)]
+    text = "\n".join(lines) + "\n"
+    _write(args.out, text, {"data": str(args.mixture), "statistics": stats, "pairs": pairs})
+    print(text)
+    print(f"written: {Path(args.out) / 'analysis.md'}, {Path(args.out) / 'analysis.json'}")
+    return 0
+
+
 def cmd_analyze(args) -> int:
     """Measure speed invariance, cross-dataset token agreement and direction distortion per codec."""
     from dsd_bench.metrics.representation import analyze, format_markdown
 
+    if getattr(args, "mixture", None):
+        return _cmd_mixture(args)
     data = load_chunks(args.data, args.datasets) if args.data else None
     rows = analyze(args.codecs, data=data, chunk_len=args.chunk_len, n_chunks=args.n_chunks, seed=args.seed)
     a, b = rows[0]["datasets"]
@@ -55,13 +103,8 @@ def cmd_analyze(args) -> int:
             f"Agreement: A's chunks encoded with A's and with B's statistics (all tokens).\n"
             f"Distortion: A's chunks encoded with A's statistics, decoded with B's (translation angle).\n\n"
             f"{table}\n")
+    _write(args.out, text, {"data": str(args.data) if args.data else "synthetic", "seed": args.seed, "rows": rows})
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    for name, content in (("analysis.md", text), ("analysis.json", json.dumps(
-            {"data": str(args.data) if args.data else "synthetic", "seed": args.seed, "rows": rows}, indent=2))):
-        tmp = out / (name + ".tmp")
-        tmp.write_text(content)
-        os.replace(tmp, out / name)
     print(table)
     print(f"written: {out / 'analysis.md'}, {out / 'analysis.json'}")
     return 0
@@ -76,6 +119,8 @@ def add_parser(subparsers) -> None:
                    help="codecs to compare (default: BIN DSD-BIN BEAST DSD-BEAST)")
     p.add_argument("--data", default=None,
                    help="a .npz file of raw chunks (N, T, 7), one array per dataset (default: synthetic data)")
+    p.add_argument("--mixture", default=None, metavar="DIR",
+                   help="a mixture directory from `dsd-bench demos --mixture`: diagnostics for every dataset pair")
     p.add_argument("--datasets", nargs=2, default=None, metavar=("A", "B"),
                    help="which two arrays of --data to compare (default: the first two)")
     p.add_argument("--chunk-len", type=int, default=20, help="steps per synthetic chunk (default 20)")

@@ -6,7 +6,9 @@ libero-{spatial,object,goal,long}`` over
 :func:`dsd_bench.demos.libero_style.generate_libero_dataset` (``--reps`` initial states
 per task, successful episodes kept). Writes
 ``OUT/<dataset-id>/`` (Minari HDF5 files, ``dataset_statistics.json``,
-``generation.json``) atomically, and prints the dataset's ``d_demo``.
+``generation.json``) atomically, and prints the dataset's ``d_demo``. ``--mixture oxe5``
+writes the five-dataset heterogeneous mixture of :mod:`dsd_bench.demos.mixture`
+instead (``--episodes`` tries per dataset; ``OUT/<dataset>-v0/`` each, ``OUT/mixture.json``).
 
 >>> import argparse
 >>> parser = argparse.ArgumentParser(prog="dsd-bench")
@@ -41,8 +43,31 @@ def _cmd_libero(args) -> int:
     return 0
 
 
+def _cmd_mixture(args) -> int:
+    import json
+
+    from dsd_bench.demos.lighttrack import DatasetExistsError
+    from dsd_bench.demos.mixture import generate_mixture
+
+    try:
+        result = generate_mixture(args.out, args.mixture, episodes=args.episodes, seed=args.seed,
+                                  overwrite=args.overwrite, progress=False)
+    except DatasetExistsError as exc:
+        print(f"dsd-bench demos: {exc}", file=sys.stderr)
+        return 1
+    print(f"mixture {args.mixture}: {args.out}/mixture.json")
+    for name, (path, kept, tried) in result.items():
+        stats = json.loads((path / "dataset_statistics.json").read_text())[name]
+        q01, q99 = stats["action"]["q01"], stats["action"]["q99"]
+        print(f"  {name}: {kept}/{tried} episodes, {path.name}; stored dx q01..q99 {q01[0]:.4g}..{q99[0]:.4g}, "
+              f"gripper {q01[6]:.3g}..{q99[6]:.3g}, scale_factor {stats['dsd_scale']['factor']}")
+    return 0
+
+
 def cmd_demos(args) -> int:
     """Generate scripted demos (a Minari dataset plus its statistics JSON)."""
+    if getattr(args, "mixture", None):
+        return _cmd_mixture(args)
     if args.suite.startswith("libero-"):
         return _cmd_libero(args)
     from dsd_bench.demos.lighttrack import (DatasetExistsError, dataset_paths, demo_speeds,
@@ -93,4 +118,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--dataset-id", default=None, help="Minari dataset id (default lighttrack-<shape>-v0)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset of that id")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--mixture", choices=("oxe5",), default=None,
+                   help="write a heterogeneous multi-dataset mixture instead of one suite's demos")
+    p.add_argument("--episodes", type=_positive_int, default=8,
+                   help="with --mixture: scripted episodes tried per dataset (default 8)")
     p.set_defaults(func=cmd_demos)

@@ -38,8 +38,16 @@ def _yaw(quat) -> float:
     return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
-def pick_place(task, speed: float = _SPEED):
-    """The plan for one :class:`~dsd_bench.envs.bridge_tasks.BridgeTask` (send the first observation)."""
+def pick_place(task, speed: float = _SPEED, control_hz: float = 5.0, progress: dict | None = None):
+    """The plan for one :class:`~dsd_bench.envs.bridge_tasks.BridgeTask` (send the first observation).
+
+    ``control_hz`` sets how many steps the gripper gets to close/open (0.4 s); a
+    ``progress`` dict gets ``progress["done"] = True`` once the object is released.
+    A ``kind="push"`` task is pushed instead (:func:`push`).
+    """
+    if task.kind == "push":
+        yield from push(task, speed, control_hz, progress)
+        return
     obs = yield None
     src, tgt = task.source, task.target
     objects = np.asarray(obs["objects"], float)
@@ -60,7 +68,7 @@ def pick_place(task, speed: float = _SPEED):
         obs = yield a
         return n
 
-    def move(target, g, yaw_goal, tol=0.006, max_steps=30):
+    def move(target, g, yaw_goal, tol=0.006, max_steps=max(30, round(8 * control_hz))):
         for _ in range(max_steps):
             s = np.asarray(obs["state"], float)
             if np.linalg.norm(np.asarray(target) - s[:3]) < tol and abs(_wrap(yaw_goal - s[5])) < 0.05:
@@ -76,7 +84,8 @@ def pick_place(task, speed: float = _SPEED):
     yield from move([p[0], p[1], src.height + 0.05], -1.0, yaw, tol=0.01)
     p = np.asarray(obs["objects"][:3], float)
     yield from move([p[0], p[1], grasp_z], -1.0, yaw, tol=0.005)
-    yield from hold([p[0], p[1], grasp_z], 1.0, yaw, 2)
+    grip_steps = max(2, round(0.4 * control_hz))
+    yield from hold([p[0], p[1], grasp_z], 1.0, yaw, grip_steps)
     lift = max(0.09, tgt.height + src.height + 0.04)
     yield from move([p[0], p[1], lift], 1.0, yaw, tol=0.015)
     t = np.asarray(obs["objects"][7:10], float)
@@ -84,9 +93,46 @@ def pick_place(task, speed: float = _SPEED):
     held_offset = float(obs["state"][2]) - float(obs["objects"][2])  # tcp above the source's bottom
     drop = t[2] + tgt.height + held_offset + (0.004 if tgt.kind != "basket" else -tgt.height + 0.012)
     yield from move([t[0], t[1], drop], 1.0, yaw, tol=0.005)
-    yield from hold([t[0], t[1], drop], -1.0, yaw, 2)
+    yield from hold([t[0], t[1], drop], -1.0, yaw, grip_steps)
+    if progress is not None:
+        progress["done"] = True
     while True:
         yield from act([t[0], t[1], lift], -1.0, yaw)
+
+
+def push(task, speed: float = _SPEED, control_hz: float = 5.0, progress: dict | None = None):
+    """Push ``task.source`` along the table towards ``task.target`` with the closed gripper until they touch."""
+    obs = yield None
+    o = np.asarray(obs["objects"], float)
+    src, tgt = o[:2], o[7:9]
+    d = (tgt - src) / max(np.linalg.norm(tgt - src), 1e-9)
+    r_src = float(np.hypot(*task.source.size[:2]))
+    r_tgt = float(task.target.size[0])
+    behind = src - d * (r_src + 0.03)
+    z_low = 0.015
+
+    def go(target, g, tol, max_steps=max(30, round(8 * control_hz)), step=speed):
+        nonlocal obs
+        for _ in range(max_steps):
+            s = np.asarray(obs["state"], float)
+            e = np.asarray(target, float) - s[:3]
+            n = np.linalg.norm(e)
+            if n < tol:
+                return
+            a = np.zeros(7)
+            a[:3] = e * min(1.0, step / n)
+            a[3:6] = np.clip(-s[3:6], -0.3, 0.3)
+            a[6] = g
+            obs = yield a
+
+    yield from go([behind[0], behind[1], 0.08], 1.0, 0.01)
+    yield from go([behind[0], behind[1], z_low], 1.0, 0.006)
+    end = tgt - d * (r_tgt + r_src * 0.5)
+    yield from go([end[0], end[1], z_low], 1.0, 0.006, step=0.6 * speed)
+    if progress is not None:
+        progress["done"] = True
+    while True:
+        yield from go([end[0], end[1], 0.08], 1.0, 0.0, max_steps=1)
 
 
 class BridgeScriptedPolicy:

@@ -15,7 +15,8 @@ from dsd_bench.envs.bridge_tasks import (BRIDGE_TASKS, CONTROL_HZ, INIT_STATE_SE
 from dsd_bench.envs.core.controller import DeltaEEFController, delta_eef_action_space, proprio_space, proprio_state
 from dsd_bench.envs.core.options import check_choice, check_delta_action, check_int, init_state_option
 from dsd_bench.envs.core.render import CameraRenderer
-from dsd_bench.envs.core.widowx import WIDOWX, arm_xml
+from dsd_bench.envs.core.arm import arm_xml as franka_arm_xml
+from dsd_bench.envs.core.widowx import UR5, WIDOWX, arm_xml
 from dsd_bench.envs.libero_tasks import INSTRUCTION_CHARSET
 from dsd_bench.envs.manipulation import _object_xml
 from dsd_bench.errors import UnknownNameError
@@ -23,33 +24,42 @@ from dsd_bench.errors import UnknownNameError
 import mujoco  # noqa: E402,I001
 
 __all__ = ["BridgeLikeEnv", "init_states", "BRIDGE_TASKS", "N_INIT_STATES", "INIT_STATE_SEED", "scene_xml",
-           "success_status"]
+           "success_status", "ARMS"]
 
 _TIMESTEP = 0.005
-_SUBSTEPS = round(1 / (CONTROL_HZ * _TIMESTEP))
 _SETTLE_STEPS = 3
-_CHUNKS = 4  # servo targets are interpolated over 4 chunks of 10 substeps within a step
-_FINGER_RATE = 0.008
+_CHUNKS = 4  # servo targets are interpolated over 4 chunks of the substeps within a step
+_FINGER_RATE = 0.008  # most a finger target moves per 50 ms (m)
 _WORKSPACE = ((0.12, -0.3, 0.004), (0.45, 0.3, 0.35))
 #: Where sources / targets start (x range, |y| range; the side is drawn per configuration).
 _SOURCE_BOX = ((0.22, 0.32), (0.03, 0.11))
 _TARGET_BOX = ((0.22, 0.33), (0.05, 0.12))
 
 
-def scene_xml(task: BridgeTask, offscreen=(640, 480)) -> str:
-    """MJCF of the WidowX-like arm at a table (the plane ``z = 0``), the task's two objects and cameras
-    ``3rd_view`` (facing the robot from across the table) and ``wrist``."""
-    body, act = arm_xml(WIDOWX)
+#: The arms a scene can hold: (description for the controller or None = Franka-like, x offset of the object
+#: boxes from the WidowX's, controller damping, workspace height).
+ARMS = {"widowx": (WIDOWX, 0.0, 0.01, 0.35), "ur5": (UR5, 0.2, 0.01, 0.5), "franka": (None, 0.26, 0.05, 0.6)}
+
+
+def scene_xml(task: BridgeTask, offscreen=(640, 480), arm: str = "widowx", timestep: float = _TIMESTEP) -> str:
+    """MJCF of an arm (:data:`ARMS`, default the WidowX-like one) at a table (the plane ``z = 0``), the task's
+    two objects and cameras ``3rd_view`` (facing the robot from across the table) and ``wrist``."""
+    check_choice(arm, "arm", ARMS)
+    if arm == "franka":
+        body, act = franka_arm_xml(arm_collisions=True, wrist_camera=True)
+    else:
+        body, act = arm_xml(ARMS[arm][0])
+    dx = ARMS[arm][1]
     objs = _object_xml(task.source, 0) + _object_xml(task.target, 1)
     w, h = offscreen
     return f"""<mujoco model="dsd_bench_bridge">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{_TIMESTEP}" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <option timestep="{timestep}" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual><global offwidth="{w}" offheight="{h}"/><quality shadowsize="0" offsamples="0"/>
     <headlight ambient="0.4 0.4 0.4" diffuse="0.5 0.5 0.5" specular="0 0 0"/></visual>
   <worldbody>
     <geom name="table" type="plane" size="1 1 0.05" rgba="0.62 0.5 0.38 1" contype="1" conaffinity="1"/>
-    <camera name="3rd_view" pos="0.75 0 0.42" xyaxes="0 1 0 -0.55 0 0.83" fovy="50"/>
+    <camera name="3rd_view" pos="{0.75 + dx * 1.6} 0 {0.42 + dx}" xyaxes="0 1 0 -0.55 0 0.83" fovy="50"/>
     {body}
     {objs}
   </worldbody>
@@ -74,6 +84,10 @@ def success_status(task: BridgeTask, src_pos, tgt_pos, src_contacts) -> dict:
     False
     """
     s, g = np.asarray(src_pos, float), np.asarray(tgt_pos, float)
+    if task.kind == "push":  # a "push" task (the mixture's): the source, still on the table, touches the target
+        reach = np.hypot(*_half_extent(task.source)) + _half_extent(task.target)[0] + 0.015
+        xy, z = bool(np.linalg.norm(s[:2] - g[:2]) <= reach), bool(s[2] < 0.005)
+        return {"xy": xy, "z": z, "contact": True, "success": xy and z}
     xy = bool(np.all(np.abs(s[:2] - g[:2]) <= _half_extent(task.target) + XY_TOLERANCE))
     src_c, tgt_c = s[2] + task.source.height / 2, g[2] + task.target.height / 2
     z = bool(src_c > tgt_c and s[2] - (g[2] + task.target.height) <= task.gap)
@@ -82,12 +96,19 @@ def success_status(task: BridgeTask, src_pos, tgt_pos, src_contacts) -> dict:
 
 
 class _Scene:
-    def __init__(self, task: BridgeTask, offscreen=(640, 480)):
-        self.task = task
-        self.model = mujoco.MjModel.from_xml_string(scene_xml(task, offscreen))
+    """Model, data, controller and checks of one task, for any arm of :data:`ARMS` at any control rate
+    (the env uses the WidowX-like arm at 5 Hz; :mod:`dsd_bench.demos.mixture` the others)."""
+
+    def __init__(self, task: BridgeTask, offscreen=(640, 480), arm: str = "widowx", control_hz: float = CONTROL_HZ):
+        self.task, self.arm = task, arm
+        self.substeps = max(_CHUNKS, round(1 / (control_hz * _TIMESTEP)))
+        self.model = mujoco.MjModel.from_xml_string(scene_xml(task, offscreen, arm, 1 / (control_hz * self.substeps)))
         self.data = mujoco.MjData(self.model)
-        self.controller = DeltaEEFController(self.model, self.data, workspace=_WORKSPACE, arm=WIDOWX,
-                                             damping=0.01)
+        desc, self.dx, damping, top = ARMS[arm]
+        lo, hi = np.array(_WORKSPACE[0]), np.array(_WORKSPACE[1])
+        lo[0], hi[0], hi[2] = lo[0] + self.dx, hi[0] + self.dx, top
+        self.controller = DeltaEEFController(self.model, self.data, workspace=(lo, hi), arm=desc, damping=damping)
+        self.finger_rate = _FINGER_RATE * (self.substeps / _CHUNKS) * self.model.opt.timestep / 0.05
         m = self.model
         self.src_body, self.tgt_body = m.body(task.source.name).id, m.body(task.target.name).id
         self.src_qpos = m.joint(f"{task.source.name}_joint").qposadr[0]
@@ -120,8 +141,8 @@ class _Scene:
         r_src = float(np.hypot(*_half_extent(self.task.source)))
         r_tgt = float(np.hypot(*_half_extent(self.task.target)))
         for _ in range(200):
-            src = np.array([rng.uniform(*_SOURCE_BOX[0]), side * rng.uniform(*_SOURCE_BOX[1])])
-            tgt = np.array([rng.uniform(*_TARGET_BOX[0]), -side * rng.uniform(*_TARGET_BOX[1])])
+            src = np.array([rng.uniform(*_SOURCE_BOX[0]) + self.dx, side * rng.uniform(*_SOURCE_BOX[1])])
+            tgt = np.array([rng.uniform(*_TARGET_BOX[0]) + self.dx, -side * rng.uniform(*_TARGET_BOX[1])])
             if np.linalg.norm(src - tgt) > r_src + r_tgt + 0.02:
                 break
         yaw = rng.uniform(-self.task.source_yaw, self.task.source_yaw)
@@ -130,8 +151,21 @@ class _Scene:
         mujoco.mj_forward(m, d)
         for _ in range(_SETTLE_STEPS):
             self.controller.apply(np.zeros(3), np.eye(3), -1.0)
-            mujoco.mj_step(m, d, nstep=_SUBSTEPS)
+            mujoco.mj_step(m, d, nstep=self.substeps)
         return d.qpos.copy()
+
+    def step(self, a: np.ndarray) -> None:
+        """One control step of a clipped raw action: servo targets ramp over 4 chunks of the substeps."""
+        d = self.data
+        before = d.ctrl.copy()
+        self.controller.apply(a[:3], rpy_to_matrix(a[3:6]), a[6])
+        after = d.ctrl.copy()
+        fingers = self.controller.finger_act
+        for k, n in enumerate(np.array_split(np.arange(self.substeps), _CHUNKS), start=1):
+            d.ctrl[:] = before + (after - before) * (k / _CHUNKS)  # joint targets ramp; fingers rate-limited
+            d.ctrl[fingers] = before[fingers] + np.clip(after[fingers] - before[fingers], -self.finger_rate * k,
+                                                        self.finger_rate * k)
+            mujoco.mj_step(self.model, d, nstep=len(n))
 
     def set_state(self, qpos: np.ndarray) -> None:
         m, d = self.model, self.data
@@ -290,17 +324,7 @@ class BridgeLikeEnv(gym.Env):
 
     def step(self, action):
         a = check_delta_action(action, self._steps, self.max_steps)
-        a = np.clip(a, self.action_space.low, self.action_space.high)
-        d = self.data
-        before = d.ctrl.copy()
-        self.controller.apply(a[:3], rpy_to_matrix(a[3:6]), a[6])
-        after = d.ctrl.copy()
-        fingers = self.controller.finger_act
-        for k in range(1, _CHUNKS + 1):  # joint targets ramp over the step; fingers move <= 8 mm per chunk
-            d.ctrl[:] = before + (after - before) * (k / _CHUNKS)
-            d.ctrl[fingers] = before[fingers] + np.clip(after[fingers] - before[fingers], -_FINGER_RATE * k,
-                                                        _FINGER_RATE * k)
-            mujoco.mj_step(self.model, d, nstep=_SUBSTEPS // _CHUNKS)
+        self._scene.step(np.clip(a, self.action_space.low, self.action_space.high))
         self._steps += 1
         status = self._scene.status()
         truncated = self._steps >= self.max_steps

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from dsd_bench.envs.manipulation import ObjectSpec
 
-__all__ = ["BridgeTask", "BRIDGE_TASKS", "N_INIT_STATES", "INIT_STATE_SEED", "XY_TOLERANCE", "CONTROL_HZ"]
+__all__ = ["BridgeTask", "BRIDGE_TASKS", "PUSH_TASKS", "N_INIT_STATES", "INIT_STATE_SEED", "XY_TOLERANCE", "CONTROL_HZ"]
 
 #: Initial configurations per task; configuration ``i`` of task ``t`` comes from
 #: ``numpy.random.default_rng([INIT_STATE_SEED, t, i])``.
@@ -40,6 +40,7 @@ class BridgeTask:
     gap: float = 0.02
     exclusive_contact: bool = False
     source_yaw: float = 0.4  # initial yaw jitter of the source (rad)
+    kind: str = "place"  # "place": on/in the target; "push": slid along the table until it touches the target
 
 
 BRIDGE_TASKS: tuple[BridgeTask, ...] = (
@@ -56,4 +57,11 @@ BRIDGE_TASKS: tuple[BridgeTask, ...] = (
     BridgeTask("eggplant", "put the eggplant in the basket",
                ObjectSpec("eggplant", "box", (0.035, 0.013, 0.026), (0.45, 0.2, 0.55, 1)),
                ObjectSpec("basket", "basket", (0.07, 0.035), (0.8, 0.65, 0.4, 1)), 120, gap=0.06),
+)
+
+#: Related tasks of the other datasets of :mod:`dsd_bench.demos.mixture` (not in the suite): pushing motions.
+PUSH_TASKS: tuple[BridgeTask, ...] = (
+    BridgeTask("push_block", "push the yellow block to the plate",
+               ObjectSpec("yellow_block", "box", (0.02, 0.02, 0.03), (0.95, 0.85, 0.15, 1)),
+               ObjectSpec("plate", "plate", (0.065, 0.012), (0.9, 0.9, 0.92, 1)), 60, kind="push", source_yaw=0.0),
 )

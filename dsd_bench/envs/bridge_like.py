@@ -59,7 +59,7 @@ def scene_xml(task: BridgeTask, offscreen=(640, 480), arm: str = "widowx", times
     <headlight ambient="0.4 0.4 0.4" diffuse="0.5 0.5 0.5" specular="0 0 0"/></visual>
   <worldbody>
     <geom name="table" type="plane" size="1 1 0.05" rgba="0.62 0.5 0.38 1" contype="1" conaffinity="1"/>
-    <camera name="3rd_view" pos="{0.75 + dx * 1.6} 0 {0.42 + dx}" xyaxes="0 1 0 -0.55 0 0.83" fovy="50"/>
+    <camera name="3rd_view" pos="{0.62 + dx * 1.4} 0 {0.32 + dx}" xyaxes="0 1 0 -0.69 0 0.73" fovy="55"/>
     {body}
     {objs}
   </worldbody>

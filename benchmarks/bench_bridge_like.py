@@ -25,14 +25,7 @@ import dsd_bench  # noqa: E402,F401
 from dsd_bench.baselines.bridge_scripted import BridgeScriptedPolicy  # noqa: E402
 from dsd_bench.eval.policies import TaskInfo  # noqa: E402
 
-
-def best_of(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+from bench_libero_style import best_of  # noqa: E402  (the script's folder is on sys.path)
 
 
 def env_rate(task_id: int, n: int, repeats: int, **kwargs) -> float:

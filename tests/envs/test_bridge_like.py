@@ -170,3 +170,15 @@ def test_errors():
     with pytest.raises(ShapeError, match="shape"):
         env.step(np.zeros(6))
     env.close()
+
+
+def test_harness_runs_the_bridge_suite(tmp_path):
+    import json
+
+    from dsd_bench.cli import main
+
+    assert main(["run", "--suite", "bridge", "--policy", "scripted", "--episodes", "1", "--out", str(tmp_path),
+                 "--quiet"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["env_id"] == "DSD/Bridge-v0" and len(summary["seeds"]) == 4
+    assert summary["overall"]["n"] == 4 and summary["overall"]["successes"] >= 3

@@ -1,6 +1,7 @@
 """Shared building blocks of the dsd-bench MuJoCo suites: the arm, its controller, rendering.
 
 * :mod:`~dsd_bench.envs.core.arm`: the 7-DoF Franka-like primitive arm and scene MJCF;
+* :mod:`~dsd_bench.envs.core.widowx`: 6-DoF arm descriptions (WidowX-like, UR5-like) and their MJCF;
 * :mod:`~dsd_bench.envs.core.controller`: delta-EEF control (goal pose, DLS IK, servos);
 * :mod:`~dsd_bench.envs.core.render`: headless camera rendering and pinhole projection;
 * :mod:`~dsd_bench.envs.core.options`: argument checks shared by the env constructors.

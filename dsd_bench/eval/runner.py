@@ -128,9 +128,8 @@ def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, 
         if workers > 1:
             # Mesa's software rasterizer spreads each frame over every core; with several workers
             # that oversubscribes the machine, so each worker's GL context gets its share of threads.
-            # (BLAS thread counts stay as they are: they change float summation order, and results
-            # must not depend on the number of workers.)
             os.environ.setdefault("LP_NUM_THREADS", threads)
+            _single_thread_blas()  # for the whole life of the worker
         return EpisodeWorkerEnv(suite.make_env(first_task, **env_overrides))
 
     fns = [make] * workers
@@ -140,8 +139,31 @@ def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, 
     return gym.vector.AsyncVectorEnv(fns, context="forkserver", shared_memory=False)
 
 
+def _single_thread_blas():
+    """Limit BLAS to one thread; returns the limiter (a context manager) to undo it.
+
+    Episodes run with single-threaded BLAS in every configuration: the thread count
+    changes the float summation order of small solves (so results would depend on the
+    number of workers), and idle BLAS threads spin and steal the other workers' cores.
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _assign(pending, workers: int) -> list[deque]:
+    """Per-worker queues: whole tasks per worker when there are enough tasks (each worker then
+    builds only its own tasks' scenes), else episodes dealt round-robin."""
+    tasks = sorted({p[0] for p in pending})
+    queues = [deque() for _ in range(workers)]
+    for i, item in enumerate(pending):
+        w = tasks.index(item[0]) % workers if len(tasks) >= workers else i % workers
+        queues[w].append(item)
+    return queues
+
+
 def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_overrides, writer, bar, meta):
-    """Run ``pending`` ``(task_id, episode, seed)`` triples, ``workers`` episodes at a time."""
+    """Run ``pending`` ``(task_id, episode, seed)`` triples, one episode per worker at a time."""
     scorers = {t: suite.make_scorer(t) for t in sorted({p[0] for p in pending})}
     for scorer in scorers.values():
         if scorer is not None and hasattr(scorer, "reference"):
@@ -154,13 +176,25 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
     space = envs.single_action_space
     low = tuple(np.asarray(space.low, float).tolist())
     high = tuple(np.asarray(space.high, float).tolist())
-    todo = deque(pending)
+    queues = _assign(pending, workers)
+    parallel = hasattr(envs, "call_async")
+
+    def dispatch():
+        batch = [q.popleft() if q else None for q in queues]
+        envs.set_attr("pending", [None if b is None else TaskInfo(
+            suite.name, b[0], suite.tasks[b[0]], b[2], space.shape[0], low, high) for b in batch])
+        if parallel:
+            envs.call_async("play_pending")
+        return batch
+
+    limiter = None if parallel else _single_thread_blas()
     try:
-        while todo:
-            batch = [todo.popleft() if todo else None for _ in range(workers)]
-            envs.set_attr("pending", [None if b is None else TaskInfo(
-                suite.name, b[0], suite.tasks[b[0]], b[2], space.shape[0], low, high) for b in batch])
-            for b, res in zip(batch, envs.call("play_pending")):
+        batch = dispatch()
+        while any(b is not None for b in batch):
+            results = envs.call_wait() if parallel else envs.call("play_pending")
+            done_batch, batch = batch, (dispatch() if any(queues) else [None] * workers)
+            # the workers play the next batch while this one is scored and written
+            for b, res in zip(done_batch, results):
                 if b is None:
                     continue
                 task_id, episode, seed = b
@@ -174,6 +208,8 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
                     codec=meta["codec"], wall_time_s=res["wall_time_s"], **{"return": res["return"]}, **extra))
                 bar.update(1)
     finally:
+        if limiter is not None:
+            limiter.restore_original_limits()
         envs.close()
 
 

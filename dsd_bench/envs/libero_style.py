@@ -11,12 +11,12 @@ from gymnasium import spaces
 
 from dsd_bench.actions.rotations import rpy_to_matrix
 from dsd_bench.envs.core.controller import DeltaEEFController, delta_eef_action_space, proprio_space, proprio_state
-from dsd_bench.envs.core.options import EpisodeOverError, check_choice, check_int
+from dsd_bench.envs.core.options import check_choice, check_delta_action, check_int
 from dsd_bench.envs.core.render import CameraRenderer
 from dsd_bench.envs.libero_tasks import (INIT_STATE_SEED, INSTRUCTION_CHARSET, MAX_OBJECTS, N_INIT_STATES,
                                          SUITE_MAX_STEPS, Placement, SpecError, TaskSpec, get_task, suite_tasks, suites)
 from dsd_bench.envs.manipulation import DRAWERS, Predicates, scene_xml
-from dsd_bench.errors import ArgumentTypeError, NonFiniteError, OutOfRangeError, ShapeError, UnknownNameError
+from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, UnknownNameError
 
 import mujoco  # noqa: E402,I001
 
@@ -320,14 +320,7 @@ class LiberoStyleEnv(gym.Env):
         return self._obs(), self._info(self._scene.goal_status())
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (7,):
-            raise ShapeError(f"action: expected shape (7,) (dx, dy, dz, roll, pitch, yaw, g), received shape {a.shape}")
-        if not np.isfinite(a).all():
-            raise NonFiniteError(f"action: expected finite values, received {a.tolist()}")
-        if self._steps >= self.max_steps:
-            raise EpisodeOverError(f"step: the episode already has its {self.max_steps} steps (max_steps); "
-                                   "call reset() first")
+        a = check_delta_action(action, self._steps, self.max_steps)
         a = np.clip(a, self.action_space.low, self.action_space.high)
         fingers = self.controller.finger_act
         before = self.data.ctrl[fingers].copy()

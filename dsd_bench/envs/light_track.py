@@ -11,9 +11,9 @@ from gymnasium import spaces
 from dsd_bench.actions.rotations import matrix_to_rpy, rpy_to_matrix
 from dsd_bench.envs.core.arm import scene_xml  # importing dsd_bench.envs.core sets MUJOCO_GL first
 from dsd_bench.envs.core.controller import DeltaEEFController, rotation_error
-from dsd_bench.envs.core.options import EpisodeOverError, check_choice, check_int, check_positive
+from dsd_bench.envs.core.options import check_choice, check_delta_action, check_int, check_positive
 from dsd_bench.envs.core.render import CameraRenderer, camera_intrinsics, project_points
-from dsd_bench.errors import NonFiniteError, OutOfRangeError, ShapeError, UnknownNameError
+from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
 import mujoco  # noqa: E402,I001  (after dsd_bench.envs.core)
 
@@ -294,15 +294,7 @@ class LightTrackEnv(gym.Env):
         return self._obs(), self._info()
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (7,):
-            raise ShapeError(f"action: expected shape (7,) (dx, dy, dz, roll, pitch, yaw, g), "
-                             f"received shape {a.shape}")
-        if not np.isfinite(a).all():
-            raise NonFiniteError(f"action: expected finite values, received {a.tolist()}")
-        if self._steps >= self.max_steps:
-            raise EpisodeOverError(f"step: the episode already has its {self.max_steps} steps (max_steps); "
-                                   "call reset() first")
+        a = check_delta_action(action, self._steps, self.max_steps)
         a = np.clip(a, self.action_space.low, self.action_space.high)
         ctrl = self.controller
         ctrl.apply(a[:3], rpy_to_matrix(a[3:6]), a[6])

@@ -11,11 +11,15 @@ scipy), their ratio, and whether repeated runs are bit-for-bit identical.
 from __future__ import annotations
 
 import argparse
-import time
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from dsd_bench.actions import dsd_to_raw, raw_to_dsd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import best_of  # noqa: E402
 
 
 def make_actions(n: int, seed: int = 0) -> np.ndarray:
@@ -27,13 +31,6 @@ def make_actions(n: int, seed: int = 0) -> np.ndarray:
     return a
 
 
-def best_of(fn, repeats: int) -> tuple[float, object]:
-    best, out = float("inf"), None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def main(argv=None) -> None:
@@ -52,8 +49,9 @@ def main(argv=None) -> None:
         rv = Rotation.from_euler("xyz", a[:, 3:6]).as_rotvec()
         return Rotation.from_rotvec(rv).as_euler("xyz")
 
-    t_ours, out1 = best_of(ours, args.repeats)
-    t_scipy, _ = best_of(scipy_pipeline, args.repeats)
+    t_ours = best_of(ours, args.repeats)
+    t_scipy = best_of(scipy_pipeline, args.repeats)
+    out1 = ours()
     out2 = ours()
     ns_ours, ns_scipy = 1e9 * t_ours / args.n, 1e9 * t_scipy / args.n
     print(f"actions: {args.n:,} (best of {args.repeats})")

@@ -25,7 +25,7 @@ import dsd_bench  # noqa: E402,F401
 from dsd_bench.baselines.bridge_scripted import BridgeScriptedPolicy  # noqa: E402
 from dsd_bench.eval.policies import TaskInfo  # noqa: E402
 
-from bench_libero_style import best_of  # noqa: E402  (the script's folder is on sys.path)
+from _timing import best_of  # noqa: E402  (the script's folder is on sys.path)
 
 
 def env_rate(task_id: int, n: int, repeats: int, **kwargs) -> float:

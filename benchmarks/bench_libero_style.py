@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -24,19 +23,12 @@ import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
 
 import dsd_bench  # noqa: E402,F401
+from _timing import best_of  # noqa: E402  (the script's folder is on sys.path)
 from dsd_bench.baselines.libero_scripted import ScriptedLiberoPolicy  # noqa: E402
 from dsd_bench.eval.policies import TaskInfo  # noqa: E402
 
 LIBERO_STATE, LIBERO_TWO_CAMERAS = 65.0, 7.5  # steps/s, anchors.md (two cameras: 5-10, midpoint)
 
-
-def best_of(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def env_steps(suite: str, task_id: int, n: int, **kwargs):

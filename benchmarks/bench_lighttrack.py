@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -32,6 +31,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import dsd_bench  # noqa: E402,F401
+from _timing import best_of  # noqa: E402  (the script's folder is on sys.path)
 from dsd_bench.demos.lighttrack import generate_demos  # noqa: E402
 from dsd_bench.demos.tracker import PathTracer  # noqa: E402
 from dsd_bench.envs.light_track import shape_path  # noqa: E402
@@ -40,14 +40,6 @@ from dsd_bench.metrics.path import dtw, normalize_path, path_distance, reference
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_dtw import numpy_dtw  # noqa: E402
 
-
-def best_of(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def env_steps(n: int, **kwargs):

@@ -24,7 +24,7 @@ import numpy as np
 from dsd_bench.tokenizers import BSplineTokenizer, UniformBinTokenizer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_actions import best_of as _best_of  # noqa: E402
+from _timing import best_of  # noqa: E402
 
 
 class OpenVLAActionTokenizer:
@@ -43,11 +43,6 @@ class OpenVLAActionTokenizer:
         discretized = self.vocab_size - ids
         discretized = np.clip(discretized - 1, a_min=0, a_max=self.bin_centers.shape[0] - 1)
         return self.bin_centers[discretized]
-
-
-def best_of(fn, repeats: int) -> float:
-    """Best wall time of ``repeats`` calls (``bench_actions.best_of`` without the output)."""
-    return _best_of(fn, repeats)[0]
 
 
 def bench_bin(n: int, repeats: int) -> None:

@@ -1,16 +1,23 @@
-"""``dsd-bench study lighttrack``: the paper's LightTrack representation study (needs the ``torch`` extra).
+"""``dsd-bench study lighttrack | bridge-mix``: the paper's studies (need the ``torch`` extra).
 
-Thin over :func:`dsd_bench.baselines.study.run_study`: trains the reference VLA
-policy per codec and seed, evaluates each through the harness with matched
-evaluation seeds, and writes ``study.md``, ``study.json`` and ``paths.png`` into
-``--out``. A rerun skips trained checkpoints and finished evaluations.
+``lighttrack`` is thin over :func:`dsd_bench.baselines.study.run_study`: trains the
+reference VLA policy per codec and seed, evaluates each through the harness with
+matched evaluation seeds, and writes ``study.md``, ``study.json`` and ``paths.png``
+into ``--out``. ``bridge-mix`` is thin over
+:func:`dsd_bench.baselines.bridge_mix.run_bridge_mix_study`: per codec, bridge-only
+and oxe5-mixture training, 25 configurations x seeds matched trials per Bridge-like
+task, the paper's table with paired bootstrap CIs and Holm-adjusted McNemar p-values
+(``study.md``, ``study.json``, ``success.png``). A rerun skips trained checkpoints
+and finished evaluations.
 
 >>> import argparse
 >>> parser = argparse.ArgumentParser(prog="dsd-bench")
 >>> add_parser(parser.add_subparsers(dest="command"))
 >>> args = parser.parse_args(["study", "lighttrack", "--codecs", "BIN", "DSD-BIN", "--seeds", "2"])
 >>> args.codecs, args.seeds, args.episodes, args.out
-(['BIN', 'DSD-BIN'], 2, 10, 'leaderboard/lighttrack_study')
+(['BIN', 'DSD-BIN'], 2, 10, None)
+>>> parser.parse_args(["study", "bridge-mix", "--configs", "5"]).configs
+5
 """
 
 from __future__ import annotations
@@ -28,39 +35,56 @@ def cmd_study(args) -> int:
         else None
     overrides = {} if args.steps is None else {"steps": args.steps}
     try:
-        doc = run_study(args.codecs, args.seeds, args.out, config=args.config, episodes=args.episodes,
-                        eval_seed=args.eval_seed, demos=args.demos, workers=args.workers,
-                        progress=not args.quiet, command=command, reduction=args.reduction,
-                        train_overrides=overrides)
+        if args.suite == "bridge-mix":
+            from dsd_bench.baselines.bridge_mix import STUDY_CODECS, render_markdown, run_bridge_mix_study
+
+            out = args.out or "leaderboard/bridge_mix_study"
+            doc = run_bridge_mix_study(args.codecs or STUDY_CODECS, args.seeds, out,
+                                       episodes_per_dataset=args.episodes_per_dataset,
+                                       bridge_weight=args.bridge_weight, configs=args.configs,
+                                       config=args.config, jobs=args.jobs, workers=args.workers or 2, progress=not args.quiet, command=command,
+                                       reduction=args.reduction, train_overrides=overrides)
+        else:
+            from dsd_bench.baselines.study import STUDY_CODECS, render_markdown
+
+            out = args.out or "leaderboard/lighttrack_study"
+            doc = run_study(args.codecs or STUDY_CODECS, args.seeds, out, config=args.config,
+                            episodes=args.episodes, eval_seed=args.eval_seed, demos=args.demos,
+                            workers=args.workers or 1, progress=not args.quiet, command=command,
+                            reduction=args.reduction, train_overrides=overrides)
     except DSDBenchError as exc:
         print(f"dsd-bench study: {exc}", file=sys.stderr)
         return 2
-    print((f"{args.out}/study.md").replace("//", "/"))
-    from dsd_bench.baselines.study import render_markdown
-
+    print((f"{out}/study.md").replace("//", "/"))
     print(render_markdown(doc))
     return 0
 
 
 def add_parser(subparsers) -> None:
     """Register the ``study`` sub-command."""
-    from dsd_bench.baselines.study import STUDY_CODECS
     from dsd_bench.codecs import CODEC_NAMES
 
     p = subparsers.add_parser("study", help=cmd_study.__doc__, description=cmd_study.__doc__)
-    p.add_argument("suite", choices=("lighttrack",), help="the study's suite")
-    p.add_argument("--codecs", nargs="+", choices=CODEC_NAMES, default=list(STUDY_CODECS),
-                   help=f"codecs to compare (default {' '.join(STUDY_CODECS)})")
+    p.add_argument("suite", choices=("lighttrack", "bridge-mix"), help="the study")
+    p.add_argument("--codecs", nargs="+", choices=CODEC_NAMES, default=None,
+                   help="codecs to compare (default: lighttrack BIN DSD-BIN BEAST DSD-BEAST; bridge-mix BIN DSD-BIN)")
     p.add_argument("--seeds", type=int, default=3, help="training seeds per codec, 0..N-1 (default 3)")
-    p.add_argument("--out", default="leaderboard/lighttrack_study", help="output directory "
-                   "(default leaderboard/lighttrack_study)")
+    p.add_argument("--out", default=None, help="output directory (default leaderboard/lighttrack_study or "
+                   "leaderboard/bridge_mix_study)")
     p.add_argument("--config", choices=("small", "base"), default="small", help="training preset (default small)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's optimizer steps")
     p.add_argument("--episodes", type=int, default=10, help="evaluation rollouts per policy (default 10)")
     p.add_argument("--eval-seed", type=int, default=0, help="harness run seed, shared by every policy (default 0)")
     p.add_argument("--demos", default=None, help="demo dataset directory with 64x64 images (default: generated "
                    "once into the cache)")
-    p.add_argument("--workers", type=int, default=1, help="harness sub-envs (default 1)")
+    p.add_argument("--workers", type=int, default=None, help="harness sub-envs (default: lighttrack 1, bridge-mix 2)")
+    p.add_argument("--episodes-per-dataset", type=int, default=100,
+                   help="bridge-mix: scripted tries per mixture dataset (default 100)")
+    p.add_argument("--bridge-weight", type=float, default=0.5,
+                   help="bridge-mix: share of bridge samples in a mixture batch (default 0.5)")
+    p.add_argument("--configs", type=int, default=25,
+                   help="bridge-mix: initial configurations per task evaluated, 1..25 (default 25)")
+    p.add_argument("--jobs", type=int, default=2, help="bridge-mix: trainings run side by side (default 2)")
     p.add_argument("--reduction", default=None, help="note stating how this run is reduced from the full study")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_study)

@@ -218,6 +218,7 @@ class Samples:
     instructions: list        # N strings
     episode: np.ndarray       # (N,) int
     images: np.ndarray | None = None  # (N, H, W, 3) uint8
+    dataset: np.ndarray | None = None  # (N,) str: the dataset of each sample (None: all DATASET_NAME)
 
     def __len__(self) -> int:
         return len(self.chunks)
@@ -225,7 +226,18 @@ class Samples:
     def take(self, idx) -> "Samples":
         idx = np.asarray(idx)
         return Samples(self.chunks[idx], self.states[idx], [self.instructions[i] for i in idx], self.episode[idx],
-                       None if self.images is None else self.images[idx])
+                       None if self.images is None else self.images[idx],
+                       None if self.dataset is None else self.dataset[idx])
+
+    def dataset_names(self) -> np.ndarray:
+        """``(N,)`` dataset name of every sample."""
+        return np.full(len(self), DATASET_NAME, dtype=object) if self.dataset is None else self.dataset
+
+    def by_dataset(self) -> dict[str, np.ndarray]:
+        """``{dataset: sample indices}`` in first-appearance order."""
+        names = self.dataset_names()
+        order = list(dict.fromkeys(names.tolist()))
+        return {n: np.flatnonzero(names == n) for n in order}
 
 
 def samples_from_episodes(episodes, chunk_len: int, need_images: bool) -> Samples:
@@ -350,13 +362,52 @@ def _batch(samples: Samples, idx, vocab: WordVocab, cfg: TrainConfig) -> dict:
     return b
 
 
-def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print, stop_after: int | None = None
-          ) -> dict:
+def _encode_by_dataset(codec, samples: Samples, cfg: TrainConfig):
+    """Tokens and loss weights of every sample, each encoded with its own dataset's statistics."""
+    tokens = np.zeros((len(samples), codec.tokens_per_chunk), np.int64)
+    weights = np.zeros((len(samples), codec.tokens_per_chunk), np.float32)
+    for name, idx in samples.by_dataset().items():
+        tokens[idx] = codec.encode(samples.chunks[idx], dataset=name)
+        weights[idx] = codec.loss_weights(samples.chunks[idx], cfg.tau, cfg.w_min, dataset=name)
+    return tokens, weights
+
+
+def _draw_probabilities(groups: dict, n: int, dataset_weights: dict | None) -> np.ndarray | None:
+    """Per-sample draw probabilities giving dataset ``d`` the share ``w_d / sum(w)`` (None: uniform over samples)."""
+    if dataset_weights is None:
+        return None
+    unknown = sorted(set(dataset_weights) - set(groups))
+    missing = sorted(set(groups) - set(dataset_weights))
+    if unknown or missing:
+        raise DemosError(f"dataset_weights: expected one weight per training dataset {list(groups)}, received "
+                         f"{dict(dataset_weights)}")
+    w = np.array([float(dataset_weights[g]) for g in groups])
+    if not (np.isfinite(w).all() and (w >= 0).all() and w.sum() > 0):
+        raise OutOfRangeError(f"dataset_weights: expected non-negative weights with a positive sum, received "
+                              f"{dict(dataset_weights)}")
+    p = np.zeros(n)
+    for share, idx in zip(w / w.sum(), groups.values()):
+        p[idx] = share / len(idx)
+    return p / p.sum()
+
+
+def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print, stop_after: int | None = None,
+          target: str | None = None, scale_factors: dict | None = None, state_keys=("state",),
+          dataset_weights: dict | None = None) -> dict:
     """Train (or resume, or return a finished run in) ``out``; returns the final trainer state.
 
     ``demos``: a dataset directory written by ``dsd-bench demos``, a :class:`Samples`
     (with ``stats``, as ``(samples, stats_dict)``), or None for :func:`default_demos`.
     ``stop_after`` stops (after saving) at that step, as an interruption would.
+
+    Co-training: a :class:`Samples` whose ``dataset`` names several datasets fits the
+    codec per dataset (``scale_factors``: stored -> physical DSD scale factors, see
+    :meth:`dsd_bench.codecs.Codec.fit`) and encodes each sample with its own dataset's
+    statistics; ``target`` (default: the first dataset) is the dataset whose statistics
+    the policy decodes with at evaluation. ``dataset_weights`` (``{dataset: weight}``,
+    default: proportional to size) is the probability of drawing a batch sample from
+    each dataset. ``state_keys`` name the observation entries concatenated into the
+    policy's state input (in the order given).
     """
     torch = require_torch()
     from tqdm.auto import tqdm
@@ -398,21 +449,28 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
         val_set = train_set.take(rng.permutation(len(train_set))[:cfg.val_samples])
     val_set = val_set.take(np.arange(min(len(val_set), cfg.val_samples)))
 
+    groups = train_set.by_dataset()
+    target = next(iter(groups)) if target is None else target
+    if target not in groups:
+        raise DemosError(f"target: expected one of the training datasets {list(groups)}, received {target!r}")
     if resume:
         codec = codec_from_json(out / CODEC_FILE)
     else:
-        codec = make_codec(cfg.codec, chunk_len=cfg.chunk_len).fit({DATASET_NAME: train_set.chunks})
-    tokens = torch.as_tensor(codec.encode(train_set.chunks, dataset=DATASET_NAME))
-    weights = torch.as_tensor(codec.loss_weights(train_set.chunks, cfg.tau, cfg.w_min, dataset=DATASET_NAME),
-                              dtype=torch.float32)
-    val_tokens = torch.as_tensor(codec.encode(val_set.chunks, dataset=DATASET_NAME))
-    val_weights = torch.as_tensor(codec.loss_weights(val_set.chunks, cfg.tau, cfg.w_min, dataset=DATASET_NAME),
-                                  dtype=torch.float32)
+        codec = make_codec(cfg.codec, chunk_len=cfg.chunk_len).fit(
+            {name: train_set.chunks[idx] for name, idx in groups.items()},
+            scale_factors={k: v for k, v in (scale_factors or {}).items() if k in groups})
+    draw_p = _draw_probabilities(groups, len(train_set), dataset_weights)
+    tokens, weights = (torch.as_tensor(x) for x in _encode_by_dataset(codec, train_set, cfg))
+    val_tokens, val_weights = (torch.as_tensor(x) for x in _encode_by_dataset(codec, val_set, cfg))
     vocab = WordVocab.build(sorted(set(samples.instructions)))
     if stats_dict is None:
-        st = DatasetStatistics.from_actions(train_set.chunks[:, 0], DATASET_NAME, num_trajectories=n_eps,
-                                            proprio=train_set.states)
-        stats_dict = {DATASET_NAME: st.to_block()}
+        stats_dict = {}
+        for name, idx in groups.items():
+            st = DatasetStatistics.from_actions(train_set.chunks[idx, 0], name,
+                                                num_trajectories=len(np.unique(train_set.episode[idx])),
+                                                scale_factor=(scale_factors or {}).get(name, 1.0),
+                                                proprio=train_set.states[idx])
+            stats_dict[name] = st.to_block()
     state_mean = train_set.states.mean(0)
     state_std = train_set.states.std(0) + 1e-3
 
@@ -437,7 +495,8 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
     config_doc = {"format": CHECKPOINT_FORMAT, "version": 1, "train": cfg.to_dict(), "model": mcfg.to_dict(),
                   "codec": codec.name, "n_positions": codec.tokens_per_chunk, "vocab_size": codec.vocab_size,
                   "state_dim": int(train_set.states.shape[1]), "instruction_vocab": vocab.words,
-                  "horizon": cfg.horizon, "dataset": DATASET_NAME, "n_train_samples": len(train_set),
+                  "horizon": cfg.horizon, "dataset": target, "datasets": list(groups),
+                  "state_keys": list(state_keys), "n_train_samples": len(train_set),
                   "n_val_samples": len(val_set), "val_episodes": sorted(int(e) for e in val_eps)}
 
     def evaluate() -> dict:
@@ -473,7 +532,8 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
         while step < cfg.steps:
             for g in opt.param_groups:
                 g["lr"] = _lr_at(cfg, step)
-            idx = rng.integers(0, len(train_set), cfg.batch_size)
+            idx = (rng.integers(0, len(train_set), cfg.batch_size) if draw_p is None
+                   else rng.choice(len(train_set), cfg.batch_size, p=draw_p))
             logits = model(model.prepare(_batch(train_set, idx, vocab, cfg), device))
             loss = weighted_token_loss(logits, tokens[idx].to(device), weights[idx].to(device))
             opt.zero_grad(set_to_none=True)

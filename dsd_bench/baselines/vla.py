@@ -15,7 +15,9 @@ Inputs (``obs``: ``"image"``, ``"state"`` or ``"both"``):
   after a 5x5 stem, stride 2 each) whose final feature map is flattened into
   ``(H/2^k) * (W/2^k)`` tokens plus a learned position embedding;
 * **state** ``(B, S)``: standardized with the dataset's proprio mean/std, one token by a
-  2-layer MLP;
+  2-layer MLP; the checkpoint's ``state_keys`` (default ``["state"]``) name the
+  observation entries concatenated into it (the Bridge-like study uses
+  ``["state", "objects"]``);
 * **instruction**: word ids from a :class:`WordVocab` built over the suite's
   instructions (``<pad>`` = 0, ``<unk>`` = 1), learned embeddings + positions, padding
   masked. Another encoder plugs in through :data:`INSTRUCTION_ENCODERS`.
@@ -344,6 +346,9 @@ class VLAPolicy:
         mc = model.cfg
         self.env_overrides = ({"obs_mode": "image", "width": mc.image_size, "height": mc.image_size}
                               if mc.uses_image else {"obs_mode": "state"})
+        self.state_keys = tuple(config.get("state_keys", ("state",)))
+        # a co-trained codec holds every training dataset's statistics: decode with the target's
+        self.target = config.get("dataset") if config.get("dataset") in codec.datasets else None
         self.decode_repairs = 0
 
     def reset(self, task) -> None:
@@ -360,7 +365,12 @@ class VLAPolicy:
                                  f"width=height={mc.image_size}); received keys {sorted(observations[0])}")
             batch["image"] = np.stack([o["image"] for o in observations])
         if mc.uses_state:
-            batch["state"] = np.stack([np.asarray(o["state"], np.float32) for o in observations])
+            missing = [k for k in self.state_keys if k not in observations[0]]
+            if missing:
+                raise ShapeError(f"observation: this policy's state input needs {list(self.state_keys)}; "
+                                 f"received keys {sorted(observations[0])}")
+            batch["state"] = np.stack([np.concatenate([np.asarray(o[k], np.float32).ravel() for k in self.state_keys])
+                                       for o in observations])
         with torch.inference_mode():
             logits = self.model(self.model.prepare(batch))
         return logits.argmax(-1).numpy()
@@ -371,7 +381,7 @@ class VLAPolicy:
         tokens = self.predict_tokens([observation])
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            chunk = self.codec.decode(tokens, strict=False)[0]
+            chunk = self.codec.decode(tokens, dataset=self.target, strict=False)[0]
         self.decode_repairs += len(caught)
         return np.asarray(chunk, np.float64)[: self.horizon]
 

@@ -170,9 +170,10 @@ def generate_demos(shape: str = "triangle", n_speeds: int = 5, reps: int = 10, s
 
 @contextlib.contextmanager
 def _minari_root(path: Path):
-    """Point Minari's ``MINARI_DATASETS_PATH`` at ``path`` for the duration (then restore)."""
+    """Point Minari's ``MINARI_DATASETS_PATH`` at ``path`` (made absolute: Minari joins a relative one to
+    itself) for the duration, then restore it."""
     old = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(path)
+    os.environ["MINARI_DATASETS_PATH"] = str(Path(path).resolve())
     try:
         yield
     finally:

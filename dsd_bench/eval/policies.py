@@ -41,7 +41,7 @@ BUILTIN_POLICIES = ("scripted", "random")
 
 @dataclass(frozen=True)
 class TaskInfo:
-    """What a policy learns at ``reset``: suite, task, instruction and the episode seed."""
+    """What a policy learns at ``reset``: suite, task, instruction, the episode seed and the ``reset`` options."""
 
     suite: str
     task_id: int
@@ -50,6 +50,7 @@ class TaskInfo:
     action_dim: int = 7
     action_low: tuple | None = None
     action_high: tuple | None = None
+    options: dict | None = None
 
 
 class RandomPolicy:

@@ -33,7 +33,7 @@ __all__ = ["TERMINATIONS", "RECORD_FIELDS", "RecordError", "make_record", "read_
 
 TERMINATIONS = ("success", "safety_stop", "terminated", "truncated")
 RECORD_FIELDS = ("suite", "task", "task_id", "episode", "seed", "success", "steps", "termination", "return",
-                 "dtw", "score", "path", "policy", "codec", "wall_time_s")
+                 "dtw", "score", "path", "policy", "codec", "wall_time_s", "init_state")
 
 
 class RecordError(DSDBenchError, ValueError):

@@ -1,7 +1,9 @@
 """``dsd-bench run``: evaluate a policy on a suite, one JSONL record per finished episode.
 
 Episode ``e`` of task ``t`` uses the seed ``episode_seeds(seed, t, n)[e]`` for both
-the env reset and the policy, so the results do not depend on ``workers``: each
+the env reset and the policy (and, in a suite with fixed initial configurations
+such as ``bridge``, the configuration ``e % n``: ``reset(options={"init_state": ...})``),
+so the results do not depend on ``workers``: each
 worker is one sub-env of a Gymnasium vector env (``AsyncVectorEnv`` for
 ``workers > 1``) that holds its own policy and plays whole episodes
 (``call("play_pending")``: one round trip per episode, not per step, so the
@@ -76,7 +78,7 @@ def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None) -> dict:
     t0 = time.perf_counter()
     space = env.action_space
     policy.reset(task)
-    obs, info = env.reset(seed=task.seed)
+    obs, info = env.reset(seed=task.seed, options=task.options)
     steps, ret, queue = 0, 0.0, deque()
     terminated = truncated = False
     while not (terminated or truncated):
@@ -182,7 +184,8 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
     def dispatch():
         batch = [q.popleft() if q else None for q in queues]
         envs.set_attr("pending", [None if b is None else TaskInfo(
-            suite.name, b[0], suite.tasks[b[0]], b[2], space.shape[0], low, high) for b in batch])
+            suite.name, b[0], suite.tasks[b[0]], b[2], space.shape[0], low, high, suite.reset_options(b[1]))
+            for b in batch])
         if parallel:
             envs.call_async("play_pending")
         return batch
@@ -205,7 +208,8 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
                 writer.write(make_record(
                     suite=suite.name, task=suite.tasks[task_id], task_id=task_id, episode=episode, seed=seed,
                     success=success, steps=res["steps"], termination=why, policy=meta["policy"],
-                    codec=meta["codec"], wall_time_s=res["wall_time_s"], **{"return": res["return"]}, **extra))
+                    codec=meta["codec"], wall_time_s=res["wall_time_s"], init_state=info.get("init_state"),
+                    **{"return": res["return"]}, **extra))
                 bar.update(1)
     finally:
         if limiter is not None:

@@ -47,6 +47,12 @@ class Suite:
     scripted: str
     scorer: str | None = None
     env_kwargs: dict = field(default_factory=dict)
+    init_states: int = 0
+    """> 0: episode ``e`` resets with ``options={"init_state": e % init_states}`` (fixed configurations, as in
+    SimplerEnv); 0: the env draws its initial state from the episode seed"""
+
+    def reset_options(self, episode: int) -> dict | None:
+        return {"init_state": episode % self.init_states} if self.init_states else None
 
     def make_env(self, task_id: int, **overrides):
         import gymnasium as gym
@@ -150,11 +156,11 @@ SUITES.update(_libero_suites())
 
 
 def _bridge_suite() -> Suite:
-    """``bridge``: DSD/Bridge-v0's 4 SimplerEnv-like tasks; each episode's seed picks one of 25 configurations."""
-    from dsd_bench.envs.bridge_tasks import BRIDGE_TASKS  # plain data, no mujoco
+    """``bridge``: DSD/Bridge-v0's 4 SimplerEnv-like tasks; episode ``e`` starts in configuration ``e % 25``."""
+    from dsd_bench.envs.bridge_tasks import BRIDGE_TASKS, N_INIT_STATES  # plain data, no mujoco
 
     return Suite(name="bridge", env_id="DSD/Bridge-v0", tasks=tuple(t.instruction for t in BRIDGE_TASKS),
-                 task_kwargs=tuple({"task_id": i} for i in range(len(BRIDGE_TASKS))), default_episodes=25,
+                 task_kwargs=tuple({"task_id": i} for i in range(len(BRIDGE_TASKS))), default_episodes=N_INIT_STATES, init_states=N_INIT_STATES,
                  scripted="dsd_bench.baselines.bridge_scripted:BridgeScriptedPolicy", env_kwargs={"obs_mode": "state"})
 
 

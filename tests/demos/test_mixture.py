@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -112,3 +113,10 @@ def test_errors(tmp_path):
     generate_mixture(tmp_path, episodes=1, datasets=["stanford_hydra"])
     with pytest.raises(DatasetExistsError, match="exists"):
         generate_mixture(tmp_path, episodes=1, datasets=["stanford_hydra"])
+
+
+def test_relative_output_path(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = generate_mixture("rel/mix", episodes=1, datasets=["bridge"])
+    assert result["bridge"][0] == Path("rel/mix/bridge-v0") and (tmp_path / "rel/mix/bridge-v0/data").is_dir()
+    assert len(load_mixture_actions("rel/mix")["bridge"]) == result["bridge"][1]

@@ -1,0 +1,336 @@
+"""The Bridge co-training study (paper, *SimplerEnv*): ``dsd-bench study bridge-mix``.
+
+For every codec (BIN, DSD-BIN), training set (``bridge``: the oxe5 mixture's
+Bridge-like dataset alone; ``mix``: all five datasets) and training seed: train the
+reference VLA policy on state observations (proprioception + object poses, no
+camera: see :mod:`dsd_bench.baselines.mixture_samples`) and evaluate it on the four
+Bridge-like tasks, once from each of their 25 fixed initial configurations. With 3
+training seeds that is 75 matched trials per task and 300 per method: trial
+``(seed, task, configuration)`` of one method is paired with the same trial of
+another.
+
+Co-training follows the paper: raw codecs (BIN) normalize each dataset with its own
+``BOUNDS_Q99`` statistics, DSD codecs normalize the physical scales (stored scales
+times each dataset's ``scale_factor``) with one set of parameters shared by all
+datasets; at evaluation both decode with the ``bridge`` statistics. A mixture batch
+draws a sample from ``bridge`` with probability ``bridge_weight`` (default 0.5) and
+from each other dataset with an equal share of the rest.
+
+Layout of ``out`` (default ``leaderboard/bridge_mix_study/``)::
+
+    data/                        the generated oxe5 mixture (not meant for git)
+    checkpoints/<method>/seed<s>/  dsd-bench train checkpoints (method = codec-training)
+    runs/<method>/seed<s>/       harness records (episodes.jsonl, summary.json)
+    study.md, study.json, success.png
+
+Resumable: finished checkpoints and evaluations are kept, unfinished ones resume.
+
+**Statistics.** A cell of the table is the success rate over its trials pooled over
+seeds. A comparison ``B vs A`` takes the matched trials of both methods: the
+difference of success rates (B minus A, percentage points) with a paired
+bootstrap interval stratified by task (:func:`~dsd_bench.eval.stats.paired_bootstrap`),
+and the exact McNemar p-value (:func:`~dsd_bench.eval.stats.mcnemar_exact`);
+p-values are Holm-adjusted (:func:`~dsd_bench.eval.stats.holm`) over the family of
+comparisons of the study (DSD vs raw per training set, mix vs bridge per codec).
+
+>>> comparisons(["BIN", "DSD-BIN"])[0]
+('DSD-BIN-mix', 'BIN-mix')
+>>> method_name("DSD-BIN", "mix")
+'DSD-BIN-mix'
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from dsd_bench.errors import OutOfRangeError, UnknownNameError
+
+__all__ = ["STUDY_CODECS", "TRAININGS", "PAPER", "method_name", "comparisons", "bridge_mix_table",
+           "render_markdown", "run_bridge_mix_study", "default_train_config"]
+
+STUDY_CODECS = ("BIN", "DSD-BIN")
+TRAININGS = ("bridge", "mix")
+RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST"}
+TASK_COLUMNS = ("Carrot", "Spoon", "Stack", "Eggplant")
+#: The paper's SimplerEnv table (success %, Carrot, Spoon, Stack, Eggplant, Overall).
+PAPER = {"BIN-bridge": (20.0, 40.0, 4.0, 96.0, 40.0), "BIN-mix": (12.0, 49.3, 12.0, 58.7, 33.0),
+         "DSD-BIN-bridge": (45.3, 41.3, 9.3, 66.7, 40.7), "DSD-BIN-mix": (49.3, 40.0, 4.0, 80.0, 43.3)}
+#: Observations and chunking of every study policy (overrides of the training preset).
+STUDY_POLICY = dict(obs="state", chunk_len=10, horizon=5)
+#: Optimization of the ``small`` preset in this study, sized for 2 CPU cores (``base``: the preset's own).
+STUDY_SMALL = dict(steps=5000, batch_size=64, val_every=500, save_every=500, threads=1)
+
+
+def method_name(codec: str, training: str) -> str:
+    return f"{codec}-{training}"
+
+
+def comparisons(codecs) -> list[tuple[str, str]]:
+    """``(b, a)`` pairs compared (b minus a): DSD vs raw under mix then bridge, then mix vs bridge per codec."""
+    out = []
+    for training in ("mix", "bridge"):
+        out += [(method_name(c, training), method_name(RAW_OF[c], training)) for c in codecs
+                if c in RAW_OF and RAW_OF[c] in codecs]
+    out += [(method_name(c, "mix"), method_name(c, "bridge")) for c in codecs]
+    return out
+
+
+def default_train_config(codec: str, seed: int, config: str = "small", **overrides):
+    """The study's :class:`~dsd_bench.baselines.train.TrainConfig` of ``codec`` and ``seed`` on preset ``config``.
+
+    >>> cfg = default_train_config("BIN", 1)
+    >>> cfg.obs, cfg.chunk_len, cfg.horizon, cfg.steps, cfg.seed
+    ('state', 10, 5, 5000, 1)
+    """
+    from dsd_bench.baselines.train import TrainConfig
+
+    study = {**STUDY_POLICY, **(STUDY_SMALL if config == "small" else {})}
+    return TrainConfig.preset(config, **{**study, **overrides, "codec": codec, "seed": seed})
+
+
+def _key(r) -> tuple:
+    return (r["task_id"], r["episode"])
+
+
+def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed: int = 0) -> dict:
+    """Success table and comparisons from ``records[method][train seed] = [harness records]``.
+
+    Returns ``{"methods": {method: {"tasks": [rate per task], "overall": rate, "n": trials, "seeds": [...]}},
+    "comparisons": [{"b", "a", "difference", "low", "high", "n_pairs", "p", "p_holm", "tasks": [...]}]}``
+    with rates and differences in percent; a comparison uses the trials both methods have.
+    """
+    from dsd_bench.eval.stats import holm, mcnemar_exact, paired_bootstrap
+
+    methods = {}
+    for m, by_seed in records.items():
+        trials = [r for s in sorted(by_seed) for r in by_seed[s]]
+        per_task = [[bool(r["success"]) for r in trials if r["task_id"] == t] for t in range(n_tasks)]
+        methods[m] = {"tasks": [100.0 * np.mean(v) if v else None for v in per_task],
+                      "overall": 100.0 * np.mean([bool(r["success"]) for r in trials]) if trials else None,
+                      "n": len(trials), "n_per_task": [len(v) for v in per_task], "seeds": sorted(by_seed)}
+    rows = []
+    codecs = sorted({m.rsplit("-", 1)[0] for m in records}, key=lambda c: (c.startswith("DSD-"), c))
+    for b, a in comparisons(codecs):
+        if b not in records or a not in records:
+            continue
+        sa, sb, strata = [], [], []
+        for s in sorted(set(records[a]) & set(records[b])):
+            by_key = {_key(r): r for r in records[a][s]}
+            for r in records[b][s]:
+                q = by_key.get(_key(r))
+                if q is not None:
+                    sa.append(float(bool(q["success"])))
+                    sb.append(float(bool(r["success"])))
+                    strata.append(r["task_id"])
+        if not sa:
+            continue
+        sa, sb, strata = np.array(sa), np.array(sb), np.array(strata)
+        res = paired_bootstrap(sa, sb, strata, n_boot=n_boot, seed=seed)
+        tasks = [100.0 * float((sb[strata == t] - sa[strata == t]).mean()) if (strata == t).any() else None
+                 for t in range(n_tasks)]
+        rows.append({"b": b, "a": a, "difference": 100 * res.difference, "low": 100 * res.low,
+                     "high": 100 * res.high, "n_pairs": res.n_pairs, "p": mcnemar_exact(sa, sb), "tasks": tasks,
+                     "b_only": int(((sb == 1) & (sa == 0)).sum()), "a_only": int(((sa == 1) & (sb == 0)).sum())})
+    if rows:
+        for row, p in zip(rows, holm([r["p"] for r in rows])):
+            row["p_holm"] = float(p)
+    return {"methods": methods, "comparisons": rows}
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
+def render_markdown(doc: dict) -> str:
+    """The study page: setup, the paper's table layout with our numbers, comparisons, the paper's numbers."""
+    t = doc["table"]
+    lines = ["# Bridge co-training study (bridge-only vs. oxe5 mixture)", "", f"Command: `{doc['command']}`", "",
+             doc["setup"], ""]
+    if doc.get("reduction"):
+        lines += [f"**Reduced run:** {doc['reduction']}", ""]
+    lines += ["## Success rate (%)", "", "| Method | " + " | ".join(TASK_COLUMNS) + " | Overall | trials |",
+              "|---" * (len(TASK_COLUMNS) + 3) + "|"]
+    for m in doc["methods"]:
+        if m in t["methods"]:
+            row = t["methods"][m]
+            lines.append(f"| {m} | " + " | ".join(_pct(x) for x in row["tasks"]) +
+                         f" | {_pct(row['overall'])} | {row['n']} |")
+    lines += ["", "## Paired comparisons (B minus A, percentage points)", "",
+              "Matched trials share training seed, task and initial configuration; 95 % interval: paired bootstrap "
+              "stratified by task (10,000 replicates); p: exact McNemar, Holm-adjusted over the rows below.", "",
+              "| B vs. A | Δ overall [95 % CI] | " + " | ".join(f"Δ {c}" for c in TASK_COLUMNS) +
+              " | only B / only A | pairs | p | p (Holm) |", "|---" * (len(TASK_COLUMNS) + 6) + "|"]
+    for c in t["comparisons"]:
+        lines.append(f"| {c['b']} vs. {c['a']} | {c['difference']:+.1f} [{c['low']:+.1f}, {c['high']:+.1f}] | " +
+                     " | ".join("-" if x is None else f"{x:+.1f}" for x in c["tasks"]) +
+                     f" | {c['b_only']} / {c['a_only']} | {c['n_pairs']} | {c['p']:.4f} | {c['p_holm']:.4f} |")
+    lines += ["", "## The paper's table (SimplerEnv, real OXE data, 75 trials per task)", "",
+              "| Method | " + " | ".join(TASK_COLUMNS) + " | Overall |", "|---" * (len(TASK_COLUMNS) + 2) + "|"]
+    lines += [f"| {m} | " + " | ".join(f"{x:.1f}" for x in v) + " |" for m, v in PAPER.items()]
+    lines += ["", "Paper: DSD-BIN-mix minus BIN-mix +10.3 points (CI 5.0-15.7), Holm-adjusted McNemar p = 0.003.", "",
+              "## Policies", "", "| method | seed | trials | success % | train s | final val token acc |",
+              "|---|---|---|---|---|---|"]
+    for p in doc["policies"]:
+        acc = (p.get("final_metrics") or {}).get("val_token_acc")
+        lines.append(f"| {p['method']} | {p['seed']} | {p['n']} | {100 * p['success_rate']:.1f} | "
+                     f"{p['train_seconds'] or 0:.0f} | {'-' if acc is None else f'{acc:.3f}'} |")
+    lines += ["", "## Data", "", "| dataset | episodes kept / tried | transitions |", "|---|---|---|"]
+    lines += [f"| {d['name']} | {d['kept']} / {d['tried']} | {d['transitions']} |" for d in doc["data"]]
+    lines += ["", "![success rates](success.png)", ""]
+    if doc.get("notes"):
+        lines += ["## Notes", "", doc["notes"], ""]
+    return "\n".join(lines)
+
+
+def _mixture(root: Path, episodes: int, seed: int, progress: bool) -> list[dict]:
+    """Generate the oxe5 mixture once into ``root``; its datasets' sizes."""
+    from dsd_bench.demos.mixture import OXE5, dataset_id, generate_mixture
+
+    done = root / "mixture.json"
+    gen = root / "study_generation.json"
+    want = {"episodes": episodes, "seed": seed}
+    if not (done.exists() and gen.exists() and json.loads(gen.read_text()) == want):
+        generate_mixture(root, episodes=episodes, seed=seed, overwrite=True, progress=progress)
+        gen.write_text(json.dumps(want))
+    out = []
+    for spec in OXE5:
+        g = json.loads((root / dataset_id(spec) / "generation.json").read_text())
+        stats = json.loads((root / dataset_id(spec) / "dataset_statistics.json").read_text())
+        block = stats[spec.name] if spec.name in stats else next(iter(stats.values()))
+        out.append({"name": spec.name, "kept": g["kept"], "tried": g["tried"],
+                    "transitions": block.get("num_transitions")})
+    return out
+
+
+def _train_job(job: dict) -> dict:
+    """One training (runs in a worker process): returns the trainer state's summary."""
+    from dsd_bench.baselines.mixture_samples import STATE_KEYS, load_mixture_samples
+    from dsd_bench.baselines.train import TrainConfig, train
+
+    cfg = TrainConfig.from_dict(job["config"])
+    samples, factors = load_mixture_samples(job["data"], job["datasets"], chunk_len=cfg.chunk_len)
+    weights = None
+    if len(job["datasets"]) > 1:
+        rest = (1.0 - job["bridge_weight"]) / (len(job["datasets"]) - 1)
+        weights = {d: (job["bridge_weight"] if d == "bridge" else rest) for d in job["datasets"]}
+    state = train(cfg, job["out"], demos=(samples, None), progress=False, log=lambda *a: None, target="bridge",
+                  scale_factors=factors, state_keys=STATE_KEYS, dataset_weights=weights)
+    return {"train_seconds": state.get("train_seconds"), "metrics": state.get("metrics")}
+
+
+def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_mix_study", *,
+                         episodes_per_dataset: int = 100, data_seed: int = 0, bridge_weight: float = 0.5,
+                         configs: int = 25, config: str = "small", jobs: int = 2, workers: int = 2,
+                         progress: bool = True,
+                         command: str | None = None, reduction: str | None = None, notes: str | None = None,
+                         train_overrides: dict | None = None, log=print) -> dict:
+    """Generate, train, evaluate and tabulate (see the module docstring); returns the study document.
+
+    ``configs`` initial configurations per task are evaluated (25: all); ``config`` is
+    the training preset (``small``: CPU; ``base``: the 12 M-parameter GPU model with its
+    own optimization settings); ``jobs`` trainings run side by side (one torch thread
+    each on the CPU); ``workers`` harness sub-envs.
+    """
+    from dsd_bench._io import write_json_atomic
+    from dsd_bench.codecs import CODEC_NAMES
+    from dsd_bench.demos.mixture import OXE5
+    from dsd_bench.envs.bridge_tasks import N_INIT_STATES
+    from dsd_bench.eval.plots import bar_chart
+    from dsd_bench.eval.records import read_records
+    from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE, run
+    from dsd_bench.eval.stats import wilson_interval
+
+    for c in codecs:
+        if c not in CODEC_NAMES:
+            raise UnknownNameError(f"codecs: expected names among {CODEC_NAMES}, received {c!r}")
+    if not 0 < bridge_weight < 1:
+        raise OutOfRangeError(f"bridge_weight: expected a fraction in (0, 1), received {bridge_weight!r}")
+    if not 1 <= configs <= N_INIT_STATES:
+        raise OutOfRangeError(f"configs: expected 1..{N_INIT_STATES}, received {configs!r}")
+    out = Path(out)
+    seeds_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
+    command = command or (f"dsd-bench study bridge-mix --codecs {' '.join(codecs)} --seeds {seeds} --out {out}")
+    data = out / "data"
+    t_data = time.perf_counter()
+    data_info = _mixture(data, episodes_per_dataset, data_seed, progress)
+    log(f"[{time.strftime('%H:%M:%S')}] mixture ready in {data}: "
+        + ", ".join(f"{d['name']} {d['kept']}/{d['tried']}" for d in data_info)
+        + f" ({time.perf_counter() - t_data:.0f} s)")
+    datasets = {"bridge": ["bridge"], "mix": [d.name for d in OXE5]}
+    methods = [method_name(c, t) for c in codecs for t in TRAININGS]
+    base = default_train_config(codecs[0], 0, config, **(train_overrides or {}))
+    records: dict = {}
+    policies: list = []
+
+    def write() -> dict:
+        table = bridge_mix_table(records)
+        doc = {"format": "dsd-bench-bridge-mix-study", "version": 1, "command": command, "codecs": list(codecs),
+               "methods": methods, "seeds": seeds_list, "config": config, "configs": configs, "bridge_weight": bridge_weight,
+               "episodes_per_dataset": episodes_per_dataset, "data_seed": data_seed, "data": data_info,
+               "train_config": {k: v for k, v in base.to_dict().items() if k not in ("codec", "seed")},
+               "reduction": reduction, "notes": notes, "setup": _setup(base, config, configs, seeds_list, bridge_weight,
+                                                                        episodes_per_dataset),
+               "table": table, "policies": policies}
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(out / "study.json", doc)
+        (out / "study.md").write_text(render_markdown(doc))
+        series = {}
+        for m in methods:
+            if m not in table["methods"]:
+                continue
+            trials = [r for s in records[m].values() for r in s]
+            cells = []
+            for t in range(len(TASK_COLUMNS)):
+                v = [bool(r["success"]) for r in trials if r["task_id"] == t]
+                cells.append((np.mean(v), *wilson_interval(sum(v), len(v))) if v else None)
+            v = [bool(r["success"]) for r in trials]
+            series[m] = cells + [(np.mean(v), *wilson_interval(sum(v), len(v)))]
+        if series:
+            bar_chart([*TASK_COLUMNS, "Overall"], series, out / "success.png",
+                      title="Bridge-like success rate (Wilson 95 % intervals)")
+        return doc
+
+    ctx = get_context("forkserver")
+    for seed in seeds_list:  # seed-major: a partial study already compares every method
+        jobs_list = [{"method": method_name(c, t), "data": str(data), "datasets": datasets[t],
+                      "bridge_weight": bridge_weight, "out": str(out / "checkpoints" / method_name(c, t) / f"seed{seed}"),
+                      "config": default_train_config(c, seed, config, **(train_overrides or {})).to_dict()}
+                     for c in codecs for t in TRAININGS]
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
+            trained = list(pool.map(_train_job, jobs_list))
+        log(f"[{time.strftime('%H:%M:%S')}] seed {seed}: trained {len(jobs_list)} policies in "
+            f"{time.perf_counter() - t0:.0f} s")
+        for job, state in zip(jobs_list, trained):
+            run_dir = out / "runs" / job["method"] / f"seed{seed}"
+            done = read_records(run_dir / EPISODES_FILE) if (run_dir / EPISODES_FILE).exists() else []
+            if not ((run_dir / SUMMARY_FILE).exists() and len(done) >= configs * len(TASK_COLUMNS)):
+                run("bridge", job["out"], episodes=configs, seed=0, workers=workers, out=run_dir, resume=True,
+                    progress=progress, command=f"dsd-bench run --suite bridge --policy {job['out']} "
+                                               f"--episodes {configs} --seed 0")
+            recs = read_records(run_dir / EPISODES_FILE)
+            records.setdefault(job["method"], {})[seed] = recs
+            rate = float(np.mean([bool(r["success"]) for r in recs]))
+            policies.append({"method": job["method"], "seed": seed, "checkpoint": job["out"], "run": str(run_dir),
+                             "n": len(recs), "success_rate": rate, "train_seconds": state["train_seconds"],
+                             "final_metrics": state["metrics"]})
+            log(f"[{time.strftime('%H:%M:%S')}] {job['method']} seed {seed}: {100 * rate:.1f} % of {len(recs)}")
+        write()
+    return write()
+
+
+def _setup(base, config: str, configs: int, seeds_list, bridge_weight: float, episodes: int) -> str:
+    return (f"Policy: dsd_bench.baselines.vla ({config} preset on state observations: proprioception + the two "
+            f"objects' poses, no camera; d_model {base.d_model}, {base.n_layers} layers; {base.steps} steps x "
+            f"{base.batch_size}), parallel decoding of one {base.chunk_len}-step chunk, argmax, executing "
+            f"{base.horizon} actions per chunk. Data: `dsd-bench demos --mixture oxe5` with {episodes} scripted "
+            f"tries per dataset (seed 0; failed tries dropped); -bridge trains on its bridge dataset, -mix on all "
+            f"five (a batch sample comes from bridge with probability {bridge_weight}). Evaluation: the 4 "
+            f"Bridge-like tasks from each of {configs} fixed initial configurations x {len(seeds_list)} training "
+            f"seeds = {configs * len(seeds_list)} matched trials per task.")

@@ -1,0 +1,180 @@
+"""The Bridge co-training study: statistics against brute force / scipy, mixture samples, and an end-to-end smoke."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.stats import binomtest
+
+from dsd_bench.baselines import bridge_mix as B
+from dsd_bench.errors import OutOfRangeError, UnknownNameError
+
+
+def _records(success_by_task, seed_offset=0):
+    """Harness-like records: ``success_by_task[t][e]`` is configuration ``e`` of task ``t``."""
+    return [{"task_id": t, "episode": e, "success": bool(s)} for t, row in enumerate(success_by_task)
+            for e, s in enumerate(row)]
+
+
+def test_comparisons_family_dsd_vs_raw_then_mix_vs_bridge():
+    assert B.comparisons(["BIN", "DSD-BIN"]) == [("DSD-BIN-mix", "BIN-mix"), ("DSD-BIN-bridge", "BIN-bridge"),
+                                                  ("BIN-mix", "BIN-bridge"), ("DSD-BIN-mix", "DSD-BIN-bridge")]
+    assert B.comparisons(["BIN"]) == [("BIN-mix", "BIN-bridge")]
+
+
+def test_table_rates_pairs_mcnemar_and_holm_against_brute_force():
+    rng = np.random.default_rng(3)
+    records = {}
+    for m, p in (("BIN-bridge", 0.4), ("BIN-mix", 0.3), ("DSD-BIN-bridge", 0.45), ("DSD-BIN-mix", 0.6)):
+        records[m] = {s: _records(rng.random((4, 6)) < p) for s in range(2)}
+    t = B.bridge_mix_table(records, n_boot=2000)
+    for m, by_seed in records.items():
+        trials = [r for s in (0, 1) for r in by_seed[s]]
+        assert t["methods"][m]["overall"] == pytest.approx(100 * np.mean([r["success"] for r in trials]))
+        assert t["methods"][m]["n_per_task"] == [12, 12, 12, 12]
+        for k in range(4):
+            assert t["methods"][m]["tasks"][k] == pytest.approx(
+                100 * np.mean([r["success"] for r in trials if r["task_id"] == k]))
+    pvals = []
+    for row in t["comparisons"]:
+        a = np.array([r["success"] for s in (0, 1) for r in records[row["a"]][s]], float)
+        b = np.array([r["success"] for s in (0, 1) for r in records[row["b"]][s]], float)
+        assert row["n_pairs"] == 48
+        assert row["difference"] == pytest.approx(100 * (b - a).mean())
+        assert row["low"] <= row["difference"] <= row["high"]
+        n01, n10 = int(((b == 1) & (a == 0)).sum()), int(((a == 1) & (b == 0)).sum())
+        assert (row["b_only"], row["a_only"]) == (n01, n10)
+        oracle = binomtest(n01, n01 + n10, 0.5).pvalue if n01 + n10 else 1.0
+        assert row["p"] == pytest.approx(oracle, rel=1e-9)
+        pvals.append(row["p"])
+    order = np.argsort(pvals)
+    m = len(pvals)
+    running = 0.0
+    for rank, i in enumerate(order):   # Holm step-down, written out
+        running = max(running, min(1.0, (m - rank) * pvals[i]))
+        assert t["comparisons"][i]["p_holm"] == pytest.approx(running)
+
+
+def test_table_pairs_only_matching_trials():
+    a = {0: _records([[1, 0, 1]])}
+    b = {0: _records([[1, 1]])}  # configuration 2 missing: 2 pairs
+    t = B.bridge_mix_table({"BIN-bridge": a, "BIN-mix": b}, n_tasks=1, n_boot=200)
+    (row,) = t["comparisons"]
+    assert row["n_pairs"] == 2 and row["difference"] == pytest.approx(50.0) and row["b_only"] == 1
+
+
+def test_study_rejects_bad_arguments(tmp_path):
+    with pytest.raises(UnknownNameError, match="codecs: expected names among .* received 'BIM'"):
+        B.run_bridge_mix_study(["BIM"], 1, tmp_path)
+    with pytest.raises(OutOfRangeError, match=r"bridge_weight: expected a fraction in \(0, 1\), received 1.5"):
+        B.run_bridge_mix_study(["BIN"], 1, tmp_path, bridge_weight=1.5)
+    with pytest.raises(OutOfRangeError, match="configs: expected 1..25, received 0"):
+        B.run_bridge_mix_study(["BIN"], 1, tmp_path, configs=0)
+
+
+@pytest.fixture(scope="module")
+def mixture(tmp_path_factory):
+    from dsd_bench.demos.mixture import generate_mixture
+
+    root = tmp_path_factory.mktemp("mix")
+    generate_mixture(root, episodes=2, seed=0)
+    return root
+
+
+def test_mixture_samples_keep_stored_units_and_standardize_the_gripper(mixture):
+    from dsd_bench.baselines.mixture_samples import load_mixture_samples
+    from dsd_bench.demos.mixture import OXE5, load_mixture_actions
+
+    samples, factors = load_mixture_samples(mixture, chunk_len=4)
+    assert list(samples.by_dataset()) == [d.name for d in OXE5]
+    assert factors["taco_play"] == (0.01, 1.0) and factors["bridge"] == (1.0, 1.0)
+    assert samples.states.shape[1] == 7 + 14 and samples.chunks.shape[1:] == (4, 7)
+    assert set(np.unique(samples.chunks[..., 6])) <= {-1.0, 1.0}
+    physical = load_mixture_actions(mixture)
+    for spec in OXE5:
+        first = samples.chunks[samples.by_dataset()[spec.name][0], 0]
+        want = spec.to_stored(physical[spec.name][0][0])
+        np.testing.assert_allclose(first[:6], want[:6])                      # stored units kept
+        assert first[6] == physical[spec.name][0][0, 6]                        # gripper: -1 open, +1 closed
+    eps = [np.unique(samples.episode[idx]) for idx in samples.by_dataset().values()]
+    assert len(np.unique(np.concatenate(eps))) == sum(len(e) for e in eps)  # episode numbers run on
+
+
+def test_mixture_samples_errors(tmp_path, mixture):
+    from dsd_bench.baselines.mixture_samples import load_mixture_samples
+    from dsd_bench.baselines.train import DemosError
+
+    with pytest.raises(DemosError, match="no mixture.json"):
+        load_mixture_samples(tmp_path)
+    with pytest.raises(DemosError, match=r"datasets: \['droid'\] are not in"):
+        load_mixture_samples(mixture, ["bridge", "droid"])
+
+
+def test_draw_probabilities_give_each_dataset_its_share():
+    from dsd_bench.baselines.train import DemosError, _draw_probabilities
+
+    groups = {"bridge": np.arange(0, 3), "viola": np.arange(3, 10)}
+    p = _draw_probabilities(groups, 10, {"bridge": 1.0, "viola": 3.0})
+    assert p[:3].sum() == pytest.approx(0.25) and np.allclose(p[3:], 0.75 / 7)
+    assert _draw_probabilities(groups, 10, None) is None
+    with pytest.raises(DemosError, match="expected one weight per training dataset"):
+        _draw_probabilities(groups, 10, {"bridge": 1.0})
+    with pytest.raises(OutOfRangeError, match="non-negative weights with a positive sum"):
+        _draw_probabilities(groups, 10, {"bridge": -1.0, "viola": 1.0})
+
+
+TINY = dict(steps=2, batch_size=8, val_every=2, save_every=2, d_model=16, n_heads=2, n_layers=1)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """The whole study at toy size: 2 tries per dataset, 2 optimizer steps, 1 configuration per task."""
+    pytest.importorskip("torch")
+    out = tmp_path_factory.mktemp("study") / "study"
+    doc = B.run_bridge_mix_study(["BIN", "DSD-BIN"], 1, out, episodes_per_dataset=2, configs=1, jobs=2, workers=1,
+                                 progress=False, train_overrides=TINY, log=lambda *a: None)
+    return doc, out
+
+
+def test_study_end_to_end_smoke(smoke):
+    doc, out = smoke
+    assert doc["methods"] == ["BIN-bridge", "BIN-mix", "DSD-BIN-bridge", "DSD-BIN-mix"]
+    for m in doc["methods"]:
+        row = doc["table"]["methods"][m]
+        assert row["n"] == 4 and row["n_per_task"] == [1, 1, 1, 1]
+    assert [(c["b"], c["a"]) for c in doc["table"]["comparisons"]] == B.comparisons(["BIN", "DSD-BIN"])
+    ck = json.loads((out / "checkpoints/DSD-BIN-mix/seed0/config.json").read_text())
+    assert ck["dataset"] == "bridge" and len(ck["datasets"]) == 5 and ck["state_keys"] == ["state", "objects"]
+    assert json.loads((out / "checkpoints/BIN-bridge/seed0/config.json").read_text())["datasets"] == ["bridge"]
+    md = (out / "study.md").read_text()
+    assert "| DSD-BIN-mix vs. BIN-mix |" in md and "| Method | Carrot | Spoon | Stack | Eggplant | Overall |" in md
+    assert (out / "success.png").stat().st_size > 0
+    recs = [json.loads(x) for x in (out / "runs/BIN-mix/seed0/episodes.jsonl").read_text().splitlines()]
+    assert [r["init_state"] for r in recs] == [0, 0, 0, 0]
+
+
+def test_study_rerun_keeps_finished_work(smoke, monkeypatch):
+    doc, out = smoke
+    import dsd_bench.eval.runner as runner
+
+    def no_eval(*a, **k):
+        raise AssertionError("a finished evaluation was rerun")
+
+    monkeypatch.setattr(runner, "run", no_eval)
+    again = B.run_bridge_mix_study(["BIN", "DSD-BIN"], 1, out, episodes_per_dataset=2, configs=1, jobs=1,
+                                   workers=1, progress=False, train_overrides=TINY, log=lambda *a: None)
+    assert again["table"] == doc["table"]
+
+
+def test_cotrained_policy_decodes_with_the_target_and_needs_its_state_keys(smoke):
+    from dsd_bench.baselines.vla import load_checkpoint_policy
+    from dsd_bench.errors import ShapeError
+
+    _, out = smoke
+    policy = load_checkpoint_policy(out / "checkpoints/BIN-mix/seed0")
+    assert policy.target == "bridge" and len(policy.codec.datasets) == 5
+    obs = {"state": np.zeros(7, np.float32), "objects": np.zeros(14, np.float32), "instruction": "put the carrot"}
+    tokens = policy.predict_tokens([obs])
+    np.testing.assert_array_equal(policy.act(obs), policy.codec.decode(tokens, dataset="bridge")[0][:5])
+    with pytest.raises(ShapeError, match=r"state input needs \['state', 'objects'\]; received keys"):
+        policy.act({"state": obs["state"], "instruction": "put the carrot"})

@@ -193,6 +193,21 @@ def test_build_is_deterministic_sorted_and_checked(tmp_path, board):
                                "run it and commit the result"]
 
 
+def test_build_links_studies_and_check_sees_a_new_one(tmp_path, board):
+    _two_submissions(tmp_path, board)
+    lb.build(board, plots=False)
+    (board / "mix_study").mkdir()
+    (board / "mix_study" / "study.md").write_text("Command: x\n\n# Co-training study\n")
+    assert "README.md is not what" in lb.check(board)[0]
+    text = lb.build(board, plots=False)
+    assert text.endswith("## Studies\n\nEach study page holds its command, table and statistics:\n\n"
+                         "- [Co-training study](mix_study/study.md)\n")
+    assert lb.check(board) == []
+    assert lb.render_readme([], [("T", "t/study.md")]).endswith("No submissions yet.\n\n## Studies\n\n"
+                                                                "Each study page holds its command, table and "
+                                                                "statistics:\n\n- [T](t/study.md)\n")
+
+
 def test_build_drops_stale_plots_and_check_reports_bad_files(tmp_path, board):
     (board / "plots").mkdir()
     (board / "plots" / "old-suite.png").write_bytes(b"x")

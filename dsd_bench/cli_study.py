@@ -73,9 +73,9 @@ def add_parser(subparsers) -> None:
                    "leaderboard/bridge_mix_study)")
     p.add_argument("--config", choices=("small", "base"), default="small", help="training preset (default small)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's optimizer steps")
-    p.add_argument("--episodes", type=int, default=10, help="evaluation rollouts per policy (default 10)")
-    p.add_argument("--eval-seed", type=int, default=0, help="harness run seed, shared by every policy (default 0)")
-    p.add_argument("--demos", default=None, help="demo dataset directory with 64x64 images (default: generated "
+    p.add_argument("--episodes", type=int, default=10, help="lighttrack: evaluation rollouts per policy (default 10)")
+    p.add_argument("--eval-seed", type=int, default=0, help="lighttrack: harness run seed, shared by every policy (default 0)")
+    p.add_argument("--demos", default=None, help="lighttrack: demo dataset directory with 64x64 images (default: generated "
                    "once into the cache)")
     p.add_argument("--workers", type=int, default=None, help="harness sub-envs (default: lighttrack 1, bridge-mix 2)")
     p.add_argument("--episodes-per-dataset", type=int, default=100,

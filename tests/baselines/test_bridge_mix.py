@@ -178,3 +178,12 @@ def test_cotrained_policy_decodes_with_the_target_and_needs_its_state_keys(smoke
     np.testing.assert_array_equal(policy.act(obs), policy.codec.decode(tokens, dataset="bridge")[0][:5])
     with pytest.raises(ShapeError, match=r"state input needs \['state', 'objects'\]; received keys"):
         policy.act({"state": obs["state"], "instruction": "put the carrot"})
+
+
+def test_cli_reports_bad_arguments(capsys, tmp_path):
+    from dsd_bench.cli import main
+
+    assert main(["study", "bridge-mix", "--configs", "26", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "configs: expected 1..25, received 26" in capsys.readouterr().err
+    assert main(["study", "bridge-mix", "--bridge-weight", "0", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "bridge_weight: expected a fraction in (0, 1), received 0.0" in capsys.readouterr().err

@@ -140,7 +140,32 @@ def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed:
     if rows:
         for row, p in zip(rows, holm([r["p"] for r in rows])):
             row["p_holm"] = float(p)
-    return {"methods": methods, "comparisons": rows}
+    return {"methods": methods, "comparisons": rows, "interactions": _interactions(records, codecs, n_boot, seed)}
+
+
+def _interactions(records: dict, codecs, n_boot: int, seed: int) -> list[dict]:
+    """What co-training does to a DSD codec minus what it does to its raw counterpart, per matched trial:
+    ``(dsd_mix - dsd_bridge) - (raw_mix - raw_bridge)`` (percentage points, paired bootstrap by task)."""
+    from dsd_bench.eval.stats import paired_bootstrap
+
+    out = []
+    for dsd in codecs:
+        raw = RAW_OF.get(dsd)
+        names = [method_name(c, t) for c in (dsd, raw) for t in ("mix", "bridge")]
+        if raw not in codecs or any(m not in records for m in names):
+            continue
+        values, strata = [], []
+        for s in sorted(set.intersection(*(set(records[m]) for m in names))):
+            tables = [{_key(r): float(bool(r["success"])) for r in records[m][s]} for m in names]
+            for k in sorted(set.intersection(*(set(t) for t in tables))):
+                dm, db, rm, rb = (t[k] for t in tables)
+                values.append((dm - db) - (rm - rb))
+                strata.append(k[0])
+        if values:
+            res = paired_bootstrap(np.zeros(len(values)), values, strata, n_boot=n_boot, seed=seed)
+            out.append({"dsd": dsd, "raw": raw, "difference": 100 * res.difference, "low": 100 * res.low,
+                        "high": 100 * res.high, "n_trials": res.n_pairs})
+    return out
 
 
 def _pct(x) -> str:
@@ -170,6 +195,10 @@ def render_markdown(doc: dict) -> str:
         lines.append(f"| {c['b']} vs. {c['a']} | {c['difference']:+.1f} [{c['low']:+.1f}, {c['high']:+.1f}] | " +
                      " | ".join("-" if x is None else f"{x:+.1f}" for x in c["tasks"]) +
                      f" | {c['b_only']} / {c['a_only']} | {c['n_pairs']} | {c['p']:.4f} | {c['p_holm']:.4f} |")
+    for i in t.get("interactions", []):
+        lines += ["", f"Co-training gain of {i['dsd']} minus that of {i['raw']} (per matched trial, "
+                      f"{i['n_trials']} trials): {i['difference']:+.1f} points [{i['low']:+.1f}, {i['high']:+.1f}] "
+                      "(paper: +2.7 - (-7.0) = +9.7)."]
     lines += ["", "## The paper's table (SimplerEnv, real OXE data, 75 trials per task)", "",
               "| Method | " + " | ".join(TASK_COLUMNS) + " | Overall |", "|---" * (len(TASK_COLUMNS) + 2) + "|"]
     lines += [f"| {m} | " + " | ".join(f"{x:.1f}" for x in v) + " |" for m, v in PAPER.items()]

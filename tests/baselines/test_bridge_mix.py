@@ -55,6 +55,16 @@ def test_table_rates_pairs_mcnemar_and_holm_against_brute_force():
         assert t["comparisons"][i]["p_holm"] == pytest.approx(running)
 
 
+def test_interaction_is_the_difference_of_cotraining_gains():
+    rec = {"BIN-bridge": {0: _records([[1, 1, 0, 0]])}, "BIN-mix": {0: _records([[1, 0, 0, 0]])},
+           "DSD-BIN-bridge": {0: _records([[0, 1, 0, 0]])}, "DSD-BIN-mix": {0: _records([[1, 1, 1, 0]])}}
+    (i,) = B.bridge_mix_table(rec, n_tasks=1, n_boot=500)["interactions"]
+    # DSD gains 2 of 4 (+50 points), BIN loses 1 of 4 (-25): +75
+    assert (i["dsd"], i["raw"], i["n_trials"]) == ("DSD-BIN", "BIN", 4)
+    assert i["difference"] == pytest.approx(75.0) and i["low"] <= 75.0 <= i["high"]
+    assert B.bridge_mix_table({k: rec[k] for k in ("BIN-bridge", "BIN-mix")}, n_tasks=1)["interactions"] == []
+
+
 def test_table_pairs_only_matching_trials():
     a = {0: _records([[1, 0, 1]])}
     b = {0: _records([[1, 1]])}  # configuration 2 missing: 2 pairs

@@ -42,8 +42,9 @@ def cmd_study(args) -> int:
             doc = run_bridge_mix_study(args.codecs or STUDY_CODECS, args.seeds, out,
                                        episodes_per_dataset=args.episodes_per_dataset,
                                        bridge_weight=args.bridge_weight, configs=args.configs,
-                                       config=args.config, jobs=args.jobs, workers=args.workers or 2, progress=not args.quiet, command=command,
-                                       reduction=args.reduction, train_overrides=overrides)
+                                       config=args.config, jobs=args.jobs, workers=args.workers or 2,
+                                       progress=not args.quiet, command=command, reduction=args.reduction,
+                                       train_overrides=overrides)
         else:
             from dsd_bench.baselines.study import STUDY_CODECS, render_markdown
 

@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dsd_bench.baselines.study import RAW_OF
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
 __all__ = ["STUDY_CODECS", "TRAININGS", "PAPER", "method_name", "comparisons", "bridge_mix_table",
@@ -56,7 +57,6 @@ __all__ = ["STUDY_CODECS", "TRAININGS", "PAPER", "method_name", "comparisons", "
 
 STUDY_CODECS = ("BIN", "DSD-BIN")
 TRAININGS = ("bridge", "mix")
-RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST"}
 TASK_COLUMNS = ("Carrot", "Spoon", "Stack", "Eggplant")
 #: The paper's SimplerEnv table (success %, Carrot, Spoon, Stack, Eggplant, Overall).
 PAPER = {"BIN-bridge": (20.0, 40.0, 4.0, 96.0, 40.0), "BIN-mix": (12.0, 49.3, 12.0, 58.7, 33.0),
@@ -231,9 +231,8 @@ def _mixture(root: Path, episodes: int, seed: int, progress: bool) -> list[dict]
     for spec in OXE5:
         g = json.loads((root / dataset_id(spec) / "generation.json").read_text())
         stats = json.loads((root / dataset_id(spec) / "dataset_statistics.json").read_text())
-        block = stats[spec.name] if spec.name in stats else next(iter(stats.values()))
         out.append({"name": spec.name, "kept": g["kept"], "tried": g["tried"],
-                    "transitions": block.get("num_transitions")})
+                    "transitions": stats[spec.name]["num_transitions"]})
     return out
 
 
@@ -300,26 +299,20 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
     def write() -> dict:
         table = bridge_mix_table(records)
         doc = {"format": "dsd-bench-bridge-mix-study", "version": 1, "command": command, "codecs": list(codecs),
-               "methods": methods, "seeds": seeds_list, "config": config, "configs": configs, "bridge_weight": bridge_weight,
-               "episodes_per_dataset": episodes_per_dataset, "data_seed": data_seed, "data": data_info,
-               "train_config": {k: v for k, v in base.to_dict().items() if k not in ("codec", "seed")},
-               "reduction": reduction, "notes": notes, "setup": _setup(base, config, configs, seeds_list, bridge_weight,
-                                                                        episodes_per_dataset),
+               "methods": methods, "seeds": seeds_list, "config": config, "configs": configs,
+               "bridge_weight": bridge_weight, "episodes_per_dataset": episodes_per_dataset, "data_seed": data_seed,
+               "data": data_info, "train_config": {k: v for k, v in base.to_dict().items() if k not in ("codec", "seed")},
+               "reduction": reduction, "notes": notes,
+               "setup": _setup(base, config, configs, seeds_list, bridge_weight, episodes_per_dataset),
                "table": table, "policies": policies}
         out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(out / "study.json", doc)
         (out / "study.md").write_text(render_markdown(doc))
-        series = {}
-        for m in methods:
-            if m not in table["methods"]:
-                continue
-            trials = [r for s in records[m].values() for r in s]
-            cells = []
-            for t in range(len(TASK_COLUMNS)):
-                v = [bool(r["success"]) for r in trials if r["task_id"] == t]
-                cells.append((np.mean(v), *wilson_interval(sum(v), len(v))) if v else None)
-            v = [bool(r["success"]) for r in trials]
-            series[m] = cells + [(np.mean(v), *wilson_interval(sum(v), len(v)))]
+        def bar(rate, n):  # a table cell (percent of n trials) as (fraction, Wilson low, high)
+            return None if rate is None else (rate / 100, *wilson_interval(round(rate * n / 100), n))
+
+        series = {m: [bar(r, n) for r, n in zip(row["tasks"], row["n_per_task"])] + [bar(row["overall"], row["n"])]
+                  for m, row in ((m, table["methods"][m]) for m in methods if m in table["methods"])}
         if series:
             bar_chart([*TASK_COLUMNS, "Overall"], series, out / "success.png",
                       title="Bridge-like success rate (Wilson 95 % intervals)")

@@ -160,7 +160,8 @@ def _bridge_suite() -> Suite:
     from dsd_bench.envs.bridge_tasks import BRIDGE_TASKS, N_INIT_STATES  # plain data, no mujoco
 
     return Suite(name="bridge", env_id="DSD/Bridge-v0", tasks=tuple(t.instruction for t in BRIDGE_TASKS),
-                 task_kwargs=tuple({"task_id": i} for i in range(len(BRIDGE_TASKS))), default_episodes=N_INIT_STATES, init_states=N_INIT_STATES,
+                 task_kwargs=tuple({"task_id": i} for i in range(len(BRIDGE_TASKS))),
+                 default_episodes=N_INIT_STATES, init_states=N_INIT_STATES,
                  scripted="dsd_bench.baselines.bridge_scripted:BridgeScriptedPolicy", env_kwargs={"obs_mode": "state"})
 
 

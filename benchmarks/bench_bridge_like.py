@@ -22,8 +22,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import gymnasium as gym  # noqa: E402
 
 import dsd_bench  # noqa: E402,F401
-from dsd_bench.baselines.bridge_scripted import BridgeScriptedPolicy  # noqa: E402
-from dsd_bench.eval.policies import TaskInfo  # noqa: E402
+from dsd_bench.experts.bridge import BridgeScriptedPolicy  # noqa: E402
+from dsd_bench.experts.protocol import TaskInfo  # noqa: E402
 
 from _timing import best_of  # noqa: E402  (the script's folder is on sys.path)
 

@@ -24,8 +24,8 @@ import mujoco  # noqa: E402
 
 import dsd_bench  # noqa: E402,F401
 from _timing import best_of  # noqa: E402  (the script's folder is on sys.path)
-from dsd_bench.baselines.libero_scripted import ScriptedLiberoPolicy  # noqa: E402
-from dsd_bench.eval.policies import TaskInfo  # noqa: E402
+from dsd_bench.experts.libero import ScriptedLiberoPolicy  # noqa: E402
+from dsd_bench.experts.protocol import TaskInfo  # noqa: E402
 
 LIBERO_STATE, LIBERO_TWO_CAMERAS = 65.0, 7.5  # steps/s, anchors.md (two cameras: 5-10, midpoint)
 

@@ -33,7 +33,7 @@ import numpy as np  # noqa: E402
 import dsd_bench  # noqa: E402,F401
 from _timing import best_of  # noqa: E402  (the script's folder is on sys.path)
 from dsd_bench.demos.lighttrack import generate_demos  # noqa: E402
-from dsd_bench.demos.tracker import PathTracer  # noqa: E402
+from dsd_bench.experts.tracker import PathTracer  # noqa: E402
 from dsd_bench.envs.light_track import shape_path  # noqa: E402
 from dsd_bench.metrics.path import dtw, normalize_path, path_distance, reference_path, resample_arc_length  # noqa: E402
 

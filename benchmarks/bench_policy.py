@@ -26,7 +26,7 @@ INSTR = "trace the triangle with the light and return to the start"
 
 
 def synthetic_samples(n_eps: int = 50, seed: int = 0):
-    from dsd_bench.baselines.train import samples_from_episodes
+    from dsd_bench.baselines.samples import samples_from_episodes
 
     rng = np.random.default_rng(seed)
     eps = []
@@ -49,7 +49,8 @@ def main(argv=None) -> None:
     import torch
 
     from dsd_bench.baselines import load_checkpoint_policy
-    from dsd_bench.baselines.train import TrainConfig, train
+    from dsd_bench.baselines.config import TrainConfig
+    from dsd_bench.baselines.train import train
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=60, help="training steps timed per codec (default 60)")

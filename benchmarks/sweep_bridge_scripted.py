@@ -11,9 +11,9 @@ import time
 import gymnasium as gym
 
 import dsd_bench  # noqa: F401
-from dsd_bench.baselines.bridge_scripted import BridgeScriptedPolicy
+from dsd_bench.experts.bridge import BridgeScriptedPolicy
 from dsd_bench.envs.bridge_tasks import BRIDGE_TASKS, N_INIT_STATES
-from dsd_bench.eval.policies import TaskInfo
+from dsd_bench.experts.protocol import TaskInfo
 
 
 def main() -> None:

@@ -3,7 +3,7 @@
     MUJOCO_GL=egl python benchmarks/sweep_libero_scripted.py [--suites spatial object goal long]
         [--tasks 0 1 ...] [--states 50] [--json out.json]
 
-Runs :mod:`dsd_bench.baselines.libero_scripted` in ``obs_mode="state"`` on init states
+Runs :mod:`dsd_bench.experts.libero` in ``obs_mode="state"`` on init states
 ``0 .. states-1`` of every task and prints success %, mean steps of the successes, and
 the failed init states. The bar: every task >= 90 % of its 50 initial states.
 """
@@ -18,9 +18,9 @@ import gymnasium as gym
 import numpy as np
 
 import dsd_bench  # noqa: F401
-from dsd_bench.baselines.libero_scripted import ScriptedLiberoPolicy
+from dsd_bench.experts.libero import ScriptedLiberoPolicy
 from dsd_bench.envs.libero_style import N_INIT_STATES
-from dsd_bench.eval.policies import TaskInfo
+from dsd_bench.experts.protocol import TaskInfo
 
 IDS = {"spatial": "DSD/LIBERO-Spatial-v0", "object": "DSD/LIBERO-Object-v0", "goal": "DSD/LIBERO-Goal-v0",
        "long": "DSD/LIBERO-Long-v0"}

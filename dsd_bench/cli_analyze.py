@@ -112,11 +112,12 @@ def cmd_analyze(args) -> int:
 
 def add_parser(subparsers) -> None:
     """Register the ``analyze`` sub-command."""
-    from dsd_bench.codecs import CODEC_NAMES
+    from dsd_bench.codecs import codec_name_arg
 
     p = subparsers.add_parser("analyze", help=cmd_analyze.__doc__, description=cmd_analyze.__doc__)
-    p.add_argument("--codecs", nargs="+", choices=CODEC_NAMES, default=list(DEFAULT_CODECS),
-                   help="codecs to compare (default: BIN DSD-BIN BEAST DSD-BEAST)")
+    p.add_argument("--codecs", nargs="+", type=codec_name_arg, default=list(DEFAULT_CODECS), metavar="CODEC",
+                   help="codecs to compare: BIN, DSD-BIN, BEAST, DSD-BEAST, FAST, DSD-FAST, raw ones optionally with "
+                        "bounds, e.g. BIN[minmax] (default: BIN DSD-BIN BEAST DSD-BEAST)")
     p.add_argument("--data", default=None,
                    help="a .npz file of raw chunks (N, T, 7), one array per dataset (default: synthetic data)")
     p.add_argument("--mixture", default=None, metavar="DIR",

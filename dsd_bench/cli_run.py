@@ -16,7 +16,8 @@ def _cmd_run(args) -> int:
         overrides["max_steps"] = args.max_steps
     codec = args.codec
     summary = run(args.suite, args.policy, episodes=args.episodes, seed=args.seed, workers=args.workers,
-                  out=args.out, resume=args.resume, codec=codec, progress=not args.quiet,
+                  out=args.out, resume=args.resume, codec=codec, decode=args.decode, temperature=args.temperature,
+                  progress=not args.quiet,
                   command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]), **overrides)
     print(format_overall(summary))
     print(f"results: {args.out}/episodes.jsonl, {args.out}/summary.json")
@@ -28,6 +29,7 @@ def _cmd_run(args) -> int:
 def add_parser(subparsers) -> None:
     from dsd_bench.eval.policies import BUILTIN_POLICIES
     from dsd_bench.eval.suites import SUITES
+    from dsd_bench.tokenizers.decoding import DECODINGS
 
     p = subparsers.add_parser(
         "run", help="evaluate a policy on a suite; writes episodes.jsonl and summary.json",
@@ -37,6 +39,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--policy", required=True,
                    help=f"one of {list(BUILTIN_POLICIES)}, a checkpoint directory, or module:factory")
     p.add_argument("--codec", default=None, help="codec name (BIN, DSD-BIN, ...) for token-emitting policies")
+    p.add_argument("--decode", default=DECODINGS[0], choices=DECODINGS,
+                   help="how a token policy reads each token from its predicted distribution: argmax (most likely), "
+                        "median or expectation (ordinal bins: BIN, BEAST; not FAST), sample (seeded by the episode "
+                        "seed); recorded in the results (default argmax; scripted/random accept only the default)")
+    p.add_argument("--temperature", type=float, default=1.0,
+                   help="softmax temperature of median, expectation and sample (> 0; must be 1 for argmax; default 1)")
     p.add_argument("--episodes", type=int, default=None, help="episodes per task (default: the suite's)")
     p.add_argument("--seed", type=int, default=0, help="run seed; per-episode seeds derive from it (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel sub-envs (AsyncVectorEnv when > 1; default 1)")

@@ -1,10 +1,10 @@
 """``dsd-bench study lighttrack | bridge-mix``: the paper's studies (need the ``torch`` extra).
 
-``lighttrack`` is thin over :func:`dsd_bench.baselines.study.run_study`: trains the
+``lighttrack`` is thin over :func:`dsd_bench.studies.lighttrack.run_study`: trains the
 reference VLA policy per codec and seed, evaluates each through the harness with
 matched evaluation seeds, and writes ``study.md``, ``study.json`` and ``paths.png``
 into ``--out``. ``bridge-mix`` is thin over
-:func:`dsd_bench.baselines.bridge_mix.run_bridge_mix_study`: per codec, bridge-only
+:func:`dsd_bench.studies.bridge_mix.run_bridge_mix_study`: per codec, bridge-only
 and oxe5-mixture training, 25 configurations x seeds matched trials per Bridge-like
 task, the paper's table with paired bootstrap CIs and Holm-adjusted McNemar p-values
 (``study.md``, ``study.json``, ``success.png``). A rerun skips trained checkpoints
@@ -28,7 +28,7 @@ import sys
 
 def cmd_study(args) -> int:
     """Train and evaluate the reference policy per codec and seed; write the study table and figure."""
-    from dsd_bench.baselines.study import run_study
+    from dsd_bench.studies.lighttrack import run_study
     from dsd_bench.errors import DSDBenchError
 
     command = " ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]) if sys.argv[1:2] == ["study"] \
@@ -36,7 +36,7 @@ def cmd_study(args) -> int:
     overrides = {} if args.steps is None else {"steps": args.steps}
     try:
         if args.suite == "bridge-mix":
-            from dsd_bench.baselines.bridge_mix import STUDY_CODECS, render_markdown, run_bridge_mix_study
+            from dsd_bench.studies.bridge_mix import STUDY_CODECS, render_markdown, run_bridge_mix_study
 
             out = args.out or "leaderboard/bridge_mix_study"
             doc = run_bridge_mix_study(args.codecs or STUDY_CODECS, args.seeds, out,
@@ -46,7 +46,7 @@ def cmd_study(args) -> int:
                                        progress=not args.quiet, command=command, reduction=args.reduction,
                                        train_overrides=overrides)
         else:
-            from dsd_bench.baselines.study import STUDY_CODECS, render_markdown
+            from dsd_bench.studies.lighttrack import STUDY_CODECS, render_markdown
 
             out = args.out or "leaderboard/lighttrack_study"
             doc = run_study(args.codecs or STUDY_CODECS, args.seeds, out, config=args.config,
@@ -63,12 +63,13 @@ def cmd_study(args) -> int:
 
 def add_parser(subparsers) -> None:
     """Register the ``study`` sub-command."""
-    from dsd_bench.codecs import CODEC_NAMES
+    from dsd_bench.codecs import codec_name_arg
 
     p = subparsers.add_parser("study", help=cmd_study.__doc__, description=cmd_study.__doc__)
     p.add_argument("suite", choices=("lighttrack", "bridge-mix"), help="the study")
-    p.add_argument("--codecs", nargs="+", choices=CODEC_NAMES, default=None,
-                   help="codecs to compare (default: lighttrack BIN DSD-BIN BEAST DSD-BEAST; bridge-mix BIN DSD-BIN)")
+    p.add_argument("--codecs", nargs="+", type=codec_name_arg, default=None, metavar="CODEC",
+                   help="codecs to compare, raw ones optionally with bounds, e.g. BIN[minmax] (default: lighttrack "
+                        "BIN DSD-BIN BEAST DSD-BEAST; bridge-mix BIN DSD-BIN)")
     p.add_argument("--seeds", type=int, default=3, help="training seeds per codec, 0..N-1 (default 3)")
     p.add_argument("--out", default=None, help="output directory (default leaderboard/lighttrack_study or "
                    "leaderboard/bridge_mix_study)")

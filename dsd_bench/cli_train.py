@@ -1,7 +1,7 @@
 """``dsd-bench train``: train the reference VLA policy on LightTrack demos (needs the ``torch`` extra).
 
 Thin over :func:`dsd_bench.baselines.train.train`; every field of
-:class:`~dsd_bench.baselines.train.TrainConfig` is a flag whose help is the field's
+:class:`~dsd_bench.baselines.config.TrainConfig` is a flag whose help is the field's
 docstring, on top of the ``--config`` preset. A rerun with the same flags resumes
 from the last checkpoint in ``--out`` (or does nothing if it finished).
 
@@ -33,7 +33,7 @@ def _channels(text: str) -> tuple:
 
 def config_from_args(args):
     """The :class:`TrainConfig` of parsed arguments: the preset, then every flag that was given."""
-    from dsd_bench.baselines.train import TrainConfig
+    from dsd_bench.baselines.config import TrainConfig
 
     overrides = {f.name: getattr(args, f.name) for f in fields(TrainConfig)
                  if getattr(args, f.name, None) is not None}
@@ -42,7 +42,8 @@ def config_from_args(args):
 
 def cmd_train(args) -> int:
     """Train the reference VLA policy; writes a checkpoint directory (safetensors + JSON)."""
-    from dsd_bench.baselines.train import DemosError, train
+    from dsd_bench.baselines.samples import DemosError
+    from dsd_bench.baselines.train import train
     from dsd_bench.baselines.vla import CheckpointError
     from dsd_bench.errors import DSDBenchError
 
@@ -65,8 +66,8 @@ def cmd_train(args) -> int:
 
 def add_parser(subparsers) -> None:
     """Register the ``train`` sub-command (flags from :class:`TrainConfig`'s field docstrings)."""
-    from dsd_bench.baselines.train import PRESETS, TrainConfig, field_docs
-    from dsd_bench.codecs import CODEC_NAMES
+    from dsd_bench.baselines.config import PRESETS, TrainConfig, field_docs
+    from dsd_bench.codecs import codec_name_arg
 
     docs = field_docs(TrainConfig)
     p = subparsers.add_parser(
@@ -74,7 +75,8 @@ def add_parser(subparsers) -> None:
         description=cmd_train.__doc__ + " Every timestep of every demo is a sample with its next-chunk_len "
         "actions (padded at a demo's end by zero motion with the last gripper value). A rerun resumes.")
     p.add_argument("--suite", choices=("lighttrack",), default="lighttrack", help="suite (default lighttrack)")
-    p.add_argument("--codec", choices=CODEC_NAMES, default=None, help=docs["codec"] + " (default DSD-BIN)")
+    p.add_argument("--codec", type=codec_name_arg, default=None, metavar="CODEC",
+                   help=docs["codec"] + "; raw ones optionally with bounds, e.g. BIN[minmax] (default DSD-BIN)")
     p.add_argument("--demos", default=None,
                    help="dataset directory written by `dsd-bench demos --suite lighttrack --image-size 64 --out DIR` "
                         "(DIR/lighttrack-triangle-v0); default: generate the 50 demos once into the cache "

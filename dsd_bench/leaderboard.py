@@ -11,6 +11,14 @@ verifies that every submission validates and that the README is what :func:`buil
   (counts add up, rates and Wilson intervals match the counts); a failure raises
   :class:`SubmissionError` whose message starts with the offending field's JSON path.
 
+A submission records how its policy decoded tokens (``decode``: one of
+:data:`~dsd_bench.tokenizers.decoding.DECODINGS`, or ``"n/a"`` for a policy that emits
+actions; ``temperature``). Both are optional: a submission without them decoded by
+``argmax`` at temperature 1, the only decoding before it was a setting (``"n/a"`` for
+the built-in ``scripted`` and ``random`` policies, which decode no tokens). The tables
+show them in a ``decode`` column (``-`` for ``"n/a"``; ``sample T=0.5`` where the
+temperature is not 1).
+
 >>> import json, tempfile, pathlib
 >>> board = pathlib.Path(tempfile.mkdtemp())
 >>> (board / "schema.json").write_text(SCHEMA_PATH.read_text()) > 0
@@ -45,6 +53,7 @@ SCHEMA_PATH = DEFAULT_DIR / "schema.json"
 _RESULT_KEYS = ("n", "successes", "success_rate", "wilson_low", "wilson_high", "mean_steps", "safety_stops", "n_dtw",
                 "dtw_mean", "dtw_best", "score_mean", "score_best")
 _TOL = 1e-6
+_DEFAULT_DECODE = "argmax"
 
 
 class SubmissionError(DSDBenchError, ValueError):
@@ -186,11 +195,15 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
     for r in sorted(episodes, key=lambda r: (r["task_id"], r["episode"])):
         seeds.setdefault(str(r["task_id"]), []).append(r["seed"])
     policies = sorted({str(r.get("policy")) for r in episodes})
+    decode = doc.get("decode") or _default_decode(doc.get("policy"))
+    temperature = doc.get("temperature")
     data = {
         "schema_version": 1,
         "name": name,
         "policy": doc.get("policy") or ",".join(policies),
         "codec": doc.get("codec"),
+        "decode": decode,
+        **({"temperature": float(temperature)} if temperature is not None else {}),
         "suite": suites[0],
         "date": date or datetime.date.today().isoformat(),
         "dsd_bench_version": doc["dsd_bench_version"],
@@ -242,6 +255,29 @@ def find_studies(leaderboard_dir) -> list[tuple[str, str]]:
     return out
 
 
+def _default_decode(policy) -> str:
+    """The decoding of a run that predates the setting: argmax, or n/a for a built-in (scripted, random) policy."""
+    from dsd_bench.eval.policies import BUILTIN_POLICIES
+    from dsd_bench.tokenizers.decoding import NOT_APPLICABLE
+
+    return NOT_APPLICABLE if policy in BUILTIN_POLICIES else _DEFAULT_DECODE
+
+
+def decode_cell(sub: dict) -> str:
+    """The ``decode`` column of a submission: its decoding (with the temperature when not 1), ``-`` for n/a.
+
+    >>> decode_cell({"policy": "runs/ckpt"}), decode_cell({"policy": "scripted"})
+    ('argmax', '-')
+    >>> decode_cell({"policy": "runs/ckpt", "decode": "sample", "temperature": 0.5})
+    'sample T=0.5'
+    """
+    decode = sub.get("decode", _default_decode(sub.get("policy")))
+    if decode == "n/a":
+        return "-"
+    t = sub.get("temperature")
+    return decode if t is None or t == 1.0 else f"{decode} T={t:g}"
+
+
 def render_readme(submissions, studies=()) -> str:
     """The README text for a list of (valid) submission dicts: one table per suite, best first; then links to
     the ``studies`` (``(title, relative path)`` pairs, see :func:`find_studies`)."""
@@ -260,14 +296,14 @@ def render_readme(submissions, studies=()) -> str:
         subs = sorted(subs, key=_sort_key)
         path = any(s["overall"].get("dtw_mean") is not None or s["overall"].get("score_mean") is not None
                    for s in subs)
-        head = ["#", "name", "policy", "codec", "success %", "95 % CI", "episodes"]
+        head = ["#", "name", "policy", "codec", "decode", "success %", "95 % CI", "episodes"]
         if path:
             head += ["DTW x1e-2 avg ↓", "DTW best", "Score avg ↑", "Score best", "safety stops"]
         head += ["dsd-bench", "commit", "date"]
         lines += [f"## `{suite}`", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for rank, s in enumerate(subs, 1):
             o = s["overall"]
-            row = [rank, s["name"], f"`{s['policy']}`", s["codec"] or "-", _pct(o["success_rate"]),
+            row = [rank, s["name"], f"`{s['policy']}`", s["codec"] or "-", decode_cell(s), _pct(o["success_rate"]),
                    f"{_pct(o['wilson_low'])}-{_pct(o['wilson_high'])}", s["n_episodes"]]
             if path:
                 row += [_cell(o.get("dtw_mean"), 100, 3), _cell(o.get("dtw_best"), 100, 3), _cell(o.get("score_mean")),

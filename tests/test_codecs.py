@@ -1,4 +1,5 @@
-"""Codecs: token counts, hand-computed token oracles, target-specific decoding, loss weights, JSON, errors."""
+"""Codecs: token counts, hand-computed token oracles, target-specific decoding, loss weights, JSON, raw bounds,
+errors."""
 
 import json
 
@@ -7,9 +8,9 @@ import pytest
 from scipy.interpolate import BSpline
 
 from dsd_bench.actions import ActionLayout, DatasetStatistics
-from dsd_bench.codecs import CODEC_NAMES, codec_from_json, make_codec
-from dsd_bench.errors import (DecodeError, NonFiniteError, NotFittedError, ShapeError, StatisticsError, TokenError,
-                              UnknownNameError)
+from dsd_bench.codecs import CODEC_NAMES, codec_from_json, is_codec_name, make_codec, parse_codec_name
+from dsd_bench.errors import (ArgumentTypeError, DecodeError, NonFiniteError, NotFittedError, OutOfRangeError,
+                              ShapeError, StatisticsError, TokenError, UnknownNameError)
 from dsd_bench.tokenizers.bspline import clamped_knots
 
 T = 20
@@ -271,3 +272,150 @@ def test_more_error_paths(data, fitted):
         shared_raw.add_dataset(DatasetStatistics.from_actions(data["bridge"].reshape(-1, 7), "x"))
     with pytest.raises(StatisticsError, match="codec JSON: not valid JSON"):
         codec_from_json("{not json")
+
+
+# --- raw bounds ------------------------------------------------------------------------------------
+
+# Written by make_codec("BIN", chunk_len=2, layout=ActionLayout(rotation="none")).fit({"toy": OLD_X}).to_json()
+# before codecs had a bounds option (so without a "bounds" field); OLD_TOKENS is what it encoded OLD_X to.
+OLD_BIN_JSON = (
+    '{"format": "dsd-bench-codec", "version": 1, "name": "BIN", "chunk_len": 2, "layout": {"arms": 1, '
+    '"rotation": "none", "gripper": true}, "shared": false, "n_bins": 256, "options": {}, "fitted": true, '
+    '"datasets": ["toy"], "normalizers": {"toy": {"low": [0.0075, 0.015, 0.03, -1.0], "high": [0.9849999999999999, '
+    '1.9699999999999998, 3.9399999999999995, 1.0], "mask": [true, true, true, false], "constant": [false, false, '
+    'false, false]}}, "tokenizer": {"type": "uniform_bins", "n_bins": 256, "low": [-1.0, -1.0, -1.0, '
+    '-1.003921568627451], "high": [1.0, 1.0, 1.0, 1.003921568627451], "chunk_len": 2, "dim": 4}}')
+OLD_X = np.array([[[0, 0, 0, 1], [1, 2, 4, -1]], [[0.5, 1, 2, 1], [0.25, 0.5, 1, -1]]])
+OLD_TOKENS = [[0, 0, 0, 255, 255, 255, 255, 0], [128, 128, 128, 255, 63, 63, 63, 0]]
+
+
+def with_outliers(data):
+    out = {name: x.copy() for name, x in data.items()}
+    out["bridge"][3, 7, :6] += 0.2    # far outside q01..q99 of either dataset
+    out["viola"][5, 2, :6] -= 0.3
+    return out
+
+
+def test_minmax_bounds_cover_every_fitted_value(data):
+    spiky = with_outliers(data)
+    for name in ("BIN[minmax]", "BEAST[minmax]", "FAST[minmax]"):
+        codec = make_codec(name, chunk_len=T).fit(spiky)
+        for ds, x in spiky.items():
+            lo, hi = x.reshape(-1, 7).min(0)[:6], x.reshape(-1, 7).max(0)[:6]
+            unclipped = 2 * (x[..., :6] - lo) / (hi - lo + 1e-8) - 1
+            assert np.array_equal(codec.normalize(x, dataset=ds)[..., :6], unclipped), (name, ds)
+            assert unclipped.min() == -1 and unclipped.max() < 1
+    pooled = np.concatenate([x.reshape(-1, 7) for x in spiky.values()])
+    shared = make_codec("BIN[minmax]", chunk_len=T, shared=True).fit(spiky)
+    assert shared.normalizers["*shared*"].to_dict()["high"][:6] == pooled.max(0).tolist()[:6]
+    half_bin = {ds: (x.reshape(-1, 7).max(0) - x.reshape(-1, 7).min(0) + 1e-8)[:6] / 512 for ds, x in spiky.items()}
+    for name, covers in (("BIN[minmax]", True), ("BIN", False)):   # q99 clips the outliers: the check can fail
+        codec = make_codec(name, chunk_len=T).fit(spiky)
+        for ds, x in spiky.items():
+            err = np.abs(codec.decode(codec.encode(x, dataset=ds), dataset=ds) - x)[..., :6]
+            assert (err <= half_bin[ds] * (1 + 1e-9)).all() == covers, (name, ds)
+
+
+def test_default_bounds_are_openvla_q99_and_unchanged(data, fitted):
+    x = data["viola"]
+    for name in ("BIN", "BEAST", "FAST"):
+        assert (fitted[name].name, fitted[name].bounds) == (name, (0.01, 0.99))
+        for codec in (make_codec(f"{name}[q99]", chunk_len=T), make_codec(name, chunk_len=T, bounds=(0.01, 0.99)),
+                      make_codec(name, chunk_len=T, bounds="q99")):
+            assert codec.name == name
+            assert np.array_equal(codec.fit(data).encode(x, dataset="viola"), fitted[name].encode(x, dataset="viola"))
+    assert fitted["DSD-BIN"].bounds is None and fitted["DSD-BIN"].name == "DSD-BIN"
+
+
+def test_old_codec_json_without_bounds_loads_as_default():
+    assert "bounds" not in json.loads(OLD_BIN_JSON)
+    old = codec_from_json(OLD_BIN_JSON)
+    assert (old.name, old.bounds) == ("BIN", (0.01, 0.99))
+    assert old.encode(OLD_X).tolist() == OLD_TOKENS
+    refit = make_codec("BIN", chunk_len=2, layout=ActionLayout(rotation="none")).fit({"toy": OLD_X})
+    assert json.loads(refit.to_json()) == {**json.loads(OLD_BIN_JSON), "bounds": [0.01, 0.99]}
+
+
+@pytest.mark.parametrize("bounds, name", [
+    ((0.01, 0.99), "BIN"), ((0.0, 1.0), "BIN[minmax]"), ((0.001, 0.999), "BIN[q999]"),
+    ((0.05, 0.95), "BIN[q0.05-0.95]"), ((0.0, 0.9), "BIN[q0-0.9]"),
+])
+def test_bounds_name_round_trip(bounds, name):
+    assert make_codec("BIN", bounds=bounds).name == name
+    assert (make_codec(name).name, make_codec(name).bounds) == (name, bounds)
+    assert parse_codec_name(name) == ("BIN", {} if name == "BIN" else {"bounds": bounds})
+    assert is_codec_name(name)
+    for family in ("BEAST", "FAST"):
+        assert make_codec(name.replace("BIN", family)).bounds == bounds
+
+
+def test_bounds_names_are_canonical():
+    assert make_codec("BIN[q0.001-0.999]").name == "BIN[q999]"
+    assert make_codec("FAST[q0-1]").name == "FAST[minmax]"
+    assert make_codec("BEAST[q99]").name == "BEAST"
+    assert make_codec("BIN", bounds="q0.2-0.8").bounds == (0.2, 0.8)
+    assert make_codec("BIN[minmax]", bounds=(0, 1)).name == "BIN[minmax]"   # the same bounds twice is fine
+
+
+def test_bounds_json_round_trip(data, tmp_path):
+    x = data["viola"][:10]
+    for name in ("BIN[minmax]", "BEAST[q999]", "FAST[q0.05-0.95]"):
+        codec = make_codec(name, chunk_len=T).fit(data)
+        path = tmp_path / "codec.json"
+        codec.to_json(path)
+        assert json.loads(path.read_text())["bounds"] == list(codec.bounds)
+        again = codec_from_json(path)
+        assert (again.name, again.bounds) == (name, codec.bounds)
+        assert np.array_equal(again.encode(x, dataset="viola"), codec.encode(x, dataset="viola")), name
+    assert json.loads(make_codec("DSD-BIN").to_json())["bounds"] is None
+
+
+def test_bounds_with_target_statistics(data):
+    codec = make_codec("BIN[q999]", chunk_len=T).fit(data)
+    tokens = codec.encode(data["bridge"], dataset="bridge")
+    flat = data["viola"].reshape(-1, 7)
+    viola = DatasetStatistics.from_actions(flat, "viola", quantiles=codec.bounds)
+    assert np.array_equal(codec.decode(tokens, dataset=viola), codec.decode(tokens, dataset="viola"))
+    assert codec.normalizers["viola"].low[0] == np.quantile(flat[:, 0], 0.001)
+    with pytest.raises(StatisticsError, match=r"expected action quantiles \['q0.001', 'q0.999'\].*"
+                                              r"quantiles=\(0.001, 0.999\)"):
+        codec.decode(tokens, dataset=DatasetStatistics.from_actions(flat, "viola"))
+    minmax = make_codec("BIN[minmax]", chunk_len=T).fit(data)   # min/max are in every statistics block
+    minmax.add_dataset(DatasetStatistics.from_actions(flat, "new"))
+    assert minmax.normalizers["new"].high.tolist()[:6] == flat.max(0).tolist()[:6]
+
+
+@pytest.mark.parametrize("make, err, match", [
+    (lambda: make_codec("BIN", bounds=(0.5, 0.5)), OutOfRangeError,
+     r"bounds: expected quantile fractions 0 <= q_lo < q_hi <= 1, received \(0.5, 0.5\)"),
+    (lambda: make_codec("BIN", bounds=(-0.1, 0.9)), OutOfRangeError, r"0 <= q_lo < q_hi <= 1, received \(-0.1, 0.9\)"),
+    (lambda: make_codec("BIN", bounds=(0.1, 1.5)), OutOfRangeError, r"received \(0.1, 1.5\)"),
+    (lambda: make_codec("BIN", bounds=(float("nan"), 0.9)), OutOfRangeError, r"received \(nan, 0.9\)"),
+    (lambda: make_codec("BIN[q0.9-0.1]"), OutOfRangeError, r"received \(0.9, 0.1\)"),
+    (lambda: make_codec("BIN", bounds=0.99), ArgumentTypeError,
+     r"bounds: expected a pair \(q_lo, q_hi\) of quantile fractions, received 0.99"),
+    (lambda: make_codec("BIN", bounds=(0.1, 0.5, 0.9)), ArgumentTypeError, r"received \(0.1, 0.5, 0.9\)"),
+    (lambda: make_codec("BIN", bounds="q98"), UnknownNameError,
+     r"bounds: expected one of \['minmax', 'q99', 'q999'\] or 'q<q_lo>-<q_hi>' \(e.g. 'q0.05-0.95'\), "
+     r"received 'q98'"),
+    (lambda: make_codec("BIN[foo]"), UnknownNameError, r"bounds: expected one of .*received 'foo'"),
+    (lambda: make_codec("BIN[q0.1-0.5-0.9]"), UnknownNameError, r"received 'q0.1-0.5-0.9'"),
+    (lambda: make_codec("BIN[minmax"), UnknownNameError,
+     r"codec name: expected one of \('BIN'.*such as 'BIN\[minmax\]', received 'BIN\[minmax'"),
+    (lambda: make_codec("BINS[minmax]"), UnknownNameError, r"received 'BINS\[minmax\]'"),
+    (lambda: make_codec("DSD-BIN[minmax]"), UnknownNameError,
+     r"DSD codecs take no bounds .*expected 'DSD-BIN', received 'DSD-BIN\[minmax\]'"),
+    (lambda: make_codec("DSD-BEAST", bounds=(0, 1)), ArgumentTypeError,
+     r"bounds: DSD-BEAST normalizes only its scale channels .* takes no bounds; expected None, received \(0, 1\)"),
+    (lambda: make_codec("BIN[minmax]", bounds=(0.01, 0.99)), UnknownNameError,
+     r"codec name 'BIN\[minmax\]' means bounds=\(0.0, 1.0\), but bounds=\(0.01, 0.99\) was passed"),
+    (lambda: parse_codec_name(3), UnknownNameError, r"codec name: expected a string .*received int"),
+])
+def test_bounds_errors(make, err, match):
+    with pytest.raises(err, match=match):
+        make()
+
+
+def test_is_codec_name():
+    assert all(is_codec_name(n) for n in CODEC_NAMES)
+    assert not any(is_codec_name(n) for n in ("BINS", "BIN[", "BIN[foo]", "BIN[q0.9-0.1]", "DSD-BIN[minmax]", 3, None))

@@ -246,3 +246,48 @@ def test_leaderboard_cli(tmp_path, board, capsys):
     assert main(["leaderboard", "submit", str(run), "--name", "BIN", "--command", "x", "--dir", str(board)]) == 1
     assert "already exists" in capsys.readouterr().err
     assert main(["leaderboard"]) == 2
+
+
+# ----------------------------------------------------------------------------- decoding
+
+
+def test_submission_records_the_runs_decoding_and_the_table_shows_it(tmp_path, board):
+    run = _run_dir(tmp_path, "sample", meta={"decode": "sample", "temperature": 0.5})
+    sub = make_submission(run, "BIN sampled", COMMAND + " --decode sample --temperature 0.5", date="2025-01-02",
+                          leaderboard_dir=board)
+    assert (sub["decode"], sub["temperature"]) == ("sample", 0.5)
+    lb.submit(run, "BIN sampled", COMMAND + " --decode sample --temperature 0.5", board)
+    lb.submit(_run_dir(tmp_path, "median", meta={"decode": "median", "temperature": 1.0}), "BIN median", COMMAND,
+              board)
+    text = lb.build(board, plots=False)
+    assert "| codec | decode | success % |" in text
+    assert "| BIN | sample T=0.5 |" in text and "| BIN | median |" in text
+
+
+def test_submissions_without_a_decoding_validate_as_argmax(tmp_path, submission, board):
+    assert submission["decode"] == "argmax" and "temperature" not in submission   # the run predates the setting
+    legacy = {k: v for k, v in submission.items() if k != "decode"}
+    assert validate_submission(legacy, board) is legacy
+    assert lb.decode_cell(legacy) == "argmax"
+    scripted = make_submission(_run_dir(tmp_path, "s", codec=None, meta={"policy": "scripted", "codec": None}),
+                               "tracker", COMMAND, leaderboard_dir=board)
+    assert scripted["decode"] == "n/a" and lb.decode_cell(scripted) == "-"
+    assert lb.decode_cell({k: v for k, v in scripted.items() if k != "decode"}) == "-"
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("decode", "beam", r"submission \$.decode: 'beam' is not one of \['argmax', 'median', 'expectation', 'sample', "
+                       r"'n/a'\]"),
+    ("temperature", 0, r"submission \$.temperature: 0 is less than or equal to the minimum of 0"),
+])
+def test_schema_rejects_bad_decoding_fields(submission, board, field, value, match):
+    with pytest.raises(SubmissionError, match=match):
+        validate_submission({**submission, field: value}, board)
+
+
+def test_schema_lists_every_decoding():
+    from dsd_bench.tokenizers.decoding import DECODINGS, NOT_APPLICABLE
+
+    schema = lb.load_schema(REPO_BOARD)
+    assert schema["properties"]["decode"]["enum"] == [*DECODINGS, NOT_APPLICABLE]
+    assert schema["properties"]["decode"]["default"] == DECODINGS[0]

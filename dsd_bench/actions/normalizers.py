@@ -5,7 +5,9 @@
   (the gripper is masked out and passes unchanged); channels whose ``min == max``
   map to 0. Unlike upstream, the inverse uses the same ``+ 1e-8`` so that
   ``denormalize(normalize(x)) == x`` for every ``x`` inside ``[q01, q99]``
-  (and a normalized +1 maps back to ``q99 + 1e-8``).
+  (and a normalized +1 maps back to ``q99 + 1e-8``). Other quantile bounds
+  ``(q_lo, q_hi)`` replace ``q01``/``q99`` (:meth:`PercentileNormalizer.from_statistics`);
+  ``(0, 1)`` is min/max, which clips no value of the dataset.
 * :class:`ScaleNormalizer`: for DSD actions, normalizes only the scale channels
   (``s_pos``, ``s_ori``) of *physical* magnitudes (stored scale times a
   per-dataset multiplicative factor) from ``[low, high]`` to ``[-1, 1]``.
@@ -27,11 +29,29 @@ import numpy as np
 
 from dsd_bench.actions._checks import as_float_array, check_finite, check_last_dim
 from dsd_bench.actions.layout import ActionLayout
-from dsd_bench.errors import StatisticsError, UnknownNameError
+from dsd_bench.actions.statistics import quantile_key
+from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, StatisticsError, UnknownNameError
 
-__all__ = ["PercentileNormalizer", "ScaleNormalizer", "OPENVLA_EPS"]
+__all__ = ["PercentileNormalizer", "ScaleNormalizer", "OPENVLA_EPS", "BOUNDS_Q99", "check_bounds"]
 
 OPENVLA_EPS = 1e-8
+BOUNDS_Q99 = (0.01, 0.99)
+
+
+def check_bounds(bounds, name: str = "bounds") -> tuple[float, float]:
+    """``bounds`` as a pair of floats ``(q_lo, q_hi)``, checked ``0 <= q_lo < q_hi <= 1``.
+
+    >>> check_bounds([0, 1])
+    (0.0, 1.0)
+    """
+    try:
+        q_lo, q_hi = (float(q) for q in bounds)
+    except (TypeError, ValueError):
+        raise ArgumentTypeError(f"{name}: expected a pair (q_lo, q_hi) of quantile fractions, "
+                                f"received {bounds!r}") from None
+    if not 0 <= q_lo < q_hi <= 1:
+        raise OutOfRangeError(f"{name}: expected quantile fractions 0 <= q_lo < q_hi <= 1, received {bounds!r}")
+    return q_lo, q_hi
 
 
 def _vector(x, name: str, dim: int | None = None) -> np.ndarray:
@@ -76,10 +96,21 @@ class PercentileNormalizer:
         return self.low.shape[0]
 
     @classmethod
-    def from_statistics(cls, stats) -> "PercentileNormalizer":
-        """From a :class:`~dsd_bench.actions.DatasetStatistics` (q01, q99, mask, min == max)."""
+    def from_statistics(cls, stats, bounds=BOUNDS_Q99) -> "PercentileNormalizer":
+        """From a :class:`~dsd_bench.actions.DatasetStatistics` (quantiles, mask, min == max).
+
+        ``bounds = (q_lo, q_hi)``: the quantile fractions used as ``low``/``high``;
+        ``(0.01, 0.99)`` (``q01``/``q99``) by default, ``(0, 1)`` for min/max. Other
+        quantiles must have been computed with ``from_actions(..., quantiles=bounds)``.
+        """
+        keys = [quantile_key(q) for q in check_bounds(bounds)]
         a = stats.action
-        return cls(a["q01"], a["q99"], mask=a["mask"], constant=np.asarray(a["min"]) == np.asarray(a["max"]))
+        missing = [k for k in keys if k not in a]
+        if missing:
+            raise StatisticsError(f"statistics {stats.name!r}: expected action quantiles {keys} for bounds={bounds!r}, "
+                                  f"missing {missing}; compute them with DatasetStatistics.from_actions(..., "
+                                  f"quantiles={tuple(bounds)!r})")
+        return cls(a[keys[0]], a[keys[1]], mask=a["mask"], constant=np.asarray(a["min"]) == np.asarray(a["max"]))
 
     def _check(self, x, name):
         arr = as_float_array(x, name)

@@ -10,6 +10,9 @@ A file maps dataset names to blocks::
 ``action`` and the counts are exactly OpenVLA's; ``dsd_scale`` (statistics of the
 *physical* DSD scales, i.e. stored scale times ``factor``) and ``layout`` are
 dsd-bench's additions. Files without them (upstream OpenVLA files) load too.
+``from_actions(..., quantiles=(0.001, 0.999))`` adds further action quantiles
+under :func:`quantile_key` names (``"q0.001"``, ``"q0.999"``: the fraction, unlike
+OpenVLA's percent ``q01``/``q99``), for the raw codecs' ``bounds`` option.
 
 >>> import numpy as np
 >>> from dsd_bench.actions import DatasetStatistics
@@ -31,11 +34,22 @@ from dsd_bench._io import write_json_atomic
 from dsd_bench.actions._checks import as_float_array, check_finite, check_last_dim
 from dsd_bench.actions.dsd import raw_to_dsd
 from dsd_bench.actions.layout import ActionLayout
-from dsd_bench.errors import StatisticsError, UnknownNameError
+from dsd_bench.errors import OutOfRangeError, StatisticsError, UnknownNameError
 
-__all__ = ["DatasetStatistics", "load_statistics", "save_statistics"]
+__all__ = ["DatasetStatistics", "load_statistics", "save_statistics", "quantile_key"]
 
 _KEYS = ("mean", "std", "max", "min", "q01", "q99")
+_QUANTILE_KEYS = {0.0: "min", 0.01: "q01", 0.99: "q99", 1.0: "max"}
+
+
+def quantile_key(q: float) -> str:
+    """The statistics key that holds quantile ``q`` (a fraction in ``[0, 1]``).
+
+    >>> [quantile_key(q) for q in (0.0, 0.01, 0.99, 1.0, 0.001, 0.95)]
+    ['min', 'q01', 'q99', 'max', 'q0.001', 'q0.95']
+    """
+    q = float(q)
+    return _QUANTILE_KEYS.get(q, "q" + np.format_float_positional(q, trim="-"))
 
 
 def _summary(x: np.ndarray) -> dict:
@@ -64,12 +78,14 @@ class DatasetStatistics:
 
     @classmethod
     def from_actions(cls, actions, name: str, layout: ActionLayout | None = None, mask=None,
-                     num_trajectories: int | None = None, scale_factor=1.0, proprio=None) -> "DatasetStatistics":
+                     num_trajectories: int | None = None, scale_factor=1.0, proprio=None,
+                     quantiles=()) -> "DatasetStatistics":
         """Statistics of ``actions`` shaped ``(..., layout.raw_dim)`` (all leading axes pooled).
 
         ``mask`` defaults to True everywhere but the gripper channels.
         ``scale_factor`` converts stored scales to physical units (scalar or one
-        per scale channel) for the DSD scale statistics.
+        per scale channel) for the DSD scale statistics. ``quantiles``: further
+        action quantiles (fractions in ``[0, 1]``) to store under :func:`quantile_key`.
         """
         layout = layout if layout is not None else ActionLayout()
         a = as_float_array(actions, "actions")
@@ -85,6 +101,10 @@ class DatasetStatistics:
         if mask.shape != (layout.raw_dim,):
             raise StatisticsError(f"mask: expected shape ({layout.raw_dim},), received {mask.shape}")
         action = _summary(flat)
+        for q in quantiles:
+            if not 0 <= q <= 1:
+                raise OutOfRangeError(f"quantiles: expected fractions in [0, 1], received {tuple(quantiles)!r}")
+            action.setdefault(quantile_key(q), np.quantile(flat, q, axis=0).tolist())
         action["mask"] = mask.tolist()
         n_scales = layout.dsd_scale_index.shape[0]
         factor = np.broadcast_to(np.asarray(scale_factor, float), (n_scales,))

@@ -1,23 +1,30 @@
-"""Baseline policies. Importing this package imports neither torch nor mujoco.
+"""Learned policies. Importing this package imports neither torch nor mujoco.
 
-* :mod:`~dsd_bench.baselines.scripted`: the scripted LightTrack policy (closed-loop
-  tracking of the reference path) and :func:`~dsd_bench.baselines.scripted.evaluate_lighttrack`.
 * :mod:`~dsd_bench.baselines.vla`: the reference VLA policy (torch, imported lazily:
-  ``pip install 'dsd-bench[torch]'``); :mod:`~dsd_bench.baselines.train` trains it
-  (``dsd-bench train``); :func:`load_checkpoint_policy` loads a checkpoint directory
-  for the harness (``dsd-bench run --policy DIR``).
-* :mod:`~dsd_bench.baselines.study`: the LightTrack representation study (``dsd-bench study``).
+  ``pip install 'dsd-bench[torch]'``) and reading its checkpoints;
+  :func:`load_checkpoint_policy` loads a checkpoint directory for the harness
+  (``dsd-bench run --policy DIR``; registered as the ``dsd-bench-vla`` checkpoint
+  format through the ``dsd_bench.checkpoint_formats`` entry point, so the harness
+  never imports this package);
+* its training, ``dsd-bench train``: :mod:`~dsd_bench.baselines.config` (the
+  configuration), :mod:`~dsd_bench.baselines.samples` (samples and chunk padding),
+  :mod:`~dsd_bench.baselines.mixture_samples` (co-training samples),
+  :mod:`~dsd_bench.baselines.checkpoints` (checkpoint files) and
+  :mod:`~dsd_bench.baselines.train` (the loop).
+
+The scripted experts live in :mod:`dsd_bench.experts`, the studies in :mod:`dsd_bench.studies`.
 """
 
 __all__ = ["load_checkpoint_policy"]
 
 
-def load_checkpoint_policy(path, horizon=None):
+def load_checkpoint_policy(path, **kwargs):
     """The harness policy of a ``dsd-bench train`` checkpoint directory (safetensors + JSON only).
 
-    See :class:`dsd_bench.baselines.vla.VLAPolicy`; ``horizon`` (actions executed per
-    predicted chunk) defaults to the checkpoint's (10 of 20).
+    See :class:`dsd_bench.baselines.vla.VLAPolicy`; keyword arguments (``horizon``:
+    actions executed per predicted chunk, default the checkpoint's, 10 of 20) go to
+    :func:`dsd_bench.baselines.vla.load_checkpoint_policy`.
     """
     from dsd_bench.baselines.vla import load_checkpoint_policy as _load
 
-    return _load(path, horizon=horizon)
+    return _load(path, **kwargs)

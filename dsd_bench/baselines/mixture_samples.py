@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.baselines.train import DemosError, Samples, samples_from_episodes
+from dsd_bench.baselines.samples import DemosError, Samples, samples_from_episodes
 
 __all__ = ["STATE_KEYS", "standardize_gripper", "load_mixture_samples"]
 
@@ -37,11 +37,12 @@ def standardize_gripper(spec, stored) -> np.ndarray:
     return out
 
 
-def load_mixture_samples(root, datasets=None, chunk_len: int = 10) -> tuple[Samples, dict]:
+def load_mixture_samples(root, datasets=None, chunk_len: int = 10, pad: str = "mask") -> tuple[Samples, dict]:
     """``(samples, scale_factors)`` of the named ``datasets`` (default: all of ``mixture.json``) under ``root``.
 
     ``samples.dataset`` names each sample's dataset; episode numbers run on across
-    datasets; ``scale_factors`` is ``{dataset: (translation, rotation)}`` stored -> m, rad.
+    datasets; ``scale_factors`` is ``{dataset: (translation, rotation)}`` stored -> m, rad;
+    ``pad`` is the chunk padding (:data:`~dsd_bench.baselines.samples.PAD_MODES`).
     """
     import minari
 
@@ -67,12 +68,13 @@ def load_mixture_samples(root, datasets=None, chunk_len: int = 10) -> tuple[Samp
                          np.concatenate([ep.observations[k] for k in STATE_KEYS], axis=1),
                          ep.observations["instruction"], None)
                         for ep in minari.load_dataset(dataset_id(spec)).iterate_episodes()]
-        part = samples_from_episodes(episodes, chunk_len, need_images=False)
+        part = samples_from_episodes(episodes, chunk_len, need_images=False, pad=pad)
         part.dataset = np.full(len(part), name, dtype=object)
         parts.append(part)
     offsets = np.cumsum([0] + [int(p.episode.max()) + 1 for p in parts[:-1]])
     samples = Samples(np.concatenate([p.chunks for p in parts]), np.concatenate([p.states for p in parts]),
                       [w for p in parts for w in p.instructions],
                       np.concatenate([p.episode + o for p, o in zip(parts, offsets)]),
-                      dataset=np.concatenate([p.dataset for p in parts]))
+                      dataset=np.concatenate([p.dataset for p in parts]),
+                      valid=np.concatenate([p.step_valid() for p in parts]))
     return samples, factors

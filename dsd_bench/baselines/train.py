@@ -1,357 +1,48 @@
-"""Train the reference VLA policy (:mod:`dsd_bench.baselines.vla`) on LightTrack demos: ``dsd-bench train``.
+"""Train the reference VLA policy (:mod:`dsd_bench.baselines.vla`) on demos: ``dsd-bench train``.
 
-**Samples.** Every timestep ``t`` of every demo gives one sample: the observation at
-``t`` (image, state, instruction) and the next ``chunk_len`` (20) actions
-``a[t : t + 20]``. Past a demo's end the chunk is **padded by repeating a zero-motion
-action carrying the last gripper value** (``(0, 0, 0, 0, 0, 0, g_last)``: "stay put"),
-so the last steps of a demo teach the policy to stop. The codec is fitted on all
-training chunks (padding included) under the dataset name ``"lighttrack"``.
+The pieces live in modules of their own: the configuration in
+:mod:`~dsd_bench.baselines.config`, samples and chunk padding in
+:mod:`~dsd_bench.baselines.samples`, the checkpoint files in
+:mod:`~dsd_bench.baselines.checkpoints`; this module holds the loop.
 
 **Optimization.** AdamW, linear warm-up then a cosine decay to ``min_lr_ratio * lr``;
 batches drawn with replacement by a :class:`numpy.random.Generator` seeded by
 ``seed``; weights initialized after ``torch.manual_seed(seed)``. Same seed, same
 data, same thread count: same weights.
 
-**Checkpoint directory** (``out``)::
-
-    model.safetensors          weights (read by load_checkpoint_policy)
-    config.json                format, training + model config, instruction vocabulary, shapes
-    codec.json                 the fitted codec (statistics + tokenizer)
-    dataset_statistics.json    the demos' action / proprio statistics
-    training_state.safetensors optimizer moments + torch RNG state (resume only)
-    trainer_state.json         step, numpy RNG state, finished flag (resume only)
-    metrics.jsonl              one line per validation
-
 Everything is rewritten atomically every ``save_every`` steps and at the end; a
 rerun with the same config resumes from the last save (``trainer_state.json``) and
 ends bit-identical to an uninterrupted run; a finished run is returned as it is.
 
->>> from dsd_bench.baselines.train import TrainConfig, chunk_targets
->>> import numpy as np
->>> a = np.arange(3 * 7, dtype=float).reshape(3, 7)
->>> chunk_targets(a, 4)[2].tolist()      # last step: a[2], then zero motion with the last gripper value
-[[14.0, 15.0, 16.0, 17.0, 18.0, 19.0, 20.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0]]
->>> TrainConfig.preset("small").steps
-1200
+>>> TrainConfig.preset("small").batch_size
+32
 """
 
 from __future__ import annotations
 
-import ast
-import inspect
 import json
 import math
-import os
 import time
-from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.baselines.vla import (CHECKPOINT_FORMAT, CODEC_FILE, CONFIG_FILE, MODEL_FILE, OBS_MODES, STATS_FILE,
-                                     CheckpointError, ModelConfig, WordVocab, require_torch)
-from dsd_bench.errors import DSDBenchError, OutOfRangeError, ShapeError, UnknownNameError
+from dsd_bench.baselines.checkpoints import (METRICS_FILE, STATE_FILE, TRAINER_FILE, load_optimizer, optimizer_tensors,
+                                             save_tensors, truncate_metrics, write_checkpoint, write_json,
+                                             write_loss_curves)
+from dsd_bench.baselines.config import PRESETS, TrainConfig, field_docs
+from dsd_bench.baselines.samples import DemosError, Samples, default_demos, load_samples, token_validity
+from dsd_bench.baselines.vla import CHECKPOINT_FORMAT, CODEC_FILE, MODEL_FILE, CheckpointError, WordVocab, require_torch
+from dsd_bench.errors import OutOfRangeError
 
-__all__ = ["TrainConfig", "PRESETS", "field_docs", "chunk_targets", "Samples", "load_samples", "default_demos",
-           "train", "write_checkpoint", "DemosError"]
+__all__ = ["train", "token_groups", "TrainConfig", "PRESETS", "field_docs", "DemosError"]
 
-DATASET_NAME = "lighttrack"
-STATE_FILE, TRAINER_FILE, METRICS_FILE = "training_state.safetensors", "trainer_state.json", "metrics.jsonl"
-
-
-class DemosError(DSDBenchError, ValueError):
-    """The demonstrations lack what the training config needs (e.g. images)."""
-
-
-@dataclass
-class TrainConfig:
-    """Training and model settings of ``dsd-bench train`` (each field's docstring is its ``--help``)."""
-
-    codec: str = "DSD-BIN"
-    """action codec: BIN, DSD-BIN, BEAST, DSD-BEAST, FAST or DSD-FAST"""
-    obs: str = "both"
-    """observations the policy sees: image, state or both (image + proprioception)"""
-    image_size: int = 64
-    """square camera image side (px); the demos must store images of this size"""
-    chunk_len: int = 20
-    """actions per predicted chunk"""
-    horizon: int = 10
-    """actions of each predicted chunk executed before re-planning at evaluation (1..chunk_len)"""
-    seed: int = 0
-    """seed of the weight init (torch.manual_seed), batch order and validation split (numpy Generator)"""
-    steps: int = 1200
-    """optimizer steps"""
-    batch_size: int = 64
-    """samples per step"""
-    lr: float = 1e-3
-    """peak learning rate (AdamW)"""
-    weight_decay: float = 0.01
-    """AdamW weight decay"""
-    warmup_steps: int = 50
-    """linear learning-rate warm-up steps before the cosine decay"""
-    min_lr_ratio: float = 0.05
-    """final learning rate as a fraction of lr"""
-    grad_clip: float = 1.0
-    """gradient-norm clip (0 = off)"""
-    tau: float = 0.005
-    """scale threshold (fraction of the full scale range) below which direction tokens get w_min"""
-    w_min: float = 0.1
-    """loss weight of direction tokens at scales below tau"""
-    val_fraction: float = 0.0
-    """fraction of demos held out for validation (0: validate on a fixed subset of training samples)"""
-    val_every: int = 200
-    """steps between validations"""
-    val_samples: int = 512
-    """samples per validation"""
-    save_every: int = 200
-    """steps between checkpoints (a rerun resumes from the last one)"""
-    d_model: int = 64
-    """transformer width"""
-    n_layers: int = 2
-    """transformer layers (bidirectional self-attention)"""
-    n_heads: int = 4
-    """attention heads"""
-    ff_mult: int = 2
-    """feed-forward width as a multiple of d_model"""
-    dropout: float = 0.0
-    """dropout in the transformer"""
-    cnn_channels: tuple = (16, 32, 64, 64)
-    """channels of the stride-2 CNN layers (comma-separated on the command line)"""
-    max_words: int = 16
-    """instruction words kept"""
-    instruction_encoder: str = "words"
-    """instruction encoder (dsd_bench.baselines.vla.INSTRUCTION_ENCODERS)"""
-    threads: int = 0
-    """torch CPU threads (0: torch's default)"""
-    device: str = "cpu"
-    """torch device (cpu, cuda, or auto: cuda when available, else cpu)"""
-
-    def __post_init__(self):
-        from dsd_bench.codecs import CODEC_NAMES
-
-        self.cnn_channels = tuple(int(c) for c in self.cnn_channels)
-        if self.codec not in CODEC_NAMES:
-            raise UnknownNameError(f"codec: expected one of {CODEC_NAMES}, received {self.codec!r}")
-        if self.obs not in OBS_MODES:
-            raise UnknownNameError(f"obs: expected one of {OBS_MODES}, received {self.obs!r}")
-        for name in ("steps", "batch_size", "chunk_len", "val_every", "save_every", "val_samples"):
-            if int(getattr(self, name)) < 1:
-                raise OutOfRangeError(f"{name}: expected an integer >= 1, received {getattr(self, name)!r}")
-        if not 1 <= self.horizon <= self.chunk_len:
-            raise OutOfRangeError(f"horizon: expected 1..chunk_len={self.chunk_len}, received {self.horizon}")
-        if not 0 <= self.val_fraction < 1:
-            raise OutOfRangeError(f"val_fraction: expected a fraction in [0, 1), received {self.val_fraction}")
-        if self.lr <= 0:
-            raise OutOfRangeError(f"lr: expected > 0, received {self.lr}")
-        self.model_config()  # checks the architecture
-
-    def model_config(self) -> ModelConfig:
-        return ModelConfig(obs=self.obs, image_size=self.image_size, cnn_channels=self.cnn_channels,
-                           d_model=self.d_model, n_layers=self.n_layers, n_heads=self.n_heads, ff_mult=self.ff_mult,
-                           dropout=self.dropout, instruction_encoder=self.instruction_encoder,
-                           max_words=self.max_words)
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["cnn_channels"] = list(self.cnn_channels)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "TrainConfig":
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise UnknownNameError(f"train config: unknown fields {unknown}")
-        return cls(**d)
-
-    @classmethod
-    def preset(cls, name: str, **overrides) -> "TrainConfig":
-        """``small`` (CPU, 64x64 + proprioception, ~2-3 min on 2 cores) or ``base`` (one GPU)."""
-        if name not in PRESETS:
-            raise UnknownNameError(f"config: expected one of {sorted(PRESETS)}, received {name!r}")
-        return cls(**{**PRESETS[name], **overrides})
-
-
-#: Named configurations (overrides of the :class:`TrainConfig` defaults).
-PRESETS: dict[str, dict] = {
-    # 64x64 images + proprioception; 0.17 M parameters; 1200 x 32 samples (~8 epochs of the 50 demos'
-    # 4,566 steps); one torch thread: on a shared 2-core machine two threads oversubscribe (4x slower)
-    "small": dict(batch_size=32, steps=1200, threads=1, val_every=300, save_every=300),
-    # sized for one GPU: 12 M parameters, 128x128 images (not run on a GPU yet: no GPU was available)
-    "base": dict(image_size=128, cnn_channels=(32, 64, 128, 256, 256), d_model=384, n_layers=6, n_heads=8,
-                 ff_mult=4, dropout=0.1, steps=20000, batch_size=128, lr=3e-4, warmup_steps=500,
-                 val_every=1000, save_every=1000, threads=0, device="auto"),
-}
-
-
-def field_docs(cls) -> dict[str, str]:
-    """``{field: docstring}`` of a dataclass whose fields are each followed by a string literal (CleanRL style)."""
-    tree = ast.parse(inspect.getsource(cls).lstrip())
-    body = tree.body[0].body
-    docs = {}
-    for node, nxt in zip(body, body[1:]):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
-                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
-            docs[node.target.id] = " ".join(nxt.value.value.split())
-    return docs
-
-
-def chunk_targets(actions, chunk_len: int) -> np.ndarray:
-    """``(T, chunk_len, D)``: for every step ``t`` the actions ``t .. t + chunk_len - 1``, padded at the end
-    with zero motion and the last gripper value (the last column)."""
-    a = np.asarray(actions, np.float64)
-    if a.ndim != 2 or len(a) == 0:
-        raise ShapeError(f"actions: expected a non-empty (T, D) array, received shape {a.shape}")
-    pad = np.zeros((chunk_len - 1, a.shape[1]))
-    pad[:, -1] = a[-1, -1]
-    padded = np.concatenate([a, pad])
-    idx = np.arange(len(a))[:, None] + np.arange(chunk_len)[None]
-    return padded[idx]
-
-
-@dataclass
-class Samples:
-    """Training samples: per step the observation and its target chunk; ``episode`` names the demo."""
-
-    chunks: np.ndarray        # (N, T, 7) raw
-    states: np.ndarray        # (N, 7) float32
-    instructions: list        # N strings
-    episode: np.ndarray       # (N,) int
-    images: np.ndarray | None = None  # (N, H, W, 3) uint8
-    dataset: np.ndarray | None = None  # (N,) str: the dataset of each sample (None: all DATASET_NAME)
-
-    def __len__(self) -> int:
-        return len(self.chunks)
-
-    def take(self, idx) -> "Samples":
-        idx = np.asarray(idx)
-        return Samples(self.chunks[idx], self.states[idx], [self.instructions[i] for i in idx], self.episode[idx],
-                       None if self.images is None else self.images[idx],
-                       None if self.dataset is None else self.dataset[idx])
-
-    def dataset_names(self) -> np.ndarray:
-        """``(N,)`` dataset name of every sample."""
-        return np.full(len(self), DATASET_NAME, dtype=object) if self.dataset is None else self.dataset
-
-    def by_dataset(self) -> dict[str, np.ndarray]:
-        """``{dataset: sample indices}`` in first-appearance order."""
-        names = self.dataset_names()
-        order = list(dict.fromkeys(names.tolist()))
-        return {n: np.flatnonzero(names == n) for n in order}
-
-
-def samples_from_episodes(episodes, chunk_len: int, need_images: bool) -> Samples:
-    """Samples from ``(actions (T, 7), states (>= T, 7), instructions, images or None)`` tuples."""
-    chunks, states, words, eps, images = [], [], [], [], []
-    for i, (actions, st, instr, img) in enumerate(episodes):
-        n = len(actions)
-        chunks.append(chunk_targets(actions, chunk_len))
-        states.append(np.asarray(st, np.float32)[:n])
-        words += list(instr[:n]) if not isinstance(instr, str) else [instr] * n
-        eps.append(np.full(n, i))
-        if need_images:
-            images.append(np.asarray(img)[:n])
-    return Samples(np.concatenate(chunks), np.concatenate(states), words, np.concatenate(eps),
-                   np.concatenate(images) if need_images else None)
-
-
-def default_demos(image_size: int | None = 64, progress: bool = True) -> Path:
-    """The 50 speed-varied LightTrack demos (5 x 10, seed 0) cached under :func:`~dsd_bench.eval.suites.cache_dir`,
-    with ``image_size`` images (None: state only); generated on first use."""
-    from dsd_bench.demos.lighttrack import generate_lighttrack_dataset
-    from dsd_bench.eval.suites import cache_dir
-
-    tag = "state" if image_size is None else str(image_size)
-    return generate_lighttrack_dataset(cache_dir() / "demos" / f"lighttrack-{tag}", image_size=image_size,
-                                       progress=progress)
-
-
-def load_samples(path, cfg: TrainConfig) -> tuple[Samples, dict]:
-    """Samples and the statistics JSON dict from a dataset written by ``dsd-bench demos``."""
-    from dsd_bench.demos.lighttrack import load_lighttrack_dataset
-
-    path = Path(path)
-    if not path.is_dir():
-        raise DemosError(f"--demos: expected a dataset directory written by `dsd-bench demos --suite lighttrack "
-                         f"--image-size {cfg.image_size} --out DIR` (DIR/lighttrack-triangle-v0), received {str(path)!r}")
-    ds = load_lighttrack_dataset(path)
-    need_images = cfg.obs != "state"
-    episodes = []
-    for ep in ds.iterate_episodes():
-        obs = ep.observations
-        img = obs.get("image")
-        if need_images:
-            if img is None:
-                raise DemosError(
-                    f"{path}: the demos store no images, but obs={cfg.obs!r} needs {cfg.image_size}x{cfg.image_size} "
-                    f"images; generate them with `dsd-bench demos --suite lighttrack --image-size {cfg.image_size} "
-                    "--out DIR` (or omit --demos to use the cached ones), or train with --obs state")
-            if tuple(img.shape[1:]) != (cfg.image_size, cfg.image_size, 3):
-                raise DemosError(f"{path}: the demos store images of shape {tuple(img.shape[1:])}, but the config "
-                                 f"asks for image_size={cfg.image_size}; pass --image-size {img.shape[1]} or "
-                                 f"regenerate the demos with --image-size {cfg.image_size}")
-        episodes.append((np.asarray(ep.actions), obs["state"], obs["instruction"], img))
-    stats_file = path / STATS_FILE
-    stats = json.loads(stats_file.read_text()) if stats_file.exists() else None
-    return samples_from_episodes(episodes, cfg.chunk_len, need_images), stats
-
-
-# --- atomic file writing --------------------------------------------------------------------------------------
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    write(tmp)
-    os.replace(tmp, path)
-
-
-def _write_json(path: Path, obj) -> None:
-    _atomic(path, lambda p: p.write_text(json.dumps(obj, indent=1)))
-
-
-def _save_tensors(path: Path, tensors: dict, metadata: dict | None = None) -> None:
-    from safetensors.torch import save_file
-
-    _atomic(path, lambda p: save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(p),
-                                      metadata=metadata))
-
-
-def write_checkpoint(out, model, codec, config_doc: dict, stats: dict, step: int = 0) -> Path:
-    """Write the four files :func:`~dsd_bench.baselines.vla.read_checkpoint` reads (each atomically)."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    _save_tensors(out / MODEL_FILE, model.state_dict(), {"format": CHECKPOINT_FORMAT, "step": str(step)})
-    _atomic(out / CODEC_FILE, lambda p: codec.to_json(p))
-    _write_json(out / STATS_FILE, stats)
-    _write_json(out / CONFIG_FILE, config_doc)
-    return out
-
-
-# --- training --------------------------------------------------------------------------------------------------
 
 def _lr_at(cfg: TrainConfig, step: int) -> float:
     if step < cfg.warmup_steps:
         return cfg.lr * (step + 1) / cfg.warmup_steps
     t = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
     return cfg.lr * (cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * min(t, 1.0))))
-
-
-def _optimizer_tensors(opt, params) -> dict:
-    out = {}
-    for i, p in enumerate(params):
-        for k, v in opt.state.get(p, {}).items():
-            out[f"optim.{i}.{k}"] = v if hasattr(v, "detach") else require_torch().tensor(v)
-    return out
-
-
-def _load_optimizer(opt, params, tensors: dict) -> None:
-    sd = opt.state_dict()
-    state = {}
-    for i, _ in enumerate(params):
-        entry = {k.split(".", 2)[2]: v for k, v in tensors.items() if k.startswith(f"optim.{i}.")}
-        if entry:
-            state[i] = entry
-    sd["state"] = state
-    opt.load_state_dict(sd)
 
 
 def _batch(samples: Samples, idx, vocab: WordVocab, cfg: TrainConfig) -> dict:
@@ -363,13 +54,32 @@ def _batch(samples: Samples, idx, vocab: WordVocab, cfg: TrainConfig) -> dict:
 
 
 def _encode_by_dataset(codec, samples: Samples, cfg: TrainConfig):
-    """Tokens and loss weights of every sample, each encoded with its own dataset's statistics."""
+    """Tokens and loss weights of every sample, each encoded with its own dataset's statistics; with
+    ``pad="mask"`` the weights of tokens on padded steps are scaled by :func:`token_validity`."""
     tokens = np.zeros((len(samples), codec.tokens_per_chunk), np.int64)
     weights = np.zeros((len(samples), codec.tokens_per_chunk), np.float32)
     for name, idx in samples.by_dataset().items():
         tokens[idx] = codec.encode(samples.chunks[idx], dataset=name)
         weights[idx] = codec.loss_weights(samples.chunks[idx], cfg.tau, cfg.w_min, dataset=name)
+    if cfg.pad == "mask":
+        weights *= token_validity(codec, samples.step_valid()).astype(np.float32)
     return tokens, weights
+
+
+def token_groups(codec) -> dict[str, np.ndarray]:
+    """``{group: (L,) bool}`` for teacher-forced accuracy: DSD scale / direction / gripper, raw per axis
+    (one arm; other layouts per channel), FAST only ``all`` (its tokens mix channels)."""
+    channels = codec.token_channels
+    if channels is None:
+        return {}
+    if codec.representation == "dsd" and codec.dim == 9:
+        names = ["scale", "scale", "gripper"] + ["direction"] * 6
+    elif codec.representation == "raw" and codec.dim == 7:
+        names = ["dx", "dy", "dz", "roll", "pitch", "yaw", "gripper"]
+    else:
+        names = [f"ch{i}" for i in range(codec.dim)]
+    names = np.array(names)[channels]
+    return {g: names == g for g in dict.fromkeys(names.tolist())}
 
 
 def _draw_probabilities(groups: dict, n: int, dataset_weights: dict | None) -> np.ndarray | None:
@@ -484,12 +194,15 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
     if resume:
         from safetensors.torch import load_file
 
-        model.load_state_dict(load_file(str(out / MODEL_FILE)))
         tstate = load_file(str(out / STATE_FILE))
-        _load_optimizer(opt, params, {k: v for k, v in tstate.items() if k.startswith("optim.")})
+        current = {k[len("model."):]: v for k, v in tstate.items() if k.startswith("model.")}
+        model.load_state_dict(current or load_file(str(out / MODEL_FILE)))
+        best_weights = {k: v.clone() for k, v in load_file(str(out / MODEL_FILE)).items()}
+        load_optimizer(opt, params, {k: v for k, v in tstate.items() if k.startswith("optim.")})
         torch.set_rng_state(tstate["torch_rng"])
         rng.bit_generator.state = resume["numpy_rng"]
         step = int(resume["step"])
+        truncate_metrics(out / METRICS_FILE, step)   # validations after the last save are replayed
         log(f"{out}: resuming at step {step}/{cfg.steps}")
 
     config_doc = {"format": CHECKPOINT_FORMAT, "version": 1, "train": cfg.to_dict(), "model": mcfg.to_dict(),
@@ -499,33 +212,50 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
                   "state_keys": list(state_keys), "n_train_samples": len(train_set),
                   "n_val_samples": len(val_set), "val_episodes": sorted(int(e) for e in val_eps)}
 
+    groups_mask = {g: torch.as_tensor(m) for g, m in token_groups(codec).items()}
+
     def evaluate() -> dict:
+        """Held-out loss and teacher-forced token accuracy (on valid, i.e. weighted, positions), per group."""
         model.eval()
-        losses, correct, total = [], 0, 0
+        losses, hits, counts = [], {}, {}
         with torch.no_grad():
             for i in range(0, len(val_set), 256):
                 idx = np.arange(i, min(i + 256, len(val_set)))
                 logits = model(model.prepare(_batch(val_set, idx, vocab, cfg), device))
                 t, w = val_tokens[idx].to(device), val_weights[idx].to(device)
                 losses.append(float(weighted_token_loss(logits, t, w)) * len(idx))
-                correct += int((logits.argmax(-1) == t).sum())
-                total += t.numel()
+                right, used = (logits.argmax(-1) == t).cpu(), (w > 0).cpu()
+                for g, m in {"all": None, **groups_mask}.items():
+                    sel = used if m is None else used & m
+                    hits[g] = hits.get(g, 0) + int((right & sel).sum())
+                    counts[g] = counts.get(g, 0) + int(sel.sum())
         model.train()
-        return {"val_loss": sum(losses) / len(val_set), "val_token_acc": correct / total}
+        acc = {g: hits[g] / max(counts[g], 1) for g in hits}
+        return {"val_loss": sum(losses) / len(val_set), "val_token_acc": acc.pop("all"),
+                "val_token_acc_by_group": acc}
 
     def save(finished: bool, metrics: dict) -> dict:
-        write_checkpoint(out, model, codec, config_doc, stats_dict, step)
-        _save_tensors(out / STATE_FILE, {**_optimizer_tensors(opt, params), "torch_rng": torch.get_rng_state()},
-                      {"step": str(step)})
+        """The checkpoint (best weights under early stopping, else the current ones) and the resume state."""
+        weights = best_weights if cfg.patience and best_weights is not None else None
+        write_checkpoint(out, model, codec, {**config_doc, "best": best}, stats_dict, step, weights=weights)
+        save_tensors(out / STATE_FILE, {**optimizer_tensors(opt, params), "torch_rng": torch.get_rng_state(),
+                                        **{f"model.{k}": v for k, v in model.state_dict().items()}},
+                     {"step": str(step)})
         state = {"step": step, "finished": finished, "config": cfg.to_dict(), "numpy_rng": rng.bit_generator.state,
-                 "metrics": metrics, "train_seconds": elapsed}
-        _write_json(trainer_path, state)  # last: a save is complete once this names its step
+                 "metrics": metrics, "train_seconds": elapsed, "best": best, "stopped_early": stopped_early}
+        write_json(trainer_path, state)  # last: a save is complete once this names its step
+        if finished:
+            write_loss_curves(out)
         return state
 
     model.train()
     elapsed = float(resume.get("train_seconds", 0.0)) if resume else 0.0
     t0 = time.perf_counter()
     metrics: dict = dict(resume.get("metrics", {})) if resume else {}
+    best = dict(resume.get("best") or {}) if resume else {}
+    if not resume:
+        best_weights = None
+    stopped_early, interval_losses = False, []
     state = None
     bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.codec}", unit="step", disable=not progress)
     try:
@@ -543,13 +273,24 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
             opt.step()
             step += 1
             loss_value = float(loss.detach())
-            metrics["train_loss"] = loss_value
+            interval_losses.append(loss_value)
             bar.update(1)
             bar.set_postfix(loss=f"{loss_value:.3f}")
             last = step == cfg.steps
             if step % cfg.val_every == 0 or last:
                 metrics.update(evaluate())
-                metrics["step"] = step
+                metrics.update(step=step, train_loss=float(np.mean(interval_losses)))
+                interval_losses = []
+                if not best or metrics["val_loss"] < best["val_loss"]:
+                    best = {"val_loss": metrics["val_loss"], "step": step, "bad_validations": 0}
+                    if cfg.patience:
+                        best_weights = {k: v.detach().clone() for k, v in model.state_dict().items()}
+                else:
+                    best["bad_validations"] = best.get("bad_validations", 0) + 1
+                if cfg.patience and best["bad_validations"] >= cfg.patience and not last:
+                    stopped_early = last = True
+                    log(f"{out}: early stop at step {step}: no better held-out loss in {cfg.patience} "
+                        f"validations (best {best['val_loss']:.4f} at step {best['step']})")
                 out.mkdir(parents=True, exist_ok=True)
                 with open(out / METRICS_FILE, "a") as f:
                     f.write(json.dumps({**metrics, "lr": _lr_at(cfg, step - 1)}) + "\n")
@@ -558,7 +299,7 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
                 elapsed_now = elapsed + time.perf_counter() - t0
                 elapsed, t0 = elapsed_now, time.perf_counter()
                 state = save(last, metrics)
-            if step == stop_after:
+            if step == stop_after or stopped_early:
                 break
     finally:
         bar.close()

@@ -321,13 +321,25 @@ def read_checkpoint(path):
 class VLAPolicy:
     """The harness policy of a trained checkpoint (:mod:`dsd_bench.eval.policies` protocol).
 
-    ``act(observation)`` predicts every token position in one pass, takes the most
-    likely token per position (argmax: deterministic, so a rollout depends only on
-    the episode's env seed), decodes the chunk with the checkpoint's codec into a
-    raw ``(chunk_len, 7)`` chunk and returns its first ``horizon`` actions (default:
-    the checkpoint's ``horizon``, 10 of 20 steps, then it re-plans from the new
+    ``act(observation)`` predicts one categorical distribution per token position in
+    one pass, reads a token from each by ``decode`` (one of
+    :data:`~dsd_bench.tokenizers.decoding.DECODINGS`, see
+    :func:`~dsd_bench.tokenizers.decoding.decode_tokens`; default ``"argmax"``, the
+    most likely token: deterministic, so a rollout depends only on the episode's env
+    seed), decodes the chunk with the checkpoint's codec into a raw
+    ``(chunk_len, 7)`` chunk and returns its first ``horizon`` actions (default: the
+    checkpoint's ``horizon``, 10 of 20 steps, then it re-plans from the new
     observation). Malformed decodes (FAST sequences, zero-norm DSD directions) are
     repaired with a warning (``strict=False``) and counted in ``decode_repairs``.
+
+    ``decode="median"``/``"expectation"`` need an ordinal codec (BIN, DSD-BIN, BEAST,
+    DSD-BEAST; FAST's BPE ids are refused with a
+    :class:`~dsd_bench.tokenizers.decoding.DecodingError`). ``decode="sample"`` draws
+    from ``softmax(logits / temperature)`` with a generator that :meth:`reset` seeds
+    from the episode seed (``np.random.default_rng(task.seed)``): same seed, same
+    tokens. ``temperature`` also applies to ``median`` and ``expectation`` and must be
+    1 for ``argmax``. The choice is recorded in ``decode`` and ``temperature``;
+    ``name`` stays ``vla-<codec>``.
 
     ``env_overrides`` asks the harness for the observations it was trained on
     (``{"obs_mode": "image", "width": s, "height": s}``, or ``{"obs_mode": "state"}``).
@@ -335,13 +347,19 @@ class VLAPolicy:
 
     outputs = "actions"
 
-    def __init__(self, model, codec, config: dict, horizon: int | None = None):
+    def __init__(self, model, codec, config: dict, horizon: int | None = None, decode: str = "argmax",
+                 temperature: float = 1.0):
+        from dsd_bench.tokenizers.decoding import check_decoding, check_temperature, is_ordinal
+
         self.model, self.codec, self.config = model, codec, config
         self.name = f"vla-{codec.name}"
         h = int(config.get("horizon", codec.chunk_len) if horizon is None else horizon)
         if not 1 <= h <= codec.chunk_len:
             raise ShapeError(f"horizon: expected 1..{codec.chunk_len} (the chunk length), received {h}")
         self.horizon = h
+        self.decode = check_decoding(decode, codec, temperature=temperature)
+        self.temperature = check_temperature(temperature)
+        self.ordinal = is_ordinal(codec)
         self.vocab = WordVocab(list(config["instruction_vocab"]))
         mc = model.cfg
         self.env_overrides = ({"obs_mode": "image", "width": mc.image_size, "height": mc.image_size}
@@ -350,12 +368,14 @@ class VLAPolicy:
         # a co-trained codec holds every training dataset's statistics: decode with the target's
         self.target = config.get("dataset") if config.get("dataset") in codec.datasets else None
         self.decode_repairs = 0
+        self._rng = None
 
     def reset(self, task) -> None:
         self.task = task
+        self._rng = np.random.default_rng(task.seed)
 
-    def predict_tokens(self, observations: list[dict]) -> np.ndarray:
-        """``(B, L)`` argmax tokens for a list of observations."""
+    def predict_logits(self, observations: list[dict]) -> np.ndarray:
+        """``(B, L, V)`` float32 logits (one distribution per token position) for a list of observations."""
         torch = require_torch()
         mc = self.model.cfg
         batch = {"words": self.vocab.encode([o["instruction"] for o in observations], mc.max_words)}
@@ -373,7 +393,25 @@ class VLAPolicy:
                                        for o in observations])
         with torch.inference_mode():
             logits = self.model(self.model.prepare(batch))
-        return logits.argmax(-1).numpy()
+        return logits.numpy()
+
+    def predict_tokens(self, observations: list[dict]) -> np.ndarray:
+        """``(B, L)`` tokens for a list of observations, read from :meth:`predict_logits` by ``decode``.
+
+        ``sample`` draws from the generator seeded by :meth:`reset` (one uniform per
+        position per call), so it needs ``reset(task)`` first.
+        """
+        from dsd_bench.tokenizers.decoding import DecodingError, decode_tokens
+
+        if self.decode == "sample" and self._rng is None:
+            raise DecodingError("decode='sample': the sampler is seeded from the episode seed; call reset(task) "
+                                "before predict_tokens/act")
+        logits = self.predict_logits(observations)
+        # the head predicts the codec's ids (vocab_size == n_bins for BIN and BEAST); a larger head's extra ids
+        # are excluded rather than decoded
+        n_valid = self.codec.vocab_size if logits.shape[-1] > self.codec.vocab_size else None
+        return decode_tokens(logits, self.decode, ordinal=self.ordinal, temperature=self.temperature,
+                             rng=self._rng, n_valid=n_valid)
 
     def act(self, observation) -> np.ndarray:
         import warnings
@@ -386,7 +424,16 @@ class VLAPolicy:
         return np.asarray(chunk, np.float64)[: self.horizon]
 
 
-def load_checkpoint_policy(path, horizon: int | None = None) -> VLAPolicy:
-    """A :class:`VLAPolicy` from a checkpoint directory (see :func:`read_checkpoint`)."""
+def load_checkpoint_policy(path, horizon: int | None = None, decode: str = "argmax",
+                           temperature: float = 1.0) -> VLAPolicy:
+    """A :class:`VLAPolicy` from a checkpoint directory (see :func:`read_checkpoint`).
+
+    ``decode`` and ``temperature``: how tokens are read from the predicted
+    distributions (see :class:`VLAPolicy`); an unknown or inapplicable decoding is
+    refused before the weights are read.
+    """
+    from dsd_bench.tokenizers.decoding import check_decoding
+
+    check_decoding(decode, temperature=temperature)
     model, codec, config = read_checkpoint(path)
-    return VLAPolicy(model, codec, config, horizon=horizon)
+    return VLAPolicy(model, codec, config, horizon=horizon, decode=decode, temperature=temperature)

@@ -1,7 +1,7 @@
 """Scripted demonstrations for the LIBERO-style suites, written as a Minari dataset.
 
 For every task of a suite and each of its first ``states_per_task`` fixed initial states,
-the scripted policy (:mod:`dsd_bench.baselines.libero_scripted`) runs one episode in
+the scripted policy (:mod:`dsd_bench.experts.libero`) runs one episode in
 ``obs_mode="state"`` (or with images); only successful episodes are kept (LIBERO's
 demos are successful teleoperations too). The same arguments give the same dataset:
 the initial states are fixed and the policy is deterministic.
@@ -56,8 +56,8 @@ class LiberoDemo:
 
 def rollout_libero(env, suite: str, task_id: int, init_state: int) -> LiberoDemo:
     """Run the scripted policy from ``init_state`` until the episode ends."""
-    from dsd_bench.baselines.libero_scripted import ScriptedLiberoPolicy
-    from dsd_bench.eval.policies import TaskInfo
+    from dsd_bench.experts.libero import ScriptedLiberoPolicy
+    from dsd_bench.experts.protocol import TaskInfo
 
     policy = ScriptedLiberoPolicy(suite)
     policy.reset(TaskInfo(f"libero-{suite}", task_id, "", seed=init_state))
@@ -138,7 +138,7 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
             warnings.filterwarnings("ignore", message="`author_email` is set to None", category=UserWarning)
             minari.create_dataset_from_buffers(
                 dataset_id=dataset_id, buffer=[_buffer(i, d) for i, d in enumerate(demos)], env=env, eval_env=env,
-                algorithm_name="dsd_bench.baselines.libero_scripted (scripted primitives)", author="dsd-bench",
+                algorithm_name="dsd_bench.experts.libero (scripted primitives)", author="dsd-bench",
                 code_permalink="https://github.com/dsd-bench/dsd-bench", data_format="hdf5",
                 description=f"Scripted demos of libero-{suite}, tasks {tasks}, init states 0..{states_per_task - 1}; "
                             f"successful episodes only ({len(demos)} of {tried}).")

@@ -2,8 +2,8 @@
 
 For each of ``n_speeds`` speeds (``numpy.linspace`` over :data:`SPEED_RANGE`, 5 to 15
 mm per 20-Hz step: a 3x span) and each of ``reps`` repetitions, a closed-loop
-:class:`~dsd_bench.demos.tracker.PathTracer` with an
-:class:`~dsd_bench.demos.tracker.OperatorStyle` traces the shape until the env ends
+:class:`~dsd_bench.experts.tracker.PathTracer` with an
+:class:`~dsd_bench.experts.tracker.OperatorStyle` traces the shape until the env ends
 the episode (the marker returns to its start from below). Repetition ``k`` of speed
 ``i`` draws its env seed and its style from ``SeedSequence(seed).spawn`` - the same
 ``seed`` gives the same dataset.
@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.demos.tracker import OperatorStyle, PathTracer
+from dsd_bench.experts.tracker import OperatorStyle, PathTracer
 from dsd_bench.envs.core.options import check_int
 from dsd_bench.errors import DSDBenchError, ShapeError
 
@@ -225,7 +225,7 @@ def write_minari_dataset(demos: list[Demo], out, dataset_id: str, env, *, overwr
             minari.create_dataset_from_buffers(
                 dataset_id=dataset_id, buffer=[_episode_buffer(i, d) for i, d in enumerate(demos)], env=env,
                 eval_env=env,
-                algorithm_name="dsd_bench.demos.tracker.PathTracer (scripted, speed-varied)",
+                algorithm_name="dsd_bench.experts.tracker.PathTracer (scripted, speed-varied)",
                 author="dsd-bench", code_permalink="https://github.com/dsd-bench/dsd-bench",
                 description=description, data_format="hdf5")
         stats = DatasetStatistics.from_actions(np.concatenate([d.actions for d in demos]), name=dataset_id,

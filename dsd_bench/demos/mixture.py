@@ -21,7 +21,7 @@ towel), stacking (green on yellow block) and pushing (yellow block to the plate,
 :data:`~dsd_bench.envs.bridge_tasks.PUSH_TASKS`). Each episode draws its operator
 speed uniformly from the dataset's range (tcp m/s; per step ``speed / Hz``) and its
 layout from ``numpy.random.default_rng([seed, dataset index, episode])``; the
-scripted plan is :func:`dsd_bench.baselines.bridge_scripted.pick_place`; only
+scripted plan is :func:`dsd_bench.experts.bridge.pick_place`; only
 successful episodes are kept.
 
 Each dataset is a Minari dataset ``OUT/<name>-v0/`` (``_`` written ``-``) whose ``actions`` are in the
@@ -139,7 +139,7 @@ def _task(name: str):
 
 def rollout_mixture(spec: MixtureDataset, task_name: str, rng: np.random.Generator, scenes: dict | None = None):
     """One scripted episode of ``spec``: ``(observations dict, raw physical actions (T, 7), success, speed m/s)``."""
-    from dsd_bench.baselines.bridge_scripted import pick_place
+    from dsd_bench.experts.bridge import pick_place
     from dsd_bench.envs.bridge_like import _Scene
     from dsd_bench.envs.core.controller import delta_eef_action_space, proprio_state
 
@@ -217,7 +217,7 @@ def _write_dataset(root: Path, spec: MixtureDataset, episodes: list, tried: int)
                 warnings.filterwarnings("ignore", message=msg, category=UserWarning)
             minari.create_dataset_from_buffers(
                 dataset_id=did, buffer=buffers, observation_space=obs_space, action_space=act_space,
-                algorithm_name="dsd_bench.baselines.bridge_scripted (scripted pick-place / push)", author="dsd-bench",
+                algorithm_name="dsd_bench.experts.bridge (scripted pick-place / push)", author="dsd-bench",
                 code_permalink="https://github.com/dsd-bench/dsd-bench", data_format="hdf5",
                 description=f"oxe5 mixture: {spec.name}-like ({spec.arm}, {spec.control_hz} Hz); actions in stored "
                             "units (see generation.json)")

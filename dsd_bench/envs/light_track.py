@@ -17,7 +17,7 @@ from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
 import mujoco  # noqa: E402,I001  (after dsd_bench.envs.core)
 
-__all__ = ["LightTrackEnv", "SHAPES", "shape_vertices", "shape_path"]
+__all__ = ["LightTrackEnv", "SHAPES", "TERMINATION_RULES", "shape_vertices", "shape_path", "paper_return"]
 
 #: Shape vertices in the vertical plane of motion, as ``(y, z)`` offsets from the
 #: start (m); vertex 0 is the start, the path visits them in order and closes.
@@ -32,6 +32,8 @@ STARTS: dict[str, np.ndarray] = {
     "triangle": np.array([0.45, 0.0, 0.45]),
     "square": np.array([0.45, -0.1, 0.45]),
 }
+#: The episode-end rules of ``LightTrackEnv(termination=...)``; the first is the default.
+TERMINATION_RULES = ("coverage", "paper")
 INSTRUCTION_CHARSET = frozenset(string.ascii_letters + string.digits + " .,'-")
 _CONTROL_HZ = 20
 _TIMESTEP = 0.005
@@ -59,6 +61,40 @@ def shape_path(shape: str, start) -> np.ndarray:
     """The closed polyline ``(n + 1, 3)``: the vertices and the start again."""
     v = shape_vertices(shape, start)
     return np.concatenate([v, v[:1]])
+
+
+def paper_return(pos, start, max_distance, *, return_radius: float = 0.025, leave_distance: float = 0.10):
+    """The paper's episode end, elementwise: the marker is back at its start from below after leaving it.
+
+    True where the marker has been at least ``leave_distance`` away from its start
+    (``max_distance >= leave_distance``, ``max_distance`` the largest distance from
+    the start so far) and now is within ``return_radius`` of it
+    (``|pos - start| < return_radius``) and lower (``pos_z < start_z``). No vertex has
+    to be visited. The rule of ``LightTrackEnv(termination="paper")``.
+
+    Args:
+        pos: ``(..., 3)`` marker positions (world, m).
+        start: ``(..., 3)`` start positions, broadcast against ``pos``.
+        max_distance: ``(...)`` largest distance from the start up to each position (m).
+        return_radius: the ball around the start that counts as back (m).
+        leave_distance: how far the marker must have gone first (m).
+
+    Returns:
+        A bool array of the broadcast leading shape (a numpy bool for single positions).
+
+    >>> import numpy as np
+    >>> start = np.zeros(3)
+    >>> path = np.array([[0, 0, 0], [0, 0.08, -0.1], [0, 0, -0.01], [0, 0, 0.01]])  # out 12.8 cm, back below, above
+    >>> far = np.maximum.accumulate(np.linalg.norm(path - start, axis=-1))
+    >>> paper_return(path, start, far).tolist()
+    [False, False, True, False]
+    >>> paper_return(path, start, np.minimum(far, 0.09)).tolist()                  # never 10 cm away: no return
+    [False, False, False, False]
+    """
+    pos = np.asarray(pos, float)
+    start = np.asarray(start, float)
+    dist = np.linalg.norm(pos - start, axis=-1)
+    return (np.asarray(max_distance) >= leave_distance) & (dist < return_radius) & (pos[..., 2] < start[..., 2])
 
 
 class LightTrackEnv(gym.Env):
@@ -124,12 +160,29 @@ class LightTrackEnv(gym.Env):
 
     The episode **terminates** when
 
-    1. *success*: the path is covered - the marker has come within ``cover_tolerance``
-       (0.04 m) of every vertex after the start, in order - and it then is within
-       ``return_radius`` (0.025 m) of its start **from below**: lower than the start
-       (``z < z_start``) while inside that ball. A marker that enters the ball from above
-       does not end the episode until it drops below the start's height, so an
-       overshoot through the start from above is not a return;
+    1. *success*: the marker is back at its start by the rule that ``termination``
+       names (both rules share the return test: within ``return_radius`` (0.025 m) of
+       its start **from below**, i.e. lower than the start (``z < z_start``) while
+       inside that ball. A marker that enters the ball from above does not end the
+       episode until it drops below the start's height, so an overshoot through the
+       start from above is not a return):
+
+       * ``termination="coverage"`` (the default): the path is covered first - the
+         marker has come within ``cover_tolerance`` (0.04 m) of every vertex after
+         the start, in order - and then returns;
+       * ``termination="paper"``: the paper's rule ("evaluation stops automatically
+         when the light marker returns to within 2.5 cm of its starting point from
+         below"): the marker has been at least ``leave_distance`` (0.10 m) away from
+         its start at some step, then returns; no vertex has to be visited
+         (:func:`paper_return`). A rollout that cuts a corner still ends at its
+         return, as on the real robot; one that stays within 10 cm of the start runs
+         to ``max_steps``.
+
+       The default stays ``"coverage"``, the rule every v0 result so far was run
+       under (and the cached reference demos, whose scripted paths end at the same
+       step under both rules); pass ``termination="paper"`` for the paper's protocol.
+       The harness records the value (``env_overrides`` of the run's summary, and
+       each LightTrack episode record's ``termination_rule``);
     2. *safety stop*: the maximum-rotation guard fires - the tcp orientation is more than
        ``max_rotation`` (0.6 rad) away from its start orientation
        (``info["safety_stop"] = True``).
@@ -145,16 +198,25 @@ class LightTrackEnv(gym.Env):
     column, row of the ``front`` camera image, projected with its intrinsics
     ``env.unwrapped.camera_matrix`` at the env's image size); ``start`` (3,);
     ``waypoints_reached`` (vertices after the start reached so far), ``path_covered``,
-    ``distance_to_start``, ``rotation_deviation`` (rad), ``safety_stop``, ``is_success``.
-    On the step that terminates or truncates, also the whole episode's ``marker_path``
-    ``(t + 1, 3)`` and ``marker_path_pixels`` ``(t + 1, 2)``, from the reset on (also
-    at any time as ``env.unwrapped.marker_path`` / ``.marker_path_pixels``).
+    ``distance_to_start``, ``left_start`` (the marker has been ``leave_distance`` away
+    from its start; computed under both rules), ``rotation_deviation`` (rad),
+    ``safety_stop``, ``is_success``. On the step that terminates or truncates, also
+    the whole episode's ``marker_path`` ``(t + 1, 3)`` and ``marker_path_pixels``
+    ``(t + 1, 2)``, from the reset on (also at any time as
+    ``env.unwrapped.marker_path`` / ``.marker_path_pixels``), and what it takes to
+    measure that path in pixels: ``termination_rule``, ``return_radius`` and
+    ``leave_distance`` (m), and ``pixels_per_metre`` (``env.unwrapped.pixels_per_metre``:
+    image pixels per metre of marker motion in the shape's plane, which faces the
+    camera; it scales with ``height``).
 
     ## Arguments
 
     ``gym.make("DSD/LightTrack-v0", render_mode=None, obs_mode="image", shape="triangle",
     width=128, height=128, max_steps=400, start_jitter=0.01,
-    return_radius=0.025, cover_tolerance=0.04, max_rotation=0.6)``. The step limit is
+    return_radius=0.025, cover_tolerance=0.04, max_rotation=0.6, termination="coverage",
+    leave_distance=0.10)``. ``termination`` is one of :data:`TERMINATION_RULES`
+    (see *Episode End*); ``cover_tolerance`` applies to ``"coverage"``,
+    ``leave_distance`` (``> return_radius``) to ``"paper"``. The step limit is
     the env's own (the registration sets no ``TimeLimit``) so that ``info`` can carry
     the whole path. ``render_mode="rgb_array"`` makes ``render()`` return the camera
     image.
@@ -174,6 +236,10 @@ class LightTrackEnv(gym.Env):
     ## Version History
 
     * v0: initial release (triangle and square, 20 Hz, primitive Franka-like arm).
+      Later added within v0, default behaviour unchanged: the ``termination`` option
+      (``"coverage"``, the original rule and default; ``"paper"``, the paper's
+      return-from-below after 10 cm away) with ``leave_distance``, and the
+      ``left_start`` / episode-end info keys.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": _CONTROL_HZ}
@@ -181,7 +247,7 @@ class LightTrackEnv(gym.Env):
     def __init__(self, render_mode: str | None = None, *, obs_mode: str = "image", shape: str = "triangle",
                  width: int = 128, height: int = 128, max_steps: int = 400,
                  start_jitter: float = 0.01, return_radius: float = 0.025, cover_tolerance: float = 0.04,
-                 max_rotation: float = 0.6):
+                 max_rotation: float = 0.6, termination: str = "coverage", leave_distance: float = 0.10):
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
@@ -196,6 +262,11 @@ class LightTrackEnv(gym.Env):
         self.return_radius = check_positive(return_radius, "return_radius")
         self.cover_tolerance = check_positive(cover_tolerance, "cover_tolerance")
         self.max_rotation = check_positive(max_rotation, "max_rotation")
+        self.termination = check_choice(termination, "termination", TERMINATION_RULES)
+        self.leave_distance = check_positive(leave_distance, "leave_distance")
+        if not self.leave_distance > self.return_radius:
+            raise OutOfRangeError(f"leave_distance: expected a distance above return_radius ({self.return_radius} m), "
+                                  f"received {leave_distance}")
         self.instruction = f"trace the {shape} with the light and return to the start"
 
         self.model = mujoco.MjModel.from_xml_string(scene_xml(
@@ -207,6 +278,9 @@ class LightTrackEnv(gym.Env):
         self.camera_matrix = camera_intrinsics(self.model, self._cam, self.width, self.height)
         self._cam_pos = self.data.cam_xpos[self._cam].copy()
         self._cam_rot = self.data.cam_xmat[self._cam].reshape(3, 3).copy()
+        # the shape's plane faces the camera: in-plane motion maps to pixels at one scale, f / depth
+        depth = -float(((STARTS[shape] - self._cam_pos) @ self._cam_rot)[2])
+        self.pixels_per_metre = float(self.camera_matrix[1, 1]) / depth
         self._q_start = self.controller.solve_ik(STARTS[shape], np.eye(3))
         self._renderer = None
 
@@ -222,6 +296,7 @@ class LightTrackEnv(gym.Env):
             obs["image"] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
         self.observation_space = spaces.Dict(obs)
         self._steps = self._reached = 0
+        self._max_distance = 0.0
         self._path = np.zeros((self.max_steps + 1, 3))
         self._pixels = np.zeros((self.max_steps + 1, 2))
         self._set_start(np.asarray(STARTS[shape], float))
@@ -269,11 +344,14 @@ class LightTrackEnv(gym.Env):
             "marker_pos": pos.copy(), "marker_pixel": self._pixels[self._steps].copy(), "start": self.start.copy(),
             "waypoints_reached": self._reached, "path_covered": self._reached == len(self.vertices) - 1,
             "distance_to_start": float(np.linalg.norm(pos - self.start)),
+            "left_start": self._max_distance >= self.leave_distance,
             "rotation_deviation": rot_dev, "safety_stop": safety_stop, "is_success": success,
         }
         if done:
             info["marker_path"] = self.marker_path
             info["marker_path_pixels"] = self.marker_path_pixels
+            info.update(termination_rule=self.termination, return_radius=self.return_radius,
+                        leave_distance=self.leave_distance, pixels_per_metre=self.pixels_per_metre)
         return info
 
     # -- gymnasium API ----------------------------------------------------------------
@@ -289,6 +367,7 @@ class LightTrackEnv(gym.Env):
         self._rot0 = self.controller.tcp_rot.copy()
         self._steps = 0
         self._reached = 0
+        self._max_distance = 0.0
         self._set_start(self.controller.tcp_pos.copy())
         self._record()
         return self._obs(), self._info()
@@ -307,10 +386,15 @@ class LightTrackEnv(gym.Env):
             if np.linalg.norm(pos - self.vertices[self._reached + 1]) < self.cover_tolerance:
                 self._reached += 1
         covered = self._reached == len(self.vertices) - 1
+        self._max_distance = max(self._max_distance, float(np.linalg.norm(pos - self.start)))
         rot_dev = float(np.linalg.norm(rotation_error(ctrl.tcp_rot, self._rot0)))
         safety_stop = rot_dev > self.max_rotation
-        success = (not safety_stop and covered and pos[2] < self.start[2]
-                   and np.linalg.norm(pos - self.start) < self.return_radius)
+        if self.termination == "paper":
+            back = bool(paper_return(pos, self.start, self._max_distance, return_radius=self.return_radius,
+                                     leave_distance=self.leave_distance))
+        else:
+            back = bool(covered and pos[2] < self.start[2] and np.linalg.norm(pos - self.start) < self.return_radius)
+        success = not safety_stop and back
         terminated = bool(safety_stop or success)
         truncated = bool(not terminated and self._steps >= self.max_steps)
         info = self._info(safety_stop, success, rot_dev, done=terminated or truncated)

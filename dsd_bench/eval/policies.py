@@ -1,56 +1,79 @@
-"""The policy protocol the harness runs, and the built-in policies.
+"""The policies the harness runs: the protocol, the built-in policies and checkpoint formats.
 
-A policy is any object with
+The protocol (``reset(task)``, ``act(observation)``) is documented in
+:mod:`dsd_bench.experts.protocol`; :class:`TaskInfo` is re-exported here.
 
-* ``reset(task: TaskInfo) -> None``: called before each episode with the task and
-  the episode's seed (all of the policy's randomness must come from it);
-* ``act(observation) -> array``: given one observation (the env's, un-batched),
-  return either a **raw action chunk** ``(k, D)`` (or one action ``(D,)``) in raw
-  physical units (m, rad, gripper -1 open / +1 close) - the harness executes the
-  ``k`` actions before asking again - or, when the policy has an attribute
-  ``outputs = "tokens"`` and a ``codec``, one chunk of **tokens** ``(L,)``, which
-  the harness decodes with ``policy.codec`` (and ``policy.dataset`` statistics).
+``dsd-bench run --policy`` accepts ``scripted`` (the suite's scripted expert),
+``random``, a checkpoint directory, or ``module:factory`` (``factory(suite=...,
+codec=...)`` builds a user's policy). A checkpoint directory names its format in
+``config.json`` (``{"format": NAME, ...}``); the harness finds the loader for that
+format in a registry that the packages providing it fill, through
+:func:`register_checkpoint_format` or the ``dsd_bench.checkpoint_formats`` entry-point
+group, so the harness never imports the learned baselines itself:
 
->>> import numpy as np
->>> class StandStill:
-...     def reset(self, task):
-...         self.dim = task.action_dim
-...     def act(self, observation):
-...         return np.zeros((5, self.dim))     # a 5-step chunk of zero motion
->>> p = StandStill(); p.reset(TaskInfo("lighttrack", 0, "trace", seed=1, action_dim=7)); p.act(None).shape
-(5, 7)
-
-``dsd-bench run --policy module:factory`` calls ``factory(suite=..., codec=...)`` to
-build a user's policy.
+>>> register_checkpoint_format("my-format", lambda path, **kw: RandomPolicy())
+>>> sorted(checkpoint_formats())[:2]
+['dsd-bench-vla', 'my-format']
 """
 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+import json
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.errors import UnknownNameError
+from dsd_bench.errors import DSDBenchError, UnknownNameError
+from dsd_bench.experts.protocol import TaskInfo
 
-__all__ = ["TaskInfo", "RandomPolicy", "load_policy", "BUILTIN_POLICIES"]
+__all__ = ["TaskInfo", "RandomPolicy", "load_policy", "BUILTIN_POLICIES", "register_checkpoint_format",
+           "checkpoint_formats", "load_checkpoint", "CheckpointFormatError", "CHECKPOINT_FORMATS_GROUP"]
 
 BUILTIN_POLICIES = ("scripted", "random")
+CHECKPOINT_FORMATS_GROUP = "dsd_bench.checkpoint_formats"
+_LOADERS: dict = {}
 
 
-@dataclass(frozen=True)
-class TaskInfo:
-    """What a policy learns at ``reset``: suite, task, instruction, the episode seed and the ``reset`` options."""
+class CheckpointFormatError(DSDBenchError, ValueError):
+    """A checkpoint directory whose ``config.json`` is missing, unreadable or names no known format."""
 
-    suite: str
-    task_id: int
-    task: str
-    seed: int
-    action_dim: int = 7
-    action_low: tuple | None = None
-    action_high: tuple | None = None
-    options: dict | None = None
+
+def register_checkpoint_format(name: str, loader) -> None:
+    """Make ``--policy DIR`` load checkpoints whose ``config.json`` says ``"format": name`` with ``loader(DIR, **kw)``."""
+    if not isinstance(name, str) or not name:
+        raise UnknownNameError(f"checkpoint format: expected a non-empty name, received {name!r}")
+    if not callable(loader):
+        raise TypeError(f"checkpoint format {name!r}: expected a callable loader, received {type(loader).__name__}")
+    _LOADERS[name] = loader
+
+
+def checkpoint_formats() -> dict:
+    """Every known format: registered loaders and ``dsd_bench.checkpoint_formats`` entry points (not yet loaded)."""
+    found = {ep.name: ep for ep in entry_points(group=CHECKPOINT_FORMATS_GROUP)}
+    return {**found, **_LOADERS}
+
+
+def load_checkpoint(path, **kwargs):
+    """The policy of a checkpoint directory, by the format its ``config.json`` names."""
+    path = Path(path)
+    config_file = path / "config.json"
+    try:
+        fmt = json.loads(config_file.read_text()).get("format")
+    except FileNotFoundError:
+        raise CheckpointFormatError(f"checkpoint {str(path)!r}: expected a config.json naming its format, "
+                                    "found none (train one with `dsd-bench train`)") from None
+    except (json.JSONDecodeError, AttributeError, UnicodeDecodeError) as exc:
+        raise CheckpointFormatError(f"checkpoint {str(path)!r}: config.json is not a JSON object ({exc})") from exc
+    loaders = checkpoint_formats()
+    if fmt not in loaders:
+        raise CheckpointFormatError(f"checkpoint {str(path)!r}: format {fmt!r} is unknown; expected one of "
+                                    f"{sorted(loaders)} (is the package that writes it installed?)")
+    loader = loaders[fmt]
+    if not callable(loader):   # an entry point
+        loader = loader.load()
+    return loader(path, **kwargs)
 
 
 class RandomPolicy:
@@ -71,22 +94,70 @@ class RandomPolicy:
         return self._rng.uniform(self._low, self._high, (self.chunk_len, self._low.shape[0]))
 
 
-def load_policy(spec: str, suite, codec=None):
-    """Build a policy from ``--policy``: ``scripted``, ``random``, a checkpoint directory, or ``module:factory``."""
+def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temperature: float | None = None):
+    """Build a policy from ``--policy``: ``scripted``, ``random``, a checkpoint directory, or ``module:factory``.
+
+    ``decode``/``temperature``: how a token policy reads its tokens from the
+    distributions it predicts (:mod:`dsd_bench.tokenizers.decoding`); ``None`` means
+    not chosen (the policy's own default: ``"argmax"`` and 1 for the reference VLA).
+    An unknown name raises :class:`~dsd_bench.errors.UnknownNameError` before
+    anything loads.
+
+    * a checkpoint directory: its format's loader receives ``decode=`` and
+      ``temperature=`` (the ones given) as keyword arguments (loaders take
+      ``**kwargs``);
+    * ``module:factory``: ``factory(suite=..., codec=..., decode=..., temperature=...)``,
+      the two only for a non-default choice (``decode`` other than ``"argmax"``,
+      ``temperature`` other than 1), so factories without those parameters keep
+      working; a factory that cannot take a non-default one raises
+      :class:`~dsd_bench.tokenizers.decoding.DecodingError`;
+    * ``scripted`` and ``random`` emit actions, not tokens: a non-default ``decode``
+      or ``temperature`` raises :class:`~dsd_bench.tokenizers.decoding.DecodingError`
+      (the harness records their decoding as ``"n/a"``).
+
+    >>> load_policy("random", None, decode="sample")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    dsd_bench.tokenizers.decoding.DecodingError: decode: policy 'random' emits actions, not tokens, so
+    decode='sample' (temperature=1.0) does not apply; expected the default decode='argmax', ...
+    """
+    import inspect
+
+    from dsd_bench.tokenizers.decoding import DECODINGS, DecodingError, check_decoding, check_temperature
+
+    def _accepts_keywords(fn, kwargs: dict) -> bool:   # True when the signature cannot be read
+        try:
+            params = inspect.signature(fn).parameters.values()
+        except (TypeError, ValueError):
+            return True
+        names = {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        return any(p.kind == p.VAR_KEYWORD for p in params) or set(kwargs) <= names
+
+    t = None if temperature is None else check_temperature(temperature)
+    if decode is not None:
+        check_decoding(decode, temperature=1.0 if t is None else t)
+    given = {k: v for k, v in (("decode", decode), ("temperature", t)) if v is not None}
+    non_default = {k: v for k, v in given.items() if v != {"decode": DECODINGS[0], "temperature": 1.0}[k]}
+    if spec in BUILTIN_POLICIES and non_default:
+        raise DecodingError(f"decode: policy {spec!r} emits actions, not tokens, so decode={decode or DECODINGS[0]!r} "
+                            f"(temperature={1.0 if t is None else t}) does not apply; expected the default "
+                            f"decode={DECODINGS[0]!r}, temperature=1.0 (recorded as 'n/a')")
     if spec == "random":
         return RandomPolicy()
     if spec == "scripted":
         return suite.make_scripted_policy()
     if Path(spec).is_dir():
-        from dsd_bench.baselines import load_checkpoint_policy  # torch, lazily
-
-        return load_checkpoint_policy(spec)
+        return load_checkpoint(spec, **given)
     if ":" in spec:
         module, _, attr = spec.partition(":")
         try:
             factory = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError) as exc:
             raise UnknownNameError(f"policy {spec!r}: cannot import {attr!r} from module {module!r} ({exc})") from exc
-        return factory(suite=suite.name, codec=codec)
+        if non_default and not _accepts_keywords(factory, non_default):
+            raise DecodingError(f"decode: policy {spec!r}: {attr}() takes no {'/'.join(f'{k}=' for k in non_default)} "
+                                f"parameter, so {non_default} cannot be applied; expected a factory(suite=, codec=, "
+                                "decode=, temperature=) (or run with the default decoding)")
+        return factory(suite=suite.name, codec=codec, **non_default)
     raise UnknownNameError(f"policy: expected one of {list(BUILTIN_POLICIES)}, a checkpoint directory, or "
                            f"'module:factory', received {spec!r}")

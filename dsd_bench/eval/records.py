@@ -3,10 +3,16 @@
 Every record holds (``None`` where a field is not defined for the suite)::
 
     suite, task, task_id, episode, seed, success, steps, termination,
-    return, dtw, score, path, policy, codec, wall_time_s
+    return, dtw, score, first_lap_dtw, first_lap_score, termination_rule,
+    path, policy, codec, wall_time_s, init_state
 
-``termination`` is one of :data:`TERMINATIONS`. ``path`` is the executed marker
-path in the camera image plane (LightTrack) as a list of ``[u, v]`` pairs.
+``termination`` is one of :data:`TERMINATIONS` (how the episode ended).
+LightTrack records also carry ``dtw``/``score`` of the whole executed path,
+``first_lap_dtw``/``first_lap_score`` of its first lap (cut at the first return
+to the start or at one reference lap of arc length: see
+:class:`~dsd_bench.eval.suites.LightTrackScorer`), and ``termination_rule``, the
+env's episode-end rule (``"coverage"`` or ``"paper"``). ``path`` is the executed
+marker path in the camera image plane (LightTrack) as a list of ``[u, v]`` pairs.
 
 >>> import tempfile, pathlib
 >>> from dsd_bench.eval.records import RecordWriter, make_record, read_records
@@ -33,7 +39,8 @@ __all__ = ["TERMINATIONS", "RECORD_FIELDS", "RecordError", "make_record", "read_
 
 TERMINATIONS = ("success", "safety_stop", "terminated", "truncated")
 RECORD_FIELDS = ("suite", "task", "task_id", "episode", "seed", "success", "steps", "termination", "return",
-                 "dtw", "score", "path", "policy", "codec", "wall_time_s", "init_state")
+                 "dtw", "score", "first_lap_dtw", "first_lap_score", "termination_rule", "path", "policy", "codec",
+                 "decode", "temperature", "wall_time_s", "init_state")
 
 
 class RecordError(DSDBenchError, ValueError):
@@ -48,7 +55,7 @@ def make_record(**fields) -> dict:
     rec = {k: fields.get(k) for k in RECORD_FIELDS}
     if rec["termination"] not in TERMINATIONS:
         raise RecordError(f"record: termination must be one of {TERMINATIONS}, received {rec['termination']!r}")
-    for k in ("dtw", "score", "return"):
+    for k in ("dtw", "score", "first_lap_dtw", "first_lap_score", "return"):
         if rec[k] is not None and not math.isfinite(rec[k]):
             rec[k] = None
     return rec

@@ -11,6 +11,12 @@ workers run in parallel even for envs that step in a fraction of a millisecond).
 Records are written and flushed per episode in the main process; ``resume=True``
 skips the episodes already in ``episodes.jsonl``.
 
+Decoding (``decode``, ``temperature``; :mod:`dsd_bench.tokenizers.decoding`) is a
+recorded setting of every run: ``run.json`` keeps the requested one (``--resume``
+with another is refused like any other setting), ``summary.json`` and every episode
+record the one the policy used, ``"n/a"`` (and temperature ``None``) for policies
+that emit actions rather than decode tokens (``scripted``, ``random``).
+
 >>> import tempfile
 >>> from dsd_bench.eval.runner import run
 >>> out = tempfile.mkdtemp()
@@ -30,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench.errors import DSDBenchError
-from dsd_bench.eval.policies import TaskInfo, load_policy
+from dsd_bench.eval.policies import BUILTIN_POLICIES, TaskInfo, load_policy
 from dsd_bench.eval.records import RecordWriter, episode_key, make_record, read_records
 from dsd_bench.eval.suites import get_suite
 
@@ -91,7 +97,8 @@ def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None) -> dict:
             "wall_time_s": round(time.perf_counter() - t0, 4)}
 
 
-def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, policy_spec, codec, dataset):
+def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, policy_spec, codec, dataset,
+                     decoding: dict):
     import gymnasium as gym
 
     threads = str(max(1, (os.cpu_count() or 1) // workers))
@@ -117,7 +124,7 @@ def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, 
             if task is None:
                 return None
             if self._policy is None:
-                self._policy = load_policy(policy_spec, suite, codec)
+                self._policy = load_policy(policy_spec, suite, codec, **decoding)
             if task.task_id not in self._envs:
                 self._envs[task.task_id] = suite.make_env(task.task_id, **env_overrides)
             return play_episode(self._envs[task.task_id], self._policy, task, codec, dataset)
@@ -164,6 +171,21 @@ def _assign(pending, workers: int) -> list[deque]:
     return queues
 
 
+def _recorded_decoding(policy, decode: str, temperature: float) -> dict:
+    """``{"decode", "temperature"}`` a run records for ``policy`` built with the requested decoding.
+
+    The policy's own ``decode``/``temperature`` attributes when it has them; else the
+    requested ones where they are not the defaults (a factory that took them); else
+    ``"n/a"`` and ``None``: the policy decodes no tokens (scripted, random).
+    """
+    from dsd_bench.tokenizers.decoding import DECODINGS, NOT_APPLICABLE
+
+    chosen = decode != DECODINGS[0] or temperature != 1.0
+    d = getattr(policy, "decode", decode if chosen else NOT_APPLICABLE)
+    t = getattr(policy, "temperature", temperature if chosen else None)
+    return {"decode": str(d), "temperature": None if d == NOT_APPLICABLE or t is None else float(t)}
+
+
 def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_overrides, writer, bar, meta):
     """Run ``pending`` ``(task_id, episode, seed)`` triples, one episode per worker at a time."""
     scorers = {t: suite.make_scorer(t) for t in sorted({p[0] for p in pending})}
@@ -171,10 +193,12 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
         if scorer is not None and hasattr(scorer, "reference"):
             scorer.reference  # build cached reference data before the workers start
     workers = max(1, min(workers, len(pending)))
-    probe = load_policy(policy_spec, suite, codec)
+    decoding = {"decode": meta["requested_decode"], "temperature": meta["requested_temperature"]}
+    probe = load_policy(policy_spec, suite, codec, **decoding)
+    meta.update(_recorded_decoding(probe, **decoding))
     # a policy may need other observations than the suite's default (e.g. 64x64 images)
     env_overrides = {**getattr(probe, "env_overrides", {}), **env_overrides}
-    envs = _make_vector_env(suite, pending[0][0], workers, env_overrides, policy_spec, codec, dataset)
+    envs = _make_vector_env(suite, pending[0][0], workers, env_overrides, policy_spec, codec, dataset, decoding)
     space = envs.single_action_space
     low = tuple(np.asarray(space.low, float).tolist())
     high = tuple(np.asarray(space.high, float).tolist())
@@ -205,11 +229,13 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
                 success, why = _termination(res["terminated"], info)
                 scorer = scorers[task_id]
                 extra = scorer(info) if scorer is not None else {}
-                writer.write(make_record(
+                record = make_record(
                     suite=suite.name, task=suite.tasks[task_id], task_id=task_id, episode=episode, seed=seed,
                     success=success, steps=res["steps"], termination=why, policy=meta["policy"],
                     codec=meta["codec"], wall_time_s=res["wall_time_s"], init_state=info.get("init_state"),
-                    **{"return": res["return"]}, **extra))
+                    **{"return": res["return"]}, **extra)
+                # the decoding is a setting of the episode, beside its policy and codec
+                writer.write({**record, "decode": meta["decode"], "temperature": meta["temperature"]})
                 bar.update(1)
     finally:
         if limiter is not None:
@@ -219,7 +245,8 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
 
 def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, workers: int = 1,
         out="runs/latest", resume: bool = False, codec=None, dataset: str | None = None,
-        progress: bool = True, command: str | None = None, **env_overrides) -> dict:
+        decode: str = "argmax", temperature: float = 1.0, progress: bool = True, command: str | None = None,
+        **env_overrides) -> dict:
     """Evaluate ``policy`` on every task of ``suite``; write ``episodes.jsonl`` and ``summary.json`` in ``out``.
 
     ``codec``: a fitted codec (or its name, which then needs a policy that provides a
@@ -227,7 +254,10 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     ``gym.make`` (e.g. ``max_steps=...``, ``obs_mode="image"``), on top of the
     policy's own ``env_overrides`` attribute if it has one. ``command`` (the command
     line that started the run) is kept in the summary for leaderboard submissions.
-    Returns the summary.
+    ``decode``/``temperature``: how a token policy reads tokens from its predicted
+    distributions (one of :data:`~dsd_bench.tokenizers.decoding.DECODINGS`; passed to
+    :func:`~dsd_bench.eval.policies.load_policy`, which refuses a non-default one for
+    ``scripted``/``random``). Returns the summary.
 
     With ``workers > 1`` the sub-envs run in processes started by ``forkserver``:
     a script that calls :func:`run` must guard its entry point with
@@ -245,16 +275,23 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     if n < 1 or workers < 1:
         raise RunConfigError(f"episodes and workers: expected >= 1, received episodes={n}, workers={workers}")
     if isinstance(codec, str):
-        from dsd_bench.codecs import CODEC_NAMES
+        from dsd_bench.codecs import CODEC_NAMES, is_codec_name
         from dsd_bench.errors import UnknownNameError
 
-        if codec not in CODEC_NAMES:
-            raise UnknownNameError(f"codec: expected one of {list(CODEC_NAMES)}, received {codec!r}")
+        if not is_codec_name(codec):
+            raise UnknownNameError(f"codec: expected one of {list(CODEC_NAMES)}, raw ones optionally with bounds "
+                                   f"such as 'BIN[minmax]', received {codec!r}")
+    from dsd_bench.tokenizers.decoding import check_decoding, check_temperature
+
+    temperature = check_temperature(temperature)
+    decode = check_decoding(decode, codec if hasattr(codec, "tokenizer") else None, temperature=temperature)
+    if policy in BUILTIN_POLICIES:  # cheap to build: refuse a decoding they cannot apply before writing anything
+        load_policy(policy, suite_obj, codec, decode=decode, temperature=temperature)
     codec_json = codec.to_json() if hasattr(codec, "to_json") else codec
     codec_name = getattr(codec, "name", codec)
     out = Path(out)
     config = {"suite": suite_obj.name, "policy": policy, "codec": codec_name, "seed": seed, "episodes_per_task": n,
-              "env_overrides": env_overrides, "dataset": dataset}
+              "env_overrides": env_overrides, "dataset": dataset, "decode": decode, "temperature": temperature}
     episodes_path, run_path = out / EPISODES_FILE, out / RUN_FILE
     existing = read_records(episodes_path) if episodes_path.exists() else []
     if existing and not resume:
@@ -264,6 +301,8 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
         import json
 
         previous = json.loads(run_path.read_text())
+        # runs from before decoding was a setting decoded by argmax
+        previous = {"decode": "argmax", "temperature": 1.0, **previous}
         if previous != json.loads(json.dumps(config)):
             diff = sorted(k for k in config if previous.get(k) != json.loads(json.dumps(config)).get(k))
             raise RunConfigError(f"{run_path}: --resume with different settings {diff}: was {previous}")
@@ -272,13 +311,20 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     done = {episode_key(r) for r in existing}
     tasks = range(len(suite_obj.tasks))
     pending = [(t, e, s) for t in tasks for e, s in enumerate(episode_seeds(seed, t, n)) if (t, e, s) not in done]
-    meta = {"policy": policy, "codec": codec_name}
+    meta = {"policy": policy, "codec": codec_name, "requested_decode": decode, "requested_temperature": temperature}
     with RecordWriter(episodes_path) as writer, tqdm(total=len(pending), desc=f"{suite_obj.name} / {policy}",
                                                      unit="ep", disable=not progress) as bar:
         if pending:
             _run_episodes(suite_obj, pending, policy, codec, dataset, workers, env_overrides, writer, bar, meta)
 
     records = sorted(read_records(episodes_path), key=episode_key)
+    if "decode" not in meta:  # nothing left to run: the records say how they were decoded
+        first = next((r for r in records if "decode" in r), None)
+        if first is not None:
+            meta.update(decode=first["decode"], temperature=first.get("temperature"))
+        else:
+            probe = load_policy(policy, suite_obj, codec, decode=decode, temperature=temperature)
+            meta.update(_recorded_decoding(probe, decode, temperature))
     env_spec = None
     try:
         import gymnasium as gym
@@ -288,7 +334,8 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
         env_spec = None
     summary = summary_document(records, {
         "dsd_bench_version": __version__, "git_commit": _git_commit(), "suite": suite_obj.name, "policy": policy,
-        "codec": codec_name, "codec_json": codec_json, "seed": seed, "episodes_per_task": n,
+        "codec": codec_name, "decode": meta["decode"], "temperature": meta["temperature"], "codec_json": codec_json,
+        "seed": seed, "episodes_per_task": n,
         "env_id": suite_obj.env_id, "env_spec": env_spec, "env_overrides": env_overrides,
         "seeds": {str(t): episode_seeds(seed, t, n) for t in tasks}, "command": command,
     })

@@ -5,18 +5,22 @@ One block per ``(suite, task_id)`` and one over all records, as LeRobot's
 ``success_rate`` (pooled over episodes), its Wilson 95 % interval, the mean number
 of steps and the count of each termination; blocks whose episodes carry a path
 metric (LightTrack) also hold ``dtw_mean``/``dtw_best`` (minimum)/``dtw_std`` and
-``score_mean``/``score_best`` (maximum) over the ``n_dtw`` episodes that have one.
+``score_mean``/``score_best`` (maximum) over the ``n_dtw`` episodes that have one,
+and the same for the first lap of each episode (``first_lap_dtw_mean``/``_best``/
+``_std``, ``first_lap_score_mean``/``_best`` over ``n_first_lap_dtw`` episodes;
+``None`` for records written before episodes carried it).
 
 >>> from dsd_bench.eval.records import make_record
 >>> recs = [make_record(suite="lighttrack", task="triangle", task_id=0, episode=i, seed=i, success=i < 3,
 ...                     steps=100 + i, termination="success" if i < 3 else "safety_stop", dtw=0.01 * (i + 1),
-...                     score=90.0 - 10 * i) for i in range(4)]
+...                     score=90.0 - 10 * i, first_lap_dtw=0.01 * (i + 1) - 0.001 * i,
+...                     first_lap_score=91.0 - 10 * i) for i in range(4)]
 >>> s = summarize(recs)
 >>> t = s["tasks"][0]
 >>> t["successes"], t["success_rate"], t["terminations"]["safety_stop"], t["dtw_best"], t["score_best"]
 (3, 0.75, 1, 0.01, 90.0)
->>> s["overall"]["n"], round(s["overall"]["dtw_mean"], 3)
-(4, 0.025)
+>>> s["overall"]["n"], round(s["overall"]["dtw_mean"], 4), round(s["overall"]["first_lap_dtw_mean"], 4)
+(4, 0.025, 0.0235)
 """
 
 from __future__ import annotations
@@ -52,14 +56,22 @@ def _block(records) -> dict:
     }
     dtw = [r["dtw"] for r in records if r.get("dtw") is not None]
     score = [r["score"] for r in records if r.get("score") is not None]
-    if dtw or score:
+    lap_dtw = [r["first_lap_dtw"] for r in records if r.get("first_lap_dtw") is not None]
+    lap_score = [r["first_lap_score"] for r in records if r.get("first_lap_score") is not None]
+    if dtw or score or lap_dtw or lap_score:
         block.update({
             "n_dtw": len(dtw),
             "dtw_mean": _mean(dtw),
             "dtw_best": float(min(dtw)) if dtw else None,
             "dtw_std": float(np.std(dtw, ddof=1)) if len(dtw) > 1 else None,
+            "n_first_lap_dtw": len(lap_dtw),
+            "first_lap_dtw_mean": _mean(lap_dtw),
+            "first_lap_dtw_best": float(min(lap_dtw)) if lap_dtw else None,
+            "first_lap_dtw_std": float(np.std(lap_dtw, ddof=1)) if len(lap_dtw) > 1 else None,
             "score_mean": _mean(score),
             "score_best": float(max(score)) if score else None,
+            "first_lap_score_mean": _mean(lap_score),
+            "first_lap_score_best": float(max(lap_score)) if lap_score else None,
         })
     return block
 
@@ -104,20 +116,32 @@ def summary_document(records, meta: dict) -> dict:
 def format_overall(summary: dict) -> str:
     """One line per block of a summary: success rate with its Wilson interval, and the path metrics if any.
 
+    DTW and Score are given as mean and best over the whole paths, then the mean over
+    first laps (``first lap``), where the block has it.
+
     >>> from dsd_bench.eval.records import make_record
     >>> recs = [make_record(suite="s", task="t", task_id=0, episode=i, seed=i, success=i > 0, steps=5,
     ...                     termination="success" if i else "truncated") for i in range(4)]
     >>> print(format_overall(summarize(recs)))
     s task 0 (t): 3/4 = 75.0 % success (95 % Wilson CI 30.1-95.4 %)
     overall: 3/4 = 75.0 % success (95 % Wilson CI 30.1-95.4 %)
+    >>> rec = make_record(suite="lighttrack", task="t", task_id=0, episode=0, seed=0, success=True, steps=5,
+    ...                   termination="success", dtw=0.02, score=67.8, first_lap_dtw=0.015, first_lap_score=79.2)
+    >>> print(format_overall(summarize([rec])).splitlines()[-1])
+    overall: 1/1 = 100.0 % success (95 % Wilson CI 20.7-100.0 %);
+    DTW x1e-2 mean 2.000, best 2.000, first lap 1.500; Score mean 67.80, best 67.80, first lap 79.20
     """
     def line(head, b):
         text = (f"{head}: {b['successes']}/{b['n']} = {100 * b['success_rate']:.1f} % success "
                 f"(95 % Wilson CI {100 * b['wilson_low']:.1f}-{100 * b['wilson_high']:.1f} %)")
         if b.get("dtw_mean") is not None:
             text += f"; DTW x1e-2 mean {100 * b['dtw_mean']:.3f}, best {100 * b['dtw_best']:.3f}"
+            if b.get("first_lap_dtw_mean") is not None:
+                text += f", first lap {100 * b['first_lap_dtw_mean']:.3f}"
         if b.get("score_mean") is not None:
             text += f"; Score mean {b['score_mean']:.2f}, best {b['score_best']:.2f}"
+            if b.get("first_lap_score_mean") is not None:
+                text += f", first lap {b['first_lap_score_mean']:.2f}"
         return text
 
     lines = [line(f"{t['suite']} task {t['task_id']} ({t['task']})", t) for t in summary["tasks"]]

@@ -61,6 +61,7 @@ __all__ = [
     "reference_path",
     "demo_distance",
     "score",
+    "first_lap",
     "DEFAULT_N",
     "DEFAULT_CUTOFF",
     "PAPER_D_DEMO",
@@ -115,11 +116,13 @@ def _resample(arr: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-def _check_scalar(value, name: str) -> float:
+def _check_scalar(value, name: str, positive: bool = False) -> float:
     arr = as_float_array(value, name)
     if arr.ndim != 0:
         raise ShapeError(f"{name}: expected a scalar, received shape {arr.shape}")
     check_finite(arr, name)
+    if positive and not arr > 0:
+        raise OutOfRangeError(f"{name}: expected a finite number > 0, received {float(arr)}")
     return float(arr)
 
 
@@ -379,3 +382,69 @@ def score(d, d_demo: float = PAPER_D_DEMO, cutoff: float = DEFAULT_CUTOFF):
         raise OutOfRangeError(f"d_demo: expected a value below cutoff={cutoff}, received {d_demo}")
     out = 100.0 * np.clip((cutoff - arr) / (cutoff - d_demo), 0.0, 1.0)
     return float(out) if out.ndim == 0 else out
+
+
+def first_lap(path, start_radius, lap_length, *, leave_radius=None, down=None) -> np.ndarray:
+    """The first lap of ``path``: cut at its first return to the start or at ``lap_length`` of arc length.
+
+    The path *returns* at the first point ``i`` within ``start_radius`` of its start
+    ``p_0`` after having been ``leave_radius`` away (``max_{j <= i} |p_j - p_0| >=
+    leave_radius``) and, with ``down``, below the start (``(p_i - p_0) . down > 0``):
+    the episode-end test of :class:`~dsd_bench.envs.light_track.LightTrackEnv` on a
+    recorded path. The cut is whichever comes first in arc length: the return gives
+    ``path[: i + 1]``; else a path longer than ``lap_length`` keeps its points before
+    that length plus the point interpolated at it; else the path is kept (a copy). One
+    path per call (cut paths differ in length); vectorized inside.
+
+    Args:
+        path: ``(N, 2)`` or ``(N, 3)`` points, ``N >= 1``, finite; its unit (e.g.
+            image pixels) is that of the radii and the length.
+        start_radius, lap_length: the ball around the start that counts as back, and
+            the arc length of one lap (e.g. the reference path's); both ``> 0``.
+        leave_radius: how far away the path must have been before a return counts,
+            ``>= start_radius``; default ``start_radius`` (it left the ball).
+        down: ``None`` (a return from any side counts) or the ``(k,)`` direction of
+            "down": ``(0, 1)`` for image pixels ``(u, v)``, ``(0, 0, -1)`` for world ``xyz``.
+
+    Returns:
+        float64 ``(M, k)``, ``1 <= M <= N + 1``, starting at ``path[0]``.
+
+    Raises:
+        ShapeError, NonFiniteError: a bad ``path``, or ``down`` of the wrong shape, zero or not finite.
+        OutOfRangeError: a radius or ``lap_length`` not ``> 0``, or ``leave_radius < start_radius``.
+
+    >>> import numpy as np
+    >>> square = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], dtype=float)
+    >>> twice = np.concatenate([square, square[1:]])        # two laps, 8 units of arc length
+    >>> first_lap(twice, start_radius=0.1, lap_length=4.5).tolist()    # back at the start after one lap
+    [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.0, 0.0]]
+    >>> first_lap(twice, start_radius=0.1, lap_length=2.5).tolist()    # one lap of length 2.5 comes first
+    [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.5, 1.0]]
+    """
+    arr = _check_path(path, "path", min_points=1)
+    start_radius, lap_length = (_check_scalar(start_radius, "start_radius", True),
+                                _check_scalar(lap_length, "lap_length", True))
+    leave = start_radius if leave_radius is None else _check_scalar(leave_radius, "leave_radius", True)
+    if leave < start_radius:
+        raise OutOfRangeError(f"leave_radius: expected a value >= start_radius ({start_radius}), received {leave}")
+    offset = arr - arr[0]
+    dist = np.sqrt((offset ** 2).sum(axis=1))
+    back = (np.maximum.accumulate(dist) >= leave) & (dist < start_radius)
+    if down is not None:
+        d = as_float_array(down, "down").astype(np.float64, copy=False)
+        if d.shape != (arr.shape[1],) or not np.any(d):
+            raise ShapeError(f"down: expected a non-zero direction of shape ({arr.shape[1]},) like the path's points, "
+                             f"received {d.tolist()} (shape {d.shape})")
+        check_finite(d, "down")
+        back &= offset @ d > 0
+    seg = np.sqrt((np.diff(arr, axis=0) ** 2).sum(axis=1))
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    hits = np.flatnonzero(back)
+    if hits.size and s[hits[0]] <= lap_length:
+        return arr[: hits[0] + 1].copy()
+    if s[-1] <= lap_length:
+        return arr.copy()
+    j = int(np.searchsorted(s, lap_length, side="left"))  # s[j - 1] < lap_length <= s[j], j >= 1
+    w = (lap_length - s[j - 1]) / seg[j - 1]
+    end = arr[j] if w == 1.0 else arr[j - 1] + w * (arr[j] - arr[j - 1])  # on a vertex: exactly that point
+    return np.concatenate([arr[:j], end[None]])

@@ -9,6 +9,11 @@ All share the protocol of :class:`~dsd_bench.tokenizers.base.ChunkTokenizer`
 ``to_dict``/``from_dict``). They see *normalized* chunks; the named pipelines that
 add a representation and a normalizer are in :mod:`dsd_bench.codecs`.
 
+How a policy's per-position distributions become tokens (``argmax``, ``median``,
+``expectation``, ``sample``) is :mod:`dsd_bench.tokenizers.decoding`
+(:func:`decode_tokens`, :func:`check_decoding`); ``median`` and ``expectation``
+need ordinal ids (``tokenizer.ordinal``: True for BIN and BEAST, False for FAST).
+
 >>> import numpy as np
 >>> from dsd_bench.tokenizers import UniformBinTokenizer, tokenizer_from_dict
 >>> tok = UniformBinTokenizer(chunk_len=2, dim=1)
@@ -18,7 +23,9 @@ array([[  0, 255]])
 
 from dsd_bench.tokenizers.base import ChunkTokenizer, tokenizer_from_dict
 from dsd_bench.tokenizers.bspline import BSplineTokenizer
+from dsd_bench.tokenizers.decoding import DECODINGS, DecodingError, check_decoding, decode_tokens, is_ordinal
 from dsd_bench.tokenizers.fast import FASTTokenizer
 from dsd_bench.tokenizers.uniform import UniformBinTokenizer
 
-__all__ = ["ChunkTokenizer", "UniformBinTokenizer", "BSplineTokenizer", "FASTTokenizer", "tokenizer_from_dict"]
+__all__ = ["ChunkTokenizer", "UniformBinTokenizer", "BSplineTokenizer", "FASTTokenizer", "tokenizer_from_dict",
+           "DECODINGS", "DecodingError", "check_decoding", "decode_tokens", "is_ordinal"]

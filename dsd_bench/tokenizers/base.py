@@ -105,6 +105,9 @@ class ChunkTokenizer:
     """
 
     type_name: ClassVar[str] = ""
+    #: Whether ids are quantization bins in increasing order (so a median or an expectation over them
+    #: means something; see :mod:`dsd_bench.tokenizers.decoding`). False unless a subclass says so.
+    ordinal: ClassVar[bool] = False
     chunk_len: int | None = None
     dim: int | None = None
 

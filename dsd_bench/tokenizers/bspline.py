@@ -92,6 +92,7 @@ class BSplineTokenizer(ChunkTokenizer):
     """
 
     type_name = "bspline"
+    ordinal = True  # ids are the bins of each control point, in increasing order
 
     def __init__(self, n_ctrl: int = 10, degree: int = 4, chunk_len: int = 20, n_bins: int = 256,
                  gripper_dims=(), fixed_bounds=None, reg: float = 1e-9, dim: int | None = None):

@@ -102,6 +102,7 @@ class FASTTokenizer(ChunkTokenizer):
     """FAST: DCT + rounding + byte-level BPE; variable length, padded to ``T * D + 1`` (see the module docstring)."""
 
     type_name = "fast"
+    ordinal = False  # BPE merges of coefficient bytes: no order among the ids
 
     def __init__(self, scale: float = 10.0, vocab_size: int = 1024, chunk_len: int | None = None,
                  dim: int | None = None, min_frequency: int = 2):

@@ -45,6 +45,7 @@ class UniformBinTokenizer(ChunkTokenizer):
     """
 
     type_name = "uniform_bins"
+    ordinal = True  # ids are the bins in increasing order
 
     def __init__(self, n_bins: int = 256, low=-1.0, high=1.0, chunk_len: int | None = None,
                  dim: int | None = None):

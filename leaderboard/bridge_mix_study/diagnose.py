@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from dsd_bench.baselines import load_checkpoint_policy
-from dsd_bench.baselines.bridge_mix import STUDY_POLICY
+from dsd_bench.studies.bridge_mix import STUDY_POLICY
 from dsd_bench.baselines.mixture_samples import load_mixture_samples
 from dsd_bench.codecs import make_codec
 

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from dsd_bench.actions import ActionLayout, DatasetStatistics, PercentileNormalizer, ScaleNormalizer, raw_to_dsd
-from dsd_bench.errors import NonFiniteError, ShapeError, StatisticsError, UnknownNameError
+from dsd_bench.actions.normalizers import check_bounds
+from dsd_bench.errors import (ArgumentTypeError, NonFiniteError, OutOfRangeError, ShapeError, StatisticsError,
+                              UnknownNameError)
 
 
 def openvla_bounds_q99(x, q01, q99, mask, vmin, vmax):
@@ -112,3 +114,35 @@ def test_bad_inputs_raise():
         s.normalize(np.zeros(9) + [0, 0, 0, 0, 0, 1, 0, 0, 1], dataset="viola")
     with pytest.raises(ShapeError, match=r"dsd: expected an array shaped \(\.\.\., 9\)"):
         s.normalize(np.zeros(7))
+
+
+def test_percentile_bounds_from_statistics():
+    rng = np.random.default_rng(3)
+    actions = rng.standard_t(2, (5000, 7))   # heavy tails: every choice of bounds differs
+    stats = DatasetStatistics.from_actions(actions, name="toy", quantiles=(0.001, 0.999, 0.05))
+    default = PercentileNormalizer.from_statistics(stats)
+    np.testing.assert_array_equal(default.low, np.quantile(actions, 0.01, axis=0))
+    np.testing.assert_array_equal(default.to_dict()["high"],
+                                  PercentileNormalizer.from_statistics(stats, (0.01, 0.99)).to_dict()["high"])
+    minmax = PercentileNormalizer.from_statistics(stats, (0, 1))
+    np.testing.assert_array_equal(minmax.low, actions.min(0))
+    np.testing.assert_array_equal(minmax.high, actions.max(0))
+    y = minmax.normalize(actions)[:, :6]
+    assert y.min() == -1 and y.max() < 1    # min/max clips nothing
+    q = PercentileNormalizer.from_statistics(stats, (0.001, 0.999))
+    np.testing.assert_array_equal(q.high, np.quantile(actions, 0.999, axis=0))
+    assert stats.action["q0.05"] == np.quantile(actions, 0.05, axis=0).tolist()
+
+
+def test_bad_bounds_raise():
+    stats = DatasetStatistics.from_actions(np.random.default_rng(4).normal(size=(100, 7)), name="toy")
+    with pytest.raises(StatisticsError, match=r"statistics 'toy': expected action quantiles \['q0.05', 'q0.95'\] "
+                                              r"for bounds=\(0.05, 0.95\), missing \['q0.05', 'q0.95'\]"):
+        PercentileNormalizer.from_statistics(stats, (0.05, 0.95))
+    with pytest.raises(OutOfRangeError, match=r"bounds: expected quantile fractions 0 <= q_lo < q_hi <= 1, "
+                                              r"received \(0.99, 0.01\)"):
+        PercentileNormalizer.from_statistics(stats, (0.99, 0.01))
+    with pytest.raises(ArgumentTypeError, match=r"bounds: expected a pair \(q_lo, q_hi\).*received 'minmax'"):
+        check_bounds("minmax")
+    with pytest.raises(OutOfRangeError, match=r"quantiles: expected fractions in \[0, 1\], received \(0.5, 2\)"):
+        DatasetStatistics.from_actions(np.zeros((3, 7)), name="toy", quantiles=(0.5, 2))

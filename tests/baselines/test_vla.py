@@ -14,6 +14,9 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("safetensors")
 
 from dsd_bench.baselines import load_checkpoint_policy  # noqa: E402
+from dsd_bench.baselines import checkpoints as K  # noqa: E402
+from dsd_bench.baselines import config as C  # noqa: E402
+from dsd_bench.baselines import samples as S  # noqa: E402
 from dsd_bench.baselines import train as T  # noqa: E402
 from dsd_bench.baselines import vla as V  # noqa: E402
 from dsd_bench.codecs import CODEC_NAMES, make_codec  # noqa: E402
@@ -45,11 +48,11 @@ def _episodes(n_eps=3, steps=10, seed=0, images=True):
 
 
 def _samples(obs="both", **kw):
-    return T.samples_from_episodes(_episodes(**kw), CHUNK, need_images=obs != "state"), None
+    return S.samples_from_episodes(_episodes(**kw), CHUNK, need_images=obs != "state"), None
 
 
 def _cfg(**kw):
-    return T.TrainConfig(**{**TINY, **kw})
+    return C.TrainConfig(**{**TINY, **kw})
 
 
 def _weights(path):
@@ -70,7 +73,7 @@ def _obs(samples, i=0):
 def test_chunk_targets_pad_with_zero_motion_and_last_gripper():
     a = np.ones((3, 7))
     a[:, 6] = [1.0, -1.0, 0.5]
-    c = T.chunk_targets(a, 5)
+    c = S.chunk_targets(a, 5, pad="zero")
     assert c.shape == (3, 5, 7)
     np.testing.assert_array_equal(c[0, :3], a)
     np.testing.assert_array_equal(c[1, 2:, :6], 0.0)
@@ -185,7 +188,7 @@ def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
     doc = {"format": V.CHECKPOINT_FORMAT, "version": 1, "train": cfg.to_dict(), "model": mcfg.to_dict(),
            "codec": codec.name, "n_positions": codec.tokens_per_chunk, "vocab_size": codec.vocab_size,
            "state_dim": 7, "instruction_vocab": vocab.words, "horizon": 2}
-    T.write_checkpoint(tmp_path, model, codec, doc, {"lighttrack": {}})
+    K.write_checkpoint(tmp_path, model, codec, doc, {"lighttrack": {}})
     direct = V.VLAPolicy(model, codec, doc)
     loaded = load_checkpoint_policy(tmp_path)
     assert loaded.env_overrides == {"obs_mode": "image", "width": 16, "height": 16}
@@ -199,12 +202,12 @@ def test_trained_checkpoint_runs_in_the_harness_protocol(tmp_path):
     T.train(_cfg(obs="state"), tmp_path, demos=data, progress=False, log=lambda *a: None)
     policy = load_checkpoint_policy(tmp_path)
     assert policy.env_overrides == {"obs_mode": "state"}
-    from dsd_bench.eval.policies import TaskInfo
+    from dsd_bench.experts.protocol import TaskInfo
 
     policy.reset(TaskInfo("lighttrack", 0, INSTR, seed=0))
     assert policy.act(_obs(data[0])).shape == (2, 7)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        [*V.CHECKPOINT_FILES, T.STATE_FILE, T.TRAINER_FILE, T.METRICS_FILE])
+        [*V.CHECKPOINT_FILES, K.STATE_FILE, K.TRAINER_FILE, K.METRICS_FILE, "loss_curve.csv", "loss_curve.png"])
 
 
 class _Boom:
@@ -241,7 +244,7 @@ def test_loading_a_checkpoint_executes_no_code(tmp_path, monkeypatch):
 # --- import hygiene and error paths -------------------------------------------------------------------------
 
 def test_importing_the_package_and_cli_imports_no_torch():
-    code = ("import sys, dsd_bench, dsd_bench.baselines, dsd_bench.baselines.train, dsd_bench.baselines.study; "
+    code = ("import sys, dsd_bench, dsd_bench.baselines, dsd_bench.baselines.train, dsd_bench.studies.lighttrack; "
             "from dsd_bench.cli import build_parser; build_parser(); "
             "assert 'torch' not in sys.modules, 'torch imported'")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
@@ -282,11 +285,11 @@ def test_config_errors():
     with pytest.raises(UnknownNameError, match="instruction_encoder: expected one of"):
         _cfg(instruction_encoder="bert")
     with pytest.raises(UnknownNameError, match="config: expected one of"):
-        T.TrainConfig.preset("huge")
+        C.TrainConfig.preset("huge")
     with pytest.raises(UnknownNameError, match=r"train config: unknown fields \['colour'\]"):
-        T.TrainConfig.from_dict({"colour": 1})
+        C.TrainConfig.from_dict({"colour": 1})
     with pytest.raises(ShapeError, match="actions: expected a non-empty"):
-        T.chunk_targets(np.zeros((0, 7)), 4)
+        S.chunk_targets(np.zeros((0, 7)), 4)
     with pytest.raises(ShapeError, match="n_positions, vocab_size"):
         V.build_model(V.ModelConfig(obs="state", d_model=16, n_heads=2), 0, 10)
 
@@ -329,12 +332,12 @@ def test_demos_without_images_say_how_to_generate_them(tmp_path):
     from dsd_bench.demos.lighttrack import generate_lighttrack_dataset
 
     path = generate_lighttrack_dataset(tmp_path, n_speeds=1, reps=1, max_steps=5, progress=False)
-    samples, stats = T.load_samples(path, _cfg(obs="state"))
+    samples, stats = S.load_samples(path, _cfg(obs="state"))
     assert len(samples) == 5 and stats is not None
-    with pytest.raises(T.DemosError, match=r"store no images.*--image-size 16"):
-        T.load_samples(path, _cfg(obs="both"))
-    with pytest.raises(T.DemosError, match="expected a dataset directory"):
-        T.load_samples(tmp_path / "missing", _cfg())
+    with pytest.raises(S.DemosError, match=r"store no images.*--image-size 16"):
+        S.load_samples(path, _cfg(obs="both"))
+    with pytest.raises(S.DemosError, match="expected a dataset directory"):
+        S.load_samples(tmp_path / "missing", _cfg())
 
 
 def test_cli_train_flags_carry_the_field_docstrings(capsys):
@@ -344,4 +347,115 @@ def test_cli_train_flags_carry_the_field_docstrings(capsys):
         build_parser().parse_args(["train", "--help"])
     text = capsys.readouterr().out
     assert "peak learning rate (AdamW)" in text and "--cnn-channels" in text and "--horizon" in text
-    assert T.field_docs(T.TrainConfig)["w_min"].startswith("loss weight of direction tokens")
+    assert C.field_docs(C.TrainConfig)["w_min"].startswith("loss weight of direction tokens")
+
+
+# --- decoding -----------------------------------------------------------------------------------------------
+
+def _tiny_policy(name="BIN", **kw):
+    """A VLAPolicy over a tiny state model whose head predicts one bimodal distribution at every position."""
+    samples, _ = _samples(obs="state", n_eps=3, steps=12)
+    opts = {"vocab_size": 300} if name.endswith("FAST") else {}
+    codec = make_codec(name, chunk_len=CHUNK, **opts).fit({"lighttrack": samples.chunks})
+    cfg = V.ModelConfig(obs="state", d_model=16, n_layers=1, n_heads=2)
+    vocab = V.WordVocab.build([INSTR])
+    torch.manual_seed(0)
+    model = V.build_model(cfg, codec.tokens_per_chunk, codec.vocab_size, 7, len(vocab)).eval()
+    p = np.full(codec.vocab_size, 1e-9)
+    ids = [10, 100, 200] if codec.vocab_size > 200 else [2, 20, 40]
+    p[ids] = 0.4, 0.15, 0.45                  # bimodal: (BIN) argmax 200, median 100, expectation ~109
+    with torch.no_grad():
+        model.head.weight.zero_()
+        model.head.bias.copy_(torch.as_tensor(np.log(p / p.sum()), dtype=torch.float32))
+    return V.VLAPolicy(model, codec, {"instruction_vocab": vocab.words, "horizon": 2}, **kw), samples
+
+
+@pytest.mark.parametrize("name", ["BIN", "DSD-BEAST"])
+def test_vla_policy_decodes_by_each_method(name):
+    from dsd_bench.experts.protocol import TaskInfo
+    from dsd_bench.tokenizers.decoding import DECODINGS, decode_tokens
+
+    ref, samples = _tiny_policy(name)
+    obs = [_obs(samples, i) for i in range(3)]
+    logits = ref.predict_logits(obs)
+    assert logits.shape == (3, ref.codec.tokens_per_chunk, ref.codec.vocab_size)
+    np.testing.assert_array_equal(ref.predict_tokens(obs), logits.argmax(-1))   # the default is argmax, as before
+    tokens = {}
+    for method in DECODINGS:
+        policy = V.VLAPolicy(ref.model, ref.codec, ref.config, decode=method, temperature=1.0)
+        policy.reset(TaskInfo("lighttrack", 0, INSTR, seed=5))
+        assert policy.decode == method and policy.name == f"vla-{name}"
+        tokens[method] = policy.predict_tokens(obs)
+        assert ((0 <= tokens[method]) & (tokens[method] < ref.codec.vocab_size)).all()
+        if method != "sample":
+            np.testing.assert_array_equal(tokens[method], decode_tokens(logits, method))
+        policy.reset(TaskInfo("lighttrack", 0, INSTR, seed=5))
+        chunk = policy.act(obs[0])
+        assert chunk.shape == (2, 7) and np.isfinite(chunk).all()
+    assert (tokens["argmax"] == 200).all() and (tokens["median"] == 100).all()
+    assert (np.abs(tokens["expectation"] - 109) <= 1).all()
+    assert set(np.unique(tokens["sample"])) == {10, 100, 200}
+
+
+def test_vla_sampling_is_seeded_by_the_episode():
+    from dsd_bench.experts.protocol import TaskInfo
+
+    policy, samples = _tiny_policy(decode="sample", temperature=0.8)
+    obs = _obs(samples)
+    runs = {}
+    for seed in (1, 1, 2):
+        policy.reset(TaskInfo("lighttrack", 0, INSTR, seed=seed))
+        runs.setdefault(seed, []).append(np.concatenate([policy.predict_tokens([obs]) for _ in range(3)]))
+    np.testing.assert_array_equal(runs[1][0], runs[1][1])          # same episode seed, same tokens
+    assert (runs[1][0] != runs[2][0]).any()
+    assert (runs[1][0][0] != runs[1][0][1]).any()                   # fresh draws within an episode
+    fresh, _ = _tiny_policy(decode="sample")
+    from dsd_bench.tokenizers.decoding import DecodingError
+
+    with pytest.raises(DecodingError, match=r"decode='sample'.*call reset\(task\) before"):
+        fresh.act(obs)
+
+
+def test_vla_fast_refuses_ordinal_decodings():
+    from dsd_bench.tokenizers.decoding import DecodingError
+
+    for method in ("median", "expectation"):
+        with pytest.raises(DecodingError, match=rf"codec 'FAST' has non-ordinal tokens .* '{method}' does not apply"):
+            _tiny_policy("FAST", decode=method)
+    policy, samples = _tiny_policy("FAST", decode="sample")
+    from dsd_bench.experts.protocol import TaskInfo
+
+    policy.reset(TaskInfo("lighttrack", 0, INSTR, seed=0))
+    assert policy.act(_obs(samples)).shape == (2, 7)   # malformed sampled sequences are repaired and counted
+    assert policy.decode_repairs >= 0
+
+
+def test_load_checkpoint_policy_takes_decode_options(tmp_path):
+    from dsd_bench.eval.policies import load_policy
+    from dsd_bench.eval.suites import get_suite
+    from dsd_bench.tokenizers.decoding import DecodingError
+
+    with pytest.raises(UnknownNameError, match=r"decode: expected one of \('argmax', 'median', 'expectation', "
+                                               r"'sample'\), received 'beam'"):
+        load_checkpoint_policy(tmp_path / "not-read-yet", decode="beam")
+    with pytest.raises(DecodingError, match="argmax does not depend on it"):
+        load_checkpoint_policy(tmp_path / "not-read-yet", temperature=0.5)
+    data = _samples(obs="state")
+    T.train(_cfg(obs="state"), tmp_path, demos=data, progress=False, log=lambda *a: None)
+    policy = load_checkpoint_policy(tmp_path, decode="sample", temperature=0.7)
+    assert (policy.decode, policy.temperature) == ("sample", 0.7)
+    assert load_checkpoint_policy(tmp_path).decode == "argmax"
+    # the harness path: the registered checkpoint format receives the options
+    via = load_policy(str(tmp_path), get_suite("lighttrack"), decode="median")
+    assert (via.decode, via.temperature) == ("median", 1.0)
+
+
+def test_checkpoint_run_records_its_decoding(tmp_path):
+    from dsd_bench.eval.records import read_records
+    from dsd_bench.eval.runner import run
+
+    T.train(_cfg(obs="state"), tmp_path / "ck", demos=_samples(obs="state"), progress=False, log=lambda *a: None)
+    summary = run("lighttrack", str(tmp_path / "ck"), episodes=2, out=tmp_path / "run", decode="sample",
+                  temperature=0.5, max_steps=6, progress=False)
+    assert (summary["decode"], summary["temperature"]) == ("sample", 0.5)
+    assert {(r["decode"], r["temperature"]) for r in read_records(tmp_path / "run/episodes.jsonl")} == {("sample", 0.5)}

@@ -18,7 +18,7 @@ from dsd_bench.demos import lighttrack  # noqa: E402
 from dsd_bench.demos.lighttrack import (  # noqa: E402
     DatasetExistsError, dataset_paths, demo_speeds, generate_demos, generate_lighttrack_dataset,
     load_lighttrack_dataset, rollout, write_minari_dataset)
-from dsd_bench.demos.tracker import OperatorStyle, PathTracer  # noqa: E402
+from dsd_bench.experts.tracker import OperatorStyle, PathTracer  # noqa: E402
 from dsd_bench.envs.light_track import shape_path  # noqa: E402
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, ShapeError, UnknownNameError  # noqa: E402
 

@@ -13,14 +13,14 @@ import pytest  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import dsd_bench  # noqa: E402,F401
-from dsd_bench.baselines.bridge_scripted import BridgeScriptedPolicy  # noqa: E402
+from dsd_bench.experts.bridge import BridgeScriptedPolicy  # noqa: E402
 from dsd_bench.envs import ENV_IDS  # noqa: E402
 from dsd_bench.envs.bridge_like import BRIDGE_TASKS, N_INIT_STATES, init_states, success_status  # noqa: E402
 from dsd_bench.envs.core.controller import DeltaEEFController  # noqa: E402
 from dsd_bench.envs.core.widowx import UR5, WIDOWX, arm_xml  # noqa: E402
 from dsd_bench.envs.core.options import EpisodeOverError  # noqa: E402
 from dsd_bench.errors import OutOfRangeError, ShapeError, UnknownNameError  # noqa: E402
-from dsd_bench.eval.policies import TaskInfo  # noqa: E402
+from dsd_bench.experts.protocol import TaskInfo  # noqa: E402
 from dsd_bench.eval.suites import get_suite  # noqa: E402
 from dsd_bench.wrappers.adapters import bridge_v2_adapter  # noqa: E402
 

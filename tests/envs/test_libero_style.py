@@ -13,13 +13,13 @@ import pytest  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import dsd_bench  # noqa: E402,F401
-from dsd_bench.baselines.libero_scripted import ScriptedLiberoPolicy  # noqa: E402
+from dsd_bench.experts.libero import ScriptedLiberoPolicy  # noqa: E402
 from dsd_bench.envs import suites  # noqa: E402
 from dsd_bench.envs.libero_style import (N_INIT_STATES, LiberoStyleEnv, Placement, SpecError, TaskSpec,  # noqa: E402
                                          get_task, init_states)
 from dsd_bench.envs.manipulation import ObjectSpec, Predicates, scene_xml  # noqa: E402
 from dsd_bench.errors import OutOfRangeError, ShapeError, UnknownNameError  # noqa: E402
-from dsd_bench.eval.policies import TaskInfo  # noqa: E402
+from dsd_bench.experts.protocol import TaskInfo  # noqa: E402
 
 IDS = {"spatial": "DSD/LIBERO-Spatial-v0", "object": "DSD/LIBERO-Object-v0", "goal": "DSD/LIBERO-Goal-v0",
        "long": "DSD/LIBERO-Long-v0"}

@@ -15,7 +15,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import dsd_bench  # noqa: E402,F401
 from dsd_bench.envs.core.options import EpisodeOverError  # noqa: E402
-from dsd_bench.envs.light_track import LightTrackEnv, shape_vertices  # noqa: E402
+from dsd_bench.envs.light_track import TERMINATION_RULES, LightTrackEnv, paper_return, shape_vertices  # noqa: E402
 from dsd_bench.errors import ArgumentTypeError, NonFiniteError, OutOfRangeError, ShapeError, UnknownNameError  # noqa: E402
 
 ENV_ID = "DSD/LightTrack-v0"
@@ -203,6 +203,14 @@ def test_actions_are_clipped_to_the_box():
     (dict(start_jitter=-0.01), OutOfRangeError, "start_jitter: expected a finite number >= 0"),
     (dict(return_radius=0.0), OutOfRangeError, "return_radius: expected a finite number > 0"),
     (dict(max_rotation="big"), ArgumentTypeError, "max_rotation: expected a number, received str"),
+    (dict(termination="papers"), UnknownNameError,
+     r"termination: expected one of \['coverage', 'paper'\], received 'papers'"),
+    (dict(termination=None), UnknownNameError, r"termination: expected one of \['coverage', 'paper'\], received None"),
+    (dict(leave_distance=0.0), OutOfRangeError, "leave_distance: expected a finite number > 0, received 0.0"),
+    (dict(leave_distance=0.02), OutOfRangeError,
+     r"leave_distance: expected a distance above return_radius \(0.025 m\), received 0.02"),
+    (dict(leave_distance=0.05, return_radius=0.05), OutOfRangeError,
+     r"leave_distance: expected a distance above return_radius \(0.05 m\), received 0.05"),
 ])
 def test_bad_options(kwargs, error, match):
     with pytest.raises(error, match=match):
@@ -220,3 +228,93 @@ def test_bad_actions_and_reset_options():
         env.step(np.array([np.nan, 0, 0, 0, 0, 0, 0]))
     with pytest.raises(UnknownNameError, match=r"reset: expected no options, received \['speed'\]"):
         env.reset(options={"speed": 1})
+
+
+# ------------------------------------------------------------- termination="paper"
+
+
+def _far(path, start):
+    return np.maximum.accumulate(np.linalg.norm(path - start, axis=-1), axis=-1)
+
+
+def test_paper_return_predicate_on_scripted_paths():
+    start = np.array([0.45, 0.0, 0.45])
+    down = np.linspace(0.0, 0.12, 13)
+    # 12 cm straight down and back up: back once inside 2.5 cm below the start (and not before)
+    out_and_back = start + np.stack([np.zeros(25), np.zeros(25), -np.concatenate([down, down[-2::-1]])], axis=1)
+    hits = paper_return(out_and_back, start, _far(out_and_back, start))
+    assert hits.dtype == bool and hits.shape == (25,)
+    assert np.flatnonzero(hits).tolist() == [22, 23]  # 2 cm and 1 cm below; the start itself (z = z_start) is not below
+    # only 8 cm away: never a return, however close it comes
+    short = start + np.stack([np.zeros(17), np.zeros(17), -np.concatenate([down[:9], down[7::-1]])], axis=1)
+    assert not paper_return(short, start, _far(short, start)).any()
+    # 12 cm sideways, then back from above: not a return until below the start
+    above = np.array([start, start + [0, 0.12, 0], start + [0, 0.12, 0.05], start + [0, 0, 0.01], start + [0, 0, -0.01]])
+    assert paper_return(above, start, _far(above, start)).tolist() == [False, False, False, False, True]
+    # boundaries: "at least" 10 cm away, strictly inside 2.5 cm
+    assert paper_return(start - [0, 0, 0.01], start, 0.10) and not paper_return(start - [0, 0, 0.01], start, 0.0999)
+    assert not paper_return(start - [0, 0, 0.025], start, 0.2) and paper_return(start - [0, 0, 0.0249], start, 0.2)
+    # batched over leading dims, radii as options
+    batch = np.stack([out_and_back, out_and_back + [0, 0.03, 0]])
+    got = paper_return(batch, start, _far(batch, start))
+    assert got.shape == (2, 25) and not got[1].any()  # the second path's start is off by 3 cm: never within 2.5 cm
+    assert paper_return(batch, start, _far(batch, start), return_radius=0.04)[1].any()
+    assert not paper_return(out_and_back, start, _far(out_and_back, start), leave_distance=0.15).any()
+
+
+def test_paper_termination_ends_at_the_return_without_coverage():
+    assert TERMINATION_RULES == ("coverage", "paper")
+    env = make(termination="paper")
+    obs, info = env.reset(seed=0)
+    start = info["start"]
+    obs, term, trunc, info, _ = drive_to(env, obs, start - [0, 0.0, 0.12])  # 12 cm below: no vertex on the way
+    assert not (term or trunc) and info["left_start"] and not info["path_covered"]
+    obs, term, trunc, info, _ = drive_to(env, obs, start)
+    assert term and not trunc and info["is_success"] and not info["safety_stop"] and not info["path_covered"]
+    assert info["distance_to_start"] < 0.025 and info["marker_pos"][2] < start[2]
+    assert info["termination_rule"] == "paper" and info["leave_distance"] == 0.10 and info["return_radius"] == 0.025
+    path = info["marker_path"]
+    far = _far(path, start)
+    assert np.flatnonzero(paper_return(path, start, far)).tolist() == [len(path) - 1]  # the pure rule agrees
+    # the default rule does not end the same drive: the path is not covered
+    env = make()
+    obs, info = env.reset(seed=0)
+    obs, *_ = drive_to(env, obs, start - [0, 0.0, 0.12])
+    obs, term, trunc, info, _ = drive_to(env, obs, start)
+    assert not term and info["distance_to_start"] < 0.025 and not info["path_covered"]
+
+
+def test_paper_termination_needs_ten_cm_away():
+    env = make(termination="paper", max_steps=60)
+    obs, info = env.reset(seed=0)
+    start = info["start"]
+    obs, *_ = drive_to(env, obs, start - [0, 0, 0.08])  # 8 cm: not far enough
+    obs, term, trunc, info, infos = drive_to(env, obs, start)
+    assert not (term or trunc) and not info["left_start"] and info["distance_to_start"] < 0.025
+    assert any(i["marker_pos"][2] < start[2] and i["distance_to_start"] < 0.025 for i in infos)
+    # a longer leave_distance is honoured too
+    env = make(termination="paper", leave_distance=0.15)
+    obs, info = env.reset(seed=0)
+    obs, *_ = drive_to(env, obs, start - [0, 0, 0.12])
+    obs, term, trunc, info, _ = drive_to(env, obs, start)
+    assert not term and not info["left_start"]
+
+
+@pytest.mark.parametrize("shape", ["triangle", "square"])
+def test_paper_termination_also_ends_a_covered_lap(shape):
+    env = make(shape=shape, termination="paper")
+    obs, info = env.reset(seed=1)
+    obs = cover_path(env, obs)
+    obs, term, trunc, info, _ = drive_to(env, obs, info["start"])
+    assert term and info["is_success"] and info["termination_rule"] == "paper"
+
+
+def test_pixels_per_metre_is_the_in_plane_scale():
+    env = make(start_jitter=0.0)
+    obs, info = env.reset(seed=0)
+    start = info["start"]
+    obs, *_ = drive_to(env, obs, start + [0, 0.1, -0.1], max_steps=200)
+    world, pixels = env.marker_path, env.marker_path_pixels
+    metres = np.linalg.norm(world[-1, 1:] - world[0, 1:])
+    assert np.linalg.norm(pixels[-1] - pixels[0]) == pytest.approx(env.pixels_per_metre * metres, rel=0.01)
+    assert make(height=64).pixels_per_metre == pytest.approx(env.pixels_per_metre / 2)

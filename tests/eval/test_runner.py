@@ -102,3 +102,178 @@ def test_lighttrack_records_carry_dtw_score_and_path(tmp_path):
 def test_bad_arguments(tmp_path, kwargs, err, match):
     with pytest.raises(err, match=match):
         run(out=tmp_path, **FAST, **kwargs)
+
+
+# --- decoding is a recorded setting -------------------------------------------------------------------------
+
+class _DecodingPolicy:
+    """A stand-in token policy that takes decode=/temperature= and stands still."""
+
+    def __init__(self, decode="argmax", temperature=1.0):
+        self.decode, self.temperature = decode, temperature
+
+    def reset(self, task):
+        self.dim = task.action_dim
+
+    def act(self, observation):
+        return np.zeros((4, self.dim))
+
+
+def _decoding_factory(suite, codec, decode="argmax", temperature=1.0):
+    return _DecodingPolicy(decode, temperature)
+
+
+def _plain_factory(suite, codec):
+    return _DecodingPolicy.__new__(_DecodingPolicy)  # no decode attribute: decodes no tokens as far as we know
+
+
+@pytest.fixture
+def factories(monkeypatch):
+    import sys
+    import types
+
+    mod = types.ModuleType("decoding_factories")
+    mod.decoding, mod.plain = _decoding_factory, _plain_factory
+    monkeypatch.setitem(sys.modules, "decoding_factories", mod)
+    return "decoding_factories:decoding", "decoding_factories:plain"
+
+
+def test_decoding_is_recorded_in_run_json_summary_and_every_record(tmp_path, factories):
+    summary = run("lighttrack", factories[0], episodes=2, out=tmp_path, decode="sample", temperature=0.5, **FAST)
+    assert summary["decode"] == "sample" and summary["temperature"] == 0.5
+    assert json.loads((tmp_path / "run.json").read_text())["decode"] == "sample"
+    records = read_records(tmp_path / "episodes.jsonl")
+    assert len(records) == 2 and all(r["decode"] == "sample" and r["temperature"] == 0.5 for r in records)
+    assert all(e["decode"] == "sample" for e in summary["episodes"])
+
+
+def test_policies_that_decode_no_tokens_record_n_a(tmp_path, factories):
+    summary = run("lighttrack", "random", episodes=1, out=tmp_path / "r", **FAST)
+    assert summary["decode"] == "n/a" and summary["temperature"] is None
+    assert read_records(tmp_path / "r/episodes.jsonl")[0]["decode"] == "n/a"
+    # an old factory without decode parameters keeps working at the default decoding
+    assert run("lighttrack", factories[1], episodes=1, out=tmp_path / "p", **FAST)["decode"] == "n/a"
+
+
+@pytest.mark.parametrize("policy", ["random", "scripted"])
+def test_scripted_and_random_refuse_a_decoding(tmp_path, policy):
+    from dsd_bench.tokenizers.decoding import DecodingError
+
+    with pytest.raises(DecodingError, match=rf"decode: policy '{policy}' emits actions, not tokens, so "
+                                            r"decode='median' \(temperature=1.0\) does not apply"):
+        run("lighttrack", policy, episodes=1, out=tmp_path, decode="median", **FAST)
+    assert not (tmp_path / "run.json").exists()   # refused before anything was written
+    with pytest.raises(DecodingError, match=r"so decode='sample' \(temperature=2.0\) does not apply"):
+        run("lighttrack", policy, episodes=1, out=tmp_path / "t", decode="sample", temperature=2.0, **FAST)
+    with pytest.raises(DecodingError, match=r"temperature: argmax does not depend on it, expected 1.0, received 2.0"):
+        run("lighttrack", policy, episodes=1, out=tmp_path / "a", temperature=2.0, **FAST)
+
+
+def test_factory_without_decode_parameters_refuses_a_decoding(tmp_path, factories):
+    from dsd_bench.tokenizers.decoding import DecodingError
+
+    with pytest.raises(DecodingError, match=r"plain\(\) takes no decode= parameter, so \{'decode': 'sample'\}"):
+        run("lighttrack", factories[1], episodes=1, out=tmp_path, decode="sample", **FAST)
+
+
+def test_unknown_decoding_is_refused_before_anything_runs(tmp_path):
+    with pytest.raises(UnknownNameError, match=r"decode: expected one of \('argmax', 'median', 'expectation', "
+                                               r"'sample'\), received 'greedy'"):
+        run("lighttrack", "random", episodes=1, out=tmp_path, decode="greedy", **FAST)
+    assert not (tmp_path / "run.json").exists()
+
+
+def test_resume_with_another_decoding_is_refused(tmp_path, factories):
+    run("lighttrack", factories[0], episodes=1, out=tmp_path, decode="sample", **FAST)
+    with pytest.raises(RunConfigError, match=r"--resume with different settings \['decode'\]"):
+        run("lighttrack", factories[0], episodes=1, out=tmp_path, decode="median", resume=True, **FAST)
+    with pytest.raises(RunConfigError, match=r"--resume with different settings \['temperature'\]"):
+        run("lighttrack", factories[0], episodes=1, out=tmp_path, decode="sample", temperature=0.7, resume=True,
+            **FAST)
+    # nothing left to run: the summary still says how the records were decoded
+    again = run("lighttrack", factories[0], episodes=1, out=tmp_path, decode="sample", resume=True, **FAST)
+    assert again["decode"] == "sample"
+
+
+def test_resume_of_a_run_from_before_decoding_was_recorded_is_argmax(tmp_path, factories):
+    run("lighttrack", factories[0], episodes=1, out=tmp_path, **FAST)
+    cfg = json.loads((tmp_path / "run.json").read_text())
+    del cfg["decode"], cfg["temperature"]
+    (rec,) = read_records(tmp_path / "episodes.jsonl")
+    del rec["decode"], rec["temperature"]
+    (tmp_path / "episodes.jsonl").write_text(json.dumps(rec) + "\n")
+    for old in (cfg, {**cfg, "decode": "argmax"}):
+        (tmp_path / "run.json").write_text(json.dumps(old))
+        with pytest.raises(RunConfigError, match=r"different settings \['decode'\]"):
+            run("lighttrack", factories[0], episodes=1, out=tmp_path, resume=True, decode="sample", **FAST)
+    (tmp_path / "run.json").write_text(json.dumps(cfg))
+    # records without a decoding: the summary asks the policy
+    assert run("lighttrack", factories[0], episodes=1, out=tmp_path, resume=True, **FAST)["decode"] == "argmax"
+
+
+def test_cli_run_decode_flags(tmp_path, capsys):
+    from dsd_bench.cli import build_parser
+
+    args = build_parser().parse_args(["run", "--suite", "lighttrack", "--policy", "random", "--out", str(tmp_path),
+                                      "--episodes", "1", "--max-steps", "5", "--quiet"])
+    assert args.decode == "argmax" and args.temperature == 1.0
+    assert args.func(args) == 0
+    assert json.loads((tmp_path / "summary.json").read_text())["decode"] == "n/a"
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["run", "--suite", "lighttrack", "--policy", "random", "--decode", "mode"])
+    assert "invalid choice: 'mode'" in capsys.readouterr().err
+
+
+def test_lighttrack_records_and_summary_carry_first_lap_dtw(tmp_path):
+    from dsd_bench.eval.summary import format_overall
+    from dsd_bench.metrics.path import score
+
+    summary = run("lighttrack", "scripted", episodes=2, out=tmp_path / "coverage", progress=False)
+    records = read_records(tmp_path / "coverage/episodes.jsonl")
+    d_demo = runner.get_suite("lighttrack").make_scorer(0).d_demo
+    for rec in records:
+        assert rec["termination"] == "success" and rec["termination_rule"] == "coverage"
+        # one clean lap: its first lap is (nearly) all of it; the lap-length cut may clip a pixel at the end
+        assert 0 < rec["first_lap_dtw"] < 0.02 and rec["first_lap_dtw"] == pytest.approx(rec["dtw"], rel=0.05)
+        assert rec["first_lap_score"] == pytest.approx(score(rec["first_lap_dtw"], d_demo))
+    for block in (summary["overall"], summary["tasks"][0]):
+        assert block["n_first_lap_dtw"] == 2
+        assert block["first_lap_dtw_mean"] == pytest.approx(np.mean([r["first_lap_dtw"] for r in records]))
+        assert block["first_lap_dtw_best"] == min(r["first_lap_dtw"] for r in records)
+        assert block["first_lap_score_mean"] == pytest.approx(np.mean([r["first_lap_score"] for r in records]))
+    on_disk = json.loads((tmp_path / "coverage/summary.json").read_text())
+    assert on_disk["overall"]["first_lap_dtw_mean"] == summary["overall"]["first_lap_dtw_mean"]
+    assert all("first_lap_dtw" in e and e["termination_rule"] == "coverage" for e in on_disk["episodes"])
+    assert f"first lap {100 * summary['overall']['first_lap_dtw_mean']:.3f}" in format_overall(summary)
+
+    paper = run("lighttrack", "scripted", episodes=2, out=tmp_path / "paper", progress=False, termination="paper")
+    assert paper["env_overrides"] == {"termination": "paper"}
+    assert json.loads((tmp_path / "paper/run.json").read_text())["env_overrides"] == {"termination": "paper"}
+    assert [e["termination_rule"] for e in paper["episodes"]] == ["paper", "paper"]
+    assert all(e["success"] and e["first_lap_dtw"] is not None for e in paper["episodes"])
+
+
+def test_lighttrack_scorer_first_lap_cuts_extra_laps_in_the_episode_pixels(tmp_path):
+    run("lighttrack", "scripted", episodes=1, out=tmp_path, progress=False)
+    (rec,) = read_records(tmp_path / "episodes.jsonl")
+    scorer = runner.get_suite("lighttrack").make_scorer(0)
+    ppm = scorer.pixels_per_metre
+    lap = np.asarray(rec["path"])
+    twice = np.concatenate([lap, lap[1:]])
+    one = scorer({"marker_path_pixels": lap, "pixels_per_metre": ppm})
+    two = scorer({"marker_path_pixels": twice, "pixels_per_metre": ppm, "termination_rule": "coverage"})
+    assert two["dtw"] > 5 * one["dtw"] and two["score"] < one["score"]  # the second lap spoils the full-path DTW
+    assert two["first_lap_dtw"] == one["first_lap_dtw"] and two["first_lap_score"] == one["first_lap_score"]
+    assert one["termination_rule"] is None and two["termination_rule"] == "coverage"
+    # the same episode at half the image size (64 x 64): radii and lap length scale with pixels_per_metre
+    half = scorer({"marker_path_pixels": twice / 2, "pixels_per_metre": ppm / 2})
+    assert half["first_lap_dtw"] == pytest.approx(one["first_lap_dtw"], rel=1e-9)
+    # a path that never returns is cut at one reference lap of arc length
+    t = np.linspace(0, 4 * np.pi, 400)
+    spiral = 64 + np.stack([(5 + 4 * t) * np.cos(t), (5 + 4 * t) * np.sin(t)], axis=1)
+    cut = scorer.first_lap({"marker_path_pixels": spiral, "pixels_per_metre": ppm})
+    assert np.sqrt((np.diff(cut, axis=0) ** 2).sum(axis=1)).sum() == pytest.approx(scorer.lap_length_px)
+    assert 150 < scorer.lap_length_px < 250  # the triangle's ~0.75 m perimeter at ~252 px/m (128 x 128)
+    # an arm that never moves has no shape: no DTW, no score
+    still = scorer({"marker_path_pixels": np.full((5, 2), 64.0), "pixels_per_metre": ppm})
+    assert still["dtw"] is None and still["first_lap_dtw"] is None and still["first_lap_score"] == 0.0

@@ -12,6 +12,7 @@ from dsd_bench.metrics.path import (
     PAPER_D_DEMO,
     demo_distance,
     dtw,
+    first_lap,
     normalize_path,
     path_distance,
     reference_path,
@@ -386,3 +387,114 @@ def test_score_errors():
         score(0.01, cutoff=np.inf)
     with pytest.raises(ArgumentTypeError, match=r"d: expected a real numeric array"):
         score("0.01")
+
+
+# ------------------------------------------------------------------ first lap
+
+
+def _arc(path):
+    return float(np.sqrt((np.diff(path, axis=0) ** 2).sum(axis=1)).sum())
+
+
+def _circle_lap(n=100, radius=50.0, center=(64.0, 64.0)):
+    """One lap of ``n`` steps (~3.1 px each), clockwise on screen, from the top (smallest v) round to a point
+    1.1 px below-left of the start."""
+    t = np.linspace(0.0, 2 * np.pi, n + 1)
+    lap = np.stack([center[0] + radius * np.sin(t), center[1] - radius * np.cos(t)], axis=1)
+    lap[-1] = lap[0] + [-0.5, 1.0]
+    return lap
+
+
+def test_first_lap_of_two_laps_is_the_first_lap():
+    lap = _circle_lap()
+    twice = np.concatenate([lap, lap[1:]])
+    length = _arc(lap)
+    cut = first_lap(twice, start_radius=2.0, lap_length=1.5 * length)
+    np.testing.assert_array_equal(cut, lap)  # the hand cut: every point up to the first return, inclusive
+    # the same DTW as the hand-cut path, and not the two-lap path's
+    reference = _circle_lap(n=37)
+    assert path_distance(cut, reference) == path_distance(lap, reference) < 0.005
+    assert path_distance(twice, reference) > 0.1
+    np.testing.assert_array_equal(first_lap(twice, 2.0, 1.5 * length, down=(0.0, 1.0)), lap)  # lap ends from below
+
+
+def test_first_lap_stops_at_the_first_point_inside_the_ball():
+    lap = _circle_lap(n=100)
+    twice = np.concatenate([lap, lap[1:]])
+    step = _arc(lap[:2])  # ~3.1 px between points: a 7 px ball catches the lap two points early
+    cut = first_lap(twice, start_radius=7.0, lap_length=1e6)
+    inside = np.linalg.norm(lap - lap[0], axis=1) < 7.0
+    first_back = np.flatnonzero(inside & (np.arange(len(lap)) > len(lap) // 2))[0]
+    assert 2 * step < 7.0 < 3 * step and first_back == len(lap) - 3
+    np.testing.assert_array_equal(cut, lap[: first_back + 1])
+
+
+def test_first_lap_of_a_path_that_never_returns_is_one_lap_long():
+    t = np.linspace(0.0, 6 * np.pi, 600)
+    spiral = np.stack([(10 + 5 * t) * np.cos(t), (10 + 5 * t) * np.sin(t)], axis=1)  # moves away, never back
+    lap_length = 0.4 * _arc(spiral)
+    cut = first_lap(spiral, start_radius=5.0, lap_length=lap_length)
+    seg = np.sqrt((np.diff(spiral, axis=0) ** 2).sum(axis=1))
+    j = int(np.searchsorted(np.cumsum(seg), lap_length))  # the segment spiral[j] -> spiral[j + 1] holds the cut
+    np.testing.assert_array_equal(cut[:-1], spiral[: j + 1])
+    assert _arc(cut) == pytest.approx(lap_length, rel=1e-12)
+    # the last point lies on that segment
+    a, b = spiral[j], spiral[j + 1]
+    w = np.dot(cut[-1] - a, b - a) / np.dot(b - a, b - a)
+    assert 0 < w <= 1 and np.allclose(a + w * (b - a), cut[-1])
+
+
+def test_first_lap_of_a_path_shorter_than_a_lap_is_unchanged():
+    lap = _circle_lap()
+    part = lap[:76]  # three quarters of the way round: never back, shorter than a lap
+    cut = first_lap(part, start_radius=6.0, lap_length=_arc(lap))
+    np.testing.assert_array_equal(cut, part)
+    assert cut is not part and cut.dtype == np.float64
+    np.testing.assert_array_equal(first_lap([[3.0, 4.0]], 1.0, 1.0), [[3.0, 4.0]])  # a single point
+    np.testing.assert_array_equal(first_lap(lap, 2.0, _arc(lap) + 1e-9), lap)  # return at one lap length: kept
+
+
+def test_first_lap_return_later_than_one_lap_length_is_cut_at_the_length():
+    lap = _circle_lap()
+    length = _arc(lap)
+    cut = first_lap(lap, start_radius=6.0, lap_length=0.9 * length)
+    assert _arc(cut) == pytest.approx(0.9 * length, rel=1e-12) and len(cut) < len(lap)
+
+
+def test_first_lap_leave_radius_and_down():
+    # a 3 px wobble below the start, then a full lap: the wobble is a return only when leaving the ball is enough
+    wobble = np.array([[64.0, 14.0], [64.0, 17.0], [64.0, 14.5]])
+    path = np.concatenate([wobble, _circle_lap()[1:]])
+    np.testing.assert_array_equal(first_lap(path, 2.0, 1e6), wobble)
+    np.testing.assert_array_equal(first_lap(path, 2.0, 1e6, leave_radius=20.0), path)
+    # with down = +v (image rows), a return from above the start (smaller v) does not count
+    above = np.array([[0.0, 0.0], [0.0, -30.0], [0.0, -1.0], [0.0, 1.0], [0.0, 3.0]])
+    np.testing.assert_array_equal(first_lap(above, 2.0, 1e6, down=(0, 1)), above[:4])
+    np.testing.assert_array_equal(first_lap(above, 2.0, 1e6), above[:3])
+    # 3-D paths too: world "down" is -z
+    path3 = np.array([[0.0, 0.0, 0.0], [0.0, 0.2, -0.2], [0.0, 0.0, -0.01]])
+    np.testing.assert_array_equal(first_lap(path3, 0.025, 10.0, leave_radius=0.1, down=(0, 0, -1)), path3)
+    np.testing.assert_array_equal(first_lap(path3, 0.025, 10.0, leave_radius=0.5), path3)
+
+
+def test_first_lap_errors():
+    p = _circle_lap()
+    with pytest.raises(OutOfRangeError, match=r"start_radius: expected a finite number > 0, received 0.0"):
+        first_lap(p, 0.0, 10.0)
+    with pytest.raises(OutOfRangeError, match=r"lap_length: expected a finite number > 0, received -1.0"):
+        first_lap(p, 1.0, -1.0)
+    with pytest.raises(NonFiniteError, match=r"lap_length: expected finite values"):
+        first_lap(p, 1.0, np.nan)
+    with pytest.raises(OutOfRangeError, match=r"leave_radius: expected a value >= start_radius \(2.0\), received 1.0"):
+        first_lap(p, 2.0, 10.0, leave_radius=1.0)
+    with pytest.raises(ShapeError, match=r"down: expected a non-zero direction of shape \(2,\) like the path's points, "
+                                         r"received \[0.0, 0.0, 1.0\] \(shape \(3,\)\)"):
+        first_lap(p, 2.0, 10.0, down=(0, 0, 1))
+    with pytest.raises(ShapeError, match=r"down: expected a non-zero direction .* received \[0.0, 0.0\] \(shape \(2,\)\)"):
+        first_lap(p, 2.0, 10.0, down=(0, 0))
+    with pytest.raises(NonFiniteError, match=r"down: expected finite values"):
+        first_lap(p, 2.0, 10.0, down=(0, np.nan))
+    with pytest.raises(ShapeError, match=r"path: expected an array shaped \(N, 2\) or \(N, 3\), received shape \(4,\)"):
+        first_lap(np.zeros(4), 1.0, 1.0)
+    with pytest.raises(ShapeError, match=r"start_radius: expected a scalar, received shape \(2,\)"):
+        first_lap(p, [1.0, 2.0], 1.0)

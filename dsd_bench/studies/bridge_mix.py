@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.baselines.study import RAW_OF
+from dsd_bench.studies.common import RAW_OF, matched, paired_rows, pct, trial_key
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
 __all__ = ["STUDY_CODECS", "TRAININGS", "PAPER", "method_name", "comparisons", "bridge_mix_table",
@@ -82,20 +82,16 @@ def comparisons(codecs) -> list[tuple[str, str]]:
 
 
 def default_train_config(codec: str, seed: int, config: str = "small", **overrides):
-    """The study's :class:`~dsd_bench.baselines.train.TrainConfig` of ``codec`` and ``seed`` on preset ``config``.
+    """The study's :class:`~dsd_bench.baselines.config.TrainConfig` of ``codec`` and ``seed`` on preset ``config``.
 
     >>> cfg = default_train_config("BIN", 1)
     >>> cfg.obs, cfg.chunk_len, cfg.horizon, cfg.steps, cfg.seed
     ('state', 10, 5, 5000, 1)
     """
-    from dsd_bench.baselines.train import TrainConfig
+    from dsd_bench.baselines.config import TrainConfig
 
     study = {**STUDY_POLICY, **(STUDY_SMALL if config == "small" else {})}
     return TrainConfig.preset(config, **{**study, **overrides, "codec": codec, "seed": seed})
-
-
-def _key(r) -> tuple:
-    return (r["task_id"], r["episode"])
 
 
 def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed: int = 0) -> dict:
@@ -105,8 +101,6 @@ def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed:
     "comparisons": [{"b", "a", "difference", "low", "high", "n_pairs", "p", "p_holm", "tasks": [...]}]}``
     with rates and differences in percent; a comparison uses the trials both methods have.
     """
-    from dsd_bench.eval.stats import holm, mcnemar_exact, paired_bootstrap
-
     methods = {}
     for m, by_seed in records.items():
         trials = [r for s in sorted(by_seed) for r in by_seed[s]]
@@ -114,32 +108,13 @@ def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed:
         methods[m] = {"tasks": [100.0 * np.mean(v) if v else None for v in per_task],
                       "overall": 100.0 * np.mean([bool(r["success"]) for r in trials]) if trials else None,
                       "n": len(trials), "n_per_task": [len(v) for v in per_task], "seeds": sorted(by_seed)}
-    rows = []
     codecs = sorted({m.rsplit("-", 1)[0] for m in records}, key=lambda c: (c.startswith("DSD-"), c))
-    for b, a in comparisons(codecs):
-        if b not in records or a not in records:
-            continue
-        sa, sb, strata = [], [], []
-        for s in sorted(set(records[a]) & set(records[b])):
-            by_key = {_key(r): r for r in records[a][s]}
-            for r in records[b][s]:
-                q = by_key.get(_key(r))
-                if q is not None:
-                    sa.append(float(bool(q["success"])))
-                    sb.append(float(bool(r["success"])))
-                    strata.append(r["task_id"])
-        if not sa:
-            continue
-        sa, sb, strata = np.array(sa), np.array(sb), np.array(strata)
-        res = paired_bootstrap(sa, sb, strata, n_boot=n_boot, seed=seed)
-        tasks = [100.0 * float((sb[strata == t] - sa[strata == t]).mean()) if (strata == t).any() else None
-                 for t in range(n_tasks)]
-        rows.append({"b": b, "a": a, "difference": 100 * res.difference, "low": 100 * res.low,
-                     "high": 100 * res.high, "n_pairs": res.n_pairs, "p": mcnemar_exact(sa, sb), "tasks": tasks,
-                     "b_only": int(((sb == 1) & (sa == 0)).sum()), "a_only": int(((sa == 1) & (sb == 0)).sum())})
-    if rows:
-        for row, p in zip(rows, holm([r["p"] for r in rows])):
-            row["p_holm"] = float(p)
+    rows = paired_rows(records, comparisons(codecs), "success", n_boot=n_boot, seed=seed)
+    for row in rows:
+        sa, sb, strata = matched(records, row["a"], row["b"], "success")
+        row["tasks"] = [100.0 * float((sb[strata == t] - sa[strata == t]).mean()) if (strata == t).any() else None
+                        for t in range(n_tasks)]
+        row.update(difference=100 * row["difference"], low=100 * row["low"], high=100 * row["high"])
     return {"methods": methods, "comparisons": rows, "interactions": _interactions(records, codecs, n_boot, seed)}
 
 
@@ -156,7 +131,7 @@ def _interactions(records: dict, codecs, n_boot: int, seed: int) -> list[dict]:
             continue
         values, strata = [], []
         for s in sorted(set.intersection(*(set(records[m]) for m in names))):
-            tables = [{_key(r): float(bool(r["success"])) for r in records[m][s]} for m in names]
+            tables = [{trial_key(r): float(bool(r["success"])) for r in records[m][s]} for m in names]
             for k in sorted(set.intersection(*(set(t) for t in tables))):
                 dm, db, rm, rb = (t[k] for t in tables)
                 values.append((dm - db) - (rm - rb))
@@ -166,10 +141,6 @@ def _interactions(records: dict, codecs, n_boot: int, seed: int) -> list[dict]:
             out.append({"dsd": dsd, "raw": raw, "difference": 100 * res.difference, "low": 100 * res.low,
                         "high": 100 * res.high, "n_trials": res.n_pairs})
     return out
-
-
-def _pct(x) -> str:
-    return "-" if x is None else f"{x:.1f}"
 
 
 def render_markdown(doc: dict) -> str:
@@ -184,8 +155,8 @@ def render_markdown(doc: dict) -> str:
     for m in doc["methods"]:
         if m in t["methods"]:
             row = t["methods"][m]
-            lines.append(f"| {m} | " + " | ".join(_pct(x) for x in row["tasks"]) +
-                         f" | {_pct(row['overall'])} | {row['n']} |")
+            lines.append(f"| {m} | " + " | ".join(pct(x) for x in row["tasks"]) +
+                         f" | {pct(row['overall'])} | {row['n']} |")
     lines += ["", "## Paired comparisons (B minus A, percentage points)", "",
               "Matched trials share training seed, task and initial configuration; 95 % interval: paired bootstrap "
               "stratified by task (10,000 replicates); p: exact McNemar, Holm-adjusted over the rows below.", "",
@@ -239,10 +210,11 @@ def _mixture(root: Path, episodes: int, seed: int, progress: bool) -> list[dict]
 def _train_job(job: dict) -> dict:
     """One training (runs in a worker process): returns the trainer state's summary."""
     from dsd_bench.baselines.mixture_samples import STATE_KEYS, load_mixture_samples
-    from dsd_bench.baselines.train import TrainConfig, train
+    from dsd_bench.baselines.config import TrainConfig
+    from dsd_bench.baselines.train import train
 
     cfg = TrainConfig.from_dict(job["config"])
-    samples, factors = load_mixture_samples(job["data"], job["datasets"], chunk_len=cfg.chunk_len)
+    samples, factors = load_mixture_samples(job["data"], job["datasets"], chunk_len=cfg.chunk_len, pad=cfg.pad)
     weights = None
     if len(job["datasets"]) > 1:
         rest = (1.0 - job["bridge_weight"]) / (len(job["datasets"]) - 1)

@@ -1,84 +1,8 @@
-"""Named action codecs: representation (raw | DSD) + normalizer + tokenizer, chunk <-> tokens.
-
-=========  ==============  ==========================================  =====================
-name       representation  normalizer                                  tokenizer
-=========  ==============  ==========================================  =====================
-BIN        raw             :class:`~dsd_bench.actions.PercentileNormalizer`  uniform bins
-DSD-BIN    DSD             :class:`~dsd_bench.actions.ScaleNormalizer`       uniform bins
-BEAST      raw             percentile                                  B-spline (BEAST)
-DSD-BEAST  DSD             scale                                       B-spline (BEAST)
-FAST       raw             percentile                                  DCT + BPE (FAST)
-DSD-FAST   DSD             scale                                       DCT + BPE (FAST)
-=========  ==============  ==========================================  =====================
-
-**Normalization.** Raw codecs use OpenVLA's ``BOUNDS_Q99`` per dataset
-(``shared=False``, the default; ``shared=True`` pools all datasets into one set
-of statistics); the gripper is masked out and passes unchanged. DSD codecs
-normalize only the scale channels (``s_pos``, ``s_ori``) of physical magnitudes,
-with one set of parameters shared by all datasets (``shared=True``, the default,
-for co-training) or one per dataset (``shared=False``, target-specific); the
-direction channels keep their fixed bounds ``[-1, 1]`` and are never normalized.
-``decode(tokens, dataset=name)`` denormalizes with that dataset's statistics
-(target-specific denormalization); ``dataset`` may also be a
-:class:`~dsd_bench.actions.DatasetStatistics` of a new target.
-
-**Token order** (one flat ``(..., L)`` int64 array per chunk; ``D`` is 7 raw or 9
-DSD channels per arm, in :attr:`ActionLayout.raw_names` / ``dsd_names`` order):
-
-* BIN, DSD-BIN: time-major, token ``t * D + c`` is channel ``c`` at step ``t``
-  (``L = T * D``: 140 / 180 at ``T = 20``); vocabulary ``n_bins`` (256).
-* BEAST, DSD-BEAST: control-point-major, token ``k * D + c`` is control point ``k``
-  of channel ``c`` (``L = n_ctrl * D``: 70 / 90); vocabulary 256.
-* FAST, DSD-FAST: BPE ids of the frequency-major DCT coefficient bytes, then one
-  ``<eos>`` (id 1), then ``<pad>`` (id 0) up to ``L = T * D + 1`` (141 / 181);
-  vocabulary as trained (1024 by default). A policy head predicts ``L``
-  positions over ``vocab_size`` ids and stops at ``<eos>``.
-
-**Gripper** (it keeps its original encoding, as in the paper: the raw gripper
-value, never normalized, is tokenized the same way in a codec and its DSD
-counterpart):
-
-* BIN, DSD-BIN: ``n_bins`` equal-width bins whose first and last *centres* are the
-  smallest and largest gripper value seen by :meth:`Codec.fit` over all datasets,
-  i.e. the range ``[g_min - w/2, g_max + w/2]`` with ``w = (g_max - g_min) / (n_bins - 1)``:
-  a binary gripper (``-1/+1`` or ``0/1``) decodes exactly; other values within
-  ``w / 2``; values outside are clipped. (A constant gripper gets ``g +- 1``.)
-* BEAST, DSD-BEAST: a degree-0 (piecewise-constant) spline over ``n_ctrl`` equal
-  pieces; each control point (the mean of its piece's steps) in 256 bins within
-  the bounds fitted once by :meth:`Codec.fit`.
-* FAST, DSD-FAST: one more channel of the DCT, as in upstream FAST.
-
-**Decoding DSD.** Decoded scales are clipped to ``[-1, 1]`` (a magnitude is never
-negative), then denormalized, then :func:`~dsd_bench.actions.dsd_to_raw`
-renormalizes each decoded direction. BEAST and FAST can decode a direction of
-near-zero norm (``< 1e-6``): it becomes ``e3`` with zero motion when its decoded
-scale lies in the lowest bin (normalized ``<= -1 + 2 / n_bins``, a negligible
-motion); otherwise :class:`~dsd_bench.errors.DecodeError` names the positions
-(``strict=False`` zeroes those motions and warns instead).
-
->>> import numpy as np
->>> from dsd_bench.codecs import make_codec
->>> rng = np.random.default_rng(0)
->>> def chunks(speed):
-...     a = rng.normal(0, speed, (50, 20, 7)); a[..., 6] = np.sign(a[..., 6]); return a
->>> data = {"bridge": chunks(0.01), "viola": chunks(0.03)}
->>> codec = make_codec("DSD-BIN", chunk_len=20).fit(data)
->>> codec.vocab_size, codec.tokens_per_chunk
-(256, 180)
->>> tokens = codec.encode(data["bridge"][:2], dataset="bridge")
->>> tokens.shape
-(2, 180)
->>> back = codec.decode(tokens, dataset="viola")
->>> back.shape
-(2, 20, 7)
->>> np.array_equal(back[..., 6], data["bridge"][:2, :, 6])      # the gripper decodes exactly
-True
-"""
+"""The :class:`Codec` class: one named pipeline (representation, normalizer, tokenizer); see dsd_bench.codecs."""
 
 from __future__ import annotations
 
 import json
-import os
 import warnings
 from typing import Mapping
 
@@ -86,16 +10,17 @@ import numpy as np
 
 from dsd_bench.actions import ActionLayout, DatasetStatistics, PercentileNormalizer, ScaleNormalizer
 from dsd_bench.actions.dsd import MIN_DIRECTION_NORM, dsd_to_raw, raw_to_dsd
+from dsd_bench.actions.normalizers import BOUNDS_Q99
+from dsd_bench.codecs.names import bounds_label, parse_bounds, parse_codec_name
 from dsd_bench.errors import (ArgumentTypeError, DecodeError, LayoutError, NotFittedError, StatisticsError,
                               TokenError, UnknownNameError)
-from dsd_bench.tokenizers import BSplineTokenizer, FASTTokenizer, UniformBinTokenizer, tokenizer_from_dict
+from dsd_bench.tokenizers import BSplineTokenizer, FASTTokenizer, UniformBinTokenizer
 from dsd_bench.tokenizers.base import check_chunk
 
-__all__ = ["CODEC_NAMES", "Codec", "make_codec", "codec_from_json"]
+__all__ = ["Codec"]
 
-CODEC_NAMES = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST", "FAST", "DSD-FAST")
-_FORMAT = "dsd-bench-codec"
-_SHARED = "*shared*"
+FORMAT = "dsd-bench-codec"  # the "format" field of the codec JSON
+SHARED = "*shared*"  # the normalizers key of the statistics all datasets share
 
 
 class Codec:
@@ -103,18 +28,29 @@ class Codec:
 
     ``n_ctrl`` / ``degree`` (BEAST) default to ``min(10, chunk_len)`` and
     ``min(4, n_ctrl - 1)``; ``scale`` / ``vocab_size`` (FAST) to 10 and 1024.
+    ``bounds`` (raw codecs; ``None`` for DSD ones) is ``(q_lo, q_hi)``, and
+    ``name`` shows it (``"BIN[minmax]"``); ``base_name`` is the name without it.
     """
 
     def __init__(self, name: str, chunk_len: int = 20, layout: ActionLayout | None = None, *,
-                 shared: bool | None = None, n_bins: int = 256, n_ctrl: int | None = None,
+                 shared: bool | None = None, bounds=None, n_bins: int = 256, n_ctrl: int | None = None,
                  degree: int | None = None, scale: float = 10.0, vocab_size: int = 1024):
-        if name not in CODEC_NAMES:
-            raise UnknownNameError(f"codec name: expected one of {CODEC_NAMES}, received {name!r}")
+        base, named = parse_codec_name(name)
         if layout is not None and not isinstance(layout, ActionLayout):
             raise LayoutError(f"layout: expected an ActionLayout or None, received {type(layout).__name__}")
-        self.name = name
-        self.representation = "dsd" if name.startswith("DSD-") else "raw"
-        self.family = name.split("-")[-1]
+        self.base_name = base
+        self.representation = "dsd" if base.startswith("DSD-") else "raw"
+        self.family = base.split("-")[-1]
+        self.bounds = None
+        if self.representation == "dsd" and bounds is not None:
+            raise ArgumentTypeError(f"bounds: {base} normalizes only its scale channels (between 0 and the shared "
+                                    f"q99 of the magnitude) and takes no bounds; expected None, received {bounds!r}")
+        if self.representation == "raw":
+            self.bounds = named.get("bounds", BOUNDS_Q99) if bounds is None else parse_bounds(bounds)
+            if named.get("bounds", self.bounds) != self.bounds:
+                raise UnknownNameError(f"bounds: codec name {name!r} means bounds={named['bounds']}, but "
+                                       f"bounds={bounds!r} was passed; expected one of them, or the same bounds")
+        self.name = base + (bounds_label(self.bounds) if self.bounds else "")
         self.chunk_len = int(chunk_len)
         self.layout = layout if layout is not None else ActionLayout()
         self.shared = (self.representation == "dsd") if shared is None else bool(shared)
@@ -157,9 +93,9 @@ class Codec:
     def _normalizer_from_stats(self, stats: DatasetStatistics):
         stats.check_dim(self.layout.raw_dim, f"this codec's raw actions ({self.layout!r})")
         if self.representation == "raw":
-            return PercentileNormalizer.from_statistics(stats)
+            return PercentileNormalizer.from_statistics(stats, self.bounds)
         if self.shared:
-            shared = self.normalizers[_SHARED]
+            shared = self.normalizers[SHARED]
             factors = {**shared.factors, stats.name: stats.dsd_scale["factor"]}
             return ScaleNormalizer(shared.high, shared.low, self.layout, factors)
         return ScaleNormalizer.from_statistics(stats, self.layout)
@@ -170,8 +106,9 @@ class Codec:
         """Compute statistics and fit the tokenizer on raw chunks ``{dataset: (N, T, raw_dim)}``.
 
         ``scale_factors`` maps a dataset to the factor from its stored to physical
-        units (DSD scale statistics; default 1). The tokenizer (BIN gripper range,
-        BEAST bounds, FAST BPE) is fitted once on all datasets' normalized chunks.
+        units (DSD scale statistics; default 1). Raw codecs take each dataset's
+        ``bounds`` quantiles here. The tokenizer (BIN gripper range, BEAST bounds,
+        FAST BPE) is fitted once on all datasets' normalized chunks.
         """
         if not isinstance(raw_actions_by_dataset, Mapping) or not raw_actions_by_dataset:
             raise ArgumentTypeError("raw_actions_by_dataset: expected a non-empty mapping {dataset name: raw chunks "
@@ -183,16 +120,18 @@ class Codec:
             raise UnknownNameError(f"scale_factors: datasets {unknown} are not among {sorted(raw_actions_by_dataset)}")
         chunks = {name: check_chunk(a, self.chunk_len, self.layout.raw_dim, f"chunks[{name!r}]")
                   for name, a in raw_actions_by_dataset.items()}
+        quantiles = self.bounds or ()
         stats = {name: DatasetStatistics.from_actions(a.reshape(-1, a.shape[-1]), name, self.layout,
-                                                      scale_factor=factors.get(name, 1.0))
+                                                      scale_factor=factors.get(name, 1.0), quantiles=quantiles)
                  for name, a in chunks.items()}
         self.normalizers = {}
         if self.representation == "raw" and self.shared:
             pooled = DatasetStatistics.from_actions(
-                np.concatenate([a.reshape(-1, a.shape[-1]) for a in chunks.values()]), _SHARED, self.layout)
-            self.normalizers[_SHARED] = PercentileNormalizer.from_statistics(pooled)
+                np.concatenate([a.reshape(-1, a.shape[-1]) for a in chunks.values()]), SHARED, self.layout,
+                quantiles=quantiles)
+            self.normalizers[SHARED] = PercentileNormalizer.from_statistics(pooled, self.bounds)
         elif self.representation == "dsd" and self.shared:
-            self.normalizers[_SHARED] = ScaleNormalizer.from_statistics(list(stats.values()), self.layout)
+            self.normalizers[SHARED] = ScaleNormalizer.from_statistics(list(stats.values()), self.layout)
         else:
             self.normalizers = {name: self._normalizer_from_stats(s) for name, s in stats.items()}
         self.datasets = list(chunks)
@@ -209,12 +148,13 @@ class Codec:
     def add_dataset(self, stats: DatasetStatistics) -> "Codec":
         """Register a target dataset's statistics for :meth:`decode` (and :meth:`encode`) by its name.
 
-        Raises :class:`~dsd_bench.errors.StatisticsError` when they are for another action dimension.
+        Raises :class:`~dsd_bench.errors.StatisticsError` when they are for another action dimension
+        or lack this codec's ``bounds`` quantiles (``from_actions(..., quantiles=codec.bounds)``).
         """
         self._need_fit()
         norm = self._normalizer_from_stats(stats)
         if self.shared and self.representation == "dsd":
-            self.normalizers[_SHARED] = norm
+            self.normalizers[SHARED] = norm
         elif self.shared:
             raise StatisticsError("add_dataset: this raw codec shares one pooled set of statistics (shared=True); "
                                   "a dataset's own statistics would change its token meaning")
@@ -239,7 +179,7 @@ class Codec:
             raise UnknownNameError(f"dataset: expected one of {self.datasets} (or a DatasetStatistics), "
                                    f"received {dataset!r}")
         if self.shared:
-            return self.normalizers[_SHARED], dataset
+            return self.normalizers[SHARED], dataset
         if dataset is None:
             raise UnknownNameError(f"dataset: codec {self.name} has per-dataset statistics for {self.datasets}; "
                                    "pass dataset=")
@@ -373,8 +313,8 @@ class Codec:
 
     # --- serialization ---------------------------------------------------------------------------
     def to_dict(self) -> dict:
-        return {"format": _FORMAT, "version": 1, "name": self.name, "chunk_len": self.chunk_len,
-                "layout": self.layout.to_dict(), "shared": self.shared, "n_bins": self.n_bins,
+        return {"format": FORMAT, "version": 1, "name": self.name, "chunk_len": self.chunk_len,
+                "layout": self.layout.to_dict(), "shared": self.shared, "bounds": self.bounds, "n_bins": self.n_bins,
                 "options": self.options, "fitted": self.fitted, "datasets": self.datasets,
                 "normalizers": {k: v.to_dict() for k, v in self.normalizers.items()},
                 "tokenizer": self.tokenizer.to_dict()}
@@ -390,40 +330,3 @@ class Codec:
     def __repr__(self) -> str:
         return (f"Codec({self.name!r}, chunk_len={self.chunk_len}, layout={self.layout!r}, shared={self.shared}, "
                 f"fitted={self.fitted})")
-
-
-def make_codec(name: str, chunk_len: int = 20, layout: ActionLayout | None = None, **options) -> Codec:
-    """Build an unfitted codec by name (one of :data:`CODEC_NAMES`); 7-D single-arm actions by default.
-
-    ``options``: ``shared``, ``n_bins`` (all), ``n_ctrl``, ``degree`` (BEAST),
-    ``scale``, ``vocab_size`` (FAST).
-
-    >>> from dsd_bench.actions import ActionLayout
-    >>> make_codec("BIN", chunk_len=5, layout=ActionLayout(rotation="none")).tokens_per_chunk
-    20
-    """
-    return Codec(name, chunk_len, layout, **options)
-
-
-def codec_from_json(source) -> Codec:
-    """Rebuild a codec from :meth:`Codec.to_json` output (a JSON string, a dict, or a path).
-
-    The rebuilt codec produces identical tokens and decodes identically.
-    """
-    if isinstance(source, os.PathLike) or (isinstance(source, str) and not source.lstrip().startswith("{")):
-        with open(source) as f:
-            source = f.read()
-    try:
-        d = json.loads(source) if isinstance(source, str) else dict(source)
-    except (json.JSONDecodeError, TypeError, ValueError) as exc:
-        raise StatisticsError(f"codec JSON: not valid JSON ({exc})") from exc
-    if d.get("format") != _FORMAT:
-        raise UnknownNameError(f"codec JSON: expected format {_FORMAT!r}, received {d.get('format')!r}")
-    codec = Codec(d["name"], d["chunk_len"], ActionLayout.from_dict(d["layout"]), shared=d["shared"],
-                  n_bins=d["n_bins"], **d.get("options", {}))
-    codec.tokenizer = tokenizer_from_dict(d["tokenizer"])
-    norm_cls = ScaleNormalizer if codec.representation == "dsd" else PercentileNormalizer
-    codec.normalizers = {k: norm_cls.from_dict(v) for k, v in d.get("normalizers", {}).items()}
-    codec.datasets = list(d.get("datasets", []))
-    codec.fitted = bool(d.get("fitted"))
-    return codec

@@ -41,11 +41,11 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench.errors import UnknownNameError
+from dsd_bench.studies.common import RAW_OF
 
 __all__ = ["STUDY_CODECS", "run_study", "summarize_policy", "study_table", "rollout_deltas", "render_markdown"]
 
 STUDY_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
-RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST"}
 METRICS = ("dtw_mean", "dtw_best", "score_mean", "score_best")
 PAPER = {  # Table (paper, real robot): average, best
     "BIN": {"dtw_mean": 1.997, "dtw_best": 1.414, "score_mean": 67.90, "score_best": 81.08},
@@ -220,7 +220,9 @@ def run_study(codecs=STUDY_CODECS, seeds: int = 3, out="leaderboard/lighttrack_s
               train_overrides: dict | None = None, log=print) -> dict:
     """Train, evaluate and tabulate (see the module docstring); returns the study document."""
     from dsd_bench._io import write_json_atomic
-    from dsd_bench.baselines.train import TrainConfig, default_demos, train
+    from dsd_bench.baselines.config import TrainConfig
+    from dsd_bench.baselines.samples import default_demos
+    from dsd_bench.baselines.train import train
     from dsd_bench.codecs import CODEC_NAMES
     from dsd_bench.eval.plots import plot_paths
     from dsd_bench.eval.records import read_records

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import binomtest
 
-from dsd_bench.baselines import bridge_mix as B
+from dsd_bench.studies import bridge_mix as B
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
 
@@ -112,7 +112,7 @@ def test_mixture_samples_keep_stored_units_and_standardize_the_gripper(mixture):
 
 def test_mixture_samples_errors(tmp_path, mixture):
     from dsd_bench.baselines.mixture_samples import load_mixture_samples
-    from dsd_bench.baselines.train import DemosError
+    from dsd_bench.baselines.samples import DemosError
 
     with pytest.raises(DemosError, match="no mixture.json"):
         load_mixture_samples(tmp_path)
@@ -121,7 +121,8 @@ def test_mixture_samples_errors(tmp_path, mixture):
 
 
 def test_draw_probabilities_give_each_dataset_its_share():
-    from dsd_bench.baselines.train import DemosError, _draw_probabilities
+    from dsd_bench.baselines.samples import DemosError
+    from dsd_bench.baselines.train import _draw_probabilities
 
     groups = {"bridge": np.arange(0, 3), "viola": np.arange(3, 10)}
     p = _draw_probabilities(groups, 10, {"bridge": 1.0, "viola": 3.0})

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from dsd_bench.baselines import study as S
+from dsd_bench.studies import lighttrack as S
 from dsd_bench.errors import UnknownNameError
 
 

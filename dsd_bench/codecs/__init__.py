@@ -1,0 +1,162 @@
+"""Named action codecs: representation (raw | DSD) + normalizer + tokenizer, chunk <-> tokens.
+
+=========  ==============  ==========================================  =====================
+name       representation  normalizer                                  tokenizer
+=========  ==============  ==========================================  =====================
+BIN        raw             :class:`~dsd_bench.actions.PercentileNormalizer`  uniform bins
+DSD-BIN    DSD             :class:`~dsd_bench.actions.ScaleNormalizer`       uniform bins
+BEAST      raw             percentile                                  B-spline (BEAST)
+DSD-BEAST  DSD             scale                                       B-spline (BEAST)
+FAST       raw             percentile                                  DCT + BPE (FAST)
+DSD-FAST   DSD             scale                                       DCT + BPE (FAST)
+=========  ==============  ==========================================  =====================
+
+**Modules.** :mod:`~dsd_bench.codecs.names` (the names, their bounds options and their parsing),
+:mod:`~dsd_bench.codecs.codec` (the :class:`Codec` class); this module builds and loads codecs
+(:func:`make_codec`, :func:`codec_from_json`) and re-exports the rest.
+
+**Normalization.** Raw codecs use OpenVLA's ``BOUNDS_Q99`` (by default; see
+*Raw bounds*) per dataset (``shared=False``, the default; ``shared=True`` pools
+all datasets into one set of statistics); the gripper is masked out and passes
+unchanged. DSD codecs
+normalize only the scale channels (``s_pos``, ``s_ori``) of physical magnitudes,
+with one set of parameters shared by all datasets (``shared=True``, the default,
+for co-training) or one per dataset (``shared=False``, target-specific); the
+direction channels keep their fixed bounds ``[-1, 1]`` and are never normalized.
+``decode(tokens, dataset=name)`` denormalizes with that dataset's statistics
+(target-specific denormalization); ``dataset`` may also be a
+:class:`~dsd_bench.actions.DatasetStatistics` of a new target.
+
+**Raw bounds.** ``bounds=(q_lo, q_hi)`` (raw codecs only) picks the quantiles
+each dataset's actions are normalized between, computed by :meth:`Codec.fit`
+(``0 <= q_lo < q_hi <= 1``); values outside them clip. Named options
+(:data:`NAMED_BOUNDS`): ``q99`` = ``(0.01, 0.99)``, the default; ``q999`` =
+``(0.001, 0.999)``; ``minmax`` = ``(0, 1)``, which clips no fitted value. The
+bounds are part of the name, ``BIN`` (default), ``BIN[minmax]``, ``BIN[q999]``,
+``BIN[q0.05-0.95]``, and :func:`make_codec` accepts those names
+(:func:`parse_codec_name`); they are saved in the codec JSON. DSD codecs take
+no bounds: their scale normalizer has ``low = 0`` (a magnitude's floor, which
+decoding reads as "no motion") and ``high`` = the largest ``q99`` of the
+physical magnitude across datasets, shared for co-training, so a two-sided
+per-dataset ``(q_lo, q_hi)`` has no meaning there; passing one is an error.
+
+>>> import numpy as np
+>>> from dsd_bench.codecs import make_codec
+>>> x = np.random.default_rng(1).normal(0, 0.01, (30, 20, 7))
+>>> codec = make_codec("BIN[minmax]", chunk_len=20).fit({"toy": x})
+>>> codec.name, codec.bounds
+('BIN[minmax]', (0.0, 1.0))
+>>> y = codec.normalize(x)[..., :6]                   # min/max: the extremes map to -1 and just below +1
+>>> float(y.min()), bool(y.max() < 1)
+(-1.0, True)
+>>> make_codec("BEAST", bounds=(0.05, 0.95)).name
+'BEAST[q0.05-0.95]'
+
+**Token order** (one flat ``(..., L)`` int64 array per chunk; ``D`` is 7 raw or 9
+DSD channels per arm, in :attr:`ActionLayout.raw_names` / ``dsd_names`` order):
+
+* BIN, DSD-BIN: time-major, token ``t * D + c`` is channel ``c`` at step ``t``
+  (``L = T * D``: 140 / 180 at ``T = 20``); vocabulary ``n_bins`` (256).
+* BEAST, DSD-BEAST: control-point-major, token ``k * D + c`` is control point ``k``
+  of channel ``c`` (``L = n_ctrl * D``: 70 / 90); vocabulary 256.
+* FAST, DSD-FAST: BPE ids of the frequency-major DCT coefficient bytes, then one
+  ``<eos>`` (id 1), then ``<pad>`` (id 0) up to ``L = T * D + 1`` (141 / 181);
+  vocabulary as trained (1024 by default). A policy head predicts ``L``
+  positions over ``vocab_size`` ids and stops at ``<eos>``.
+
+**Gripper** (it keeps its original encoding, as in the paper: the raw gripper
+value, never normalized, is tokenized the same way in a codec and its DSD
+counterpart):
+
+* BIN, DSD-BIN: ``n_bins`` equal-width bins whose first and last *centres* are the
+  smallest and largest gripper value seen by :meth:`Codec.fit` over all datasets,
+  i.e. the range ``[g_min - w/2, g_max + w/2]`` with ``w = (g_max - g_min) / (n_bins - 1)``:
+  a binary gripper (``-1/+1`` or ``0/1``) decodes exactly; other values within
+  ``w / 2``; values outside are clipped. (A constant gripper gets ``g +- 1``.)
+* BEAST, DSD-BEAST: a degree-0 (piecewise-constant) spline over ``n_ctrl`` equal
+  pieces; each control point (the mean of its piece's steps) in 256 bins within
+  the bounds fitted once by :meth:`Codec.fit`.
+* FAST, DSD-FAST: one more channel of the DCT, as in upstream FAST.
+
+**Decoding DSD.** Decoded scales are clipped to ``[-1, 1]`` (a magnitude is never
+negative), then denormalized, then :func:`~dsd_bench.actions.dsd_to_raw`
+renormalizes each decoded direction. BEAST and FAST can decode a direction of
+near-zero norm (``< 1e-6``): it becomes ``e3`` with zero motion when its decoded
+scale lies in the lowest bin (normalized ``<= -1 + 2 / n_bins``, a negligible
+motion); otherwise :class:`~dsd_bench.errors.DecodeError` names the positions
+(``strict=False`` zeroes those motions and warns instead).
+
+>>> import numpy as np
+>>> from dsd_bench.codecs import make_codec
+>>> rng = np.random.default_rng(0)
+>>> def chunks(speed):
+...     a = rng.normal(0, speed, (50, 20, 7)); a[..., 6] = np.sign(a[..., 6]); return a
+>>> data = {"bridge": chunks(0.01), "viola": chunks(0.03)}
+>>> codec = make_codec("DSD-BIN", chunk_len=20).fit(data)
+>>> codec.vocab_size, codec.tokens_per_chunk
+(256, 180)
+>>> tokens = codec.encode(data["bridge"][:2], dataset="bridge")
+>>> tokens.shape
+(2, 180)
+>>> back = codec.decode(tokens, dataset="viola")
+>>> back.shape
+(2, 20, 7)
+>>> np.array_equal(back[..., 6], data["bridge"][:2, :, 6])      # the gripper decodes exactly
+True
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+from dsd_bench.actions import ActionLayout, PercentileNormalizer, ScaleNormalizer
+from dsd_bench.codecs.codec import FORMAT, Codec
+from dsd_bench.codecs.names import (CODEC_NAMES, NAMED_BOUNDS, canonical_codec_name, codec_name_arg, is_codec_name,
+                                    parse_codec_name)
+from dsd_bench.errors import StatisticsError, UnknownNameError
+from dsd_bench.tokenizers import tokenizer_from_dict
+
+__all__ = ["CODEC_NAMES", "NAMED_BOUNDS", "Codec", "make_codec", "codec_from_json", "parse_codec_name",
+           "is_codec_name", "canonical_codec_name", "codec_name_arg"]
+
+
+def make_codec(name: str, chunk_len: int = 20, layout: ActionLayout | None = None, **options) -> Codec:
+    """Build an unfitted codec by name (one of :data:`CODEC_NAMES`); 7-D single-arm actions by default.
+
+    ``name`` may carry raw bounds, ``"BIN[minmax]"`` (see :func:`parse_codec_name`).
+    ``options``: ``shared``, ``n_bins`` (all), ``bounds`` (raw: a pair
+    ``(q_lo, q_hi)`` or a key of :data:`NAMED_BOUNDS`), ``n_ctrl``, ``degree``
+    (BEAST), ``scale``, ``vocab_size`` (FAST).
+
+    >>> from dsd_bench.actions import ActionLayout
+    >>> make_codec("BIN", chunk_len=5, layout=ActionLayout(rotation="none")).tokens_per_chunk
+    20
+    >>> make_codec("BIN", bounds=(0.001, 0.999)).name, make_codec("BIN[q999]").bounds
+    ('BIN[q999]', (0.001, 0.999))
+    """
+    return Codec(name, chunk_len, layout, **options)
+
+
+def codec_from_json(source) -> Codec:
+    """Rebuild a codec from :meth:`Codec.to_json` output (a JSON string, a dict, or a path).
+
+    The rebuilt codec produces identical tokens and decodes identically.
+    """
+    if isinstance(source, os.PathLike) or (isinstance(source, str) and not source.lstrip().startswith("{")):
+        with open(source) as f:
+            source = f.read()
+    try:
+        d = json.loads(source) if isinstance(source, str) else dict(source)
+    except (json.JSONDecodeError, TypeError, ValueError) as exc:
+        raise StatisticsError(f"codec JSON: not valid JSON ({exc})") from exc
+    if d.get("format") != FORMAT:
+        raise UnknownNameError(f"codec JSON: expected format {FORMAT!r}, received {d.get('format')!r}")
+    codec = Codec(d["name"], d["chunk_len"], ActionLayout.from_dict(d["layout"]), shared=d["shared"],
+                  bounds=d.get("bounds"), n_bins=d["n_bins"], **d.get("options", {}))
+    codec.tokenizer = tokenizer_from_dict(d["tokenizer"])
+    norm_cls = ScaleNormalizer if codec.representation == "dsd" else PercentileNormalizer
+    codec.normalizers = {k: norm_cls.from_dict(v) for k, v in d.get("normalizers", {}).items()}
+    codec.datasets = list(d.get("datasets", []))
+    codec.fitted = bool(d.get("fitted"))
+    return codec

@@ -1,0 +1,117 @@
+"""Statistics and table pieces every representation study shares: matched trials, paired comparisons, power.
+
+A study compares methods on **matched trials**: the same training seed, task and
+start (episode), so that each pair differs only in the method. :func:`paired_rows`
+turns ``records[method][train seed] = [harness records]`` into one comparison row
+per pair of methods (paired bootstrap stratified as asked, exact McNemar when the
+metric is a success flag, Holm over the family), and :func:`min_detectable_difference`
+states what the study's own sample size can resolve.
+
+>>> import numpy as np
+>>> recs = {m: {0: [{"task_id": 0, "episode": e, "success": s} for e, s in enumerate(v)]}
+...         for m, v in {"A": [0, 0, 1, 1], "B": [1, 1, 1, 1]}.items()}
+>>> row = paired_rows(recs, [("B", "A")], metric="success", n_boot=200)[0]
+>>> row["difference"], row["b_only"], row["a_only"], round(row["p"], 3)
+(0.5, 2, 0, 0.5)
+"""
+
+from __future__ import annotations
+
+from statistics import NormalDist
+
+import numpy as np
+
+__all__ = ["RAW_OF", "trial_key", "matched", "paired_rows", "min_detectable_difference", "fmt_ci", "pct"]
+
+RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST"}
+
+
+def trial_key(record) -> tuple:
+    """What makes two trials matched within a training seed: task and episode (hence the start)."""
+    return (record["task_id"], record["episode"])
+
+
+def _value(record, metric: str):
+    v = record.get(metric)
+    if metric == "success":
+        return float(bool(v))
+    return None if v is None else float(v)
+
+
+def matched(records: dict, a: str, b: str, metric: str, stratify=lambda seed, key: key[0]):
+    """``(values of a, values of b, strata)`` over every matched trial both methods have with ``metric`` defined."""
+    va, vb, strata = [], [], []
+    for s in sorted(set(records[a]) & set(records[b])):
+        by_key = {trial_key(r): r for r in records[a][s]}
+        for r in records[b][s]:
+            q = by_key.get(trial_key(r))
+            if q is None:
+                continue
+            x, y = _value(q, metric), _value(r, metric)
+            if x is not None and y is not None:
+                va.append(x)
+                vb.append(y)
+                strata.append(stratify(s, trial_key(r)))
+    return np.array(va, float), np.array(vb, float), np.array(strata)
+
+
+def min_detectable_difference(differences, alpha: float = 0.05, power: float = 0.8) -> float | None:
+    """Smallest true mean paired difference detected with ``power`` at two-sided level ``alpha``.
+
+    Normal approximation with the observed spread of the paired differences:
+    ``(z_{1-alpha/2} + z_power) * sd(d) / sqrt(n)``. For success flags ``d`` is in
+    {-1, 0, 1}, so ``sd(d)`` reflects the discordant-pair rate McNemar's test uses.
+
+    >>> round(min_detectable_difference(np.r_[np.ones(10), -np.ones(10), np.zeros(80)]), 3)
+    0.126
+    """
+    d = np.asarray(differences, float)
+    if len(d) < 2:
+        return None
+    z = NormalDist().inv_cdf(1 - alpha / 2) + NormalDist().inv_cdf(power)
+    sd = float(d.std(ddof=1))
+    return z * sd / np.sqrt(len(d)) if sd > 0 else z * 1.0 / len(d)
+
+
+def paired_rows(records: dict, pairs, metric: str = "success", *, n_boot: int = 10000, seed: int = 0,
+                stratify=lambda seed, key: key[0]) -> list[dict]:
+    """One row per ``(b, a)`` in ``pairs``: mean of ``b - a`` over matched trials with a 95 % paired bootstrap
+    interval (stratified by ``stratify(train seed, (task, episode))``, default the task), the minimum
+    detectable difference at 80 % power, and for ``metric="success"`` the exact McNemar p-value,
+    Holm-adjusted over the rows (``p_holm``), and the discordant counts."""
+    from dsd_bench.eval.stats import holm, mcnemar_exact, paired_bootstrap
+
+    rows = []
+    for b, a in pairs:
+        if b not in records or a not in records:
+            continue
+        va, vb, strata = matched(records, a, b, metric, stratify)
+        if len(va) == 0:
+            continue
+        res = paired_bootstrap(va, vb, strata, n_boot=n_boot, seed=seed)
+        row = {"b": b, "a": a, "metric": metric, "difference": res.difference, "low": res.low, "high": res.high,
+               "n_pairs": res.n_pairs, "mde80": min_detectable_difference(vb - va)}
+        if metric == "success":
+            row.update(p=mcnemar_exact(va, vb), b_only=int(((vb == 1) & (va == 0)).sum()),
+                       a_only=int(((va == 1) & (vb == 0)).sum()))
+        rows.append(row)
+    if rows and metric == "success":
+        for row, p in zip(rows, holm([r["p"] for r in rows])):
+            row["p_holm"] = float(p)
+    return rows
+
+
+def fmt_ci(ci, scale: float = 1.0, signed: bool = False, digits: int = 3) -> str:
+    """``value [low, high]`` of a ``{"value"|"difference", "low", "high"}`` dict (``-`` for None)."""
+    if ci is None:
+        return "-"
+    v = ci["value"] if "value" in ci else ci["difference"]
+    s = (f"{{:+.{digits}f}}" if signed else f"{{:.{digits}f}}").format(v * scale)
+    if ci.get("low") is not None:
+        s += f" [{ci['low'] * scale:.{digits}f}, {ci['high'] * scale:.{digits}f}]"
+    return s
+
+
+def pct(x) -> str:
+    """A percentage with one decimal (``-`` for None)."""
+    return "-" if x is None else f"{x:.1f}"

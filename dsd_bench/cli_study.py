@@ -1,9 +1,9 @@
 """``dsd-bench study lighttrack | bridge-mix``: the paper's studies (need the ``torch`` extra).
 
-``lighttrack`` is thin over :func:`dsd_bench.studies.lighttrack.run_study`: trains the
-reference VLA policy per codec and seed, evaluates each through the harness with
-matched evaluation seeds, and writes ``study.md``, ``study.json`` and ``paths.png``
-into ``--out``. ``bridge-mix`` is thin over
+``lighttrack`` is thin over :func:`dsd_bench.studies.lighttrack.run_study` (protocol
+v2): trains the reference policy per method (codec plus training variant) and seed,
+evaluates each checkpoint with every decoding through the harness on matched
+starts, and writes ``study.md`` and ``study.json`` into ``--out``. ``bridge-mix`` is thin over
 :func:`dsd_bench.studies.bridge_mix.run_bridge_mix_study`: per codec, bridge-only
 and oxe5-mixture training, 25 configurations x seeds matched trials per Bridge-like
 task, the paper's table with paired bootstrap CIs and Holm-adjusted McNemar p-values
@@ -15,7 +15,7 @@ and finished evaluations.
 >>> add_parser(parser.add_subparsers(dest="command"))
 >>> args = parser.parse_args(["study", "lighttrack", "--codecs", "BIN", "DSD-BIN", "--seeds", "2"])
 >>> args.codecs, args.seeds, args.episodes, args.out
-(['BIN', 'DSD-BIN'], 2, 10, None)
+(['BIN', 'DSD-BIN'], 2, None, None)
 >>> parser.parse_args(["study", "bridge-mix", "--configs", "5"]).configs
 5
 """
@@ -39,20 +39,21 @@ def cmd_study(args) -> int:
             from dsd_bench.studies.bridge_mix import STUDY_CODECS, render_markdown, run_bridge_mix_study
 
             out = args.out or "leaderboard/bridge_mix_study"
-            doc = run_bridge_mix_study(args.codecs or STUDY_CODECS, args.seeds, out,
+            doc = run_bridge_mix_study(args.codecs or STUDY_CODECS, 3 if args.seeds is None else args.seeds, out,
                                        episodes_per_dataset=args.episodes_per_dataset,
                                        bridge_weight=args.bridge_weight, configs=args.configs,
                                        config=args.config, jobs=args.jobs, workers=args.workers or 2,
                                        progress=not args.quiet, command=command, reduction=args.reduction,
                                        train_overrides=overrides)
         else:
-            from dsd_bench.studies.lighttrack import STUDY_CODECS, render_markdown
+            from dsd_bench.studies.lighttrack import STUDY_DECODINGS, STUDY_METHODS, render_markdown
 
-            out = args.out or "leaderboard/lighttrack_study"
-            doc = run_study(args.codecs or STUDY_CODECS, args.seeds, out, config=args.config,
-                            episodes=args.episodes, eval_seed=args.eval_seed, demos=args.demos,
-                            workers=args.workers or 1, progress=not args.quiet, command=command,
-                            reduction=args.reduction, train_overrides=overrides)
+            out = args.out or "leaderboard/lighttrack_study_v2"
+            doc = run_study(args.codecs or STUDY_METHODS, 5 if args.seeds is None else args.seeds, out,
+                            decodings=args.decodings or STUDY_DECODINGS, episodes=args.episodes or 30,
+                            eval_seed=args.eval_seed, demos=args.demos, jobs=args.jobs, progress=not args.quiet,
+                            command=command, reduction=args.reduction, train_overrides=overrides,
+                            ceiling=not args.no_ceiling)
     except DSDBenchError as exc:
         print(f"dsd-bench study: {exc}", file=sys.stderr)
         return 2
@@ -61,21 +62,30 @@ def cmd_study(args) -> int:
     return 0
 
 
+def _lighttrack_methods():
+    from dsd_bench.studies.lighttrack import STUDY_METHODS
+
+    return STUDY_METHODS
+
+
 def add_parser(subparsers) -> None:
     """Register the ``study`` sub-command."""
-    from dsd_bench.codecs import codec_name_arg
-
     p = subparsers.add_parser("study", help=cmd_study.__doc__, description=cmd_study.__doc__)
     p.add_argument("suite", choices=("lighttrack", "bridge-mix"), help="the study")
-    p.add_argument("--codecs", nargs="+", type=codec_name_arg, default=None, metavar="CODEC",
-                   help="codecs to compare, raw ones optionally with bounds, e.g. BIN[minmax] (default: lighttrack "
-                        "BIN DSD-BIN BEAST DSD-BEAST; bridge-mix BIN DSD-BIN)")
-    p.add_argument("--seeds", type=int, default=3, help="training seeds per codec, 0..N-1 (default 3)")
+    p.add_argument("--codecs", nargs="+", default=None, metavar="METHOD",
+                   help="codecs to compare, raw ones optionally with bounds, e.g. BIN[minmax]; lighttrack also takes "
+                        "training variants CODEC/field=value (pad, w_min, tau), e.g. BIN/pad=zero DSD-BIN/w_min=1 "
+                        "(default: lighttrack " + " ".join(_lighttrack_methods()) + "; bridge-mix BIN DSD-BIN)")
+    p.add_argument("--seeds", type=int, default=None, help="training seeds per method, 0..N-1 (default: lighttrack "
+                   "5, bridge-mix 3)")
+    p.add_argument("--decodings", nargs="+", default=None, help="lighttrack: decodings evaluated on every "
+                   "checkpoint (default argmax median)")
+    p.add_argument("--no-ceiling", action="store_true", help="lighttrack: skip the open-loop codec ceiling replay")
     p.add_argument("--out", default=None, help="output directory (default leaderboard/lighttrack_study or "
                    "leaderboard/bridge_mix_study)")
     p.add_argument("--config", choices=("small", "base"), default="small", help="training preset (default small)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's optimizer steps")
-    p.add_argument("--episodes", type=int, default=10, help="lighttrack: evaluation rollouts per policy (default 10)")
+    p.add_argument("--episodes", type=int, default=None, help="lighttrack: evaluation rollouts per policy (default 30)")
     p.add_argument("--eval-seed", type=int, default=0, help="lighttrack: harness run seed, shared by every policy (default 0)")
     p.add_argument("--demos", default=None, help="lighttrack: demo dataset directory with 64x64 images (default: generated "
                    "once into the cache)")
@@ -86,7 +96,7 @@ def add_parser(subparsers) -> None:
                    help="bridge-mix: share of bridge samples in a mixture batch (default 0.5)")
     p.add_argument("--configs", type=int, default=25,
                    help="bridge-mix: initial configurations per task evaluated, 1..25 (default 25)")
-    p.add_argument("--jobs", type=int, default=2, help="bridge-mix: trainings run side by side (default 2)")
+    p.add_argument("--jobs", type=int, default=2, help="policies trained and evaluated side by side (default 2)")
     p.add_argument("--reduction", default=None, help="note stating how this run is reduced from the full study")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_study)

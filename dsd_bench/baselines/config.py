@@ -14,7 +14,7 @@ import ast
 import inspect
 from dataclasses import asdict, dataclass, fields
 
-from dsd_bench.baselines.vla import OBS_MODES, ModelConfig
+from dsd_bench.baselines.model import OBS_MODES, ModelConfig
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
 __all__ = ["TrainConfig", "PRESETS", "field_docs"]
@@ -83,7 +83,10 @@ class TrainConfig:
     max_words: int = 16
     """instruction words kept"""
     instruction_encoder: str = "words"
-    """instruction encoder (dsd_bench.baselines.vla.INSTRUCTION_ENCODERS)"""
+    """instruction encoder (dsd_bench.baselines.model.INSTRUCTION_ENCODERS)"""
+    trunk: str = "transformer"
+    """network trunk: transformer (bidirectional self-attention over inputs and action positions) or mlp
+    (pooled context + per-position residual MLP: the fast CPU variant)"""
     threads: int = 0
     """torch CPU threads (0: torch's default)"""
     device: str = "cpu"
@@ -118,7 +121,7 @@ class TrainConfig:
         return ModelConfig(obs=self.obs, image_size=self.image_size, cnn_channels=self.cnn_channels,
                            d_model=self.d_model, n_layers=self.n_layers, n_heads=self.n_heads, ff_mult=self.ff_mult,
                            dropout=self.dropout, instruction_encoder=self.instruction_encoder,
-                           max_words=self.max_words)
+                           max_words=self.max_words, trunk=self.trunk)
 
     def to_dict(self) -> dict:
         d = asdict(self)

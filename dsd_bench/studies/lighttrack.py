@@ -1,34 +1,36 @@
-"""The LightTrack representation study (paper, *Motion Tracking with Speed Varying Demonstrations*).
+"""The LightTrack representation study, protocol v2: every choice that can move the result is named and varied.
 
-For every codec (BIN, DSD-BIN, BEAST, DSD-BEAST) and training seed: train the
-reference VLA policy (``small`` config, 64x64 images + proprioception) on the 50
-speed-varied demos (5 speeds x 10 repetitions, seed 0), evaluate it with the harness
-(:func:`dsd_bench.eval.runner.run`) for ``episodes`` rollouts whose env seeds are the
-same for every policy (run seed ``eval_seed``: matched start positions), and write
-the paper's table - DTW (x1e-2) average and best, Score average and best, and the
-difference of each DSD codec from its raw counterpart - with 95 % bootstrap
-intervals over training seeds, plus the trajectory figure.
+A **method** is a codec plus the training choices that differ from the protocol's
+defaults, written ``CODEC[/field=value ...]``: ``BIN``, ``DSD-BIN``, ``BIN[minmax]``
+(raw bounds), ``BIN/pad=zero`` (the zero-motion padding of protocol v1),
+``DSD-BIN/w_min=1`` (no direction-loss down-weighting). Every method is trained
+with the same preset (:data:`STUDY_PRESET`: state observations, the light MLP
+trunk, held-out demos, early stopping on the held-out loss) for each training
+seed, and every checkpoint is evaluated with **each decoding** in ``decodings``
+(default argmax and median) on the same ``episodes`` rollouts: run seed
+``eval_seed`` for every policy, so rollout ``e`` of every policy starts from the
+same position (matched trials).
 
-Layout of ``out`` (default ``leaderboard/lighttrack_study/``)::
+Statistics (:mod:`dsd_bench.studies.common`): per method and decoding the success
+rate, mean full-rollout DTW, mean first-lap DTW and Score; per comparison (a DSD
+codec against its raw counterpart with the same padding and decoding, and each
+protocol variant against its baseline) the paired difference over matched
+(training seed, start) trials with a bootstrap interval stratified by training
+seed, exact McNemar on success with Holm over the family, and the minimum
+detectable difference at 80 % power for the study's own sample size.
 
-    checkpoints/<codec>/seed<s>/   dsd-bench train checkpoint (not meant for git)
-    runs/<codec>/seed<s>/          harness records (episodes.jsonl, summary.json)
-    study.md, study.json, paths.png
+Layout of ``out`` (default ``leaderboard/lighttrack_study_v2/``)::
 
-Resumable: a finished checkpoint is not retrained (an unfinished one resumes) and a
-finished evaluation is not rerun (an unfinished one resumes its records).
+    checkpoints/<method>/seed<s>/      dsd-bench train checkpoints (git-ignored; rebuilt by the command)
+    runs/<method>/<decoding>/seed<s>/  harness records (episodes.jsonl, summary.json)
+    study.md, study.json
 
-**Statistics.** Per policy (codec x seed) over its rollouts: mean and best (min) DTW,
-mean and best (max) Score. The table's value is the mean of those per-seed numbers;
-its interval a percentile bootstrap over seeds (``paired_bootstrap`` of the values
-against zeros: resampling seeds). A delta pairs DSD seed ``s`` with raw seed ``s``
-(same training seed, same evaluation seeds) and bootstraps the per-seed differences.
-A rollout without a path shape (the marker never moved) has no DTW: it is left out
-of the DTW numbers (counted in ``n_no_dtw``) and scores 0.
+Resumable: finished checkpoints and evaluations are kept, unfinished ones resume.
 
->>> rows = summarize_policy([{"dtw": 0.02, "score": 60.0}, {"dtw": 0.01, "score": 90.0}])
->>> rows["dtw_mean"], rows["dtw_best"], rows["score_best"]
-(0.015, 0.01, 90.0)
+>>> parse_method("DSD-BIN/w_min=1/pad=zero")
+('DSD-BIN', {'w_min': 1.0, 'pad': 'zero'})
+>>> baseline_of("BIN/pad=zero"), raw_counterpart("DSD-BIN/pad=zero")
+('BIN', 'BIN/pad=zero')
 """
 
 from __future__ import annotations
@@ -36,271 +38,270 @@ from __future__ import annotations
 import json
 import shlex
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 from dsd_bench.errors import UnknownNameError
-from dsd_bench.studies.common import RAW_OF
+from dsd_bench.studies.common import RAW_OF, fmt_ci, paired_rows, pct
 
-__all__ = ["STUDY_CODECS", "run_study", "summarize_policy", "study_table", "rollout_deltas", "render_markdown"]
+__all__ = ["STUDY_METHODS", "STUDY_DECODINGS", "STUDY_PRESET", "parse_method", "baseline_of", "raw_counterpart",
+           "comparisons", "study_table", "render_markdown", "run_study"]
 
-STUDY_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
-METRICS = ("dtw_mean", "dtw_best", "score_mean", "score_best")
-PAPER = {  # Table (paper, real robot): average, best
-    "BIN": {"dtw_mean": 1.997, "dtw_best": 1.414, "score_mean": 67.90, "score_best": 81.08},
-    "DSD-BIN": {"dtw_mean": 1.588, "dtw_best": 0.781, "score_mean": 77.13, "score_best": 95.38},
-    "BEAST": {"dtw_mean": 2.743, "dtw_best": 1.222, "score_mean": 57.02, "score_best": 85.41},
-    "DSD-BEAST": {"dtw_mean": 2.465, "dtw_best": 0.947, "score_mean": 68.25, "score_best": 91.62},
-}
-
-
-def summarize_policy(records) -> dict:
-    """Mean / best DTW and Score over one policy's rollout records."""
-    dtw = np.array([r["dtw"] for r in records if r.get("dtw") is not None], float)
-    score = np.array([r.get("score", 0.0) for r in records], float)
-    return {"n": len(records), "n_no_dtw": len(records) - len(dtw),
-            "dtw_mean": float(dtw.mean()) if len(dtw) else None, "dtw_best": float(dtw.min()) if len(dtw) else None,
-            "score_mean": float(score.mean()), "score_best": float(score.max()),
-            "success_rate": float(np.mean([bool(r.get("success")) for r in records])) if records else 0.0,
-            "safety_stops": int(sum(r.get("termination") == "safety_stop" for r in records))}
+STUDY_METHODS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST", "BIN[minmax]", "BIN/pad=zero", "DSD-BIN/pad=zero",
+                 "DSD-BIN/w_min=1")
+STUDY_DECODINGS = ("argmax", "median")
+#: The training preset of the study (overrides of TrainConfig's defaults): state observations, the MLP trunk
+#: (~7x the samples/s of the v1 image transformer; benchmarks/bench_policy.py), held-out early stopping.
+STUDY_PRESET = dict(obs="state", trunk="mlp", d_model=32, n_layers=1, batch_size=256, lr=2e-3, steps=600,
+                    warmup_steps=30, val_fraction=0.1, val_every=50, save_every=100, patience=4, threads=1)
+_TYPES = {"pad": str, "w_min": float, "tau": float}
 
 
-def _mean_ci(values, seed: int = 0):
-    from dsd_bench.eval.stats import paired_bootstrap
+def parse_method(method: str) -> tuple[str, dict]:
+    """``(codec, training overrides)`` of a method name ``CODEC[/field=value ...]``."""
+    from dsd_bench.codecs import CODEC_NAMES, is_codec_name
 
-    v = np.asarray([x for x in values if x is not None], float)
-    if len(v) == 0:
-        return None
-    if len(v) == 1:
-        return {"value": float(v[0]), "low": None, "high": None, "n_seeds": 1}
-    r = paired_bootstrap(np.zeros_like(v), v, np.zeros(len(v)), n_boot=10000, seed=seed)
-    return {"value": r.difference, "low": r.low, "high": r.high, "n_seeds": len(v)}
-
-
-def _delta_ci(raw, dsd, seed: int = 0):
-    from dsd_bench.eval.stats import paired_bootstrap
-
-    pairs = [(a, b) for a, b in zip(raw, dsd) if a is not None and b is not None]
-    if not pairs:
-        return None
-    a, b = np.array(pairs, float).T
-    if len(a) == 1:
-        return {"value": float(b[0] - a[0]), "low": None, "high": None, "n_seeds": 1}
-    r = paired_bootstrap(a, b, np.zeros(len(a)), n_boot=10000, seed=seed)
-    return {"value": r.difference, "low": r.low, "high": r.high, "n_seeds": len(a)}
+    codec, *opts = str(method).split("/")
+    if not is_codec_name(codec):
+        raise UnknownNameError(f"method {method!r}: codec: expected one of {CODEC_NAMES} (raw ones optionally "
+                               f"with bounds, e.g. BIN[minmax]), received {codec!r}")
+    overrides = {}
+    for opt in opts:
+        key, sep, value = opt.partition("=")
+        if not sep or key not in _TYPES:
+            raise UnknownNameError(f"method {method!r}: expected options field=value with field in "
+                                   f"{sorted(_TYPES)}, received {opt!r}")
+        overrides[key] = _TYPES[key](value)
+    return codec, overrides
 
 
-def rollout_deltas(records: dict, seed: int = 0) -> dict:
-    """Per-rollout paired deltas: DSD rollout ``(s, e)`` against raw rollout ``(s, e)`` (same training seed ``s``,
-    same evaluation episode ``e``, hence the same start), bootstrapped within training seeds.
+def baseline_of(method: str) -> str | None:
+    """The protocol-default method a variant is compared with (None for a default method)."""
+    codec, overrides = parse_method(method)
+    base = codec.split("[")[0]
+    return None if (not overrides and base == codec) else base
 
-    ``records[codec][seed]`` is a list of harness records; returns ``{dsd codec: {"dtw": ci, "score": ci,
-    "vs": raw, "n_pairs": n}}`` with DTW in the metric's units (pairs where either DTW is undefined dropped).
-    """
-    from dsd_bench.eval.stats import paired_bootstrap
 
-    out = {}
-    for dsd, raw in RAW_OF.items():
-        if dsd not in records or raw not in records:
-            continue
-        entry = {"vs": raw}
-        for metric in ("dtw", "score"):
-            a, b, strata = [], [], []
-            for s in sorted(set(records[dsd]) & set(records[raw])):
-                by_ep = {r["episode"]: r for r in records[raw][s]}
-                for r in records[dsd][s]:
-                    q = by_ep.get(r["episode"])
-                    if q is not None and r.get(metric) is not None and q.get(metric) is not None:
-                        a.append(q[metric])
-                        b.append(r[metric])
-                        strata.append(s)
-            if a:
-                res = paired_bootstrap(a, b, strata, n_boot=10000, seed=seed)
-                entry[metric] = {"value": res.difference, "low": res.low, "high": res.high, "n_pairs": len(a)}
-        out[dsd] = entry
+def raw_counterpart(method: str) -> str | None:
+    """The raw-codec method with the same options as a DSD method (None for a raw one)."""
+    codec, _ = parse_method(method)
+    raw = RAW_OF.get(codec)
+    return None if raw is None else "/".join([raw] + method.split("/")[1:])
+
+
+def comparisons(methods) -> list[tuple[str, str]]:
+    """``(b, a)`` pairs: each DSD method against its raw counterpart, each variant against its baseline."""
+    pairs = [(m, raw_counterpart(m)) for m in methods if raw_counterpart(m) in methods]
+    pairs += [(m, baseline_of(m)) for m in methods if baseline_of(m) in methods]
+    return pairs
+
+
+def _key(method: str, decoding: str) -> str:
+    return f"{method} @ {decoding}"
+
+
+def _policy_row(records) -> dict:
+    def mean(k):
+        v = [r[k] for r in records if r.get(k) is not None]
+        return float(np.mean(v)) if v else None
+    terms = [r.get("termination") for r in records]
+    return {"n": len(records), "success": float(np.mean([bool(r["success"]) for r in records])) if records else None,
+            "dtw": mean("dtw"), "first_lap_dtw": mean("first_lap_dtw"), "score": mean("score"),
+            "first_lap_score": mean("first_lap_score"), "truncated": terms.count("truncated"),
+            "safety_stops": terms.count("safety_stop")}
+
+
+def study_table(records: dict, methods, decodings, n_boot: int = 10000, seed: int = 0) -> dict:
+    """Per ``method @ decoding`` rows and the comparison family from ``records[key][train seed] = [records]``."""
+    rows = {k: _policy_row([r for s in sorted(v) for r in v[s]]) for k, v in records.items()}
+    by_seed = lambda s, key: s  # noqa: E731  (stratify the bootstrap by training seed)
+    family = []
+    for d in decodings:
+        pairs = [(_key(b, d), _key(a, d)) for b, a in comparisons(methods)]
+        for metric in ("success", "dtw", "first_lap_dtw"):
+            family += paired_rows(records, pairs, metric, n_boot=n_boot, seed=seed, stratify=by_seed)
+    decode_pairs = [(_key(m, d), _key(m, decodings[0])) for m in methods for d in decodings[1:]]
+    family += paired_rows(records, decode_pairs, "success", n_boot=n_boot, seed=seed, stratify=by_seed)
+    return {"policies": rows, "comparisons": family, "robust": _robust(family, methods, decodings)}
+
+
+def _robust(family, methods, decodings) -> list[dict]:
+    """For each DSD-vs-raw codec pair: does the sign of the success / first-lap DTW difference survive every
+    decoding and padding the study varied, and is it significant (interval excludes 0) in all of them?"""
+    out = []
+    for dsd in ("DSD-BIN", "DSD-BEAST"):
+        for metric in ("success", "first_lap_dtw"):
+            rows = [r for r in family if r["metric"] == metric and r["b"].split(" @ ")[0].split("/")[0] == dsd
+                    and r["a"].split(" @ ")[0].split("/")[0] == RAW_OF[dsd]]
+            if rows:
+                signs = {int(np.sign(r["difference"])) for r in rows}
+                sig = all(r["low"] > 0 or r["high"] < 0 for r in rows)
+                out.append({"dsd": dsd, "metric": metric, "settings": [r["b"] for r in rows],
+                            "same_sign": len(signs) == 1, "significant_everywhere": sig and len(signs) == 1,
+                            "differences": [r["difference"] for r in rows]})
     return out
-
-
-def study_table(per_policy: dict) -> dict:
-    """``{codec: {metric: {value, low, high}}, "delta": {dsd codec: {metric: ...}}}`` from
-    ``per_policy[codec][seed] = summarize_policy(...)``."""
-    table = {}
-    for codec, seeds in per_policy.items():
-        order = sorted(seeds)
-        table[codec] = {m: _mean_ci([seeds[s][m] for s in order]) for m in METRICS}
-        pooled = [s for s in order]
-        table[codec]["seeds"] = pooled
-        table[codec]["rollouts"] = sum(seeds[s]["n"] for s in order)
-        table[codec]["safety_stops"] = sum(seeds[s]["safety_stops"] for s in order)
-        table[codec]["success_rate"] = float(np.mean([seeds[s]["success_rate"] for s in order]))
-        table[codec]["n_no_dtw"] = sum(seeds[s]["n_no_dtw"] for s in order)
-    deltas = {}
-    for dsd, raw in RAW_OF.items():
-        if dsd in per_policy and raw in per_policy:
-            common = sorted(set(per_policy[dsd]) & set(per_policy[raw]))
-            deltas[dsd] = {m: _delta_ci([per_policy[raw][s][m] for s in common],
-                                        [per_policy[dsd][s][m] for s in common]) for m in METRICS}
-            deltas[dsd]["vs"] = raw
-    table["delta"] = deltas
-    return table
-
-
-def _fmt(ci, scale=1.0, signed=False) -> str:
-    if ci is None:
-        return "-"
-    f = "{:+.3f}" if signed else "{:.3f}"
-    s = f.format(ci["value"] * scale)
-    if ci.get("low") is not None:
-        s += f" [{ci['low'] * scale:.3f}, {ci['high'] * scale:.3f}]"
-    return s
-
-
-def _metric_section(t: dict, codecs, metric: str, title: str, scale: float) -> list[str]:
-    """One table (average / best of ``metric``, with the deltas and the paper's values)."""
-    lines = [f"## {title}", "", "| Method | Average | Best | paper avg | paper best |", "|---|---|---|---|---|"]
-    mean, best = f"{metric}_mean", f"{metric}_best"
-    for c in codecs:
-        paper = PAPER.get(c, {})
-        lines.append(f"| {c} | {_fmt(t[c][mean], scale)} | {_fmt(t[c][best], scale)} | "
-                     f"{paper.get(mean, '-')} | {paper.get(best, '-')} |")
-        if c in t["delta"]:
-            d, raw = t["delta"][c], PAPER.get(t["delta"][c]["vs"], {})
-            paper_d = [f"{paper[k] - raw[k]:+.3f}" if k in paper and k in raw else "-" for k in (mean, best)]
-            lines.append(f"| &nbsp; Δ (vs. {d['vs']}) | {_fmt(d[mean], scale, True)} | {_fmt(d[best], scale, True)} | "
-                         f"{paper_d[0]} | {paper_d[1]} |")
-    return lines + [""]
 
 
 def render_markdown(doc: dict) -> str:
-    """The study's markdown page: setup, the table (DTW x1e-2 and Score, average / best), deltas, paper values."""
+    """The study page: setup, codec ceiling, per-policy table, comparisons, robustness."""
     t = doc["table"]
-    codecs = [c for c in doc["codecs"] if c in t]
-    lines = ["# LightTrack representation study", "",
-             f"Command: `{doc['command']}`", "",
-             f"{doc['setup']}", ""]
+    lines = ["# LightTrack representation study (protocol v2)", "", f"Command: `{doc['command']}`", "",
+             doc["setup"], ""]
     if doc.get("reduction"):
         lines += [f"**Reduced run:** {doc['reduction']}", ""]
-    lines += ["Values: mean over training seeds of each policy's average (or best) over its rollouts; "
-              "[95 % bootstrap interval over seeds]. Deltas pair DSD seed s with raw seed s.", ""]
-    lines += _metric_section(t, codecs, "dtw", "DTW distance (x1e-2), lower is better", 100)
-    lines += _metric_section(t, codecs, "score", "Score with 0.05 cutoff, higher is better", 1)
-    if t.get("rollout_delta"):
-        lines += ["## Per-rollout paired deltas (DSD minus raw; pairs share training seed and start)", "",
-                  "| Method | Δ DTW (x1e-2) | Δ Score | pairs |", "|---|---|---|---|"]
-        for c, d in t["rollout_delta"].items():
-            n = d.get("score", {}).get("n_pairs", 0)
-            lines.append(f"| {c} vs. {d['vs']} | {_fmt(d.get('dtw'), 100, True)} | {_fmt(d.get('score'), 1, True)} | "
-                         f"{n} |")
-        lines += [""]
-    lines += ["## Rollouts", "", "| Method | seeds | rollouts | success rate | safety stops | no DTW | "
-              "train s / run |", "|---|---|---|---|---|---|---|"]
-    for c in codecs:
-        secs = [p["train_seconds"] for p in doc["policies"] if p["codec"] == c and p.get("train_seconds")]
-        lines.append(f"| {c} | {len(t[c]['seeds'])} | {t[c]['rollouts']} | {100 * t[c]['success_rate']:.0f} % | "
-                     f"{t[c]['safety_stops']} | {t[c]['n_no_dtw']} | {np.mean(secs) if secs else float('nan'):.0f} |")
-    lines += ["", "## Per policy", "", "| codec | seed | DTW avg (x1e-2) | DTW best | Score avg | Score best | "
-              "success | safety stops |", "|---|---|---|---|---|---|---|---|"]
-    for p in doc["policies"]:
-        s = p["summary"]
-        dm = "-" if s["dtw_mean"] is None else f"{100 * s['dtw_mean']:.3f}"
-        db = "-" if s["dtw_best"] is None else f"{100 * s['dtw_best']:.3f}"
-        lines.append(f"| {p['codec']} | {p['seed']} | {dm} | {db} | {s['score_mean']:.2f} | {s['score_best']:.2f} | "
-                     f"{100 * s['success_rate']:.0f} % | {s['safety_stops']} |")
-    lines += ["", f"d_demo (this env's demos, image plane): {doc.get('d_demo')}; paper: 0.005768.", "",
-              "![paths](paths.png)", ""]
+    if doc.get("ceiling"):
+        lines += ["## Codec ceiling (open-loop replay of the training demos, before learning)", "", doc["ceiling"], ""]
+    lines += ["## Policies (pooled over training seeds)", "",
+              "| method | decoding | rollouts | success % | DTW (x1e-2) | first-lap DTW (x1e-2) | Score | truncated |",
+              "|---|---|---|---|---|---|---|---|"]
+    for key, r in t["policies"].items():
+        m, d = key.split(" @ ")
+        f = lambda x, s=100.0: "-" if x is None else f"{s * x:.3f}"  # noqa: E731
+        lines.append(f"| {m} | {d} | {r['n']} | {pct(None if r['success'] is None else 100 * r['success'])} | "
+                     f"{f(r['dtw'])} | {f(r['first_lap_dtw'])} | {f(r['score'], 1.0)} | {r['truncated']} |")
+    lines += ["", "## Paired comparisons (B minus A over matched trials)", "",
+              "Matched trials share training seed and start; 95 % interval: paired bootstrap stratified by training "
+              "seed (10,000 replicates); success p: exact McNemar, Holm-adjusted over every success row; MDE: the "
+              "smallest true difference this sample detects with 80 % power (normal approximation). DTW in x1e-2, "
+              "success in percentage points.", "",
+              "| B vs. A | metric | Δ [95 % CI] | pairs | MDE (80 %) | only B / only A | p (Holm) |",
+              "|---|---|---|---|---|---|---|"]
+    for c in t["comparisons"]:
+        scale = 100.0
+        mde = "-" if c.get("mde80") is None else f"{scale * c['mde80']:.2f}"
+        extra = (f"{c['b_only']} / {c['a_only']} | {c['p_holm']:.4f}" if c["metric"] == "success" else "- | -")
+        lines.append(f"| {c['b']} vs. {c['a']} | {c['metric']} | {fmt_ci(c, scale, signed=True, digits=2)} | "
+                     f"{c['n_pairs']} | {mde} | {extra} |")
+    lines += ["", "## Which DSD effects survive every protocol choice", "",
+              "| DSD codec | metric | same sign in every setting | interval excludes 0 in every setting | settings |",
+              "|---|---|---|---|---|"]
+    for r in t["robust"]:
+        lines.append(f"| {r['dsd']} | {r['metric']} | {'yes' if r['same_sign'] else 'no'} | "
+                     f"{'yes' if r['significant_everywhere'] else 'no'} | {len(r['settings'])} |")
     if doc.get("notes"):
-        lines += ["## Notes", "", doc["notes"], ""]
-    return "\n".join(lines)
+        lines += ["", "## Notes", "", doc["notes"]]
+    return "\n".join(lines) + "\n"
 
 
-def run_study(codecs=STUDY_CODECS, seeds: int = 3, out="leaderboard/lighttrack_study", *, config: str = "small",
-              episodes: int = 10, eval_seed: int = 0, demos=None, workers: int = 1, progress: bool = True,
-              command: str | None = None, reduction: str | None = None, notes: str | None = None,
-              train_overrides: dict | None = None, log=print) -> dict:
-    """Train, evaluate and tabulate (see the module docstring); returns the study document."""
+def _job(job: dict) -> dict:
+    """Train one (method, seed) and evaluate it with every decoding (one process, one torch thread)."""
+    from dsd_bench.baselines.config import TrainConfig
+    from dsd_bench.baselines.train import train
+    from dsd_bench.eval.runner import run
+
+    state = train(TrainConfig.from_dict(job["config"]), job["checkpoint"], demos=job["demos"], progress=False,
+                  log=lambda *a: None)
+    for d in job["decodings"]:
+        run("lighttrack", job["checkpoint"], episodes=job["episodes"], seed=job["eval_seed"], out=job["runs"][d],
+            resume=True, progress=False, decode=d,
+            command=f"dsd-bench run --suite lighttrack --policy {shlex.quote(job['checkpoint'])} --episodes "
+                    f"{job['episodes']} --seed {job['eval_seed']} --decode {d}")
+    return {"method": job["method"], "seed": job["seed"], "train_seconds": state.get("train_seconds"),
+            "stopped_early": state.get("stopped_early"), "best": state.get("best"),
+            "val_token_acc_by_group": (state.get("metrics") or {}).get("val_token_acc_by_group")}
+
+
+def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack_study_v2", *,
+              decodings=STUDY_DECODINGS, episodes: int = 30, eval_seed: int = 0, demos=None, jobs: int = 2,
+              progress: bool = True, command: str | None = None, reduction: str | None = None,
+              notes: str | None = None, train_overrides: dict | None = None, ceiling: bool = True,
+              log=print) -> dict:
+    """Train every method x seed, evaluate every decoding, write ``study.json`` / ``study.md``; returns the doc."""
+    from tqdm.auto import tqdm
+
     from dsd_bench._io import write_json_atomic
     from dsd_bench.baselines.config import TrainConfig
     from dsd_bench.baselines.samples import default_demos
-    from dsd_bench.baselines.train import train
-    from dsd_bench.codecs import CODEC_NAMES
-    from dsd_bench.eval.plots import plot_paths
     from dsd_bench.eval.records import read_records
-    from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE, run
-    from dsd_bench.eval.suites import get_suite
+    from dsd_bench.eval.runner import EPISODES_FILE
+    from dsd_bench.tokenizers.decoding import check_decoding
 
-    for c in codecs:
-        if c not in CODEC_NAMES:
-            raise UnknownNameError(f"codecs: expected names among {CODEC_NAMES}, received {c!r}")
+    methods, decodings = list(methods), list(decodings)
+    for m in methods:
+        parse_method(m)
+    for d in decodings:
+        check_decoding(d)
     out = Path(out)
     seeds_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
-    base = TrainConfig.preset(config, **(train_overrides or {}))
-    demos = default_demos(base.image_size if base.obs != "state" else None, progress) if demos is None else demos
-    command = command or f"dsd-bench study lighttrack --codecs {' '.join(codecs)} --seeds {seeds} --out {out}"
-    per_policy: dict = {}
-    policies = []
-    scorer = get_suite("lighttrack").make_scorer(0)
+    demos = str(default_demos(None, progress)) if demos is None else str(demos)
+    command = command or (f"dsd-bench study lighttrack --codecs {' '.join(methods)} --seeds {seeds} "
+                          f"--episodes {episodes} --decodings {' '.join(decodings)} --out {out}")
+    ceiling_md = _ceiling(demos, methods, progress) if ceiling else None
+    todo, meta = [], []
+    for seed in seeds_list:            # seed-major: a partial study has every method
+        for m in methods:
+            codec, overrides = parse_method(m)
+            cfg = TrainConfig(**{**STUDY_PRESET, **(train_overrides or {}), **overrides, "codec": codec,
+                                 "seed": seed})
+            slug = m.replace("/", "+")
+            todo.append({"method": m, "seed": seed, "config": cfg.to_dict(), "demos": demos, "episodes": episodes,
+                         "eval_seed": eval_seed, "decodings": decodings,
+                         "checkpoint": str(out / "checkpoints" / slug / f"seed{seed}"),
+                         "runs": {d: str(out / "runs" / slug / d / f"seed{seed}") for d in decodings}})
 
     def write() -> dict:
-        doc = _document(codecs, seeds_list, episodes, eval_seed, config, base, command, reduction, notes,
-                        scorer.d_demo if scorer.reference is not None else None, per_policy, policies)
+        records: dict = {}
+        for job in todo:
+            for d in decodings:
+                f = Path(job["runs"][d]) / EPISODES_FILE
+                if f.exists():
+                    records.setdefault(_key(job["method"], d), {})[job["seed"]] = read_records(f)
+        doc = {"format": "dsd-bench-lighttrack-study", "version": 2, "command": command, "methods": methods,
+               "decodings": decodings, "seeds": seeds_list, "episodes": episodes, "eval_seed": eval_seed,
+               "train_preset": {**STUDY_PRESET, **(train_overrides or {})}, "reduction": reduction,
+               "notes": notes, "ceiling": ceiling_md, "policies": sorted(meta, key=lambda p: (p["seed"],
+                                                                                            p["method"])),
+               "setup": _setup(methods, decodings, seeds_list, episodes, eval_seed, train_overrides),
+               "table": study_table(records, methods, decodings)}
         out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(out / "study.json", doc)
         (out / "study.md").write_text(render_markdown(doc))
-        runs = [(c, [r for p in policies if p["codec"] == c for r in p["records"]]) for c in codecs
-                if any(p["codec"] == c for p in policies)]
-        plot_paths(runs, scorer.reference, out / "paths.png")  # panel titles name codec and counts
         return doc
 
-    for seed in seeds_list:          # seed-major: a partial study still has every codec
-        for codec in codecs:
-            cfg = TrainConfig.from_dict({**base.to_dict(), "codec": codec, "seed": seed})
-            ck = out / "checkpoints" / codec / f"seed{seed}"
-            t0 = time.perf_counter()
-            state = train(cfg, ck, demos=demos, progress=progress, log=log)
-            log(f"[{time.strftime('%H:%M:%S')}] trained {codec} seed {seed}: {state.get('train_seconds', 0):.0f} s "
-                f"(this call {time.perf_counter() - t0:.0f} s)")
-            run_dir = out / "runs" / codec / f"seed{seed}"
-            summary_file = run_dir / SUMMARY_FILE
-            records = read_records(run_dir / EPISODES_FILE) if (run_dir / EPISODES_FILE).exists() else []
-            if not (summary_file.exists() and len(records) >= episodes):
-                run("lighttrack", str(ck), episodes=episodes, seed=eval_seed, workers=workers, out=run_dir,
-                    resume=True, progress=progress,
-                    command=f"dsd-bench run --suite lighttrack --policy {shlex.quote(str(ck))} "
-                            f"--episodes {episodes} --seed {eval_seed}")
-                records = read_records(run_dir / EPISODES_FILE)
-            s = summarize_policy(records)
-            log(f"[{time.strftime('%H:%M:%S')}] evaluated {codec} seed {seed}: DTW avg "
-                f"{s['dtw_mean'] if s['dtw_mean'] is None else round(100 * s['dtw_mean'], 3)} (x1e-2), "
-                f"Score avg {s['score_mean']:.2f}, best {s['score_best']:.2f}")
-            per_policy.setdefault(codec, {})[seed] = s
-            policies.append({"codec": codec, "seed": seed, "checkpoint": str(ck), "run": str(run_dir),
-                             "train_seconds": state.get("train_seconds"), "final_metrics": state.get("metrics"),
-                             "summary": s, "records": records})
-            write()  # after every policy: a partial study already has its table
+    bar = tqdm(total=len(todo), desc="study lighttrack", unit="policy", disable=not progress)
+    try:
+        if jobs <= 1:
+            for job in todo:
+                meta.append(_job(job))
+                bar.update(1)
+                write()
+        else:
+            with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+                futures = [pool.submit(_job, job) for job in todo]
+                for fut in as_completed(futures):
+                    meta.append(fut.result())
+                    bar.update(1)
+                    log(f"[{time.strftime('%H:%M:%S')}] done {meta[-1]['method']} seed {meta[-1]['seed']} "
+                        f"({meta[-1]['train_seconds'] or 0:.0f} s training)")
+                    write()
+    finally:
+        bar.close()
     return write()
 
 
-def _records_by(policies) -> dict:
-    out: dict = {}
-    for p in policies:
-        out.setdefault(p["codec"], {})[p["seed"]] = p["records"]
-    return out
+def _ceiling(demos: str, methods, progress: bool) -> str | None:
+    """The open-loop codec ceiling of the study's demos (None when the replay module is unavailable)."""
+    try:
+        from dsd_bench.eval.replay import format_ceiling, replay_ceiling
+    except ImportError:
+        return None
+    from dsd_bench.demos.lighttrack import load_lighttrack_dataset
+
+    codecs = ["none"] + list(dict.fromkeys(parse_method(m)[0] for m in methods))
+    table = replay_ceiling(load_lighttrack_dataset(demos), codecs, progress=progress)
+    return format_ceiling(table)
 
 
-def _document(codecs, seeds_list, episodes, eval_seed, config, base, command, reduction, notes, d_demo,
-              per_policy, policies) -> dict:
-    done = sorted({p["seed"] for p in policies})
-    return {"format": "dsd-bench-lighttrack-study", "version": 1, "command": command, "codecs": list(codecs),
-           "seeds": seeds_list, "seeds_finished": done, "episodes": episodes, "eval_seed": eval_seed,
-           "config": config, "train_config": base.to_dict(), "d_demo": d_demo,
-           "reduction": reduction, "notes": notes,
-           "setup": (f"Policy: dsd_bench.baselines.vla ({config} config: {base.obs} observations, "
-                     f"{base.image_size}x{base.image_size} images, d_model {base.d_model}, {base.n_layers} layers, "
-                     f"{base.steps} steps x {base.batch_size}), parallel decoding of one 20-step chunk, argmax, "
-                     f"executing {base.horizon} actions per chunk. Demos: 50 scripted speed-varied demos "
-                     f"(5 speeds x 10 reps, seed 0). Evaluation: {episodes} rollouts per policy through "
-                     f"dsd_bench.eval.runner.run with run seed {eval_seed} (the same start positions for every "
-                     f"policy); {len(seeds_list)} training seeds per codec."),
-           "table": {**study_table(per_policy), "rollout_delta": rollout_deltas(_records_by(policies))},
-           "policies": [{k: v for k, v in p.items() if k != "records"} for p in policies]}
+def _setup(methods, decodings, seeds_list, episodes, eval_seed, overrides) -> str:
+    preset = {**STUDY_PRESET, **(overrides or {})}
+    return (f"Policy: dsd_bench.baselines (trunk {preset['trunk']}, {preset['obs']} observations, d_model "
+            f"{preset['d_model']}, up to {preset['steps']} steps x {preset['batch_size']}, early stopping on held-out "
+            f"demos with patience {preset['patience']}), one 20-step chunk per observation decoded in parallel, "
+            f"10 actions executed per chunk. Demos: 50 scripted speed-varied demos (5 speeds x 10 reps). Methods: "
+            f"{', '.join(methods)}; decodings: {', '.join(decodings)}, evaluated on the same checkpoints; "
+            f"{len(seeds_list)} training seeds x {episodes} rollouts per policy, run seed {eval_seed} (matched "
+            f"starts). Defaults: pad=mask, w_min=0.1, raw bounds q99, termination rule coverage (first-lap DTW "
+            f"reported beside the full-rollout DTW). Recorded in study.json: " + json.dumps(preset))

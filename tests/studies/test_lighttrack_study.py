@@ -1,99 +1,74 @@
-"""The LightTrack study's statistics, table and resumability (training and rollouts faked: milliseconds)."""
+"""The LightTrack study, protocol v2: method names, comparisons, the table and a real end-to-end smoke run."""
 
 import json
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from dsd_bench.studies import lighttrack as S
 from dsd_bench.errors import UnknownNameError
+from dsd_bench.studies import lighttrack as S
 
 
-def _recs(dtws, scores, stop=()):
-    return [{"dtw": d, "score": s, "success": s > 50, "termination": "safety_stop" if i in stop else "success"}
-            for i, (d, s) in enumerate(zip(dtws, scores))]
+def test_method_names_parse_to_codec_and_training_overrides():
+    assert S.parse_method("BIN") == ("BIN", {})
+    assert S.parse_method("BIN[minmax]") == ("BIN[minmax]", {})
+    assert S.parse_method("DSD-BIN/pad=zero/w_min=1") == ("DSD-BIN", {"pad": "zero", "w_min": 1.0})
+    with pytest.raises(UnknownNameError, match="method 'RAW': codec: expected one of"):
+        S.parse_method("RAW")
+    with pytest.raises(UnknownNameError, match="expected options field=value with field in \\['pad', 'tau', 'w_min'\\]"
+                                               ", received 'lr=3'"):
+        S.parse_method("BIN/lr=3")
 
 
-def test_summarize_policy_skips_missing_dtw_and_counts_stops():
-    s = S.summarize_policy(_recs([0.02, None, 0.01], [60.0, 0.0, 90.0], stop=(1,)))
-    assert s["n"] == 3 and s["n_no_dtw"] == 1 and s["safety_stops"] == 1
-    assert s["dtw_mean"] == pytest.approx(0.015) and s["dtw_best"] == 0.01
-    assert s["score_mean"] == pytest.approx(50.0) and s["score_best"] == 90.0
+def test_comparisons_pair_dsd_with_raw_and_variants_with_their_baseline():
+    pairs = S.comparisons(S.STUDY_METHODS)
+    assert ("DSD-BIN", "BIN") in pairs and ("DSD-BEAST", "BEAST") in pairs
+    assert ("DSD-BIN/pad=zero", "BIN/pad=zero") in pairs
+    assert ("BIN[minmax]", "BIN") in pairs and ("DSD-BIN/w_min=1", "DSD-BIN") in pairs
+    assert ("BIN/pad=zero", "BIN") in pairs and ("DSD-BIN/pad=zero", "DSD-BIN") in pairs
+    assert all(a in S.STUDY_METHODS for _, a in pairs)
 
 
-def test_study_table_means_intervals_and_paired_deltas():
-    per = {"BIN": {0: S.summarize_policy(_recs([0.03], [40.0])), 1: S.summarize_policy(_recs([0.02], [60.0]))},
-           "DSD-BIN": {0: S.summarize_policy(_recs([0.02], [50.0])), 1: S.summarize_policy(_recs([0.01], [80.0]))}}
-    t = S.study_table(per)
-    assert t["BIN"]["score_mean"]["value"] == pytest.approx(50.0)
-    assert t["BIN"]["score_mean"]["low"] <= 50.0 <= t["BIN"]["score_mean"]["high"]
-    d = t["delta"]["DSD-BIN"]
-    assert d["vs"] == "BIN"
-    assert d["score_mean"]["value"] == pytest.approx(15.0)      # (10 + 20) / 2, paired by seed
-    assert d["dtw_mean"]["value"] == pytest.approx(-0.01)
-    md = S.render_markdown({"command": "dsd-bench study lighttrack", "setup": "setup", "codecs": ["BIN", "DSD-BIN"],
-                            "table": t, "policies": [], "d_demo": 0.005})
-    assert "| DSD-BIN | 1.500 [1.000, 2.000] |" in md           # DTW x1e-2 with the interval over seeds
-    assert "Δ (vs. BIN) | +15.000" in md and "+9.230" in md      # our delta, then the paper's
+def _records(success, dtw):
+    return [{"task_id": 0, "episode": e, "success": bool(s), "dtw": d, "first_lap_dtw": d, "score": 50.0,
+             "termination": "success"} for e, (s, d) in enumerate(zip(success, dtw))]
 
 
-def test_single_seed_has_no_interval():
-    t = S.study_table({"BEAST": {0: S.summarize_policy(_recs([0.02], [70.0]))}})
-    assert t["BEAST"]["score_mean"] == {"value": 70.0, "low": None, "high": None, "n_seeds": 1}
+def test_table_pairs_matched_trials_and_reports_power():
+    recs = {"BIN @ argmax": {0: _records([0] * 10, [0.1] * 10), 1: _records([0] * 10, [0.1] * 10)},
+            "DSD-BIN @ argmax": {0: _records([1] * 10, [0.05] * 10), 1: _records([1] * 5 + [0] * 5, [0.05] * 10)}}
+    t = S.study_table(recs, ["BIN", "DSD-BIN"], ["argmax"], n_boot=500)
+    row = next(r for r in t["comparisons"] if r["metric"] == "success")
+    assert (row["b"], row["a"], row["n_pairs"], row["b_only"], row["a_only"]) == ("DSD-BIN @ argmax",
+                                                                                 "BIN @ argmax", 20, 15, 0)
+    assert row["difference"] == pytest.approx(0.75) and row["p_holm"] < 1e-3 and row["mde80"] > 0
+    dtw = next(r for r in t["comparisons"] if r["metric"] == "dtw")
+    assert dtw["difference"] == pytest.approx(-0.05)
+    robust = {(r["dsd"], r["metric"]): r for r in t["robust"]}
+    assert robust[("DSD-BIN", "success")]["significant_everywhere"]
+    md = S.render_markdown({"command": "c", "setup": "s", "table": t})
+    assert "| DSD-BIN @ argmax vs. BIN @ argmax | success | +75.00" in md
 
 
-def test_unknown_codec_is_an_error(tmp_path):
-    with pytest.raises(UnknownNameError, match="codecs: expected names among"):
-        S.run_study(["BIN", "RAW"], 1, tmp_path)
+def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
+    pytest.importorskip("torch")
+    from dsd_bench.demos.lighttrack import generate_lighttrack_dataset
 
-
-def test_run_study_skips_trained_checkpoints_and_finished_evaluations(tmp_path, monkeypatch):
-    import dsd_bench.baselines.train as T
-    import dsd_bench.eval.runner as R
-    import dsd_bench.eval.suites as suites
-    from dsd_bench.eval.records import make_record
-
-    calls = {"train": [], "run": []}
-
-    def fake_train(cfg, out, demos=None, progress=True, log=print):
-        calls["train"].append((cfg.codec, cfg.seed, cfg.steps))
-        return {"step": cfg.steps, "finished": True, "train_seconds": 1.0, "metrics": {}}
-
-    def fake_run(suite, policy, episodes, seed, workers, out, resume, progress, command):
-        calls["run"].append((policy, seed))
-        out.mkdir(parents=True, exist_ok=True)
-        t = np.linspace(0, 1, 20)[:, None]
-        with open(out / R.EPISODES_FILE, "w") as f:
-            for e in range(episodes):
-                rec = make_record(suite="lighttrack", task="trace", task_id=0, episode=e, seed=e, success=True,
-                                  steps=20, termination="success", dtw=0.01 * (1 + e), score=80.0 - e,
-                                  path=np.hstack([t, t ** 2]).tolist())
-                f.write(json.dumps(rec) + "\n")
-        (out / R.SUMMARY_FILE).write_text("{}")
-
-    t = np.linspace(0, 1, 20)[:, None]
-    scorer = SimpleNamespace(reference=np.hstack([t, t ** 2]), d_demo=0.005)
-    monkeypatch.setattr(T, "train", fake_train)
-    monkeypatch.setattr(R, "run", fake_run)
-    monkeypatch.setattr(suites, "get_suite", lambda name: SimpleNamespace(make_scorer=lambda task: scorer))
-    kw = dict(episodes=2, demos="unused", progress=False, log=lambda *a: None, train_overrides={"steps": 7})
-    doc = S.run_study(["BIN", "DSD-BIN"], 2, tmp_path, **kw)
-    assert calls["train"] == [("BIN", 0, 7), ("DSD-BIN", 0, 7), ("BIN", 1, 7), ("DSD-BIN", 1, 7)]
-    assert len(calls["run"]) == 4 and all(seed == 0 for _, seed in calls["run"])   # matched evaluation seeds
-    assert doc["table"]["delta"]["DSD-BIN"]["score_mean"]["value"] == 0.0
-    assert {p.name for p in tmp_path.iterdir()} >= {"study.md", "study.json", "paths.png"}
-    S.run_study(["BIN", "DSD-BIN"], 2, tmp_path, **kw)
-    assert len(calls["run"]) == 4                       # finished evaluations are not rerun
-
-
-def test_rollout_deltas_pair_by_seed_and_episode():
-    def recs(vals):
-        return [{"episode": e, "dtw": d, "score": s} for e, (d, s) in enumerate(vals)]
-
-    records = {"BEAST": {0: recs([(0.02, 50.0), (None, 0.0)]), 1: recs([(0.03, 40.0)])},
-               "DSD-BEAST": {0: recs([(0.01, 70.0), (0.02, 60.0)]), 1: recs([(0.02, 45.0)])}}
-    d = S.rollout_deltas(records)["DSD-BEAST"]
-    assert d["vs"] == "BEAST" and d["score"]["n_pairs"] == 3 and d["dtw"]["n_pairs"] == 2
-    assert d["score"]["value"] == pytest.approx((20 + 60 + 5) / 3)
-    assert d["dtw"]["value"] == pytest.approx(-0.01)
+    demos = generate_lighttrack_dataset(tmp_path / "demos", n_speeds=2, reps=2, progress=False)
+    kw = dict(seeds=1, decodings=["argmax", "median"], episodes=2, demos=demos, jobs=1, progress=False,
+              ceiling=False, train_overrides={"steps": 6, "val_every": 3, "save_every": 3, "warmup_steps": 1,
+                                              "val_fraction": 0.25}, log=lambda *a: None)
+    doc = S.run_study(["BIN", "DSD-BIN/pad=zero"], out=tmp_path / "study", **kw)
+    pol = doc["table"]["policies"]
+    assert sorted(pol) == ["BIN @ argmax", "BIN @ median", "DSD-BIN/pad=zero @ argmax", "DSD-BIN/pad=zero @ median"]
+    assert all(p["n"] == 2 for p in pol.values())
+    cfg = json.loads((tmp_path / "study/checkpoints/DSD-BIN+pad=zero/seed0/config.json").read_text())
+    assert cfg["train"]["pad"] == "zero" and cfg["train"]["trunk"] == "mlp"
+    summary = json.loads((tmp_path / "study/runs/BIN/median/seed0/summary.json").read_text())
+    assert summary["decode"] == "median"
+    assert (tmp_path / "study" / "study.md").read_text().startswith("# LightTrack representation study")
+    before = (tmp_path / "study/runs/BIN/argmax/seed0/episodes.jsonl").read_text()
+    again = S.run_study(["BIN", "DSD-BIN/pad=zero"], out=tmp_path / "study", **kw)    # nothing left to do
+    assert (tmp_path / "study/runs/BIN/argmax/seed0/episodes.jsonl").read_text() == before
+    assert again["table"]["policies"] == pol
+    assert np.isfinite([p["success"] for p in pol.values()]).all()

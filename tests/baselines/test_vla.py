@@ -260,9 +260,11 @@ def test_missing_torch_names_the_extra(monkeypatch):
             raise ImportError("No module named 'torch'")
         return real(name, *a, **k)
 
-    monkeypatch.setattr(V.importlib, "import_module", fake)
-    with pytest.raises(V.MissingDependencyError, match=r"pip install 'dsd-bench\[torch\]'"):
-        V.require_torch()
+    from dsd_bench.baselines import model as M
+
+    monkeypatch.setattr(M.importlib, "import_module", fake)
+    with pytest.raises(M.MissingDependencyError, match=r"pip install 'dsd-bench\[torch\]'"):
+        M.require_torch()
 
 
 def test_config_errors():

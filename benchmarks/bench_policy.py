@@ -11,6 +11,11 @@ checkpoint with ``load_checkpoint_policy`` and times ``act`` (one observation ->
 tokens -> decoded raw chunk) against the bare network forward measured in the same
 run (``decode share`` = the part of ``act`` spent outside the network). Ratios are
 against BIN, measured in the same run.
+
+``--study`` instead times the training of the LightTrack study's configuration
+(:data:`dsd_bench.studies.lighttrack.STUDY_PRESET`: state observations, MLP trunk)
+against today's ``small`` configuration (64x64 images + state, transformer) in the
+same run, on DSD-BIN (the codec with the most token positions).
 """
 
 from __future__ import annotations
@@ -56,8 +61,11 @@ def main(argv=None) -> None:
     parser.add_argument("--steps", type=int, default=60, help="training steps timed per codec (default 60)")
     parser.add_argument("--chunks", type=int, default=200, help="inference calls timed per codec (default 200)")
     parser.add_argument("--codecs", nargs="+", default=["BIN", "DSD-BIN", "BEAST", "DSD-BEAST"])
+    parser.add_argument("--study", action="store_true", help="time the study preset against the small preset")
     args = parser.parse_args(argv)
     samples = synthetic_samples()
+    if args.study:
+        return study_ratio(samples, args.steps)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for codec in args.codecs:
@@ -91,6 +99,28 @@ def main(argv=None) -> None:
     for codec, L, tr, inf, dec, full in rows:
         print(f"{codec:10s} {L:6d} {tr:16.0f} {tr / base_train:7.2f}x {inf:9.1f} {inf / base_inf:7.2f}x "
               f"{100 * dec:11.0f}% {full:9.0f}s")
+
+
+def study_ratio(samples, steps: int) -> None:
+    """Training samples/s of the study preset against the small preset (same run, same samples, DSD-BIN)."""
+    from dsd_bench.baselines.config import TrainConfig
+    from dsd_bench.baselines.samples import Samples
+    from dsd_bench.baselines.train import train
+    from dsd_bench.studies.lighttrack import STUDY_PRESET
+
+    state_only = Samples(samples.chunks, samples.states, samples.instructions, samples.episode, None, None,
+                         samples.valid)
+    timing = dict(codec="DSD-BIN", steps=steps, warmup_steps=5, val_every=10 ** 6, save_every=10 ** 6,
+                  val_samples=32, patience=0, val_fraction=0.0)
+    rates = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, cfg, data in (("small (today)", TrainConfig.preset("small", **timing), samples),
+                                ("study preset", TrainConfig(**{**STUDY_PRESET, **timing}), state_only)):
+            state = train(cfg, Path(tmp) / name.split()[0], demos=(data, None), progress=False, log=lambda *a: None)
+            rates[name] = steps * cfg.batch_size / state["train_seconds"]
+    base = rates["small (today)"]
+    for name, r in rates.items():
+        print(f"{name:14s} {r:8.0f} samples/s  {r / base:5.2f}x")
 
 
 if __name__ == "__main__":

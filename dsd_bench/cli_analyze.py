@@ -10,12 +10,23 @@ physical units, cut into ``--chunk-len`` windows) and reports every dataset pair
 plus each dataset's percentile statistics. Prints the table(s) and writes
 ``OUT/analysis.md`` and ``OUT/analysis.json``.
 
+``--replay --suite lighttrack`` measures the codec ceiling instead
+(:func:`dsd_bench.eval.replay.replay_ceiling`): every demo replayed open-loop in the
+env through each codec (its own 20-step chunks, encoded and decoded, the first 10
+steps executed; ``none`` replays the raw actions), scored like the harness. The
+demos are ``--demos DIR`` (a dataset directory written by ``dsd-bench demos``) or the
+50 generated ones (5 speeds x 10 repetitions, ``--seed``) with ``--profile`` (default
+``constant``). Prints the table and writes ``OUT/replay.md`` and ``OUT/replay.json``.
+
 >>> import argparse
 >>> parser = argparse.ArgumentParser(prog="dsd-bench")
 >>> add_parser(parser.add_subparsers(dest="command"))
 >>> args = parser.parse_args(["analyze", "--codecs", "BIN", "DSD-BIN"])
 >>> args.codecs, args.chunk_len, args.data
 (['BIN', 'DSD-BIN'], 20, None)
+>>> args = parser.parse_args(["analyze", "--replay", "--suite", "lighttrack", "--profile", "corners"])
+>>> args.replay, args.suite, args.profile, args.horizon, args.demos
+(True, 'lighttrack', 'corners', None, None)
 """
 
 from __future__ import annotations
@@ -23,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from pathlib import Path
 
 DEFAULT_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
@@ -44,10 +56,10 @@ def load_chunks(path, names=None) -> dict:
     return data
 
 
-def _write(out, text: str, payload: dict) -> None:
+def _write(out, text: str, payload: dict, stem: str = "analysis") -> None:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for name, content in (("analysis.md", text), ("analysis.json", json.dumps(payload, indent=2))):
+    for name, content in ((f"{stem}.md", text), (f"{stem}.json", json.dumps(payload, indent=2))):
         tmp = out / (name + ".tmp")
         tmp.write_text(content)
         os.replace(tmp, out / name)
@@ -87,10 +99,75 @@ def _cmd_mixture(args) -> int:
     return 0
 
 
+class _UsageError(ValueError):
+    """A command-line argument that does not fit the others."""
+
+
+def _fail(message: str) -> int:
+    print(f"dsd-bench analyze: {message}", file=sys.stderr)
+    return 2
+
+
+def _replay_demos(args):
+    """The demos of ``--replay`` (from ``--demos`` or generated) and a line saying where they came from."""
+    from dsd_bench.demos.lighttrack import dataset_settings, generate_demos, load_demos
+
+    if args.demos is None:
+        profile = args.profile or "constant"
+        demos = generate_demos(n_speeds=5, reps=10, seed=args.seed, profile=profile, progress=not args.quiet)
+        return demos, f"generated: 5 speeds x 10 repetitions, seed {args.seed}, profile `{profile}`"
+    path = Path(args.demos)
+    if not (path / "generation.json").is_file() and not any(path.glob("data/*.hdf5")):
+        raise _UsageError(f"--demos: expected a dataset directory written by `dsd-bench demos --suite lighttrack "
+                         f"--out DIR` (DIR/lighttrack-triangle-v0), received {str(path)!r}")
+    settings = dataset_settings(path)
+    if args.profile is not None and args.profile != settings["profile"]:
+        raise _UsageError(f"--profile: the demos in {str(path)!r} were generated with profile "
+                         f"{settings['profile']!r}, but --profile {args.profile} was asked for; omit --profile or "
+                         "pass the dataset's")
+    return load_demos(path), f"`{path}` (profile `{settings['profile']}`)"
+
+
+def _cmd_replay(args) -> int:
+    from dsd_bench.errors import DSDBenchError
+    from dsd_bench.eval.replay import format_ceiling, replay_ceiling
+
+    for flag, value in (("--data", args.data), ("--mixture", args.mixture), ("--datasets", args.datasets)):
+        if value is not None:
+            return _fail(f"{flag}: not used with --replay (it replays the suite's demos; see --demos)")
+    if args.suite is None:
+        return _fail("--replay: expected --suite lighttrack (the suite whose demos are replayed)")
+    try:
+        demos, source = _replay_demos(args)
+        table = replay_ceiling(demos, args.codecs, chunk_len=args.chunk_len, horizon=args.horizon or 10,
+                               progress=not args.quiet)
+    except (DSDBenchError, _UsageError) as exc:
+        return _fail(str(exc))
+    st = table["settings"]
+    text = (f"# Codec ceiling: open-loop replay of the {args.suite} demos\n\n"
+            f"Demos: {source}; {st['n_demos']} demos, {100 * st['demo_success_rate']:.0f} % successful.\n"
+            f"Every {st['horizon']} steps the demo's own next {st['chunk_len']}-step chunk (padded with its last "
+            f"action) is encoded and decoded (codecs fitted on all the demos' chunks as dataset `{st['dataset']}`) "
+            f"and its first {st['horizon']} actions executed; `none` replays the raw actions. Scored like the "
+            "harness (reference: the 50 constant-speed demos).\n\n" + format_ceiling(table) + "\n")
+    _write(args.out, text, {"demos": source, **table}, stem="replay")
+    out = Path(args.out)
+    print(text)
+    print(f"written: {out / 'replay.md'}, {out / 'replay.json'}")
+    return 0
+
+
 def cmd_analyze(args) -> int:
-    """Measure speed invariance, cross-dataset token agreement and direction distortion per codec."""
+    """Measure speed invariance, cross-dataset token agreement and direction distortion per codec (or, with
+    --replay, each codec's open-loop replay ceiling on a suite's demos)."""
     from dsd_bench.metrics.representation import analyze, format_markdown
 
+    if getattr(args, "replay", False):
+        return _cmd_replay(args)
+    for flag, value in (("--suite", getattr(args, "suite", None)), ("--demos", getattr(args, "demos", None)),
+                        ("--profile", getattr(args, "profile", None)), ("--horizon", getattr(args, "horizon", None))):
+        if value is not None:
+            return _fail(f"{flag}: only with --replay")
     if getattr(args, "mixture", None):
         return _cmd_mixture(args)
     data = load_chunks(args.data, args.datasets) if args.data else None
@@ -110,9 +187,17 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, received {value}")
+    return value
+
+
 def add_parser(subparsers) -> None:
     """Register the ``analyze`` sub-command."""
     from dsd_bench.codecs import codec_name_arg
+    from dsd_bench.experts.tracker import PROFILES
 
     p = subparsers.add_parser("analyze", help=cmd_analyze.__doc__, description=cmd_analyze.__doc__)
     p.add_argument("--codecs", nargs="+", type=codec_name_arg, default=list(DEFAULT_CODECS), metavar="CODEC",
@@ -124,8 +209,22 @@ def add_parser(subparsers) -> None:
                    help="a mixture directory from `dsd-bench demos --mixture`: diagnostics for every dataset pair")
     p.add_argument("--datasets", nargs=2, default=None, metavar=("A", "B"),
                    help="which two arrays of --data to compare (default: the first two)")
-    p.add_argument("--chunk-len", type=int, default=20, help="steps per synthetic chunk (default 20)")
+    p.add_argument("--chunk-len", type=int, default=20,
+                   help="steps per chunk: synthetic, or with --replay the demo chunks (default 20)")
     p.add_argument("--n-chunks", type=int, default=200, help="synthetic chunks per dataset (default 200)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic data (default 0)")
-    p.add_argument("--out", default="analysis", help="folder for analysis.md and analysis.json (default ./analysis)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the synthetic data, or with --replay of the generated demos (default 0)")
+    p.add_argument("--out", default="analysis",
+                   help="folder for analysis.md and analysis.json (replay.md, replay.json) (default ./analysis)")
+    p.add_argument("--replay", action="store_true",
+                   help="the codec ceiling: replay the suite's demos open-loop through each codec (and none)")
+    p.add_argument("--suite", choices=("lighttrack",), default=None, help="with --replay: whose demos")
+    p.add_argument("--demos", default=None, metavar="DIR",
+                   help="with --replay: a dataset directory from `dsd-bench demos` (default: 50 generated demos)")
+    p.add_argument("--profile", choices=PROFILES, default=None,
+                   help="with --replay: speed profile of the generated demos (default constant), or the one "
+                        "--demos must have")
+    p.add_argument("--horizon", type=_positive_int, default=None,
+                   help="with --replay: decoded actions executed per chunk (default 10)")
+    p.add_argument("--quiet", action="store_true", help="with --replay: no progress bar")
     p.set_defaults(func=cmd_analyze)

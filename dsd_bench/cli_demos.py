@@ -10,12 +10,17 @@ per task, successful episodes kept). Writes
 writes the five-dataset heterogeneous mixture of :mod:`dsd_bench.demos.mixture`
 instead (``--episodes`` tries per dataset; ``OUT/<dataset>-v0/`` each, ``OUT/mixture.json``).
 
+``--profile`` (lighttrack) picks the operator's speed profile: ``constant`` (the
+default) or ``corners`` (slows into every vertex, speeds up after it; the default
+dataset id is then ``lighttrack-<shape>-corners-v0``); it is recorded in
+``generation.json`` and the statistics' ``generation`` block.
+
 >>> import argparse
 >>> parser = argparse.ArgumentParser(prog="dsd-bench")
 >>> add_parser(parser.add_subparsers(dest="command"))
 >>> args = parser.parse_args(["demos", "--suite", "lighttrack", "--speeds", "5", "--reps", "10", "--out", "d"])
->>> args.speeds, args.reps, args.shape, args.image_size
-(5, 10, 'triangle', None)
+>>> args.speeds, args.reps, args.shape, args.image_size, args.profile
+(5, 10, 'triangle', None, 'constant')
 """
 
 from __future__ import annotations
@@ -66,6 +71,11 @@ def _cmd_mixture(args) -> int:
 
 def cmd_demos(args) -> int:
     """Generate scripted demos (a Minari dataset plus its statistics JSON)."""
+    profile = getattr(args, "profile", "constant")
+    if profile != "constant" and (args.suite != "lighttrack" or getattr(args, "mixture", None)):
+        print(f"dsd-bench demos: --profile {profile}: only for --suite lighttrack without --mixture (the "
+              "LightTrack tracker's speed profile)", file=sys.stderr)
+        return 2
     if getattr(args, "mixture", None):
         return _cmd_mixture(args)
     if args.suite.startswith("libero-"):
@@ -78,11 +88,12 @@ def cmd_demos(args) -> int:
         path = generate_lighttrack_dataset(
             args.out, n_speeds=args.speeds, reps=args.reps, seed=args.seed, shape=args.shape,
             max_steps=args.max_steps, image_size=args.image_size, dataset_id=args.dataset_id,
-            overwrite=args.overwrite, progress=not args.quiet)
+            overwrite=args.overwrite, progress=not args.quiet, profile=profile)
     except DatasetExistsError as exc:
         print(f"dsd-bench demos: {exc}", file=sys.stderr)
         return 1
     ds = load_lighttrack_dataset(path)
+    print(f"speed profile: {profile}")
     speeds = demo_speeds(args.speeds)
     print(f"dataset: {path}")
     print(f"episodes: {ds.total_episodes}, steps: {ds.total_steps}, speeds (mm/step at 20 Hz): "
@@ -103,6 +114,8 @@ def _positive_int(text: str) -> int:
 
 def add_parser(subparsers) -> None:
     """Register the ``demos`` sub-command."""
+    from dsd_bench.experts.tracker import PROFILES
+
     p = subparsers.add_parser("demos", help=cmd_demos.__doc__, description=cmd_demos.__doc__)
     p.add_argument("--suite", choices=SUITES, default="lighttrack", help="which suite's demos (default lighttrack)")
     p.add_argument("--speeds", type=_positive_int, default=5,
@@ -115,7 +128,11 @@ def add_parser(subparsers) -> None:
     p.add_argument("--max-steps", type=_positive_int, default=400, help="episode step limit (default 400)")
     p.add_argument("--image-size", type=_positive_int, default=None,
                    help="also store square camera images of this size (JPEG-encoded by Minari: lossy)")
-    p.add_argument("--dataset-id", default=None, help="Minari dataset id (default lighttrack-<shape>-v0)")
+    p.add_argument("--profile", choices=PROFILES, default=PROFILES[0],
+                   help="lighttrack: the operator's speed profile, constant or corners (slow into the vertices) "
+                        "(default constant)")
+    p.add_argument("--dataset-id", default=None,
+                   help="Minari dataset id (default lighttrack-<shape>-v0; lighttrack-<shape>-<profile>-v0)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset of that id")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--mixture", choices=("oxe5",), default=None,

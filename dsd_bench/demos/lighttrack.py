@@ -8,6 +8,17 @@ the episode (the marker returns to its start from below). Repetition ``k`` of sp
 ``i`` draws its env seed and its style from ``SeedSequence(seed).spawn`` - the same
 ``seed`` gives the same dataset.
 
+**Speed profile** (``profile``, ``dsd-bench demos --profile``; a recorded option):
+``"constant"`` (the default) traces at the level's speed throughout (up to the
+operator's jitter and wobble); ``"corners"`` slows into every vertex and speeds up
+after it, like a human operator (:data:`~dsd_bench.experts.tracker.PROFILES`, see
+:mod:`dsd_bench.experts.tracker`: 0.3 of the speed at a vertex, full speed 4 cm
+away, both varied +-20 % per demo). A ``"corners"`` demo shares every other draw
+with the ``"constant"`` demo of the same seed. The profile is recorded in
+``generation.json``, in the statistics block (``"generation"``), in the Minari
+description and in each :class:`Demo` (``profile``); the default dataset id of a
+non-constant profile names it (``lighttrack-triangle-corners-v0``).
+
 **What a dataset stores** (Minari HDF5, ``<out>/<dataset_id>/``):
 
 * ``observations``: ``state`` (float32 ``(T + 1, 7)``: tcp position, RPY, finger
@@ -22,7 +33,9 @@ the episode (the marker returns to its start from below). Repetition ``k`` of sp
   ``image_size``), ``speed`` (m/step) and ``repetition`` per step;
 * ``dataset_statistics.json`` beside Minari's files: the actions' statistics
   (:class:`~dsd_bench.actions.DatasetStatistics`, OpenVLA schema plus DSD scales),
-  with the state as ``proprio``.
+  with the state as ``proprio``, and the generation settings (profile included) under
+  ``"generation"`` (a key :class:`~dsd_bench.actions.DatasetStatistics` ignores; it
+  travels into a trained checkpoint's copy of the file).
 
 Writing is atomic: everything goes to a temporary directory under ``out`` that is
 renamed into place at the end, so an interrupted run leaves no half-written dataset
@@ -32,8 +45,11 @@ renamed into place at the end, so an interrupted run leaves no half-written data
 >>> with tempfile.TemporaryDirectory() as out:
 ...     path = generate_lighttrack_dataset(out, n_speeds=2, reps=1, max_steps=6, progress=False)
 ...     ds = load_lighttrack_dataset(path)
+...     demos = load_demos(path)
 ...     (ds.total_episodes, ds.total_steps, path.name)
 (2, 12, 'lighttrack-triangle-v0')
+>>> [(d.profile, len(d.actions), d.seed > 0) for d in demos]
+[('constant', 6, True), ('constant', 6, True)]
 """
 
 from __future__ import annotations
@@ -49,12 +65,13 @@ from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.experts.tracker import OperatorStyle, PathTracer
-from dsd_bench.envs.core.options import check_int
-from dsd_bench.errors import DSDBenchError, ShapeError
+from dsd_bench.experts.tracker import PROFILES, OperatorStyle, PathTracer
+from dsd_bench.envs.core.options import check_choice, check_int
+from dsd_bench.errors import ArgumentTypeError, DSDBenchError, ShapeError
 
-__all__ = ["SPEED_RANGE", "Demo", "demo_speeds", "rollout", "generate_demos", "write_minari_dataset",
-           "generate_lighttrack_dataset", "load_lighttrack_dataset", "dataset_paths", "DatasetExistsError"]
+__all__ = ["SPEED_RANGE", "PROFILES", "Demo", "demo_speeds", "rollout", "generate_demos", "write_minari_dataset",
+           "generate_lighttrack_dataset", "load_lighttrack_dataset", "load_demos", "dataset_settings", "dataset_paths",
+           "DatasetExistsError"]
 
 #: Slowest and fastest demonstration speed (m per control step, 20 Hz): 0.1 .. 0.3 m/s.
 SPEED_RANGE = (0.005, 0.015)
@@ -82,6 +99,8 @@ class Demo:
     seed: int
     instruction: str
     images: np.ndarray | None = field(default=None, repr=False)
+    profile: str = "constant"
+    """The speed profile the demo was traced with (:data:`PROFILES`)."""
 
     @property
     def success(self) -> bool:
@@ -100,7 +119,10 @@ def demo_speeds(n_speeds: int, speed_range=SPEED_RANGE) -> np.ndarray:
 
 
 def rollout(env, policy, seed: int | None = None, *, speed: float = float("nan"), repetition: int = 0) -> Demo:
-    """Run ``policy`` (a :class:`PathTracer`-like callable on the state) for one episode of ``env``."""
+    """Run ``policy`` (a :class:`PathTracer`-like callable on the state) for one episode of ``env``.
+
+    The demo's ``profile`` is the policy's ``profile`` attribute (``"constant"`` without one).
+    """
     obs, info = env.reset(seed=seed)
     policy.reset(info["start"])
     states, images, actions, rewards = [obs["state"]], [], [], []
@@ -119,7 +141,8 @@ def rollout(env, policy, seed: int | None = None, *, speed: float = float("nan")
                 marker_pixel=info["marker_path_pixels"], rewards=np.asarray(rewards, float),
                 terminated=bool(terminated), truncated=bool(truncated), speed=float(speed),
                 repetition=int(repetition), seed=-1 if seed is None else int(seed),
-                instruction=obs["instruction"], images=np.asarray(images) if images else None)
+                instruction=obs["instruction"], images=np.asarray(images) if images else None,
+                profile=str(getattr(policy, "profile", "constant")))
 
 
 def _make_env(shape: str, max_steps: int, image_size: int | None):
@@ -138,14 +161,27 @@ def _make_env(shape: str, max_steps: int, image_size: int | None):
 def generate_demos(shape: str = "triangle", n_speeds: int = 5, reps: int = 10, seed: int = 0, *,
                    max_steps: int = 400, image_size: int | None = None,
                    style: OperatorStyle | None = OperatorStyle(), speed_range=SPEED_RANGE,
-                   progress: bool = True, env=None) -> list[Demo]:
-    """``n_speeds * reps`` scripted demos, speed-major (all repetitions of the slowest first)."""
+                   progress: bool = True, env=None, profile: str | None = None) -> list[Demo]:
+    """``n_speeds * reps`` scripted demos, speed-major (all repetitions of the slowest first).
+
+    ``profile`` (:data:`PROFILES`) replaces ``style``'s speed profile; ``None`` keeps
+    the style's own (``"constant"`` for the default style). A profile other than
+    ``"constant"`` needs a style (it is part of the operator's variation).
+    """
+    import dataclasses
+
     from tqdm.auto import tqdm
 
     from dsd_bench.envs.light_track import shape_path
 
     check_int(reps, "reps", minimum=1)
     check_int(seed, "seed", minimum=0)
+    if profile is not None:
+        check_choice(profile, "profile", PROFILES)
+        if style is None and profile != "constant":
+            raise ArgumentTypeError(f"style: profile={profile!r} is part of the operator's variation and needs an "
+                                    "OperatorStyle; expected a style, received None")
+        style = dataclasses.replace(style, profile=profile) if style is not None else None
     speeds = demo_speeds(n_speeds, speed_range)
     own_env = env is None
     env = _make_env(shape, max_steps, image_size) if own_env else env
@@ -201,11 +237,13 @@ def _episode_buffer(i: int, demo: Demo):
 
 
 def write_minari_dataset(demos: list[Demo], out, dataset_id: str, env, *, overwrite: bool = False,
-                         description: str | None = None, extra_files: dict[str, str] | None = None) -> Path:
+                         description: str | None = None, extra_files: dict[str, str] | None = None,
+                         statistics_extra: dict | None = None) -> Path:
     """Write ``demos`` as Minari dataset ``dataset_id`` under ``out`` (atomically) plus its statistics.
 
-    ``extra_files`` maps file names to text written beside the statistics. Returns the
-    dataset directory ``out/dataset_id``.
+    ``extra_files`` maps file names to text written beside the statistics;
+    ``statistics_extra`` adds keys to the dataset's statistics block (e.g.
+    ``{"generation": {...}}``). Returns the dataset directory ``out/dataset_id``.
     """
     import minari
 
@@ -217,6 +255,9 @@ def write_minari_dataset(demos: list[Demo], out, dataset_id: str, env, *, overwr
     final = out / dataset_id
     if final.exists() and not overwrite:
         raise DatasetExistsError(f"{final}: exists; pass overwrite=True (--overwrite) to replace it")
+    if statistics_extra is not None and not isinstance(statistics_extra, dict):
+        raise ArgumentTypeError("statistics_extra: expected a dict or None, received "
+                                f"{type(statistics_extra).__name__}")
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{dataset_id.replace('/', '_')}.", dir=out))
     try:
@@ -231,7 +272,10 @@ def write_minari_dataset(demos: list[Demo], out, dataset_id: str, env, *, overwr
         stats = DatasetStatistics.from_actions(np.concatenate([d.actions for d in demos]), name=dataset_id,
                                                num_trajectories=len(demos),
                                                proprio=np.concatenate([d.states for d in demos]))
-        stats.to_json(tmp / dataset_id / STATISTICS_FILE)
+        from dsd_bench._io import write_json_atomic
+
+        write_json_atomic(tmp / dataset_id / STATISTICS_FILE, {dataset_id: {**stats.to_block(),
+                                                                            **(statistics_extra or {})}})
         for name, text in (extra_files or {}).items():
             (tmp / dataset_id / name).write_text(text)
         if final.exists():
@@ -246,19 +290,24 @@ def write_minari_dataset(demos: list[Demo], out, dataset_id: str, env, *, overwr
 def generate_lighttrack_dataset(out, n_speeds: int = 5, reps: int = 10, seed: int = 0, *,
                                 shape: str = "triangle", max_steps: int = 400,
                                 image_size: int | None = None, dataset_id: str | None = None,
-                                overwrite: bool = False, progress: bool = True) -> Path:
+                                overwrite: bool = False, progress: bool = True, profile: str = "constant") -> Path:
     """Generate the scripted demos and write them under ``out``; returns the dataset directory.
 
-    A finished dataset with the same id and settings is returned as it is (resuming a
-    run that stopped after writing); with other settings it needs ``overwrite=True``.
+    ``profile``: the operator's speed profile (:data:`PROFILES`); the default dataset
+    id names a non-constant one (``lighttrack-<shape>-<profile>-v0``). A finished
+    dataset with the same id and settings is returned as it is (resuming a run that
+    stopped after writing; one written before the profile was a setting counts as
+    ``"constant"``); with other settings it needs ``overwrite=True``.
     """
-    dataset_id = dataset_id or f"lighttrack-{shape}-v0"
+    check_choice(profile, "profile", PROFILES)
+    dataset_id = dataset_id or (f"lighttrack-{shape}-v0" if profile == "constant"
+                                else f"lighttrack-{shape}-{profile}-v0")
     settings = dict(n_speeds=n_speeds, reps=reps, seed=seed, shape=shape, max_steps=max_steps,
-                    image_size=image_size)
+                    image_size=image_size, profile=profile)
     final = Path(out) / dataset_id
     settings_file = final / _SETTINGS_FILE
     if final.exists() and not overwrite:
-        if settings_file.exists() and json.loads(settings_file.read_text()) == settings:
+        if settings_file.exists() and {"profile": "constant", **json.loads(settings_file.read_text())} == settings:
             return final
         raise DatasetExistsError(f"{final}: exists with other settings; pass overwrite=True (--overwrite) "
                                  f"to replace it (asked for {settings})")
@@ -268,14 +317,16 @@ def generate_lighttrack_dataset(out, n_speeds: int = 5, reps: int = 10, seed: in
     env = _make_env(shape, max_steps, image_size)
     try:
         demos = generate_demos(shape, n_speeds, reps, seed, max_steps=max_steps,
-                               image_size=image_size, progress=progress, env=env)
+                               image_size=image_size, progress=progress, env=env, profile=profile)
         speeds = demo_speeds(n_speeds)
         desc = (f"Scripted {shape} tracing for DSD/LightTrack-v0: {n_speeds} speeds "
-                f"({speeds[0] * 1000:.1f}-{speeds[-1] * 1000:.1f} mm/step at 20 Hz) x {reps} repetitions, seed {seed}. "
+                f"({speeds[0] * 1000:.1f}-{speeds[-1] * 1000:.1f} mm/step at 20 Hz) x {reps} repetitions, seed {seed}, "
+                f"speed profile {profile!r}. "
                 "Stores state and instruction observations" + (" and JPEG-encoded (lossy) images" if image_size else "")
                 + "; infos carry the marker path in 3-D and in the front camera's pixels.")
         return write_minari_dataset(demos, out, dataset_id, env, overwrite=True, description=desc,
-                                    extra_files={_SETTINGS_FILE: json.dumps(settings, indent=1)})
+                                    extra_files={_SETTINGS_FILE: json.dumps(settings, indent=1)},
+                                    statistics_extra={"generation": {"generator": __name__, **settings}})
     finally:
         env.close()
 
@@ -287,6 +338,37 @@ def load_lighttrack_dataset(path):
     path = Path(path)
     with _minari_root(path.parent):
         return minari.load_dataset(path.name)
+
+
+def dataset_settings(path) -> dict:
+    """The generation settings of a dataset directory (``generation.json``; ``profile`` ``"constant"`` if absent)."""
+    file = Path(path) / _SETTINGS_FILE
+    return {"profile": "constant", **(json.loads(file.read_text()) if file.exists() else {})}
+
+
+def load_demos(path, *, images: bool = False) -> list[Demo]:
+    """The :class:`Demo` list of a dataset directory written by :func:`generate_lighttrack_dataset`.
+
+    Each demo gets its episode's env seed (so ``env.reset(seed=demo.seed)`` restarts
+    it), speed, repetition and the dataset's profile; ``images=True`` also loads
+    stored images.
+    """
+    ds = load_lighttrack_dataset(path)
+    profile = dataset_settings(path)["profile"]
+    meta = list(ds.storage.get_episode_metadata(ds.episode_indices))
+    demos = []
+    for ep, m in zip(ds.iterate_episodes(), meta):
+        obs, infos = ep.observations, ep.infos
+        seed = m.get("seed")
+        demos.append(Demo(
+            actions=np.asarray(ep.actions, np.float64), states=np.asarray(obs["state"]),
+            marker_pos=np.asarray(infos["marker_pos"]), marker_pixel=np.asarray(infos["marker_pixel"]),
+            rewards=np.asarray(ep.rewards, float), terminated=bool(ep.terminations[-1]),
+            truncated=bool(ep.truncations[-1]), speed=float(infos["speed"][0]),
+            repetition=int(infos["repetition"][0]), seed=-1 if seed is None else int(seed),
+            instruction=str(obs["instruction"][0]), images=np.asarray(obs["image"]) if images and "image" in obs
+            else None, profile=profile))
+    return demos
 
 
 def dataset_paths(dataset, space: str = "pixels") -> list[np.ndarray]:

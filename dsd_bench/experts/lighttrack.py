@@ -6,7 +6,10 @@ one-step raw action chunk). It tracks a path given in metres as offsets from the
 marker's start - by default the nominal shape, or :func:`demo_mean_path`, the
 pointwise mean of the demos' arc-length-resampled 3-D paths - with the demo
 generator's :class:`~dsd_bench.experts.tracker.PathTracer` (without operator
-variation unless a style is given, then seeded from the episode seed).
+variation unless a style is given, then seeded from the episode seed; a style's
+speed profile applies too: ``style=OperatorStyle(profile="corners")`` slows into the
+path's corners, its turns sharper than 30 degrees - the shape's vertices, and the
+rounded corners of :func:`demo_mean_path`).
 
 :func:`dsd_bench.eval.lighttrack.evaluate_lighttrack` runs it and scores each rollout's
 image-plane path against the demos' reference path.

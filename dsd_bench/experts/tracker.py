@@ -10,6 +10,21 @@ factors and a slow speed wobble (timing), a smooth lateral offset across the pat
 (in the plane and out of it), and a smooth orientation wobble so the rotation
 channels of the actions carry signal. Without a style it tracks the path exactly.
 
+**Speed profiles** (:data:`PROFILES`, ``OperatorStyle(profile=...)``, a recorded
+option of the demo generator): ``"constant"`` (the default) traces the path at the
+nominal speed throughout, up to the jitter and wobble above. ``"corners"`` slows
+down into every corner and speeds up after it, as a human operator does: the
+commanded speed is multiplied by :func:`corner_speed_factor` of the arc-length
+distance ``d`` from the commanded point to the nearest corner, the nearest upcoming
+or previous one - ``min_fraction`` at a corner, rising smoothly (a smoothstep in
+``d / radius``) to 1 at ``radius`` along the path. The corners are the path's ends
+and every point where it turns by more than :data:`CORNER_ANGLE`; each repetition
+draws its own ``min_fraction`` and ``radius`` (``OperatorStyle.corner_min_fraction``,
+``corner_radius``, each times ``uniform(1 - corner_jitter, 1 + corner_jitter)``) after
+all the other draws, so a ``"corners"`` demo shares its delay, jitter, wobble and
+offsets with the ``"constant"`` demo of the same seed, and ``"constant"`` demos are
+the same as before the option existed.
+
 >>> import numpy as np
 >>> path = np.array([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0]])      # 10 cm along +y
 >>> tracer = PathTracer(path, speed=0.01)
@@ -25,9 +40,49 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsd_bench.errors import ArgumentTypeError, ShapeError
+from dsd_bench.envs.core.options import check_choice, check_positive
+from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, ShapeError
 
-__all__ = ["OperatorStyle", "PathTracer"]
+__all__ = ["PROFILES", "CORNER_ANGLE", "OperatorStyle", "PathTracer", "corner_speed_factor", "path_corners"]
+
+#: The speed profiles of :class:`OperatorStyle`; the first is the default.
+PROFILES = ("constant", "corners")
+#: A path point where the direction turns by more than this (rad, 30 degrees) is a corner.
+CORNER_ANGLE = float(np.deg2rad(30.0))
+
+
+def corner_speed_factor(s, corners, min_fraction: float = 0.3, radius: float = 0.04) -> np.ndarray:
+    """Speed factor at arc length(s) ``s`` (m) of the ``"corners"`` profile: ``min_fraction`` at a corner.
+
+    With ``d`` the distance (along the path) from ``s`` to the nearest of ``corners``
+    (arc lengths, m) and ``x = min(d / radius, 1)``, the factor is
+    ``min_fraction + (1 - min_fraction) * (3 x^2 - 2 x^3)``: smooth (zero slope at the
+    corner and at ``radius``), 1 from ``radius`` on.
+
+    >>> corner_speed_factor([0.0, 0.01, 0.02, 0.04, 0.1, 0.19], corners=[0.0, 0.2]).round(3)
+    array([0.3  , 0.409, 0.65 , 1.   , 1.   , 0.409])
+    """
+    s = np.asarray(s, float)
+    d = np.min(np.abs(s[..., None] - np.asarray(corners, float)), axis=-1)
+    x = np.clip(d / radius, 0.0, 1.0)
+    return min_fraction + (1.0 - min_fraction) * x * x * (3.0 - 2.0 * x)
+
+
+def path_corners(path, angle: float = CORNER_ANGLE) -> np.ndarray:
+    """Arc lengths (m) of the corners of polyline ``path`` ``(n, 3)``: its ends and every turn sharper than ``angle``.
+
+    >>> path_corners([[0, 0, 0], [0, 0.1, 0], [0, 0.2, 0], [0, 0.2, -0.1]])   # straight through 0.1, turns at 0.2
+    array([0. , 0.2, 0.3])
+    """
+    path = np.asarray(path, float)
+    seg = np.diff(path, axis=0)
+    length = np.linalg.norm(seg, axis=1)
+    keep = length > 1e-9
+    seg, length = seg[keep], length[keep]
+    cum = np.concatenate([[0.0], np.cumsum(length)])
+    unit = seg / length[:, None]
+    turn = np.arccos(np.clip((unit[:-1] * unit[1:]).sum(axis=1), -1.0, 1.0))
+    return np.concatenate([[0.0], cum[1:-1][turn > angle], [cum[-1]]])
 
 
 @dataclass(frozen=True)
@@ -44,6 +99,23 @@ class OperatorStyle:
     """Amplitude of the smooth offset across the path (m), in the plane and out of it."""
     orientation_noise: float = 0.04
     """Amplitude of the smooth orientation wobble around the start orientation (rad)."""
+    profile: str = "constant"
+    """Speed profile along the path, one of :data:`PROFILES`: ``"constant"`` or ``"corners"`` (slow into corners)."""
+    corner_min_fraction: float = 0.3
+    """``"corners"``: the speed at a corner, as a fraction of the nominal speed (0 < f <= 1)."""
+    corner_radius: float = 0.04
+    """``"corners"``: arc length (m) from a corner at which the nominal speed is reached again."""
+    corner_jitter: float = 0.2
+    """``"corners"``: per-repetition relative variation of the two above (uniform, +-; 0 <= j < 1)."""
+
+    def __post_init__(self):
+        check_choice(self.profile, "profile", PROFILES)
+        check_positive(self.corner_radius, "corner_radius")
+        if not 0 < self.corner_min_fraction <= 1:
+            raise OutOfRangeError(f"corner_min_fraction: expected a fraction in (0, 1], "
+                                  f"received {self.corner_min_fraction}")
+        if not 0 <= self.corner_jitter < 1:
+            raise OutOfRangeError(f"corner_jitter: expected a fraction in [0, 1), received {self.corner_jitter}")
 
 
 class PathTracer:
@@ -69,6 +141,7 @@ class PathTracer:
         self._seg_dir = seg / self._seg_len[:, None]
         self._cum = np.concatenate([[0.0], np.cumsum(self._seg_len)])
         self.length = float(self._cum[-1])
+        self.corners = path_corners(self.path)
         self.speed = float(speed)
         self.max_step = 2.0 * self.speed if max_step is None else float(max_step)
         self.gripper = float(gripper)
@@ -88,6 +161,7 @@ class PathTracer:
             self._wobble = (0.0, 1.0, 0.0)
             self._lat = np.zeros((0, 4))
             self._rot = np.zeros((3, 3))
+            self._corner = None
             return
         r = self.rng
         self._factors = 1.0 + np.clip(r.normal(0, st.speed_jitter, n), -2 * st.speed_jitter, 2 * st.speed_jitter)
@@ -99,6 +173,22 @@ class PathTracer:
         # orientation wobble per rpy channel: amplitude, cycles per path, phase
         self._rot = np.column_stack([r.uniform(0.5, 1.0, 3) * st.orientation_noise, r.uniform(0.5, 2.0, 3),
                                      r.uniform(0, 2 * np.pi, 3)])
+        self._corner = None  # (min_fraction, radius); drawn last so the other draws match the constant profile
+        if st.profile == "corners":
+            j = st.corner_jitter
+            self._corner = (min(1.0, st.corner_min_fraction * r.uniform(1 - j, 1 + j)),
+                            st.corner_radius * r.uniform(1 - j, 1 + j))
+
+    @property
+    def profile(self) -> str:
+        """The speed profile (:data:`PROFILES`) this tracer runs: its style's, ``"constant"`` without one."""
+        return "constant" if self.style is None else self.style.profile
+
+    def speed_factor(self, s) -> np.ndarray:
+        """This repetition's profile factor at arc length(s) ``s`` (m): :func:`corner_speed_factor` or ones."""
+        if self._corner is None:
+            return np.ones(np.shape(s))
+        return corner_speed_factor(s, self.corners, *self._corner)
 
     def point(self, s: float) -> np.ndarray:
         """World position of arc length ``s`` (m) along the path, without style offsets."""
@@ -147,6 +237,8 @@ class PathTracer:
             frac = self.command / self.length
             v = self.speed * self._factors[self._segment(self.command)] * (
                 1.0 + amp * np.sin(2 * np.pi * freq * frac + phase))
+            if self._corner is not None:
+                v *= float(corner_speed_factor(self.command, self.corners, *self._corner))
             # never run further ahead of the measured progress than two steps
             self.command = min(self.command + v, self.progress + 2 * self.speed, self.length)
         target = self.point(self.command) + self._offset(self.command)

@@ -283,16 +283,12 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
 
 
 def _ceiling(demos: str, methods, progress: bool) -> str | None:
-    """The open-loop codec ceiling of the study's demos (None when the replay module is unavailable)."""
-    try:
-        from dsd_bench.eval.replay import format_ceiling, replay_ceiling
-    except ImportError:
-        return None
-    from dsd_bench.demos.lighttrack import load_lighttrack_dataset
+    """The open-loop codec ceiling of the study's demos: each demo replayed through each codec before learning."""
+    from dsd_bench.demos.lighttrack import load_demos
+    from dsd_bench.eval.replay import format_ceiling, replay_ceiling
 
-    codecs = ["none"] + list(dict.fromkeys(parse_method(m)[0] for m in methods))
-    table = replay_ceiling(load_lighttrack_dataset(demos), codecs, progress=progress)
-    return format_ceiling(table)
+    codecs = list(dict.fromkeys(parse_method(m)[0] for m in methods))
+    return format_ceiling(replay_ceiling(load_demos(demos), codecs, progress=progress))
 
 
 def _setup(methods, decodings, seeds_list, episodes, eval_seed, overrides) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -166,3 +167,115 @@ def test_errors(tmp_path):
         write_minari_dataset([], tmp_path, "x-v0", env=None)
     with pytest.raises(UnknownNameError, match="shape: expected one of"):
         generate_demos(shape="circle", progress=False)
+
+
+# -- the operator's speed profile ------------------------------------------------------------------------------
+
+from dsd_bench.demos.lighttrack import PROFILES, dataset_settings, load_demos  # noqa: E402
+from dsd_bench.envs.light_track import shape_vertices  # noqa: E402
+
+
+def _near_and_mid_speed(demo, near=0.015, mid=0.08):
+    """Mean action speed (fraction of the demo's speed) where the marker is within ``near`` of a vertex, and where
+    it is more than ``mid`` from every vertex."""
+    v = shape_vertices("triangle", demo.marker_pos[0])
+    dist = np.linalg.norm(demo.marker_pos[:-1, None] - v[None], axis=-1).min(axis=1)  # before each action
+    speed = np.linalg.norm(demo.actions[:, :3], axis=1) / demo.speed
+    return speed[dist < near].mean(), speed[dist > mid].mean()
+
+
+@pytest.fixture(scope="module")
+def paired_demos():
+    """The same seeds traced with both profiles: 5 speeds x 2 repetitions."""
+    return {p: generate_demos(n_speeds=5, reps=2, seed=0, progress=False, profile=p) for p in PROFILES}
+
+
+def test_corners_profile_slows_near_the_vertices(paired_demos):
+    for const, corners in zip(paired_demos["constant"], paired_demos["corners"]):
+        assert corners.success and corners.terminated and corners.profile == "corners"
+        near, mid = _near_and_mid_speed(corners)
+        c_near, c_mid = _near_and_mid_speed(const)
+        assert near < 0.6 * mid, (corners.speed, corners.repetition, near, mid)
+        assert near / mid < c_near / c_mid  # slower into the corners than the constant tracker's own lag
+        assert mid == pytest.approx(c_mid, rel=0.25)  # along the edges both run at about the level's speed
+    steps = {p: sum(len(d.actions) for d in demos) for p, demos in paired_demos.items()}
+    assert steps["corners"] > 1.1 * steps["constant"]  # slowing down takes time
+
+
+def test_corners_profile_keeps_the_speed_ordering(paired_demos):
+    for profile, demos in paired_demos.items():
+        per_demo = np.array([np.linalg.norm(d.actions[:, :3], axis=1).mean() for d in demos]).reshape(5, 2)
+        assert np.all(per_demo[1:].min(axis=1) > per_demo[:-1].max(axis=1)), (profile, per_demo)
+
+
+def test_profile_is_seeded_and_constant_is_the_default(paired_demos):
+    again = generate_demos(n_speeds=5, reps=2, seed=0, progress=False, profile="corners")
+    default = generate_demos(n_speeds=5, reps=2, seed=0, progress=False)
+    other = generate_demos(n_speeds=1, reps=1, seed=1, progress=False, profile="corners")
+    for a, b, c, d in zip(again, paired_demos["corners"], default, paired_demos["constant"]):
+        np.testing.assert_array_equal(a.actions, b.actions)
+        np.testing.assert_array_equal(c.actions, d.actions)
+        assert c.profile == "constant"
+    assert not np.array_equal(other[0].actions[:50], paired_demos["corners"][4].actions[:50])
+    # a style's own profile, or replaced by the profile argument
+    own = generate_demos(n_speeds=1, reps=1, seed=0, max_steps=20, progress=False,
+                         style=OperatorStyle(profile="corners"))
+    replaced = generate_demos(n_speeds=1, reps=1, seed=0, max_steps=20, progress=False,
+                              style=OperatorStyle(profile="corners"), profile="constant")
+    assert own[0].profile == "corners" and replaced[0].profile == "constant"
+
+
+def test_dataset_records_the_profile(tmp_path):
+    path = generate_lighttrack_dataset(tmp_path, seed=3, profile="corners", **SMALL)
+    assert path.name == "lighttrack-triangle-corners-v0"
+    assert dataset_settings(path)["profile"] == "corners"
+    block = json.loads((path / lighttrack.STATISTICS_FILE).read_text())[path.name]
+    assert block["generation"]["profile"] == "corners" and block["generation"]["n_speeds"] == 2
+    assert DatasetStatistics.from_json(path / lighttrack.STATISTICS_FILE).num_trajectories == 2
+    assert "speed profile 'corners'" in load_lighttrack_dataset(path).storage.metadata["description"]
+    demos = load_demos(path)
+    fresh = generate_demos(seed=3, n_speeds=2, reps=1, max_steps=8, progress=False, profile="corners")
+    for d, f in zip(demos, fresh):
+        assert d.profile == "corners" and d.seed == f.seed and d.speed == f.speed
+        np.testing.assert_array_equal(d.actions, f.actions)
+        np.testing.assert_array_equal(d.marker_pixel, f.marker_pixel)
+
+
+def test_dataset_from_before_the_profile_resumes_as_constant(small_dataset, monkeypatch):
+    settings = small_dataset / "generation.json"
+    old = json.loads(settings.read_text())
+    assert old.pop("profile") == "constant"
+    settings.write_text(json.dumps(old))
+
+    def fail(*args, **kwargs):
+        raise AssertionError("should not regenerate")
+
+    monkeypatch.setattr(lighttrack, "generate_demos", fail)
+    assert generate_lighttrack_dataset(small_dataset.parent, seed=3, **SMALL) == small_dataset
+    assert dataset_settings(small_dataset)["profile"] == "constant"
+    assert {d.profile for d in load_demos(small_dataset)} == {"constant"}
+
+
+def test_cli_demos_profile(tmp_path, capsys):
+    argv = ["demos", "--suite", "lighttrack", "--speeds", "2", "--reps", "1", "--max-steps", "5",
+            "--out", str(tmp_path), "--quiet", "--profile", "corners"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "speed profile: corners" in out and "lighttrack-triangle-corners-v0" in out
+    assert main(["demos", "--suite", "libero-spatial", "--out", str(tmp_path), "--profile", "corners"]) == 2
+    assert "--profile corners: only for --suite lighttrack" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["demos", "--out", str(tmp_path), "--profile", "sharp"])
+    assert "invalid choice: 'sharp'" in capsys.readouterr().err
+
+
+def test_profile_errors():
+    with pytest.raises(UnknownNameError, match="profile: expected one of"):
+        generate_demos(profile="sharp", progress=False)
+    with pytest.raises(ArgumentTypeError, match="style: profile='corners' .* needs an OperatorStyle"):
+        generate_demos(style=None, profile="corners", progress=False)
+    with pytest.raises(UnknownNameError, match="profile: expected one of"):
+        generate_lighttrack_dataset("unused", profile="sharp", progress=False)
+    demo = generate_demos(n_speeds=1, reps=1, max_steps=2, progress=False)
+    with pytest.raises(ArgumentTypeError, match="statistics_extra: expected a dict or None, received str"):
+        write_minari_dataset(demo, "unused", "x-v0", env=None, statistics_extra="corners")

@@ -56,7 +56,7 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
 
     demos = generate_lighttrack_dataset(tmp_path / "demos", n_speeds=2, reps=2, progress=False)
     kw = dict(seeds=1, decodings=["argmax", "median"], episodes=2, demos=demos, jobs=1, progress=False,
-              ceiling=False, train_overrides={"steps": 6, "val_every": 3, "save_every": 3, "warmup_steps": 1,
+              ceiling=True, train_overrides={"steps": 6, "val_every": 3, "save_every": 3, "warmup_steps": 1,
                                               "val_fraction": 0.25}, log=lambda *a: None)
     doc = S.run_study(["BIN", "DSD-BIN/pad=zero"], out=tmp_path / "study", **kw)
     pol = doc["table"]["policies"]
@@ -66,7 +66,9 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     assert cfg["train"]["pad"] == "zero" and cfg["train"]["trunk"] == "mlp"
     summary = json.loads((tmp_path / "study/runs/BIN/median/seed0/summary.json").read_text())
     assert summary["decode"] == "median"
-    assert (tmp_path / "study" / "study.md").read_text().startswith("# LightTrack representation study")
+    md = (tmp_path / "study" / "study.md").read_text()
+    assert md.startswith("# LightTrack representation study") and "## Codec ceiling" in md
+    assert "| DSD-BIN |" in doc["ceiling"] and "| none |" in doc["ceiling"]
     before = (tmp_path / "study/runs/BIN/argmax/seed0/episodes.jsonl").read_text()
     again = S.run_study(["BIN", "DSD-BIN/pad=zero"], out=tmp_path / "study", **kw)    # nothing left to do
     assert (tmp_path / "study/runs/BIN/argmax/seed0/episodes.jsonl").read_text() == before

@@ -53,7 +53,7 @@ def cmd_study(args) -> int:
                             decodings=args.decodings or STUDY_DECODINGS, episodes=args.episodes or 30,
                             eval_seed=args.eval_seed, demos=args.demos, jobs=args.jobs, progress=not args.quiet,
                             command=command, reduction=args.reduction, train_overrides=overrides,
-                            ceiling=not args.no_ceiling)
+                            ceiling=not args.no_ceiling, termination=args.termination)
     except DSDBenchError as exc:
         print(f"dsd-bench study: {exc}", file=sys.stderr)
         return 2
@@ -80,6 +80,8 @@ def add_parser(subparsers) -> None:
                    "5, bridge-mix 3)")
     p.add_argument("--decodings", nargs="+", default=None, help="lighttrack: decodings evaluated on every "
                    "checkpoint (default argmax median)")
+    p.add_argument("--termination", choices=("paper", "coverage"), default="paper",
+                   help="lighttrack: the env's episode-end rule for the rollouts (default paper)")
     p.add_argument("--no-ceiling", action="store_true", help="lighttrack: skip the open-loop codec ceiling replay")
     p.add_argument("--out", default=None, help="output directory (default leaderboard/lighttrack_study or "
                    "leaderboard/bridge_mix_study)")

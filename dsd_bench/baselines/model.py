@@ -5,11 +5,13 @@ sequence of ``d_model`` tokens, and a **bidirectional** transformer encoder runs
 them together with **one learned query per action-token position**; the output at
 each query position is one categorical distribution over the codec's vocabulary,
 all positions in a single parallel pass (the paper's parallel decoding; no causal
-mask, no autoregression). ``trunk="mlp"`` is the light CPU variant: the context
-tokens are mean-pooled into one vector, and each position's distribution comes from
-that vector plus the position's learned query through ``n_layers`` residual MLP
-blocks (positions still decoded in parallel, but they no longer attend to each
-other); it trains about an order of magnitude faster on a CPU. The number of positions (``codec.tokens_per_chunk``) and
+mask, no autoregression). ``trunk="mlp"`` is the light CPU variant: each input
+modality is mean-pooled into one vector, the concatenation goes through a
+two-layer MLP of width ``ff_mult * 4 * d_model``, and one linear map turns that
+context into a ``d_model`` feature per action-token position (plus the position's
+learned query), refined by ``n_layers`` residual MLP blocks (positions are still
+decoded in parallel, from the same context, but they do not attend to each other);
+it trains several times faster on a CPU. The number of positions (``codec.tokens_per_chunk``) and
 the vocabulary (``codec.vocab_size``) come from the codec, so one model class serves
 BIN, DSD-BIN, BEAST, DSD-BEAST, FAST and DSD-FAST.
 
@@ -229,6 +231,10 @@ def build_model(cfg: ModelConfig, n_positions: int, vocab_size: int, state_dim: 
                                                    batch_first=True, norm_first=True)
                 self.encoder = nn.TransformerEncoder(layer, cfg.n_layers, enable_nested_tensor=False)
             else:
+                n_mod = int(cfg.uses_image) + int(cfg.uses_state) + 1
+                wide = cfg.ff_mult * 4 * d
+                self.context = nn.Sequential(nn.Linear(n_mod * d, wide), nn.GELU(), nn.Linear(wide, wide), nn.GELU(),
+                                             nn.Linear(wide, n_positions * d))
                 self.blocks = nn.ModuleList(nn.Sequential(nn.LayerNorm(d), nn.Linear(d, cfg.ff_mult * d), nn.GELU(),
                                                           nn.Dropout(cfg.dropout), nn.Linear(cfg.ff_mult * d, d))
                                             for _ in range(cfg.n_layers))
@@ -264,9 +270,9 @@ def build_model(cfg: ModelConfig, n_positions: int, vocab_size: int, state_dim: 
             parts.append(w + self.type_emb[2])
             masks.append(wmask)
             if cfg.trunk == "mlp":
-                keep = (~torch.cat(masks, 1)).unsqueeze(-1).float()
-                ctx = (torch.cat(parts, 1) * keep).sum(1, keepdim=True) / keep.sum(1, keepdim=True).clamp_min(1)
-                h = ctx + self.queries
+                pooled = [(p * (~m).unsqueeze(-1)).sum(1) / (~m).sum(1, keepdim=True).clamp_min(1)
+                          for p, m in zip(parts, masks)]
+                h = self.context(torch.cat(pooled, -1)).view(b, self.n_positions, -1) + self.queries
                 for block in self.blocks:
                     h = h + block(h)
                 return self.head(self.norm(h))

@@ -9,7 +9,9 @@ trunk, held-out demos, early stopping on the held-out loss) for each training
 seed, and every checkpoint is evaluated with **each decoding** in ``decodings``
 (default argmax and median) on the same ``episodes`` rollouts: run seed
 ``eval_seed`` for every policy, so rollout ``e`` of every policy starts from the
-same position (matched trials).
+same position (matched trials). Rollouts end by the env's ``termination`` rule,
+``"paper"`` by default (at the return from below after the marker went 10 cm away,
+as the paper's evaluation does; ``"coverage"`` is protocol v1's rule).
 
 Statistics (:mod:`dsd_bench.studies.common`): per method and decoding the success
 rate, mean full-rollout DTW, mean first-lap DTW and Score; per comparison (a DSD
@@ -54,8 +56,9 @@ STUDY_METHODS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST", "BIN[minmax]", "BIN/pad
                  "DSD-BIN/w_min=1")
 STUDY_DECODINGS = ("argmax", "median")
 #: The training preset of the study (overrides of TrainConfig's defaults): state observations, the MLP trunk
-#: (~7x the samples/s of the v1 image transformer; benchmarks/bench_policy.py), held-out early stopping.
-STUDY_PRESET = dict(obs="state", trunk="mlp", d_model=32, n_layers=1, batch_size=256, lr=2e-3, steps=600,
+#: (several times the samples/s of the v1 image transformer: benchmarks/bench_policy.py --study), held-out
+#: early stopping.
+STUDY_PRESET = dict(obs="state", trunk="mlp", d_model=32, ff_mult=2, n_layers=1, batch_size=256, lr=2e-3, steps=600,
                     warmup_steps=30, val_fraction=0.1, val_every=50, save_every=100, patience=4, threads=1)
 _TYPES = {"pad": str, "w_min": float, "tau": float}
 
@@ -196,9 +199,9 @@ def _job(job: dict) -> dict:
                   log=lambda *a: None)
     for d in job["decodings"]:
         run("lighttrack", job["checkpoint"], episodes=job["episodes"], seed=job["eval_seed"], out=job["runs"][d],
-            resume=True, progress=False, decode=d,
+            resume=True, progress=False, decode=d, termination=job["termination"],
             command=f"dsd-bench run --suite lighttrack --policy {shlex.quote(job['checkpoint'])} --episodes "
-                    f"{job['episodes']} --seed {job['eval_seed']} --decode {d}")
+                    f"{job['episodes']} --seed {job['eval_seed']} --decode {d} (termination={job['termination']})")
     return {"method": job["method"], "seed": job["seed"], "train_seconds": state.get("train_seconds"),
             "stopped_early": state.get("stopped_early"), "best": state.get("best"),
             "val_token_acc_by_group": (state.get("metrics") or {}).get("val_token_acc_by_group")}
@@ -208,7 +211,7 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
               decodings=STUDY_DECODINGS, episodes: int = 30, eval_seed: int = 0, demos=None, jobs: int = 2,
               progress: bool = True, command: str | None = None, reduction: str | None = None,
               notes: str | None = None, train_overrides: dict | None = None, ceiling: bool = True,
-              log=print) -> dict:
+              termination: str = "paper", log=print) -> dict:
     """Train every method x seed, evaluate every decoding, write ``study.json`` / ``study.md``; returns the doc."""
     from tqdm.auto import tqdm
 
@@ -224,6 +227,10 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
         parse_method(m)
     for d in decodings:
         check_decoding(d)
+    from dsd_bench.envs.light_track import TERMINATION_RULES
+
+    if termination not in TERMINATION_RULES:
+        raise UnknownNameError(f"termination: expected one of {list(TERMINATION_RULES)}, received {termination!r}")
     out = Path(out)
     seeds_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
     demos = str(default_demos(None, progress)) if demos is None else str(demos)
@@ -238,7 +245,7 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
                                  "seed": seed})
             slug = m.replace("/", "+")
             todo.append({"method": m, "seed": seed, "config": cfg.to_dict(), "demos": demos, "episodes": episodes,
-                         "eval_seed": eval_seed, "decodings": decodings,
+                         "eval_seed": eval_seed, "decodings": decodings, "termination": termination,
                          "checkpoint": str(out / "checkpoints" / slug / f"seed{seed}"),
                          "runs": {d: str(out / "runs" / slug / d / f"seed{seed}") for d in decodings}})
 
@@ -251,10 +258,11 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
                     records.setdefault(_key(job["method"], d), {})[job["seed"]] = read_records(f)
         doc = {"format": "dsd-bench-lighttrack-study", "version": 2, "command": command, "methods": methods,
                "decodings": decodings, "seeds": seeds_list, "episodes": episodes, "eval_seed": eval_seed,
+               "termination": termination,
                "train_preset": {**STUDY_PRESET, **(train_overrides or {})}, "reduction": reduction,
                "notes": notes, "ceiling": ceiling_md, "policies": sorted(meta, key=lambda p: (p["seed"],
                                                                                             p["method"])),
-               "setup": _setup(methods, decodings, seeds_list, episodes, eval_seed, train_overrides),
+               "setup": _setup(methods, decodings, seeds_list, episodes, eval_seed, train_overrides, termination),
                "table": study_table(records, methods, decodings)}
         out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(out / "study.json", doc)
@@ -291,7 +299,7 @@ def _ceiling(demos: str, methods, progress: bool) -> str | None:
     return format_ceiling(replay_ceiling(load_demos(demos), codecs, progress=progress))
 
 
-def _setup(methods, decodings, seeds_list, episodes, eval_seed, overrides) -> str:
+def _setup(methods, decodings, seeds_list, episodes, eval_seed, overrides, termination) -> str:
     preset = {**STUDY_PRESET, **(overrides or {})}
     return (f"Policy: dsd_bench.baselines (trunk {preset['trunk']}, {preset['obs']} observations, d_model "
             f"{preset['d_model']}, up to {preset['steps']} steps x {preset['batch_size']}, early stopping on held-out "
@@ -299,5 +307,6 @@ def _setup(methods, decodings, seeds_list, episodes, eval_seed, overrides) -> st
             f"10 actions executed per chunk. Demos: 50 scripted speed-varied demos (5 speeds x 10 reps). Methods: "
             f"{', '.join(methods)}; decodings: {', '.join(decodings)}, evaluated on the same checkpoints; "
             f"{len(seeds_list)} training seeds x {episodes} rollouts per policy, run seed {eval_seed} (matched "
-            f"starts). Defaults: pad=mask, w_min=0.1, raw bounds q99, termination rule coverage (first-lap DTW "
-            f"reported beside the full-rollout DTW). Recorded in study.json: " + json.dumps(preset))
+            f"starts), episodes ended by the env's {termination!r} termination rule. Defaults: pad=mask, w_min=0.1, "
+            f"raw bounds q99 (first-lap DTW reported beside the full-rollout DTW). Recorded in study.json: "
+            + json.dumps(preset))

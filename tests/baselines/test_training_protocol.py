@@ -158,3 +158,22 @@ def test_resume_after_an_interruption_replays_no_validation_twice(tmp_path):
     T.train(cfg, tmp_path / "part", demos=data, progress=False, log=lambda *a: 0)
     steps = [r["step"] for r in K.read_metrics(tmp_path / "part" / K.METRICS_FILE)]
     assert steps == [r["step"] for r in K.read_metrics(tmp_path / "full" / K.METRICS_FILE)] == list(range(2, 13, 2))
+
+
+# --- the light MLP trunk -----------------------------------------------------------------------------------------
+
+def test_mlp_trunk_gives_one_distribution_per_position_and_fits_a_tiny_dataset(tmp_path):
+    from dsd_bench.baselines.model import ModelConfig, build_model
+
+    cfg = ModelConfig(obs="both", image_size=16, cnn_channels=(4, 8), d_model=16, n_heads=2, trunk="mlp")
+    model = build_model(cfg, n_positions=5, vocab_size=9, state_dim=7, n_words=4)
+    batch = {"image": np.zeros((3, 16, 16, 3), np.uint8), "state": np.zeros((3, 7), np.float32),
+             "words": np.array([[2, 3, 0], [2, 0, 0], [3, 3, 3]])}
+    assert tuple(model(model.prepare(batch)).shape) == (3, 5, 9)
+    data = (S.samples_from_episodes(_episodes(n_eps=4), 4, need_images=False), None)
+    state = T.train(C.TrainConfig(**{**TINY, "steps": 150, "lr": 3e-3, "val_every": 150, "save_every": 150},
+                                  trunk="mlp", codec="BIN", val_fraction=0.0), tmp_path, demos=data, progress=False,
+                    log=lambda *a: 0)
+    assert state["metrics"]["val_token_acc"] > 0.5      # training-set accuracy: it fits
+    with pytest.raises(UnknownNameError, match="trunk: expected one of \\('transformer', 'mlp'\\), received 'rnn'"):
+        ModelConfig(trunk="rnn")

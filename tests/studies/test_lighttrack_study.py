@@ -15,6 +15,8 @@ def test_method_names_parse_to_codec_and_training_overrides():
     assert S.parse_method("DSD-BIN/pad=zero/w_min=1") == ("DSD-BIN", {"pad": "zero", "w_min": 1.0})
     with pytest.raises(UnknownNameError, match="method 'RAW': codec: expected one of"):
         S.parse_method("RAW")
+    with pytest.raises(UnknownNameError, match="termination: expected one of \\['coverage', 'paper'\\], received 'x'"):
+        S.run_study(["BIN"], 1, "unused", termination="x", demos="unused", ceiling=False)
     with pytest.raises(UnknownNameError, match="expected options field=value with field in \\['pad', 'tau', 'w_min'\\]"
                                                ", received 'lr=3'"):
         S.parse_method("BIN/lr=3")
@@ -65,7 +67,7 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     cfg = json.loads((tmp_path / "study/checkpoints/DSD-BIN+pad=zero/seed0/config.json").read_text())
     assert cfg["train"]["pad"] == "zero" and cfg["train"]["trunk"] == "mlp"
     summary = json.loads((tmp_path / "study/runs/BIN/median/seed0/summary.json").read_text())
-    assert summary["decode"] == "median"
+    assert summary["decode"] == "median" and summary["env_overrides"] == {"termination": "paper"}
     md = (tmp_path / "study" / "study.md").read_text()
     assert md.startswith("# LightTrack representation study") and "## Codec ceiling" in md
     assert "| DSD-BIN |" in doc["ceiling"] and "| none |" in doc["ceiling"]

@@ -1,13 +1,16 @@
 """The ``dsd-bench`` command line: thin sub-commands over the library.
 
 Run ``dsd-bench --help`` for the list; each sub-command's ``--help`` documents it.
+Errors take one path (:func:`main`): a bad argument or input prints one line
+``error: ...`` on stderr and exits 2 (``--debug`` or ``DSD_BENCH_DEBUG=1`` adds the
+traceback); Ctrl-C prints one line and exits 130.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import sys
+import traceback
 
 import numpy as np
 
@@ -70,9 +73,11 @@ _COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dsd-bench", description=__doc__.splitlines()[0])
+def build_parser():
     from dsd_bench import __version__
+    from dsd_bench.cli_common import OneLineParser, add_debug_flag
+
+    parser = OneLineParser(prog="dsd-bench", description=__doc__.splitlines()[0])
 
     parser.add_argument("--version", action="version", version=f"dsd-bench {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -82,16 +87,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_convert)
     for name in _COMMAND_MODULES:
         importlib.import_module(name).add_parser(sub)
+    add_debug_flag(parser)
     return parser
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
+    """Run one sub-command; the package's errors become one ``error:`` line and exit status 2.
+
+    Sub-commands raise, they do not print their own errors: a
+    :class:`~dsd_bench.errors.DSDBenchError` or an ``OSError`` about a named path is
+    reported here (:func:`~dsd_bench.cli_common.error_line`); Ctrl-C prints the
+    sub-command's ``interrupted`` line (e.g. how to resume) and exits 130.
+    """
+    from dsd_bench.cli_common import debug_requested, error_line
+
+    args = None
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
+        return args.func(args)
+    except KeyboardInterrupt:
+        if debug_requested(args):
+            traceback.print_exc()
+        print(getattr(args, "interrupted", None) or "interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        message = error_line(exc)
+        if message is None:
+            raise
+        if debug_requested(args):
+            traceback.print_exc()
+        print(f"error: {message}", file=sys.stderr)
         return 2
-    return args.func(args)
 
 
 if __name__ == "__main__":

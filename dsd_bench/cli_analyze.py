@@ -34,7 +34,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from pathlib import Path
 
 DEFAULT_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
@@ -42,12 +41,23 @@ DEFAULT_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
 
 def load_chunks(path, names=None) -> dict:
     """``{dataset: raw chunks}`` from a ``.npz`` file (no pickles), in file order or the order of ``names``."""
+    import zipfile
+
     import numpy as np
 
-    from dsd_bench.errors import UnknownNameError
+    from dsd_bench.errors import UnknownNameError, UsageError
 
-    with np.load(path, allow_pickle=False) as f:
-        data = {k: f[k] for k in f.files}
+    try:
+        loaded = np.load(path, allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):
+            raise ValueError(f"it holds one {type(loaded).__name__}, not named arrays")
+        with loaded as f:
+            data = {k: f[k] for k in f.files}
+    except FileNotFoundError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise UsageError(f"--data: expected a .npz file of raw chunks (N, T, 7), one array per dataset "
+                         f"(numpy.savez), received {str(path)!r} ({exc})") from exc
     if names:
         missing = [n for n in names if n not in data]
         if missing:
@@ -99,18 +109,10 @@ def _cmd_mixture(args) -> int:
     return 0
 
 
-class _UsageError(ValueError):
-    """A command-line argument that does not fit the others."""
-
-
-def _fail(message: str) -> int:
-    print(f"dsd-bench analyze: {message}", file=sys.stderr)
-    return 2
-
-
 def _replay_demos(args):
     """The demos of ``--replay`` (from ``--demos`` or generated) and a line saying where they came from."""
     from dsd_bench.demos.lighttrack import dataset_settings, generate_demos, load_demos
+    from dsd_bench.errors import UsageError
 
     if args.demos is None:
         profile = args.profile or "constant"
@@ -118,31 +120,28 @@ def _replay_demos(args):
         return demos, f"generated: 5 speeds x 10 repetitions, seed {args.seed}, profile `{profile}`"
     path = Path(args.demos)
     if not (path / "generation.json").is_file() and not any(path.glob("data/*.hdf5")):
-        raise _UsageError(f"--demos: expected a dataset directory written by `dsd-bench demos --suite lighttrack "
-                         f"--out DIR` (DIR/lighttrack-triangle-v0), received {str(path)!r}")
+        raise UsageError(f"--demos: expected a dataset directory written by `dsd-bench demos --suite lighttrack "
+                        f"--out DIR` (DIR/lighttrack-triangle-v0), received {str(path)!r}")
     settings = dataset_settings(path)
     if args.profile is not None and args.profile != settings["profile"]:
-        raise _UsageError(f"--profile: the demos in {str(path)!r} were generated with profile "
-                         f"{settings['profile']!r}, but --profile {args.profile} was asked for; omit --profile or "
-                         "pass the dataset's")
+        raise UsageError(f"--profile: the demos in {str(path)!r} were generated with profile "
+                        f"{settings['profile']!r}, but --profile {args.profile} was asked for; omit --profile or "
+                        "pass the dataset's")
     return load_demos(path), f"`{path}` (profile `{settings['profile']}`)"
 
 
 def _cmd_replay(args) -> int:
-    from dsd_bench.errors import DSDBenchError
+    from dsd_bench.errors import UsageError
     from dsd_bench.eval.replay import format_ceiling, replay_ceiling
 
     for flag, value in (("--data", args.data), ("--mixture", args.mixture), ("--datasets", args.datasets)):
         if value is not None:
-            return _fail(f"{flag}: not used with --replay (it replays the suite's demos; see --demos)")
+            raise UsageError(f"{flag}: not used with --replay (it replays the suite's demos; see --demos)")
     if args.suite is None:
-        return _fail("--replay: expected --suite lighttrack (the suite whose demos are replayed)")
-    try:
-        demos, source = _replay_demos(args)
-        table = replay_ceiling(demos, args.codecs, chunk_len=args.chunk_len, horizon=args.horizon or 10,
-                               progress=not args.quiet)
-    except (DSDBenchError, _UsageError) as exc:
-        return _fail(str(exc))
+        raise UsageError("--replay: expected --suite lighttrack (the suite whose demos are replayed)")
+    demos, source = _replay_demos(args)
+    table = replay_ceiling(demos, args.codecs, chunk_len=args.chunk_len, horizon=args.horizon or 10,
+                           progress=not args.quiet)
     st = table["settings"]
     text = (f"# Codec ceiling: open-loop replay of the {args.suite} demos\n\n"
             f"Demos: {source}; {st['n_demos']} demos, {100 * st['demo_success_rate']:.0f} % successful.\n"
@@ -160,6 +159,7 @@ def _cmd_replay(args) -> int:
 def cmd_analyze(args) -> int:
     """Measure speed invariance, cross-dataset token agreement and direction distortion per codec (or, with
     --replay, each codec's open-loop replay ceiling on a suite's demos)."""
+    from dsd_bench.errors import UsageError
     from dsd_bench.metrics.representation import analyze, format_markdown
 
     if getattr(args, "replay", False):
@@ -167,7 +167,7 @@ def cmd_analyze(args) -> int:
     for flag, value in (("--suite", getattr(args, "suite", None)), ("--demos", getattr(args, "demos", None)),
                         ("--profile", getattr(args, "profile", None)), ("--horizon", getattr(args, "horizon", None))):
         if value is not None:
-            return _fail(f"{flag}: only with --replay")
+            raise UsageError(f"{flag}: only with --replay")
     if getattr(args, "mixture", None):
         return _cmd_mixture(args)
     data = load_chunks(args.data, args.datasets) if args.data else None
@@ -196,6 +196,7 @@ def _positive_int(text: str) -> int:
 
 def add_parser(subparsers) -> None:
     """Register the ``analyze`` sub-command."""
+    from dsd_bench.cli_common import out_dir_arg
     from dsd_bench.codecs import codec_name_arg
     from dsd_bench.experts.tracker import PROFILES
 
@@ -214,7 +215,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--n-chunks", type=int, default=200, help="synthetic chunks per dataset (default 200)")
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the synthetic data, or with --replay of the generated demos (default 0)")
-    p.add_argument("--out", default="analysis",
+    p.add_argument("--out", default="analysis", type=out_dir_arg,
                    help="folder for analysis.md and analysis.json (replay.md, replay.json) (default ./analysis)")
     p.add_argument("--replay", action="store_true",
                    help="the codec ceiling: replay the suite's demos open-loop through each codec (and none)")

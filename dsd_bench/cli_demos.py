@@ -26,22 +26,16 @@ dataset id is then ``lighttrack-<shape>-corners-v0``); it is recorded in
 from __future__ import annotations
 
 import argparse
-import sys
 
 SUITES = ("lighttrack", "libero-spatial", "libero-object", "libero-goal", "libero-long")
 
 
 def _cmd_libero(args) -> int:
     from dsd_bench.demos.libero_style import generate_libero_dataset
-    from dsd_bench.demos.lighttrack import DatasetExistsError
 
-    try:
-        path, kept, tried = generate_libero_dataset(
-            args.out, args.suite.removeprefix("libero-"), states_per_task=args.reps, image_size=args.image_size,
-            dataset_id=args.dataset_id, overwrite=args.overwrite, progress=not args.quiet)
-    except DatasetExistsError as exc:
-        print(f"dsd-bench demos: {exc}", file=sys.stderr)
-        return 1
+    path, kept, tried = generate_libero_dataset(
+        args.out, args.suite.removeprefix("libero-"), states_per_task=args.reps, image_size=args.image_size,
+        dataset_id=args.dataset_id, overwrite=args.overwrite, progress=not args.quiet)
     print(f"dataset: {path}")
     print(f"episodes: {kept} successful of {tried} scripted ({args.reps} initial states per task)")
     print(f"statistics: {path / 'dataset_statistics.json'}")
@@ -51,15 +45,10 @@ def _cmd_libero(args) -> int:
 def _cmd_mixture(args) -> int:
     import json
 
-    from dsd_bench.demos.lighttrack import DatasetExistsError
     from dsd_bench.demos.mixture import generate_mixture
 
-    try:
-        result = generate_mixture(args.out, args.mixture, episodes=args.episodes, seed=args.seed,
-                                  overwrite=args.overwrite, progress=False)
-    except DatasetExistsError as exc:
-        print(f"dsd-bench demos: {exc}", file=sys.stderr)
-        return 1
+    result = generate_mixture(args.out, args.mixture, episodes=args.episodes, seed=args.seed,
+                              overwrite=args.overwrite, progress=False)
     print(f"mixture {args.mixture}: {args.out}/mixture.json")
     for name, (path, kept, tried) in result.items():
         stats = json.loads((path / "dataset_statistics.json").read_text())[name]
@@ -71,27 +60,24 @@ def _cmd_mixture(args) -> int:
 
 def cmd_demos(args) -> int:
     """Generate scripted demos (a Minari dataset plus its statistics JSON)."""
+    from dsd_bench.errors import UsageError
+
     profile = getattr(args, "profile", "constant")
     if profile != "constant" and (args.suite != "lighttrack" or getattr(args, "mixture", None)):
-        print(f"dsd-bench demos: --profile {profile}: only for --suite lighttrack without --mixture (the "
-              "LightTrack tracker's speed profile)", file=sys.stderr)
-        return 2
+        raise UsageError(f"--profile {profile}: only for --suite lighttrack without --mixture (the LightTrack "
+                         "tracker's speed profile)")
     if getattr(args, "mixture", None):
         return _cmd_mixture(args)
     if args.suite.startswith("libero-"):
         return _cmd_libero(args)
-    from dsd_bench.demos.lighttrack import (DatasetExistsError, dataset_paths, demo_speeds,
-                                            generate_lighttrack_dataset, load_lighttrack_dataset)
+    from dsd_bench.demos.lighttrack import (dataset_paths, demo_speeds, generate_lighttrack_dataset,
+                                            load_lighttrack_dataset)
     from dsd_bench.metrics.path import PAPER_D_DEMO, demo_distance
 
-    try:
-        path = generate_lighttrack_dataset(
-            args.out, n_speeds=args.speeds, reps=args.reps, seed=args.seed, shape=args.shape,
-            max_steps=args.max_steps, image_size=args.image_size, dataset_id=args.dataset_id,
-            overwrite=args.overwrite, progress=not args.quiet, profile=profile)
-    except DatasetExistsError as exc:
-        print(f"dsd-bench demos: {exc}", file=sys.stderr)
-        return 1
+    path = generate_lighttrack_dataset(
+        args.out, n_speeds=args.speeds, reps=args.reps, seed=args.seed, shape=args.shape,
+        max_steps=args.max_steps, image_size=args.image_size, dataset_id=args.dataset_id,
+        overwrite=args.overwrite, progress=not args.quiet, profile=profile)
     ds = load_lighttrack_dataset(path)
     print(f"speed profile: {profile}")
     speeds = demo_speeds(args.speeds)
@@ -114,6 +100,7 @@ def _positive_int(text: str) -> int:
 
 def add_parser(subparsers) -> None:
     """Register the ``demos`` sub-command."""
+    from dsd_bench.cli_common import out_dir_arg
     from dsd_bench.experts.tracker import PROFILES
 
     p = subparsers.add_parser("demos", help=cmd_demos.__doc__, description=cmd_demos.__doc__)
@@ -122,7 +109,7 @@ def add_parser(subparsers) -> None:
                    help="number of speeds, evenly spaced over 5-15 mm/step (default 5)")
     p.add_argument("--reps", type=_positive_int, default=10,
                    help="repetitions per speed; for libero-*: initial states per task (default 10)")
-    p.add_argument("--out", required=True, help="directory the dataset goes into (a local Minari data dir)")
+    p.add_argument("--out", required=True, type=out_dir_arg, help="directory the dataset goes into (a local Minari data dir)")
     p.add_argument("--seed", type=int, default=0, help="seed of the env resets and operator variation (default 0)")
     p.add_argument("--shape", choices=("triangle", "square"), default="triangle", help="path shape (default triangle)")
     p.add_argument("--max-steps", type=_positive_int, default=400, help="episode step limit (default 400)")

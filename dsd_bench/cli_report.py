@@ -25,8 +25,14 @@ def _reference(suite: str, file=None):
     from dsd_bench.eval.suites import get_suite
 
     if file is not None:
-        data = json.loads(Path(file).read_text())
-        return data["reference"] if isinstance(data, dict) else data
+        from dsd_bench.errors import UsageError
+
+        try:
+            data = json.loads(Path(file).read_text())
+            return data["reference"] if isinstance(data, dict) else data
+        except (ValueError, KeyError) as exc:
+            raise UsageError(f"--reference: expected a JSON list of [u, v] points or an object with 'reference', "
+                             f"received {str(file)!r} ({type(exc).__name__}: {exc})") from exc
     try:
         scorer = get_suite(suite).make_scorer(0)
     except UnknownNameError:
@@ -69,9 +75,22 @@ def _cmd_compare(args) -> int:
     return 0
 
 
+def _check_board(board) -> None:
+    """A leaderboard directory must exist with its ``schema.json`` (a dsd-bench checkout's ``leaderboard/``)."""
+    from dsd_bench.errors import UsageError
+
+    board = Path(board)
+    missing = board if not board.is_dir() else board / "schema.json"
+    if not missing.exists():
+        raise UsageError(f"--dir {str(board)!r}: expected a leaderboard directory with schema.json and submissions/, "
+                         f"but {str(missing)!r} does not exist; run this from the root of a dsd-bench checkout, or "
+                         f"pass --dir PATH/TO/leaderboard")
+
+
 def _cmd_submit(args) -> int:
     from dsd_bench.leaderboard import submit
 
+    _check_board(args.dir)
     path = submit(args.results, args.name, args.run_command, args.dir, force=args.force)
     print(f"wrote {path}; now run `dsd-bench leaderboard build` and commit both")
     return 0
@@ -80,6 +99,7 @@ def _cmd_submit(args) -> int:
 def _cmd_build(args) -> int:
     from dsd_bench.leaderboard import build
 
+    _check_board(args.dir)
     build(args.dir, plots=not args.no_plots)
     print(f"wrote {Path(args.dir) / 'README.md'}")
     return 0
@@ -88,6 +108,7 @@ def _cmd_build(args) -> int:
 def _cmd_check(args) -> int:
     from dsd_bench.leaderboard import check
 
+    _check_board(args.dir)
     problems = check(args.dir)
     for p in problems:
         print(f"leaderboard: {p}", file=sys.stderr)
@@ -104,35 +125,23 @@ def _usage(parser):
     return show_help
 
 
-def _guarded(func, name: str):
-    """Report the package's own errors (bad input) as one line on stderr and exit status 1, not a traceback."""
-    def run(args) -> int:
-        from dsd_bench.errors import DSDBenchError
-
-        try:
-            return func(args)
-        except (DSDBenchError, FileNotFoundError) as exc:
-            print(f"dsd-bench {name}: error: {exc}", file=sys.stderr)
-            return 1
-
-    run.__doc__ = func.__doc__
-    return run
-
-
 def add_parser(subparsers) -> None:
+    from dsd_bench.cli_common import out_dir_arg
+
     p = subparsers.add_parser(
         "report", help="success rates (Wilson 95 %% CI) and LightTrack DTW/Score tables of finished runs",
         description="Tables over one or more runs: success rate per task and suite with Wilson 95 %% intervals; "
                     "for LightTrack the paper's DTW (x1e-2) and Score averages and bests, one row per run. "
                     "Prints markdown and writes report.md, report.csv and report.json.")
     p.add_argument("results", nargs="+", metavar="RESULTS", help=_RESULTS_HELP)
-    p.add_argument("--out", default=None, help="output directory (default: the first run's directory)")
+    p.add_argument("--out", default=None, type=out_dir_arg,
+                   help="output directory (default: the first run's directory)")
     p.add_argument("--plots", action="store_true",
                    help="also write success.png and, for path suites, paths-<suite>.png against the reference")
     p.add_argument("--reference", default=None, metavar="FILE",
                    help="reference path for the path figure: a JSON list of [u, v] or an object with 'reference' "
                         "(default: the suite's own, generated from its demos on first use)")
-    p.set_defaults(func=_guarded(_cmd_report, "report"))
+    p.set_defaults(func=_cmd_report)
 
     p = subparsers.add_parser(
         "compare", help="paired comparison B - A of two runs: bootstrap CI, exact McNemar, Holm",
@@ -142,10 +151,10 @@ def add_parser(subparsers) -> None:
                     "Writes compare.md, compare.csv and compare.json.")
     p.add_argument("a", metavar="A", help=_RESULTS_HELP)
     p.add_argument("b", metavar="B", help=_RESULTS_HELP)
-    p.add_argument("--out", default=None, help="output directory (default: A's directory)")
+    p.add_argument("--out", default=None, type=out_dir_arg, help="output directory (default: A's directory)")
     p.add_argument("--n-boot", type=int, default=10000, help="bootstrap resamples (default 10000)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
-    p.set_defaults(func=_guarded(_cmd_compare, "compare"))
+    p.set_defaults(func=_cmd_compare)
 
     p = subparsers.add_parser("leaderboard", help="submit a run, rebuild or check leaderboard/",
                               description="Leaderboard submissions (data) and the README generated from them.")
@@ -159,11 +168,11 @@ def add_parser(subparsers) -> None:
     s.add_argument("--command", dest="run_command", default=None,
                    help="the exact command that produced the run (required unless the run recorded it)")
     s.add_argument("--force", action="store_true", help="overwrite an existing submission of that name")
-    s.set_defaults(func=_guarded(_cmd_submit, "leaderboard submit"))
+    s.set_defaults(func=_cmd_submit)
     s = sub.add_parser("build", help="regenerate README.md and plots/ from submissions/")
     s.add_argument("--no-plots", action="store_true", help="only README.md")
-    s.set_defaults(func=_guarded(_cmd_build, "leaderboard build"))
+    s.set_defaults(func=_cmd_build)
     s = sub.add_parser("check", help="validate every submission and check README.md is up to date (exit 1 if not)")
-    s.set_defaults(func=_guarded(_cmd_check, "leaderboard check"))
+    s.set_defaults(func=_cmd_check)
     for s in sub.choices.values():
         s.add_argument("--dir", default="leaderboard", help="the leaderboard directory (default ./leaderboard)")

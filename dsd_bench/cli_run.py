@@ -27,6 +27,7 @@ def _cmd_run(args) -> int:
 
 
 def add_parser(subparsers) -> None:
+    from dsd_bench.cli_common import out_dir_arg
     from dsd_bench.eval.policies import BUILTIN_POLICIES
     from dsd_bench.eval.suites import SUITES
     from dsd_bench.tokenizers.decoding import DECODINGS
@@ -48,9 +49,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--episodes", type=int, default=None, help="episodes per task (default: the suite's)")
     p.add_argument("--seed", type=int, default=0, help="run seed; per-episode seeds derive from it (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel sub-envs (AsyncVectorEnv when > 1; default 1)")
-    p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
+    p.add_argument("--out", default="runs/latest", type=out_dir_arg, help="output directory (default runs/latest)")
     p.add_argument("--resume", action="store_true", help="continue a run in --out, skipping recorded episodes")
     p.add_argument("--max-steps", type=int, default=None, help="override the env's episode step limit")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="also print the overall block as JSON")
-    p.set_defaults(func=_cmd_run)
+    p.set_defaults(func=_cmd_run, interrupted="interrupted; rerun with --resume to continue")

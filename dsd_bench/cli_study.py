@@ -29,34 +29,29 @@ import sys
 def cmd_study(args) -> int:
     """Train and evaluate the reference policy per codec and seed; write the study table and figure."""
     from dsd_bench.studies.lighttrack import run_study
-    from dsd_bench.errors import DSDBenchError
 
     command = " ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]) if sys.argv[1:2] == ["study"] \
         else None
     overrides = {} if args.steps is None else {"steps": args.steps}
-    try:
-        if args.suite == "bridge-mix":
-            from dsd_bench.studies.bridge_mix import STUDY_CODECS, render_markdown, run_bridge_mix_study
+    if args.suite == "bridge-mix":
+        from dsd_bench.studies.bridge_mix import STUDY_CODECS, render_markdown, run_bridge_mix_study
 
-            out = args.out or "leaderboard/bridge_mix_study"
-            doc = run_bridge_mix_study(args.codecs or STUDY_CODECS, 3 if args.seeds is None else args.seeds, out,
-                                       episodes_per_dataset=args.episodes_per_dataset,
-                                       bridge_weight=args.bridge_weight, configs=args.configs,
-                                       config=args.config, jobs=args.jobs, workers=args.workers or 2,
-                                       progress=not args.quiet, command=command, reduction=args.reduction,
-                                       train_overrides=overrides)
-        else:
-            from dsd_bench.studies.lighttrack import STUDY_DECODINGS, STUDY_METHODS, render_markdown
+        out = args.out or "leaderboard/bridge_mix_study"
+        doc = run_bridge_mix_study(args.codecs or STUDY_CODECS, 3 if args.seeds is None else args.seeds, out,
+                                   episodes_per_dataset=args.episodes_per_dataset,
+                                   bridge_weight=args.bridge_weight, configs=args.configs,
+                                   config=args.config, jobs=args.jobs, workers=args.workers or 2,
+                                   progress=not args.quiet, command=command, reduction=args.reduction,
+                                   train_overrides=overrides)
+    else:
+        from dsd_bench.studies.lighttrack import STUDY_DECODINGS, STUDY_METHODS, render_markdown
 
-            out = args.out or "leaderboard/lighttrack_study_v2"
-            doc = run_study(args.codecs or STUDY_METHODS, 5 if args.seeds is None else args.seeds, out,
-                            decodings=args.decodings or STUDY_DECODINGS, episodes=args.episodes or 30,
-                            eval_seed=args.eval_seed, demos=args.demos, jobs=args.jobs, progress=not args.quiet,
-                            command=command, reduction=args.reduction, train_overrides=overrides,
-                            ceiling=not args.no_ceiling, termination=args.termination)
-    except DSDBenchError as exc:
-        print(f"dsd-bench study: {exc}", file=sys.stderr)
-        return 2
+        out = args.out or "leaderboard/lighttrack_study_v2"
+        doc = run_study(args.codecs or STUDY_METHODS, 5 if args.seeds is None else args.seeds, out,
+                        decodings=args.decodings or STUDY_DECODINGS, episodes=args.episodes or 30,
+                        eval_seed=args.eval_seed, demos=args.demos, jobs=args.jobs, progress=not args.quiet,
+                        command=command, reduction=args.reduction, train_overrides=overrides,
+                        ceiling=not args.no_ceiling, termination=args.termination)
     print((f"{out}/study.md").replace("//", "/"))
     print(render_markdown(doc))
     return 0
@@ -70,6 +65,8 @@ def _lighttrack_methods():
 
 def add_parser(subparsers) -> None:
     """Register the ``study`` sub-command."""
+    from dsd_bench.cli_common import out_dir_arg
+
     p = subparsers.add_parser("study", help=cmd_study.__doc__, description=cmd_study.__doc__)
     p.add_argument("suite", choices=("lighttrack", "bridge-mix"), help="the study")
     p.add_argument("--codecs", nargs="+", default=None, metavar="METHOD",
@@ -83,7 +80,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--termination", choices=("paper", "coverage"), default="paper",
                    help="lighttrack: the env's episode-end rule for the rollouts (default paper)")
     p.add_argument("--no-ceiling", action="store_true", help="lighttrack: skip the open-loop codec ceiling replay")
-    p.add_argument("--out", default=None, help="output directory (default leaderboard/lighttrack_study or "
+    p.add_argument("--out", default=None, type=out_dir_arg, help="output directory (default leaderboard/lighttrack_study or "
                    "leaderboard/bridge_mix_study)")
     p.add_argument("--config", choices=("small", "base"), default="small", help="training preset (default small)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's optimizer steps")
@@ -101,4 +98,5 @@ def add_parser(subparsers) -> None:
     p.add_argument("--jobs", type=int, default=2, help="policies trained and evaluated side by side (default 2)")
     p.add_argument("--reduction", default=None, help="note stating how this run is reduced from the full study")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.set_defaults(func=cmd_study)
+    p.set_defaults(func=cmd_study, interrupted="interrupted; rerun the same command to continue (it skips trained "
+                                               "checkpoints and finished evaluations)")

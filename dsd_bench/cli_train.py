@@ -16,7 +16,6 @@ from the last checkpoint in ``--out`` (or does nothing if it finished).
 
 from __future__ import annotations
 
-import sys
 from dataclasses import fields
 
 _SKIP = {"codec", "seed", "obs"}  # explicit flags below
@@ -42,20 +41,10 @@ def config_from_args(args):
 
 def cmd_train(args) -> int:
     """Train the reference VLA policy; writes a checkpoint directory (safetensors + JSON)."""
-    from dsd_bench.baselines.samples import DemosError
     from dsd_bench.baselines.train import train
-    from dsd_bench.baselines.vla import CheckpointError
-    from dsd_bench.errors import DSDBenchError
 
-    try:
-        cfg = config_from_args(args)
-        state = train(cfg, args.out, demos=args.demos, progress=not args.quiet)
-    except (DemosError, CheckpointError) as exc:
-        print(f"dsd-bench train: {exc}", file=sys.stderr)
-        return 1
-    except DSDBenchError as exc:
-        print(f"dsd-bench train: {exc}", file=sys.stderr)
-        return 2
+    cfg = config_from_args(args)
+    state = train(cfg, args.out, demos=args.demos, progress=not args.quiet)
     m = state.get("metrics", {})
     print(f"checkpoint: {args.out} (step {state['step']}, train {state.get('train_seconds', 0):.0f} s, "
           f"train loss {m.get('train_loss', float('nan')):.4f}, val loss {m.get('val_loss', float('nan')):.4f}, "
@@ -67,6 +56,7 @@ def cmd_train(args) -> int:
 def add_parser(subparsers) -> None:
     """Register the ``train`` sub-command (flags from :class:`TrainConfig`'s field docstrings)."""
     from dsd_bench.baselines.config import PRESETS, TrainConfig, field_docs
+    from dsd_bench.cli_common import out_dir_arg
     from dsd_bench.codecs import codec_name_arg
 
     docs = field_docs(TrainConfig)
@@ -81,7 +71,7 @@ def add_parser(subparsers) -> None:
                    help="dataset directory written by `dsd-bench demos --suite lighttrack --image-size 64 --out DIR` "
                         "(DIR/lighttrack-triangle-v0); default: generate the 50 demos once into the cache "
                         "($DSD_BENCH_CACHE or ~/.cache/dsd-bench)")
-    p.add_argument("--out", required=True, help="checkpoint directory (resumed if it holds an unfinished run)")
+    p.add_argument("--out", required=True, type=out_dir_arg, help="checkpoint directory (resumed if it holds an unfinished run)")
     p.add_argument("--config", choices=sorted(PRESETS), default="small",
                    help="preset: small (CPU, 64x64 images + proprioception) or base (one GPU); default small")
     p.add_argument("--seed", type=int, default=None, help=docs["seed"] + " (default 0)")
@@ -98,4 +88,5 @@ def add_parser(subparsers) -> None:
         p.add_argument(flag, dest=f.name, type=kind, default=None,
                        help=f"{docs.get(f.name, '')} (small default {default})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_train)
+    p.set_defaults(func=cmd_train, interrupted="interrupted; rerun the same command to resume from the last "
+                                               "checkpoint in --out")

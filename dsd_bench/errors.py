@@ -55,3 +55,7 @@ class AdapterError(DSDBenchError, ValueError):
 
 class OutOfRangeError(DSDBenchError, ValueError):
     """A number lies outside the range where it has a meaning (a count below its minimum, a threshold past its cutoff)."""
+
+
+class UsageError(DSDBenchError, ValueError):
+    """A command-line argument that does not fit the others, or names a path of the wrong kind."""

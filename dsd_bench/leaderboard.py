@@ -37,6 +37,7 @@ from __future__ import annotations
 import datetime
 import json
 import math
+import os
 import re
 from pathlib import Path
 
@@ -90,6 +91,10 @@ def _consistency(data: dict) -> list[tuple[str, str]]:
 
     def result(block, where):
         n, k = block["n"], block["successes"]
+        for key, v in (("n", n), ("successes", k)):
+            if isinstance(v, float):    # JSON Schema's "integer" admits 2.0; counts are written as integers
+                problems.append((f"{where}.{key}", f"expected an integer count, received {v!r}"))
+                return
         if k > n:
             problems.append((f"{where}.successes", f"{k} successes out of n = {n}"))
             return
@@ -126,6 +131,21 @@ def _consistency(data: dict) -> list[tuple[str, str]]:
     return problems
 
 
+def _check_numbers(value, where: list) -> None:
+    """Every number finite and every integer within 2**53 (JSON's exact range): NaN passes a schema's bounds."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_numbers(v, [*where, k])
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _check_numbers(v, [*where, i])
+    elif isinstance(value, float) and not math.isfinite(value):
+        raise SubmissionError(f"submission {_json_path(where)}: {value} is not a finite number")
+    elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > 2 ** 53:
+        raise SubmissionError(f"submission {_json_path(where)}: an integer of {value.bit_length()} bits is out of "
+                              "range (|x| <= 2**53)")
+
+
 def validate_submission(data, leaderboard_dir=None) -> dict:
     """Check a submission against the schema and for consistency; return it, or raise :class:`SubmissionError`.
 
@@ -139,6 +159,7 @@ def validate_submission(data, leaderboard_dir=None) -> dict:
     error = best_match(validator.iter_errors(data))
     if error is not None:
         raise SubmissionError(f"submission {_json_path(error.absolute_path)}: {error.message}")
+    _check_numbers(data, [])
     problems = _consistency(data)
     if problems:
         where, what = problems[0]
@@ -147,19 +168,45 @@ def validate_submission(data, leaderboard_dir=None) -> dict:
     return data
 
 
-def _load_summary(summary_or_run_dir) -> dict:
-    if isinstance(summary_or_run_dir, dict):
-        return summary_or_run_dir
-    path = Path(summary_or_run_dir)
-    if path.is_dir():
-        path = path / "summary.json"
-    if not path.is_file():
-        raise SubmissionError(f"results: {path} not found; expected a run directory with summary.json "
-                              "(written by `dsd-bench run`) or that file")
+def _load_summary(summary_or_run_dir) -> tuple[dict, Path | None]:
+    """The run's summary (types checked) and the ``run.json`` beside its file, if any."""
+    from dsd_bench.eval.records import RecordError
+    from dsd_bench.eval.summary import read_summary
+
+    settings_file = None
+    if isinstance(summary_or_run_dir, (str, os.PathLike)):
+        path = Path(summary_or_run_dir)
+        if path.is_dir():
+            path = path / "summary.json"
+        if not path.is_file():
+            raise SubmissionError(f"results: {path} not found; expected a run directory with summary.json "
+                                  "(written by `dsd-bench run`) or that file")
+        settings_file = path.parent / "run.json" if (path.parent / "run.json").is_file() else None
+        summary_or_run_dir = path
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise SubmissionError(f"results: {path} is not valid JSON ({exc})") from exc
+        return read_summary(summary_or_run_dir, check_run=False), settings_file
+    except RecordError as exc:
+        raise SubmissionError(f"results: {exc}") from None
+
+
+def _check_one_run(doc: dict, settings_file: Path | None) -> None:
+    """Refuse a summary whose episodes belong to another run than it (or the ``run.json`` beside it) says."""
+    from dsd_bench.eval.records import RecordError, check_same_run, read_settings, run_identity
+    from dsd_bench.eval.summary import check_summary_run
+
+    try:
+        check_summary_run(doc, "results")
+        if settings_file is not None:
+            run = run_identity(read_settings(settings_file))
+            if doc.get("settings_hash") not in (None, run["settings_hash"]):
+                raise RecordError(f"results $.settings_hash: {doc['settings_hash']!r}, but {settings_file} has "
+                                  f"{run['settings_hash']!r}: the summary was written by another run")
+            episodes = doc.get("episodes") or []
+            check_same_run([{"suite": doc.get("suite"), "policy": doc.get("policy")}, *episodes], run,
+                           where=["results $", *(f"results $.episodes[{i}]" for i in range(len(episodes)))],
+                           run_source=str(settings_file))
+    except RecordError as exc:
+        raise SubmissionError(f"{exc}; submit a run's own, unedited results") from None
 
 
 def _result(block: dict) -> dict:
@@ -174,7 +221,7 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
     ``command``: the exact command that produced the run (default: the summary's
     ``command``, if it has one); ``date``: ``YYYY-MM-DD``, default today.
     """
-    doc = _load_summary(summary_or_run_dir)
+    doc, settings_file = _load_summary(summary_or_run_dir)
     episodes = doc.get("episodes") or []
     if not episodes:
         raise SubmissionError("results $.episodes: the summary holds no episode records")
@@ -182,6 +229,7 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
     if len(suites) != 1:
         raise SubmissionError(f"results $.episodes: a submission covers one suite, the run holds {suites}; "
                               "submit each suite's run separately")
+    _check_one_run(doc, settings_file)
     command = command or doc.get("command")
     if not command:
         raise SubmissionError("submission $.command: the run does not record its command; pass --command with the "
@@ -195,13 +243,15 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
     for r in sorted(episodes, key=lambda r: (r["task_id"], r["episode"])):
         seeds.setdefault(str(r["task_id"]), []).append(r["seed"])
     policies = sorted({str(r.get("policy")) for r in episodes})
+    codecs = {r.get("codec") for r in episodes} - {None}
+    codec = doc.get("codec") or (next(iter(codecs)) if len(codecs) == 1 else None)
     decode = doc.get("decode") or _default_decode(doc.get("policy"))
     temperature = doc.get("temperature")
     data = {
         "schema_version": 1,
         "name": name,
         "policy": doc.get("policy") or ",".join(policies),
-        "codec": doc.get("codec"),
+        "codec": codec,
         "decode": decode,
         **({"temperature": float(temperature)} if temperature is not None else {}),
         "suite": suites[0],
@@ -209,6 +259,7 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
         "dsd_bench_version": doc["dsd_bench_version"],
         "git_commit": doc["git_commit"],
         "command": command,
+        **({"settings_hash": doc["settings_hash"]} if doc.get("settings_hash") else {}),
         "n_episodes": len(episodes),
         "seeds": seeds,
         "tasks": [{"task_id": t["task_id"], "task": t["task"], **_result(t)} for t in summary["tasks"]],

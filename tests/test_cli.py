@@ -108,7 +108,8 @@ def test_analyze_replay_prints_a_row_per_codec(tiny_demos, tmp_path, capsys):
 def test_analyze_replay_argument_errors(tiny_demos, tmp_path, capsys, extra, message):
     extra = [a.format(constant=tiny_demos["constant"]) for a in extra]
     assert main(["analyze", "--out", str(tmp_path), "--quiet", "--codecs", "BIN"] + extra) == 2
-    assert re.search("dsd-bench analyze: " + message, capsys.readouterr().err)
+    err = capsys.readouterr().err
+    assert re.match("error: " + message, err) and err.count("\n") == 1, err
 
 
 @pytest.mark.parametrize("extra, message", [
@@ -120,3 +121,184 @@ def test_analyze_replay_parser_errors(capsys, extra, message):
     with pytest.raises(SystemExit) as exc:
         main(["analyze", "--replay"] + extra)
     assert exc.value.code == 2 and message in capsys.readouterr().err
+
+
+# -- one error path for the whole CLI (issue 22: items 2, 3, 11, 16) ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bad_inputs(tmp_path_factory):
+    """A file where a directory is expected, a finished tiny run, a corrupt copy of it, an empty checkpoint dir."""
+    root = tmp_path_factory.mktemp("bad-inputs")
+    (root / "afile").write_text("not a directory\n")
+    run_dir = root / "done"
+    argv = ["run", "--suite", "lighttrack", "--policy", "random", "--episodes", "1", "--max-steps", "2",
+            "--out", str(run_dir), "--quiet"]
+    assert main(argv) == 0
+    corrupt = root / "corrupt"
+    corrupt.mkdir()
+    for f in run_dir.iterdir():
+        (corrupt / f.name).write_bytes(f.read_bytes())
+    with open(corrupt / "episodes.jsonl", "a") as fh:
+        fh.write('{"oops": \n{"whole": "line"}\n')  # a broken line that is not the last: never dropped silently
+    (root / "emptyck").mkdir()
+    return {"root": root, "file": root / "afile", "run": run_dir, "corrupt": corrupt, "ck": root / "emptyck",
+            "argv": argv}
+
+
+def _cases(p):
+    f, run_dir, root = str(p["file"]), str(p["run"]), p["root"]
+    runargs = ["run", "--suite", "lighttrack", "--policy", "random", "--quiet"]
+    return [
+        ("convert", ["convert", "--n", "x"], r"argument --n: invalid int value: 'x'"),
+        ("demos", ["demos", "--speeds", "0", "--out", str(root / "d")], r"argument --speeds: expected an integer >= 1"),
+        ("demos", ["demos", "--suite", "libero-spatial", "--profile", "corners", "--out", str(root / "d")],
+         r"--profile corners: only for --suite lighttrack"),
+        ("demos", ["demos", "--out", f], r"argument --out: expected a directory \(existing or new\), received '.*afile'"),
+        ("analyze", ["analyze", "--mixture", "/nonexistent"], r"/nonexistent: no mixture\.json"),
+        ("analyze", ["analyze", "--data", "/nonexistent.npz"], r"/nonexistent\.npz: no such file or directory"),
+        ("analyze", ["analyze", "--data", f], r"--data: expected a \.npz file of raw chunks"),
+        ("analyze", ["analyze", "--codecs", "FOO"], r"argument --codecs: invalid codec name 'FOO'"),
+        ("analyze", ["analyze", "--out", f + "/sub"], r"argument --out: expected a directory .* an existing file"),
+        ("run", ["run", "--suite", "nosuch", "--policy", "random"], r"suite: expected one of \[.*'lighttrack'.*\], "
+                                                                   r"received 'nosuch'"),
+        ("run", runargs + ["--codec", "FOO", "--out", str(root / "r")], r"codec: expected one of .*received 'FOO'"),
+        ("run", ["run", "--suite", "lighttrack", "--policy", "scriptd", "--out", str(root / "r")],
+         r"policy: expected one of \['scripted', 'random'\].*received 'scriptd'"),
+        ("run", runargs + ["--episodes", "0", "--out", str(root / "r")], r"expected >= 1, received episodes=0"),
+        ("run", runargs + ["--episodes", "-3", "--out", str(root / "r")], r"expected >= 1, received episodes=-3"),
+        ("run", runargs + ["--workers", "0", "--out", str(root / "r")], r"expected >= 1, .*workers=0"),
+        ("run", runargs + ["--out", f], r"argument --out: expected a directory \(existing or new\), received "
+                                        r"'.*afile', an existing file"),
+        ("run", runargs + ["--out", f + "/sub"], r"argument --out: .* under '.*afile', an existing file"),
+        ("run", ["run", "--suite", "lighttrack", "--policy", str(p["ck"]), "--out", str(root / "r")],
+         r"checkpoint '.*emptyck': expected a config\.json"),
+        ("run", p["argv"], r"episodes\.jsonl: already holds 1 episodes; pass --resume"),
+        ("run", p["argv"][:-1] + ["--episodes", "3", "--resume"], r"different settings"),
+        ("run", ["run", "--suite", "lighttrack"], r"the following arguments are required: --policy"),
+        ("run", runargs + ["--out", str(p["corrupt"]), "--resume", "--episodes", "1", "--max-steps", "2"],
+         r"corrupt.*episodes\.jsonl:\d+: not a valid JSON record"),
+        ("report", ["report", "/nonexistent"], r"/nonexistent: expected a run directory"),
+        ("report", ["report", str(p["corrupt"])], r"episodes\.jsonl:\d+: not a valid JSON record"),
+        ("report", ["report", run_dir, "--plots", "--reference", f], r"--reference: expected a JSON list"),
+        ("report", ["report", run_dir, "--out", f], r"argument --out: expected a directory"),
+        ("compare", ["compare", "/nonexistent", run_dir], r"/nonexistent: expected a run directory"),
+        ("compare", ["compare", run_dir, run_dir, "--n-boot", "x"], r"argument --n-boot: invalid int value"),
+        ("leaderboard submit", ["leaderboard", "submit", run_dir, "--name", "x"],
+         r"--dir 'leaderboard': expected a leaderboard directory .* 'leaderboard' does not exist; run this from the "
+         r"root of a dsd-bench checkout, or pass --dir"),
+        ("leaderboard build", ["leaderboard", "build"], r"'leaderboard' does not exist; run this from the root"),
+        ("leaderboard build", ["leaderboard", "build", "--dir", str(root)], r"'.*schema\.json' does not exist"),
+        ("leaderboard check", ["leaderboard", "check"], r"'leaderboard' does not exist; run this from the root"),
+        ("leaderboard", ["leaderboard", "frobnicate"], r"argument ACTION: invalid choice: 'frobnicate'"),
+        ("train", ["train", "--out", str(root / "ck"), "--codec", "FOO"], r"argument --codec: invalid codec name"),
+        ("train", ["train", "--out", str(root / "ck"), "--demos", "/nonexistent"],
+         r"--demos: expected a dataset directory .*received '/nonexistent'"),
+        ("train", ["train", "--out", f], r"argument --out: expected a directory"),
+        ("study", ["study", "lighttrack", "--codecs", "FOO", "--out", str(root / "st")],
+         r"method 'FOO': codec: expected one of"),
+        ("study", ["study", "bridge-mix", "--configs", "26", "--out", str(root / "st"), "--quiet"],
+         r"configs: expected 1\.\.25, received 26"),
+        ("study", ["study", "nosuch"], r"argument suite: invalid choice: 'nosuch'"),
+    ]
+
+
+def _commands():
+    """Every sub-command in ``dsd-bench --help``, with the actions of those that have them."""
+    import argparse
+
+    from dsd_bench.cli import build_parser
+
+    def walk(parser, prefix):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    yield f"{prefix} {name}".strip()
+                    yield from walk(sub, f"{prefix} {name}")
+
+    return set(walk(build_parser(), ""))
+
+
+def _run_main(argv):
+    try:
+        return main(argv)
+    except SystemExit as exc:  # argparse's own exit
+        return exc.code
+
+
+def test_every_sub_command_reports_a_bad_argument_in_one_line(bad_inputs, capsys, monkeypatch):
+    monkeypatch.chdir(bad_inputs["root"])  # outside the repository: no ./leaderboard
+    monkeypatch.delenv("DSD_BENCH_DEBUG", raising=False)
+    cases = _cases(bad_inputs)
+    assert {name for name, _, _ in cases} == _commands()  # a new sub-command needs a case here
+    capsys.readouterr()
+    for name, argv, message in cases:
+        code = _run_main(argv)
+        err = capsys.readouterr().err
+        assert code == 2, (argv, code, err)
+        assert err.count("\n") == 1 and err.endswith("\n"), (argv, err)
+        assert err.startswith("error: ") and re.search(message, err), (argv, err)
+        assert "Traceback" not in err
+
+
+def test_debug_flag_and_env_show_the_traceback(tmp_path):
+    base = [sys.executable, "-m", "dsd_bench.cli"]
+    env = {k: v for k, v in __import__("os").environ.items() if k != "DSD_BENCH_DEBUG"}
+    plain = subprocess.run(base + ["report", str(tmp_path / "none")], capture_output=True, text=True, env=env)
+    assert plain.returncode == 2 and plain.stderr.startswith("error: ") and plain.stderr.count("\n") == 1
+    for argv, extra in ((["--debug", "report", str(tmp_path / "none")], {}),
+                        (["report", str(tmp_path / "none"), "--debug"], {}),
+                        (["report", str(tmp_path / "none")], {"DSD_BENCH_DEBUG": "1"})):
+        out = subprocess.run(base + argv, capture_output=True, text=True, env={**env, **extra})
+        assert out.returncode == 2, argv
+        assert out.stderr.startswith("Traceback (most recent call last):"), (argv, out.stderr)
+        assert out.stderr.rstrip("\n").splitlines()[-1] == plain.stderr.rstrip("\n")
+    off = subprocess.run(base + ["report", str(tmp_path / "none")], capture_output=True, text=True,
+                         env={**env, "DSD_BENCH_DEBUG": "0"})
+    assert off.stderr == plain.stderr
+
+
+def test_os_errors_about_a_path_are_one_line_and_bugs_keep_their_traceback(monkeypatch, capsys):
+    import dsd_bench.eval.runner as runner
+
+    def raise_(exc):
+        def fake(*args, **kwargs):
+            raise exc
+        return fake
+
+    argv = ["run", "--suite", "lighttrack", "--policy", "random", "--out", "x", "--quiet"]
+    monkeypatch.setattr(runner, "run", raise_(FileExistsError(17, "File exists", "x/run.json")))
+    assert main(argv) == 2
+    assert capsys.readouterr().err == ("error: x/run.json: exists and is not a directory (expected a directory, or a "
+                                       "path that does not exist yet)\n")
+    monkeypatch.setattr(runner, "run", raise_(NotADirectoryError(20, "Not a directory", "x/run.json")))
+    assert main(argv) == 2
+    assert "x/run.json: a part of this path is a file (expected a directory)" in capsys.readouterr().err
+    monkeypatch.setattr(runner, "run", raise_(RuntimeError("a bug")))
+    with pytest.raises(RuntimeError, match="a bug"):
+        main(argv)
+
+
+@pytest.mark.parametrize("argv, module, attr, line", [
+    (["run", "--suite", "lighttrack", "--policy", "random", "--out", "x"], "dsd_bench.eval.runner", "run",
+     "interrupted; rerun with --resume to continue"),
+    (["report", "x"], "dsd_bench.eval.report", "load_runs", "interrupted"),
+])
+def test_ctrl_c_prints_one_line_and_exits_130(monkeypatch, capsys, argv, module, attr, line):
+    import importlib
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(importlib.import_module(module), attr, interrupted)
+    monkeypatch.delenv("DSD_BENCH_DEBUG", raising=False)
+    assert main(argv) == 130
+    assert capsys.readouterr().err == line + "\n"
+
+
+def test_parser_errors_are_one_line(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--suite"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err == "error: argument --suite: expected one argument (see `dsd-bench run --help`)\n"

@@ -21,7 +21,8 @@ def _run_dir(tmp_path, name="bin", codec="BIN", wins=(1, 1, 0), dtw=(0.02, 0.01,
     recs = [make_record(suite="lighttrack", task="trace", task_id=0, episode=i, seed=10 + i, success=bool(w),
                         steps=50 + i, termination="success" if w else "safety_stop", dtw=d,
                         score=max(0.0, 100 * (0.05 - d) / (0.05 - 0.005768)), path=[[0, 0], [1, 1]],
-                        policy="ref", codec=codec) for i, (w, d) in enumerate(zip(wins, dtw))]
+                        policy=(meta or {}).get("policy", "ref"), codec=codec)
+            for i, (w, d) in enumerate(zip(wins, dtw))]
     with RecordWriter(out / "episodes.jsonl") as w:
         for r in recs:
             w.write(r)
@@ -241,9 +242,9 @@ def test_leaderboard_cli(tmp_path, board, capsys):
     assert not (board / "plots").exists()
     assert main(["leaderboard", "check", "--dir", str(board)]) == 0
     assert "all submissions valid" in capsys.readouterr().out
-    assert main(["leaderboard", "submit", str(run), "--name", "BIN", "--dir", str(board)]) == 1
-    assert "dsd-bench leaderboard submit: error: submission $.command" in capsys.readouterr().err
-    assert main(["leaderboard", "submit", str(run), "--name", "BIN", "--command", "x", "--dir", str(board)]) == 1
+    assert main(["leaderboard", "submit", str(run), "--name", "BIN", "--dir", str(board)]) == 2
+    assert capsys.readouterr().err.startswith("error: submission $.command")
+    assert main(["leaderboard", "submit", str(run), "--name", "BIN", "--command", "x", "--dir", str(board)]) == 2
     assert "already exists" in capsys.readouterr().err
     assert main(["leaderboard"]) == 2
 
@@ -291,3 +292,107 @@ def test_schema_lists_every_decoding():
     schema = lb.load_schema(REPO_BOARD)
     assert schema["properties"]["decode"]["enum"] == [*DECODINGS, NOT_APPLICABLE]
     assert schema["properties"]["decode"]["default"] == DECODINGS[0]
+
+
+# ----------------------------------------------------------------------------- one run's own results (issue 22)
+
+
+def test_submit_refuses_a_summary_over_another_runs_episodes(tmp_path, board):
+    run = _run_dir(tmp_path)
+    doc = json.loads((run / "summary.json").read_text())
+    with pytest.raises(SubmissionError, match=r"results \$.episodes\[0\]: a record of another run: policy 'ref', but "
+                                              r"the run it is read into \(results\) has 'random'"):
+        make_submission({**doc, "policy": "random"}, "x", COMMAND, leaderboard_dir=board)
+    hashed = {**doc, "settings_hash": "0123456789abcdef",
+              "episodes": [{**e, "settings_hash": "fedcba9876543210"} for e in doc["episodes"]]}
+    with pytest.raises(SubmissionError, match=r"settings hash 'fedcba9876543210', but the run it is read into "
+                                              r"\(results\) has '0123456789abcdef'"):
+        make_submission(hashed, "x", COMMAND, leaderboard_dir=board)
+    # the run.json beside the summary names the run too
+    (run / "run.json").write_text(json.dumps({"suite": "lighttrack", "policy": "scripted", "seed": 0}))
+    with pytest.raises(SubmissionError, match=r"results \$: a record of another run: policy 'ref', but the run it is "
+                                              r"read into \(.*run.json\) has 'scripted'"):
+        make_submission(run, "x", COMMAND, leaderboard_dir=board)
+    (run / "run.json").write_text(json.dumps({"suite": "lighttrack", "policy": "ref", "seed": 0}))
+    assert make_submission(run, "x", COMMAND, leaderboard_dir=board)["n_episodes"] == 3
+
+
+def test_a_real_runs_submission_carries_its_hash_and_a_copy_cannot_be_mislabelled(tmp_path, board):
+    import shutil
+
+    from dsd_bench.eval.records import RunMismatchError
+    from dsd_bench.eval.runner import run
+
+    summary = run("lighttrack", "scripted", episodes=2, out=tmp_path / "scripted", progress=False, max_steps=12,
+                  command="dsd-bench run --suite lighttrack --policy scripted --episodes 2")
+    sub = make_submission(tmp_path / "scripted", "tracker", leaderboard_dir=board)
+    assert sub["settings_hash"] == summary["settings_hash"]
+    copy = tmp_path / "copy"
+    shutil.copytree(tmp_path / "scripted", copy)
+    (copy / "run.json").unlink()
+    with pytest.raises(RunMismatchError, match="policy 'scripted', but the run it is read into"):
+        run("lighttrack", "random", episodes=2, out=copy, resume=True, progress=False, max_steps=12)
+    doc = json.loads((copy / "summary.json").read_text())
+    (copy / "summary.json").write_text(json.dumps({**doc, "policy": "random"}))   # a hand-edited label
+    with pytest.raises(SubmissionError, match=r"results \$.settings.policy: 'scripted' where the summary has 'random'"):
+        lb.submit(copy, "random?", leaderboard_dir=board)
+    del doc["settings"], doc["settings_hash"]   # a summary from before the hash: its episodes say whose they are
+    (copy / "summary.json").write_text(json.dumps({**doc, "policy": "random"}))
+    with pytest.raises(SubmissionError, match=r"episodes\[0\]: a record of another run: policy 'scripted', but the "
+                                              r"run it is read into \(results\) has 'random'"):
+        lb.submit(copy, "random?", leaderboard_dir=board)
+
+
+def test_submission_codec_falls_back_to_the_records(tmp_path, board):
+    run = _run_dir(tmp_path, meta={"codec": None})
+    assert make_submission(run, "x", COMMAND, leaderboard_dir=board)["codec"] == "BIN"
+
+
+@pytest.mark.parametrize("path, value, match", [
+    (("overall", "success_rate"), float("nan"), r"submission \$.overall.success_rate: nan is not a finite number"),
+    (("seeds", "0"), [2 ** 70, 1, 2], r"submission \$.seeds.0\[0\]: an integer of 71 bits is out of range"),
+])
+def test_non_finite_and_huge_numbers_are_refused(submission, board, path, value, match):
+    bad = copy.deepcopy(submission)
+    _set(bad, path, value)
+    with pytest.raises(SubmissionError, match=match):
+        validate_submission(bad, board)
+
+
+# ----------------------------------------------------------------------------- property: the validator never crashes
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+                     lambda c: st.lists(c, max_size=4) | st.dictionaries(st.text(max_size=8), c, max_size=4),
+                     max_leaves=12)
+
+
+def _paths(value, prefix=()):
+    yield prefix
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from _paths(v, (*prefix, i))
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_validate_submission_accepts_or_raises_submission_error(submission, board, data):
+    if data.draw(st.booleans()):
+        value = data.draw(_JSON)
+    else:   # a valid submission with one part replaced: reaches the consistency checks
+        value = copy.deepcopy(submission)
+        where = data.draw(st.sampled_from([p for p in _paths(value) if p]))
+        _set(value, where, data.draw(_JSON | st.integers(0, 5) | st.floats(0, 1)))
+    try:
+        validate_submission(value, board)
+    except SubmissionError:
+        pass
+    try:
+        make_submission(value, "x", COMMAND, leaderboard_dir=board)
+    except SubmissionError:
+        pass

@@ -8,15 +8,18 @@ from dsd_bench.errors import ArgumentTypeError, NonFiniteError, ShapeError
 
 
 def as_float_array(x, name: str) -> np.ndarray:
-    """Return ``x`` as a floating array; float32/float64 are kept, other numbers become float64."""
+    """Return ``x`` as a floating array; float32/float64 are kept, integers become float64, booleans are refused."""
     try:
         arr = np.asarray(x)
     except Exception as exc:  # pragma: no cover - numpy raises many kinds here
         raise ArgumentTypeError(f"{name}: could not convert {type(x).__name__} to an array ({exc})") from exc
     if arr.dtype == np.float32 or arr.dtype == np.float64:
         return arr
-    if arr.dtype.kind in "biuf":
+    if arr.dtype.kind in "iuf":
         return arr.astype(np.float64)
+    if arr.dtype.kind == "b":
+        raise ArgumentTypeError(f"{name}: expected a real numeric array, received dtype bool (booleans are not "
+                                "magnitudes or angles; convert with .astype(float) if that is meant)")
     raise ArgumentTypeError(f"{name}: expected a real numeric array, received dtype {arr.dtype}")
 
 

@@ -13,6 +13,24 @@ import math
 from dsd_bench.actions.layout import ActionLayout
 
 _EPS64 = 2.220446049250313e-16
+_BIG64 = math.sqrt(1.7976931348623157e308 / 3)  # components below this never overflow a norm
+
+
+def _overflow(what: str, name: str):
+    from dsd_bench.errors import OutOfRangeError
+
+    return OutOfRangeError(f"{name}: the {what} of action 0 (flattened) has a norm that overflows float64; "
+                           f"expected components of magnitude below {_BIG64:.3g}")
+
+
+def _scale(value: float, what: str) -> float:
+    if value < 0:
+        from dsd_bench.errors import OutOfRangeError
+
+        raise OutOfRangeError(
+            f"dsd: {what} of action 0 (flattened) is {value:.6g}; expected a magnitude >= 0 (a negative scale "
+            "would silently reverse the direction: negate the direction instead)")
+    return value
 
 
 def _upper(nx, ny, nz):
@@ -47,6 +65,8 @@ def _rpy_angle_axis(roll, pitch, yaw):
 
 def _rotvec_angle_axis(rx, ry, rz):
     theta = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if theta == math.inf:
+        raise _overflow("rotation vector", "actions")
     n = _unit(rx, ry, rz, theta)
     if theta > math.pi:
         theta = math.fmod(theta, 2 * math.pi)
@@ -63,6 +83,8 @@ def raw_to_dsd_one(a, layout: ActionLayout) -> list:
     for spec in layout.specs:
         px, py, pz = a[r], a[r + 1], a[r + 2]
         s_pos = math.sqrt(px * px + py * py + pz * pz)
+        if s_pos == math.inf:
+            raise _overflow("translation", "actions")
         out.append(s_pos)
         if spec.rotation == "rpy":
             s_ori, n_ori = _rpy_angle_axis(a[r + 3], a[r + 4], a[r + 5])
@@ -99,6 +121,8 @@ def _angle_axis_rpy(angle, nx, ny, nz):
 
 def _direction(v0, v1, v2, name, min_norm):
     norm = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    if norm == math.inf:
+        raise _overflow(f"{name} direction", "dsd")
     if norm < min_norm:
         from dsd_bench.errors import ShapeError
 
@@ -113,6 +137,10 @@ def dsd_to_raw_one(d, layout: ActionLayout, min_norm: float) -> list:
     out, c = [], 0
     for spec in layout.specs:
         n = c + 1 + spec.has_rotation + int(spec.gripper)
+        if d[c] < 0 or (spec.has_rotation and d[c + 1] < 0):
+            names = layout.dsd_names
+            _scale(d[c], names[c])
+            _scale(d[c + 1], names[c + 1])
         ux, uy, uz = _direction(d[n], d[n + 1], d[n + 2], "n_pos", min_norm)
         out += [ux * d[c], uy * d[c], uz * d[c]]
         if spec.has_rotation:

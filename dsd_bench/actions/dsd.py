@@ -42,7 +42,7 @@ from dsd_bench.actions._checks import as_float_array, check_finite, check_last_d
 from dsd_bench.actions.layout import ActionLayout, ArmSpec
 from dsd_bench.actions._single import dsd_to_raw_one, raw_to_dsd_one
 from dsd_bench.actions.rotations import canonical_pi_axis
-from dsd_bench.errors import LayoutError, ShapeError
+from dsd_bench.errors import LayoutError, OutOfRangeError, ShapeError
 
 __all__ = ["raw_to_dsd", "dsd_to_raw", "DEFAULT_LAYOUT", "MIN_DIRECTION_NORM"]
 
@@ -53,6 +53,25 @@ MIN_DIRECTION_NORM = 1e-6
 
 
 _BLOCK = 16384
+
+
+def _check_norm_finite(norm, what: str, name: str, offset: int) -> None:
+    """A finite input whose norm overflows the dtype (e.g. 1e300 in float64) is an error, not ``inf``."""
+    if not np.isfinite(norm).all():
+        i = int(np.flatnonzero(~np.isfinite(norm))[0])
+        big = np.sqrt(np.finfo(norm.dtype).max / 3)
+        raise OutOfRangeError(
+            f"{name}: the {what} of action {offset + i} (flattened) has a norm that overflows {norm.dtype}; "
+            f"expected components of magnitude below {big:.3g}")
+
+
+def _check_scale_sign(s, what: str, offset: int) -> None:
+    neg = s < 0
+    if neg.any():
+        i = int(np.flatnonzero(neg)[0])
+        raise OutOfRangeError(
+            f"dsd: {what} of action {offset + i} (flattened) is {float(s[i]):.6g}; expected a magnitude >= 0 (a "
+            "negative scale would silently reverse the direction: negate the direction instead)")
 
 
 def _layout(layout) -> ActionLayout:
@@ -131,10 +150,11 @@ def _rpy_angle_axis(rpy, angle_out, axis_out):
         axis_out[:, at_pi] = canonical_pi_axis(axis_out[:, at_pi].T).T
 
 
-def _rotvec_angle_axis(rv, angle_out, axis_out):
+def _rotvec_angle_axis(rv, angle_out, axis_out, offset=0):
     """``(3, n)`` rotation-vector planes -> angle in ``[0, pi]`` (wrapped, same rotation) and unit axis."""
     rx, ry, rz = rv
     theta = np.sqrt(rx * rx + ry * ry + rz * rz)
+    _check_norm_finite(theta, "rotation vector", "actions", offset)
     _unit_planes(rx, ry, rz, theta, out=axis_out)
     pi = theta.dtype.type(np.pi)
     if (theta > pi).any():
@@ -155,6 +175,7 @@ def _to_dsd_kernel(layout: ActionLayout):
         for spec in layout.specs:
             px, py, pz = a[r], a[r + 1], a[r + 2]
             s_pos = np.sqrt(px * px + py * py + pz * pz, out=out[d])
+            _check_norm_finite(s_pos, "translation", "actions", offset)
             col = d + 1 + spec.has_rotation
             if spec.gripper:
                 out[col] = a[r + spec.raw_dim - 1]
@@ -163,7 +184,7 @@ def _to_dsd_kernel(layout: ActionLayout):
             if spec.rotation == "rpy":
                 _rpy_angle_axis(a[r + 3:r + 6], out[d + 1], out[col + 3:col + 6])
             elif spec.rotation == "rotvec":
-                _rotvec_angle_axis(a[r + 3:r + 6], out[d + 1], out[col + 3:col + 6])
+                _rotvec_angle_axis(a[r + 3:r + 6], out[d + 1], out[col + 3:col + 6], offset)
             r += spec.raw_dim
             d += spec.dsd_dim
         return out
@@ -188,11 +209,13 @@ def raw_to_dsd(actions, layout: ActionLayout | None = None) -> np.ndarray:
     check_finite(a, "actions")
     if a.ndim == 1 and a.dtype == np.float64:
         return np.array(raw_to_dsd_one(a.tolist(), layout))
-    return _blockwise(_to_dsd_kernel(layout), a, layout.dsd_dim)
+    with np.errstate(over="ignore"):  # an overflowing norm is reported by the kernel, without a RuntimeWarning
+        return _blockwise(_to_dsd_kernel(layout), a, layout.dsd_dim)
 
 
 def _inverse_norm(x, y, z, name: str, min_norm: float, offset: int):
     norm = np.sqrt(x * x + y * y + z * z)
+    _check_norm_finite(norm, f"{name} direction", "dsd", offset)
     short = norm < min_norm
     if short.any():
         i = int(np.flatnonzero(short)[0])
@@ -204,12 +227,17 @@ def _inverse_norm(x, y, z, name: str, min_norm: float, offset: int):
 
 
 def _to_raw_kernel(layout: ActionLayout, min_norm: float):
+    names = layout.dsd_names
+
     def kernel(dsd: np.ndarray, offset: int) -> np.ndarray:
         dtype = dsd.dtype
         out = np.empty((layout.raw_dim, dsd.shape[1]), dtype=dtype)
         r = c = 0
         for spec in layout.specs:
             n = c + 1 + spec.has_rotation + int(spec.gripper)
+            _check_scale_sign(dsd[c], names[c], offset)
+            if spec.has_rotation:
+                _check_scale_sign(dsd[c + 1], names[c + 1], offset)
             k = dsd[c] * _inverse_norm(dsd[n], dsd[n + 1], dsd[n + 2], "n_pos", min_norm, offset)
             np.multiply(dsd[n:n + 3], k, out=out[r:r + 3])
             if spec.has_rotation:
@@ -273,8 +301,10 @@ def dsd_to_raw(dsd, layout: ActionLayout | None = None, *, min_norm: float = MIN
 
     Direction vectors need not be unit (decoded tokens never are): each is
     divided by its norm first. A direction whose norm is below ``min_norm``
-    (default 1e-6) raises :class:`~dsd_bench.errors.ShapeError`. Scales are used
-    as given (a negative scale reverses the motion). RPY output follows
+    (default 1e-6) raises :class:`~dsd_bench.errors.ShapeError`. Scales are
+    magnitudes: a negative ``s_pos``/``s_ori`` raises
+    :class:`~dsd_bench.errors.OutOfRangeError` (it would reverse the motion
+    silently). RPY output follows
     :func:`~dsd_bench.actions.rotations.matrix_to_rpy` (yaw = 0 at gimbal lock).
 
     >>> dsd_to_raw([0.05, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 1.0]) + 0.0
@@ -286,4 +316,5 @@ def dsd_to_raw(dsd, layout: ActionLayout | None = None, *, min_norm: float = MIN
     check_finite(d, "dsd")
     if d.ndim == 1 and d.dtype == np.float64:
         return np.array(dsd_to_raw_one(d.tolist(), layout, min_norm))
-    return _blockwise(_to_raw_kernel(layout, min_norm), d, layout.raw_dim)
+    with np.errstate(over="ignore"):  # an overflowing direction norm is reported by the kernel
+        return _blockwise(_to_raw_kernel(layout, min_norm), d, layout.raw_dim)

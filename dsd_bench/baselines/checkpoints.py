@@ -13,6 +13,12 @@
 
 Every file is written atomically (a temporary file, then ``os.replace``), so an
 interrupted save never leaves a half-written file under its real name.
+``config.json`` records the SHA-256 of the other checkpoint files under ``"sha256"``
+(``{"model.safetensors": hex, "codec.json": hex, "dataset_statistics.json": hex}``),
+written last, and of its own content (``"config.json"``:
+:func:`~dsd_bench.baselines.vla.config_sha256`, the canonical JSON without that
+entry, since a file cannot hold the hash of its own bytes); loading verifies them
+(:func:`~dsd_bench.baselines.vla.verify_checksums`).
 
 >>> import tempfile, json
 >>> from pathlib import Path
@@ -27,7 +33,8 @@ import json
 import os
 from pathlib import Path
 
-from dsd_bench.baselines.vla import CHECKPOINT_FORMAT, CODEC_FILE, CONFIG_FILE, MODEL_FILE, STATS_FILE, require_torch
+from dsd_bench.baselines.vla import (CHECKPOINT_FORMAT, CHECKSUMS_KEY, CODEC_FILE, CONFIG_FILE, MODEL_FILE,
+                                     STATS_FILE, config_sha256, require_torch, sha256_file)
 
 __all__ = ["STATE_FILE", "TRAINER_FILE", "METRICS_FILE", "write_checkpoint", "write_json", "save_tensors",
            "optimizer_tensors", "load_optimizer", "read_metrics", "truncate_metrics", "write_loss_curves"]
@@ -54,15 +61,19 @@ def save_tensors(path: Path, tensors: dict, metadata: dict | None = None) -> Non
 
 def write_checkpoint(out, model, codec, config_doc: dict, stats: dict, step: int = 0, weights: dict | None = None
                      ) -> Path:
-    """Write the four files :func:`~dsd_bench.baselines.vla.read_checkpoint` reads (each atomically);
-    ``weights`` (default: the model's current state dict) are the ones saved."""
+    """Write the four files :func:`~dsd_bench.baselines.vla.read_checkpoint` reads (each atomically), with
+    ``config.json`` (last) recording their SHA-256; ``weights`` (default: the model's current state dict) are
+    the ones saved."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     save_tensors(out / MODEL_FILE, model.state_dict() if weights is None else weights,
                  {"format": CHECKPOINT_FORMAT, "step": str(step)})
     _atomic(out / CODEC_FILE, lambda p: codec.to_json(p))
     write_json(out / STATS_FILE, stats)
-    write_json(out / CONFIG_FILE, config_doc)
+    doc = json.loads(json.dumps({k: v for k, v in config_doc.items() if k != CHECKSUMS_KEY}))  # as it will read
+    doc[CHECKSUMS_KEY] = {name: sha256_file(out / name) for name in (MODEL_FILE, CODEC_FILE, STATS_FILE)}
+    doc[CHECKSUMS_KEY][CONFIG_FILE] = config_sha256(doc)
+    write_json(out / CONFIG_FILE, doc)
     return out
 
 

@@ -32,7 +32,8 @@ from dsd_bench.baselines.checkpoints import (METRICS_FILE, STATE_FILE, TRAINER_F
                                              write_loss_curves)
 from dsd_bench.baselines.config import PRESETS, TrainConfig, field_docs
 from dsd_bench.baselines.samples import DemosError, Samples, default_demos, load_samples, token_validity
-from dsd_bench.baselines.vla import CHECKPOINT_FORMAT, CODEC_FILE, MODEL_FILE, CheckpointError, WordVocab, require_torch
+from dsd_bench.baselines.vla import (CHECKPOINT_FORMAT, CODEC_FILE, MODEL_FILE, CheckpointError, WordVocab,
+                                     load_tensors, require_torch)
 from dsd_bench.errors import OutOfRangeError
 
 __all__ = ["train", "token_groups", "TrainConfig", "PRESETS", "field_docs", "DemosError"]
@@ -192,12 +193,11 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     step = 0
     if resume:
-        from safetensors.torch import load_file
-
-        tstate = load_file(str(out / STATE_FILE))
+        tstate = load_tensors(out / STATE_FILE)
+        saved = load_tensors(out / MODEL_FILE)
         current = {k[len("model."):]: v for k, v in tstate.items() if k.startswith("model.")}
-        model.load_state_dict(current or load_file(str(out / MODEL_FILE)))
-        best_weights = {k: v.clone() for k, v in load_file(str(out / MODEL_FILE)).items()}
+        model.load_state_dict(current or saved)
+        best_weights = {k: v.clone() for k, v in saved.items()}
         load_optimizer(opt, params, {k: v for k, v in tstate.items() if k.startswith("optim.")})
         torch.set_rng_state(tstate["torch_rng"])
         rng.bit_generator.state = resume["numpy_rng"]

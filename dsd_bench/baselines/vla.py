@@ -14,7 +14,7 @@ from dsd_bench.baselines.model import (INSTRUCTION_ENCODERS, OBS_MODES, TRUNKS, 
 from dsd_bench.errors import DSDBenchError, ShapeError
 
 __all__ = ["VLAPolicy", "load_checkpoint_policy", "read_checkpoint", "CheckpointError", "CHECKPOINT_FORMAT",
-           "CHECKPOINT_FILES", "ModelConfig", "WordVocab", "build_model", "require_torch", "OBS_MODES"]
+           "CHECKPOINT_FILES", "CHECKSUMS_KEY", "sha256_file", "config_sha256", "verify_checksums", "load_tensors", "ModelConfig", "WordVocab", "build_model", "require_torch", "OBS_MODES"]
 # --- checkpoints: reading (writing is in dsd_bench.baselines.train) ----------------------------------------------
 
 CHECKPOINT_FORMAT = "dsd-bench-vla"
@@ -23,14 +23,81 @@ MODEL_FILE, CONFIG_FILE, CODEC_FILE, STATS_FILE = ("model.safetensors", "config.
 CHECKPOINT_FILES = (MODEL_FILE, CONFIG_FILE, CODEC_FILE, STATS_FILE)
 
 
+CHECKSUMS_KEY = "sha256"
+
+
 class CheckpointError(DSDBenchError, ValueError):
-    """A checkpoint directory is missing a file or holds something else than a dsd-bench VLA checkpoint."""
+    """A checkpoint directory is missing a file, holds a damaged one, or is not a dsd-bench VLA checkpoint."""
+
+
+def sha256_file(path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def config_sha256(config: dict) -> str:
+    """Hex SHA-256 of ``config.json``'s content (canonical JSON, sorted keys) without its own entry in ``sha256``.
+
+    ``config.json`` cannot hold the hash of its own bytes; it holds the hash of what it
+    says, so an edited value is caught while re-indenting the file is not.
+    """
+    import hashlib
+    import json
+
+    sums = {k: v for k, v in (config.get(CHECKSUMS_KEY) or {}).items() if k != CONFIG_FILE}
+    text = json.dumps({**config, CHECKSUMS_KEY: sums}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def verify_checksums(path, config: dict) -> None:
+    """Check every file hash in ``config["sha256"]`` (a checkpoint from before the hashes has none: nothing to check).
+
+    A mismatch raises :class:`CheckpointError` naming the file.
+    """
+    from pathlib import Path
+
+    sums = config.get(CHECKSUMS_KEY)
+    if sums is None:
+        return
+    if not isinstance(sums, dict) or not all(isinstance(v, str) and "/" not in k and k not in ("", ".", "..")
+                                             for k, v in sums.items()):
+        raise CheckpointError(f"checkpoint {str(path)!r}: {CONFIG_FILE} {CHECKSUMS_KEY}: expected "
+                              f"{{file name: hex SHA-256}}, received {sums!r:.80}")
+    for name, want in sums.items():
+        got = config_sha256(config) if name == CONFIG_FILE else (
+            sha256_file(Path(path) / name) if (Path(path) / name).is_file() else None)
+        if got != want:
+            what = "is missing" if got is None else f"has SHA-256 {got[:16]}..., not {want[:16]}..."
+            edited = "edited or damaged" if name == CONFIG_FILE else "damaged, truncated or replaced"
+            raise CheckpointError(f"checkpoint {str(path)!r}: {name} {what} as recorded in {CONFIG_FILE}: the file "
+                                  f"was {edited}; re-download or retrain the checkpoint")
+
+
+def load_tensors(path) -> dict:
+    """The tensors of a safetensors file; a damaged one raises :class:`CheckpointError` naming it."""
+    require_torch()
+    from safetensors.torch import load_file
+
+    try:
+        return load_file(str(path))
+    except Exception as exc:   # safetensors' SafetensorError, OSError, or a torch error on bad data
+        raise CheckpointError(f"{path}: not a readable safetensors file ({type(exc).__name__}: {str(exc)[:120]}); "
+                              "the file is damaged or truncated: re-download or retrain the checkpoint") from None
 
 
 def read_checkpoint(path):
     """``(model, codec, config)`` from a checkpoint directory; reads only safetensors and JSON (no code runs).
 
     ``config`` is the parsed ``config.json``; the model is in eval mode on the CPU.
+    The SHA-256 of every file that ``config.json`` records (:func:`verify_checksums`)
+    is checked first; a damaged or mismatched file raises :class:`CheckpointError`
+    naming it.
     """
     import json
     from pathlib import Path
@@ -38,7 +105,6 @@ def read_checkpoint(path):
     from dsd_bench.codecs import codec_from_json
 
     require_torch()
-    from safetensors.torch import load_file
 
     path = Path(path)
     if not path.is_dir():
@@ -54,12 +120,27 @@ def read_checkpoint(path):
     if not isinstance(config, dict) or config.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"checkpoint {str(path)!r}: {CONFIG_FILE} format: expected {CHECKPOINT_FORMAT!r}, "
                               f"received {config.get('format') if isinstance(config, dict) else type(config).__name__!r}")
-    codec = codec_from_json(path / CODEC_FILE)
-    cfg = ModelConfig.from_dict(config["model"])
-    model = build_model(cfg, config["n_positions"], config["vocab_size"], config["state_dim"],
-                        len(config["instruction_vocab"]))
-    weights = load_file(str(path / MODEL_FILE))
-    result = model.load_state_dict(weights, strict=False)
+    verify_checksums(path, config)
+    try:
+        codec = codec_from_json(path / CODEC_FILE)
+    except Exception as exc:
+        raise CheckpointError(f"checkpoint {str(path)!r}: {CODEC_FILE} is not a readable codec "
+                              f"({type(exc).__name__}: {str(exc)[:120]})") from None
+    try:
+        cfg = ModelConfig.from_dict(config["model"])
+        model = build_model(cfg, config["n_positions"], config["vocab_size"], config["state_dim"],
+                            len(config["instruction_vocab"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        if isinstance(exc, DSDBenchError):
+            raise
+        raise CheckpointError(f"checkpoint {str(path)!r}: {CONFIG_FILE} does not describe a model "
+                              f"({type(exc).__name__}: {exc})") from None
+    weights = load_tensors(path / MODEL_FILE)
+    try:
+        result = model.load_state_dict(weights, strict=False)
+    except RuntimeError as exc:   # a tensor of another shape than config.json's model
+        raise CheckpointError(f"checkpoint {str(path)!r}: weights do not match config.json: "
+                              f"{str(exc).splitlines()[-1].strip()[:200]}") from None
     if result.missing_keys or result.unexpected_keys:
         raise CheckpointError(f"checkpoint {str(path)!r}: weights do not match config.json: missing "
                               f"{result.missing_keys[:5]}, unexpected {result.unexpected_keys[:5]}")

@@ -297,9 +297,10 @@ def suite_tasks(suite: str) -> tuple[TaskSpec, ...]:
 
 
 def get_task(suite: str, task_id: int) -> TaskSpec:
-    """Task ``task_id`` of ``suite``, or an error listing the valid ids."""
+    """Task ``task_id`` of ``suite``, or an error naming the valid range (one sentence, no task listing)."""
     tasks = suite_tasks(suite)
     if isinstance(task_id, bool) or not isinstance(task_id, numbers.Integral) or not 0 <= task_id < len(tasks):
-        raise UnknownNameError(f"task_id: expected one of 0..{len(tasks) - 1} for suite {suite!r} "
-                               f"({list(suites()[suite])}), received {task_id!r}")
+        raise UnknownNameError(f"task_id: expected an integer in 0..{len(tasks) - 1} (LIBERO-style suite {suite!r} "
+                               f"has {len(tasks)} tasks; see dsd_bench.envs.libero_tasks.suites()), "
+                               f"received {task_id!r}")
     return tasks[task_id]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 import string
 
 import gymnasium as gym
@@ -211,10 +212,11 @@ class LightTrackEnv(gym.Env):
 
     ## Arguments
 
-    ``gym.make("DSD/LightTrack-v0", render_mode=None, obs_mode="image", shape="triangle",
+    ``gym.make("DSD/LightTrack-v0", render_mode=None, task_id=0, obs_mode="image", shape="triangle",
     width=128, height=128, max_steps=400, start_jitter=0.01,
     return_radius=0.025, cover_tolerance=0.04, max_rotation=0.6, termination="coverage",
-    leave_distance=0.10)``. ``termination`` is one of :data:`TERMINATION_RULES`
+    leave_distance=0.10)``. ``task_id`` exists so that every suite's env takes one; LightTrack
+    has a single task, ``0`` (anything else is an error). ``termination`` is one of :data:`TERMINATION_RULES`
     (see *Episode End*); ``cover_tolerance`` applies to ``"coverage"``,
     ``leave_distance`` (``> return_radius``) to ``"paper"``. The step limit is
     the env's own (the registration sets no ``TimeLimit``) so that ``info`` can carry
@@ -238,19 +240,24 @@ class LightTrackEnv(gym.Env):
     * v0: initial release (triangle and square, 20 Hz, primitive Franka-like arm).
       Later added within v0, default behaviour unchanged: the ``termination`` option
       (``"coverage"``, the original rule and default; ``"paper"``, the paper's
-      return-from-below after 10 cm away) with ``leave_distance``, and the
-      ``left_start`` / episode-end info keys.
+      return-from-below after 10 cm away) with ``leave_distance``, the
+      ``left_start`` / episode-end info keys, and ``task_id`` (``0`` only).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": _CONTROL_HZ}
 
-    def __init__(self, render_mode: str | None = None, *, obs_mode: str = "image", shape: str = "triangle",
+    def __init__(self, render_mode: str | None = None, *, task_id: int = 0, obs_mode: str = "image",
+                 shape: str = "triangle",
                  width: int = 128, height: int = 128, max_steps: int = 400,
                  start_jitter: float = 0.01, return_radius: float = 0.025, cover_tolerance: float = 0.04,
                  max_rotation: float = 0.6, termination: str = "coverage", leave_distance: float = 0.10):
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
+        if isinstance(task_id, bool) or not isinstance(task_id, numbers.Integral) or task_id != 0:
+            raise UnknownNameError(f"task_id: expected 0 (LightTrack has a single task; pick the path with shape=), "
+                                   f"received {task_id!r}")
+        self.task_id = 0
         self.obs_mode = check_choice(obs_mode, "obs_mode", ("image", "state"))
         self.shape = check_choice(shape, "shape", SHAPES)
         self.width = check_int(width, "width", minimum=1)

@@ -112,7 +112,12 @@ def bar_chart(categories, series, out_path, ylabel: str = "success rate (%)", ti
         have = [j for j, v in enumerate(vals) if v is not None]
         rate = np.array([vals[j][0] for j in have]) * 100
         err = np.array([[vals[j][0] - vals[j][1], vals[j][2] - vals[j][0]] for j in have]).reshape(-1, 2).T * 100
-        ax.bar(x[have] + (i - (len(series) - 1) / 2) * width, rate, width, yerr=err, capsize=3, label=label)
+        xs = x[have] + (i - (len(series) - 1) / 2) * width
+        ax.bar(xs, rate, width, label=label)
+        # errorbar with an ndarray yerr: bar(yerr=...) converts it into a list whose one-bar (2, 1) case trips
+        # matplotlib's scalar check (NumPy's "ndim > 0 to a scalar" DeprecationWarning)
+        if have:
+            ax.errorbar(xs, rate, yerr=err, fmt="none", ecolor="k", capsize=3)
     crowded = len(categories) > 3
     ax.set_xticks(x, categories, rotation=20 if crowded else 0, ha="right" if crowded else "center", fontsize=8)
     ax.set_ylim(0, 105)

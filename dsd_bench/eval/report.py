@@ -2,7 +2,9 @@
 
 A *run* is a directory holding ``episodes.jsonl`` (what ``dsd-bench run`` writes), an
 ``episodes.jsonl``-style file, or a directory whose sub-directories each hold one
-(e.g. one per suite), read together. Its label is ``policy/codec`` when all its
+(e.g. one per suite), read together; each file must hold the records of one run (the
+settings hash of its ``run.json``, or of its first record, and their suite and policy):
+a record of another run is refused. Its label is ``policy/codec`` when all its
 records agree on them, else the directory name.
 
 * :func:`report`: per suite, the success rate of every task and of the pooled suite
@@ -41,14 +43,14 @@ import numpy as np
 
 from dsd_bench._io import write_json_atomic
 from dsd_bench.errors import DSDBenchError
-from dsd_bench.eval.records import RecordError, read_records
+from dsd_bench.eval.records import RecordError, read_records, read_settings
 from dsd_bench.eval.stats import holm, mcnemar_exact, paired_bootstrap
 from dsd_bench.eval.summary import summarize
 
 __all__ = ["PairingError", "Run", "load_run", "load_runs", "report", "compare", "match_pairs", "write_outputs",
            "default_out_dir"]
 
-EPISODES_FILE = "episodes.jsonl"
+EPISODES_FILE, RUN_FILE = "episodes.jsonl", "run.json"
 _SHOW_KEYS = 10
 
 
@@ -77,15 +79,30 @@ def _episode_files(path: Path) -> list[Path]:
     return nested
 
 
+def _read_run_file(f: Path) -> list[dict]:
+    """One run's records, refused if any belongs to another run: the ``run.json`` beside an ``episodes.jsonl``,
+    else the file's first record, says which run (:func:`~dsd_bench.eval.records.check_same_run`)."""
+    settings_file = f.parent / RUN_FILE
+    if f.name == EPISODES_FILE and settings_file.is_file():
+        return read_records(f, settings=read_settings(settings_file))
+    return read_records(f, same_run=True)
+
+
 def load_run(path) -> Run:
-    """Read one run (see the module docstring for what ``path`` may be)."""
+    """Read one run (see the module docstring for what ``path`` may be).
+
+    Each ``episodes.jsonl`` must hold the records of one run only (the run of the
+    ``run.json`` beside it, if there is one): its settings hash, suite and policy;
+    else :class:`~dsd_bench.eval.records.RunMismatchError`.
+    """
     path = Path(path)
-    records = [r for f in _episode_files(path) for r in read_records(f)]
+    records = [r for f in _episode_files(path) for r in _read_run_file(f)]
     if not records:
         raise RecordError(f"{path}: no episode records")
     name = path.parent.name if path.is_file() and path.name == EPISODES_FILE else (path.stem or str(path))
     policies = {r.get("policy") for r in records}
-    codecs = {r.get("codec") for r in records}
+    # records from before a checkpoint's codec was recorded say null: the others name it
+    codecs = {r.get("codec") for r in records} - ({None} if len({r.get("codec") for r in records}) > 1 else set())
     label = name
     if len(policies) == 1 and len(codecs) == 1 and None not in policies:
         (policy,), (codec,) = policies, codecs

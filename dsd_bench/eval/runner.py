@@ -28,38 +28,27 @@ that emit actions rather than decode tokens (``scripted``, ``random``).
 from __future__ import annotations
 
 import os
-import subprocess
+import sys
 import time
 from collections import deque
 from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.errors import DSDBenchError
-from dsd_bench.eval.policies import BUILTIN_POLICIES, TaskInfo, load_policy
-from dsd_bench.eval.records import RecordWriter, episode_key, make_record, read_records
+from dsd_bench.errors import DSDBenchError, ShapeError
+from dsd_bench.eval.policies import TaskInfo, load_policy
+from dsd_bench.eval.records import RecordWriter, episode_key, make_record, read_records, settings_hash
+from dsd_bench.eval.run_config import (EPISODES_FILE, RUN_FILE, SUMMARY_FILE, RunConfigError,  # noqa: F401
+                                       check_out_dir, drop_tail, git_commit, previous_records, recorded_codec,
+                                       recorded_decoding)
 from dsd_bench.eval.suites import get_suite
 
-__all__ = ["run", "episode_seeds", "RunConfigError"]
-
-RUN_FILE, EPISODES_FILE, SUMMARY_FILE = "run.json", "episodes.jsonl", "summary.json"
-
-
-class RunConfigError(DSDBenchError, ValueError):
-    """An output directory holds a different run, or results already exist without ``--resume``."""
+__all__ = ["run", "episode_seeds", "RunConfigError", "play_episode"]
 
 
 def episode_seeds(seed: int, task_id: int, n: int) -> list[int]:
     """The ``n`` episode seeds of task ``task_id`` under run seed ``seed`` (``SeedSequence([seed, task_id])``)."""
     return [int(s) for s in np.random.SeedSequence([seed, task_id]).generate_state(n)]
-
-
-def _git_commit() -> str | None:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                              cwd=Path(__file__).resolve().parent, check=True).stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None
 
 
 def _termination(terminated: bool, info: dict) -> tuple[bool, str]:
@@ -71,25 +60,39 @@ def _termination(terminated: bool, info: dict) -> tuple[bool, str]:
     return False, "truncated"
 
 
-def _next_chunk(policy, obs, codec, dataset):
+def _next_chunk(policy, obs, codec, dataset, dim: int, label: str):
     out = policy.act(obs)
     if getattr(policy, "outputs", "actions") == "tokens":
         out = np.asarray(codec.decode(np.asarray(out)[None], dataset=dataset))[0]
-    out = np.asarray(out, np.float64)
-    return out[None] if out.ndim == 1 else out
+    try:
+        out = np.asarray(out, np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"policy {label!r}: act() returned {type(out).__name__}, not a numeric array of shape "
+                         f"(k, {dim}) ({exc})") from None
+    chunk = out[None] if out.ndim == 1 else out
+    if chunk.ndim != 2 or chunk.shape[0] < 1 or chunk.shape[1] != dim:
+        raise ShapeError(f"policy {label!r}: act() returned a chunk of shape {out.shape}; expected (k, {dim}) with "
+                         f"k >= 1 (or ({dim},)): {dim}-D actions for this suite's action space")
+    return chunk
 
 
-def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None) -> dict:
-    """Run one episode of ``env`` with ``policy`` (reset with ``task.seed``); return what a record needs."""
+def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None, label: str | None = None) -> dict:
+    """Run one episode of ``env`` with ``policy`` (reset with ``task.seed``); return what a record needs.
+
+    A chunk that is not ``(k, action_dim)`` raises :class:`~dsd_bench.errors.ShapeError`
+    naming the policy (``label``, default its ``name``), before any action is clipped.
+    """
     t0 = time.perf_counter()
     space = env.action_space
+    dim = int(np.prod(space.shape))
+    label = label or str(getattr(policy, "name", type(policy).__name__))
     policy.reset(task)
     obs, info = env.reset(seed=task.seed, options=task.options)
     steps, ret, queue = 0, 0.0, deque()
     terminated = truncated = False
     while not (terminated or truncated):
         if not queue:
-            queue.extend(_next_chunk(policy, obs, codec, dataset))
+            queue.extend(_next_chunk(policy, obs, codec, dataset, dim, label))
         obs, reward, terminated, truncated, info = env.step(np.clip(queue.popleft(), space.low, space.high))
         steps += 1
         ret += float(reward)
@@ -123,17 +126,25 @@ def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, 
             task, self.pending = self.pending, None
             if task is None:
                 return None
-            if self._policy is None:
-                self._policy = load_policy(policy_spec, suite, codec, **decoding)
-            if task.task_id not in self._envs:
-                self._envs[task.task_id] = suite.make_env(task.task_id, **env_overrides)
-            return play_episode(self._envs[task.task_id], self._policy, task, codec, dataset)
+            try:
+                if self._policy is None:
+                    self._policy = load_policy(policy_spec, suite, codec, **decoding)
+                if task.task_id not in self._envs:
+                    self._envs[task.task_id] = suite.make_env(task.task_id, **env_overrides)
+                return play_episode(self._envs[task.task_id], self._policy, task, codec, dataset, label=policy_spec)
+            except DSDBenchError as exc:   # raised again by the harness, without the vector env's worker log
+                return {"error": exc}
 
         def close(self):
             for env in self._envs.values():
                 env.close()
 
     def make():
+        import multiprocessing
+        import signal
+
+        if multiprocessing.parent_process() is not None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle: one line, no traces
         if workers > 1:
             # Mesa's software rasterizer spreads each frame over every core; with several workers
             # that oversubscribes the machine, so each worker's GL context gets its share of threads.
@@ -171,22 +182,7 @@ def _assign(pending, workers: int) -> list[deque]:
     return queues
 
 
-def _recorded_decoding(policy, decode: str, temperature: float) -> dict:
-    """``{"decode", "temperature"}`` a run records for ``policy`` built with the requested decoding.
-
-    The policy's own ``decode``/``temperature`` attributes when it has them; else the
-    requested ones where they are not the defaults (a factory that took them); else
-    ``"n/a"`` and ``None``: the policy decodes no tokens (scripted, random).
-    """
-    from dsd_bench.tokenizers.decoding import DECODINGS, NOT_APPLICABLE
-
-    chosen = decode != DECODINGS[0] or temperature != 1.0
-    d = getattr(policy, "decode", decode if chosen else NOT_APPLICABLE)
-    t = getattr(policy, "temperature", temperature if chosen else None)
-    return {"decode": str(d), "temperature": None if d == NOT_APPLICABLE or t is None else float(t)}
-
-
-def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_overrides, writer, bar, meta):
+def _run_episodes(suite, pending, policy_spec, probe, codec, dataset, workers, env_overrides, writer, bar, meta):
     """Run ``pending`` ``(task_id, episode, seed)`` triples, one episode per worker at a time."""
     scorers = {t: suite.make_scorer(t) for t in sorted({p[0] for p in pending})}
     for scorer in scorers.values():
@@ -194,8 +190,6 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
             scorer.reference  # build cached reference data before the workers start
     workers = max(1, min(workers, len(pending)))
     decoding = {"decode": meta["requested_decode"], "temperature": meta["requested_temperature"]}
-    probe = load_policy(policy_spec, suite, codec, **decoding)
-    meta.update(_recorded_decoding(probe, **decoding))
     # a policy may need other observations than the suite's default (e.g. 64x64 images)
     env_overrides = {**getattr(probe, "env_overrides", {}), **env_overrides}
     envs = _make_vector_env(suite, pending[0][0], workers, env_overrides, policy_spec, codec, dataset, decoding)
@@ -219,6 +213,9 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
         batch = dispatch()
         while any(b is not None for b in batch):
             results = envs.call_wait() if parallel else envs.call("play_pending")
+            errors = [res["error"] for b, res in zip(batch, results) if b is not None and "error" in res]
+            if errors:   # before the next batch is dispatched: no worker is busy when the envs close
+                raise errors[0]
             done_batch, batch = batch, (dispatch() if any(queues) else [None] * workers)
             # the workers play the next batch while this one is scored and written
             for b, res in zip(done_batch, results):
@@ -234,19 +231,29 @@ def _run_episodes(suite, pending, policy_spec, codec, dataset, workers, env_over
                     success=success, steps=res["steps"], termination=why, policy=meta["policy"],
                     codec=meta["codec"], wall_time_s=res["wall_time_s"], init_state=info.get("init_state"),
                     **{"return": res["return"]}, **extra)
-                # the decoding is a setting of the episode, beside its policy and codec
-                writer.write({**record, "decode": meta["decode"], "temperature": meta["temperature"]})
+                # the decoding is a setting of the episode, beside its policy and codec; the hash names the run
+                writer.write({**record, "decode": meta["decode"], "temperature": meta["temperature"],
+                              "settings_hash": meta["settings_hash"]})
                 bar.update(1)
+    except KeyboardInterrupt:
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            envs.close(terminate=True) if workers > 1 else envs.close()
+        envs = None
+        raise
     finally:
         if limiter is not None:
             limiter.restore_original_limits()
-        envs.close()
+        if envs is not None:
+            envs.close()
 
 
 def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, workers: int = 1,
         out="runs/latest", resume: bool = False, codec=None, dataset: str | None = None,
         decode: str = "argmax", temperature: float = 1.0, progress: bool = True, command: str | None = None,
-        **env_overrides) -> dict:
+        log=None, **env_overrides) -> dict:
     """Evaluate ``policy`` on every task of ``suite``; write ``episodes.jsonl`` and ``summary.json`` in ``out``.
 
     ``codec``: a fitted codec (or its name, which then needs a policy that provides a
@@ -257,7 +264,15 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     ``decode``/``temperature``: how a token policy reads tokens from its predicted
     distributions (one of :data:`~dsd_bench.tokenizers.decoding.DECODINGS`; passed to
     :func:`~dsd_bench.eval.policies.load_policy`, which refuses a non-default one for
-    ``scripted``/``random``). Returns the summary.
+    ``scripted``/``random``). ``log``: where one-line notices go (default: stderr).
+    Returns the summary.
+
+    ``run.json`` keeps the settings (as requested) and every record their
+    :func:`~dsd_bench.eval.records.settings_hash`; ``resume=True`` continues only the
+    run those records belong to (:mod:`dsd_bench.eval.run_config`), drops a truncated
+    last line (an episode cut short by a kill) and plays that episode again. The
+    policy is built before ``run.json`` is written, and a run that fails before its
+    first episode is recorded removes the ``run.json`` it wrote.
 
     With ``workers > 1`` the sub-envs run in processes started by ``forkserver``:
     a script that calls :func:`run` must guard its entry point with
@@ -285,46 +300,43 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
 
     temperature = check_temperature(temperature)
     decode = check_decoding(decode, codec if hasattr(codec, "tokenizer") else None, temperature=temperature)
-    if policy in BUILTIN_POLICIES:  # cheap to build: refuse a decoding they cannot apply before writing anything
-        load_policy(policy, suite_obj, codec, decode=decode, temperature=temperature)
-    codec_json = codec.to_json() if hasattr(codec, "to_json") else codec
-    codec_name = getattr(codec, "name", codec)
     out = Path(out)
-    config = {"suite": suite_obj.name, "policy": policy, "codec": codec_name, "seed": seed, "episodes_per_task": n,
-              "env_overrides": env_overrides, "dataset": dataset, "decode": decode, "temperature": temperature}
+    check_out_dir(out)
+    config = {"suite": suite_obj.name, "policy": policy, "codec": getattr(codec, "name", codec), "seed": seed,
+              "episodes_per_task": n, "env_overrides": env_overrides, "dataset": dataset, "decode": decode,
+              "temperature": temperature}
+    tasks = range(len(suite_obj.tasks))
+    planned = [(t, e, s) for t in tasks for e, s in enumerate(episode_seeds(seed, t, n))]
+    existing, tail = previous_records(out, config, resume, set(planned))
+    # the policy is built before anything is written: a run that cannot start leaves nothing behind
+    probe = load_policy(policy, suite_obj, codec, decode=decode, temperature=temperature)
+    meta = {"policy": policy, "codec": recorded_codec(codec, probe), "requested_decode": decode,
+            "requested_temperature": temperature, "settings_hash": settings_hash(config),
+            **recorded_decoding(probe, decode, temperature)}
+    drop_tail(out, tail, log or (lambda msg: print(msg, file=sys.stderr)))
     episodes_path, run_path = out / EPISODES_FILE, out / RUN_FILE
-    existing = read_records(episodes_path) if episodes_path.exists() else []
-    if existing and not resume:
-        raise RunConfigError(f"{episodes_path}: already holds {len(existing)} episodes; pass --resume to continue "
-                             "that run or choose another --out")
-    if resume and run_path.exists():
-        import json
-
-        previous = json.loads(run_path.read_text())
-        # runs from before decoding was a setting decoded by argmax
-        previous = {"decode": "argmax", "temperature": 1.0, **previous}
-        if previous != json.loads(json.dumps(config)):
-            diff = sorted(k for k in config if previous.get(k) != json.loads(json.dumps(config)).get(k))
-            raise RunConfigError(f"{run_path}: --resume with different settings {diff}: was {previous}")
+    new_run = not run_path.exists()
     write_json_atomic(run_path, config)
 
     done = {episode_key(r) for r in existing}
-    tasks = range(len(suite_obj.tasks))
-    pending = [(t, e, s) for t in tasks for e, s in enumerate(episode_seeds(seed, t, n)) if (t, e, s) not in done]
-    meta = {"policy": policy, "codec": codec_name, "requested_decode": decode, "requested_temperature": temperature}
-    with RecordWriter(episodes_path) as writer, tqdm(total=len(pending), desc=f"{suite_obj.name} / {policy}",
-                                                     unit="ep", disable=not progress) as bar:
-        if pending:
-            _run_episodes(suite_obj, pending, policy, codec, dataset, workers, env_overrides, writer, bar, meta)
+    pending = [p for p in planned if p not in done]
+    writer = RecordWriter(episodes_path)
+    try:
+        with tqdm(total=len(pending), desc=f"{suite_obj.name} / {policy}", unit="ep", disable=not progress) as bar:
+            if pending:
+                _run_episodes(suite_obj, pending, policy, probe, codec, dataset, workers, env_overrides, writer, bar,
+                              meta)
+    except BaseException:
+        if new_run and not existing and writer.written == 0:  # nothing recorded: leave no run behind either
+            writer.close()
+            run_path.unlink(missing_ok=True)
+            if episodes_path.exists() and episodes_path.stat().st_size == 0:
+                episodes_path.unlink()
+        raise
+    finally:
+        writer.close()
 
-    records = sorted(read_records(episodes_path), key=episode_key)
-    if "decode" not in meta:  # nothing left to run: the records say how they were decoded
-        first = next((r for r in records if "decode" in r), None)
-        if first is not None:
-            meta.update(decode=first["decode"], temperature=first.get("temperature"))
-        else:
-            probe = load_policy(policy, suite_obj, codec, decode=decode, temperature=temperature)
-            meta.update(_recorded_decoding(probe, decode, temperature))
+    records = sorted(read_records(episodes_path, settings=config), key=episode_key)
     env_spec = None
     try:
         import gymnasium as gym
@@ -332,12 +344,14 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
         env_spec = gym.spec(suite_obj.env_id).to_json()
     except Exception:  # a spec with non-JSON kwargs still runs; the summary just lacks it
         env_spec = None
+    codec_json = codec.to_json() if hasattr(codec, "to_json") else codec
     summary = summary_document(records, {
-        "dsd_bench_version": __version__, "git_commit": _git_commit(), "suite": suite_obj.name, "policy": policy,
-        "codec": codec_name, "decode": meta["decode"], "temperature": meta["temperature"], "codec_json": codec_json,
+        "dsd_bench_version": __version__, "git_commit": git_commit(), "suite": suite_obj.name, "policy": policy,
+        "codec": meta["codec"], "decode": meta["decode"], "temperature": meta["temperature"], "codec_json": codec_json,
         "seed": seed, "episodes_per_task": n,
         "env_id": suite_obj.env_id, "env_spec": env_spec, "env_overrides": env_overrides,
         "seeds": {str(t): episode_seeds(seed, t, n) for t in tasks}, "command": command,
+        "settings": config, "settings_hash": meta["settings_hash"],
     })
     write_json_atomic(out / SUMMARY_FILE, summary)
     return summary

@@ -10,6 +10,11 @@ and the same for the first lap of each episode (``first_lap_dtw_mean``/``_best``
 ``_std``, ``first_lap_score_mean``/``_best`` over ``n_first_lap_dtw`` episodes;
 ``None`` for records written before episodes carried it).
 
+:func:`read_summary` reads a ``summary.json`` back: a JSON object whose episodes are
+valid records (:func:`~dsd_bench.eval.records.check_record`) of the run the summary
+describes (its ``settings_hash``, ``suite`` and ``policy``), else a
+:class:`~dsd_bench.eval.records.RecordError` naming the file and the field.
+
 >>> from dsd_bench.eval.records import make_record
 >>> recs = [make_record(suite="lighttrack", task="triangle", task_id=0, episode=i, seed=i, success=i < 3,
 ...                     steps=100 + i, termination="success" if i < 3 else "safety_stop", dtw=0.01 * (i + 1),
@@ -25,12 +30,23 @@ and the same for the first lap of each episode (``first_lap_dtw_mean``/``_best``
 
 from __future__ import annotations
 
+import json
+import math
+import os
+from pathlib import Path
+
 import numpy as np
 
-from dsd_bench.eval.records import TERMINATIONS, RecordError
+from dsd_bench.eval.records import (TERMINATIONS, RecordError, RunMismatchError, check_record, check_same_run,
+                                    settings_hash)
 from dsd_bench.eval.stats import wilson_interval
 
-__all__ = ["summarize", "summary_document", "format_overall", "SCHEMA_VERSION"]
+__all__ = ["summarize", "summary_document", "format_overall", "read_summary", "check_summary_run", "SCHEMA_VERSION",
+           "SUMMARY_FILE"]
+
+SUMMARY_FILE = "summary.json"
+_META_STRINGS = ("suite", "policy", "codec", "command", "dsd_bench_version", "git_commit", "decode", "settings_hash",
+                 "env_id")
 
 SCHEMA_VERSION = 1
 _RESERVED = ("schema_version", "episodes", "tasks", "overall")
@@ -146,3 +162,78 @@ def format_overall(summary: dict) -> str:
 
     lines = [line(f"{t['suite']} task {t['task_id']} ({t['task']})", t) for t in summary["tasks"]]
     return "\n".join(lines + [line("overall", summary["overall"])])
+
+
+def _short(value, n: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
+def read_summary(source, *, check_run: bool = True) -> dict:
+    """A run's summary (a ``summary.json`` path, its run directory, or the parsed document), checked.
+
+    It must be a JSON object whose meta fields have their types and whose ``episodes``
+    are valid records; with ``check_run`` also records of the run it describes
+    (:func:`check_summary_run`). Raises :class:`~dsd_bench.eval.records.RecordError`
+    (:class:`~dsd_bench.eval.records.RunMismatchError` for another run's records).
+    """
+    if not isinstance(source, (str, os.PathLike)):
+        doc, name = source, "summary"
+    else:
+        path = Path(source)
+        path = path / SUMMARY_FILE if path.is_dir() else path
+        name = str(path)
+        try:
+            raw = path.read_bytes()
+        except (OSError, ValueError) as exc:
+            why = getattr(exc, "strerror", None) or exc
+            raise RecordError(f"{path}: cannot read the summary ({why}); expected a run directory with "
+                              f"{SUMMARY_FILE} (written by `dsd-bench run`) or that file") from None
+        try:
+            doc = json.loads(raw.decode("utf-8"))
+        except (ValueError, RecursionError) as exc:
+            raise RecordError(f"{path} is not valid JSON ({type(exc).__name__}: {_short(str(exc), 80)})") from None
+    if not isinstance(doc, dict):
+        raise RecordError(f"{name}: expected a JSON object (a run's summary), received {_short(doc)}")
+
+    def bad(key, expected):
+        return RecordError(f"{name} $.{key}: expected {expected}, received {_short(doc[key])}")
+
+    for key in _META_STRINGS:
+        if doc.get(key) is not None and not isinstance(doc[key], str):
+            raise bad(key, "a string or null")
+    t = doc.get("temperature")
+    if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t)):
+        raise bad("temperature", "a finite number or null")
+    if doc.get("settings") is not None and not isinstance(doc["settings"], dict):
+        raise bad("settings", "a JSON object (the run's run.json) or null")
+    episodes = doc.get("episodes")
+    if episodes is not None and not isinstance(episodes, list):
+        raise bad("episodes", "a list of episode records")
+    for i, rec in enumerate(episodes or []):
+        check_record(rec, f"{name} $.episodes[{i}]")
+    if check_run:
+        check_summary_run(doc, name)
+    return doc
+
+
+def check_summary_run(doc: dict, name: str = "summary") -> None:
+    """Refuse a summary whose episodes are not all of the run it describes (:class:`RunMismatchError`).
+
+    The run is the summary's ``settings_hash`` (which must be the hash of its
+    ``settings``, where it has them), ``suite`` and ``policy``.
+    """
+    want = doc.get("settings_hash")
+    settings = doc.get("settings")
+    if settings is not None:
+        own = settings_hash(settings)
+        if want is not None and own != want:
+            raise RunMismatchError(f"{name} $.settings_hash: {want!r} is not the hash of its settings, {own!r}")
+        for key in ("suite", "policy"):
+            if doc.get(key) is not None and settings.get(key) != doc[key]:
+                raise RunMismatchError(f"{name} $.settings.{key}: {_short(settings.get(key))} where the summary "
+                                       f"has {doc[key]!r}")
+        want = own
+    episodes = doc.get("episodes") or []
+    check_same_run(episodes, {"suite": doc.get("suite"), "policy": doc.get("policy"), "settings_hash": want},
+                   where=[f"{name} $.episodes[{i}]" for i in range(len(episodes))], run_source=name)

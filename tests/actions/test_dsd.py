@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from dsd_bench.actions import ActionLayout, dsd_to_raw, raw_to_dsd
 from dsd_bench.actions.rotations import rpy_to_matrix, rotvec_to_matrix
-from dsd_bench.errors import LayoutError, NonFiniteError, ShapeError
+from dsd_bench.errors import ArgumentTypeError, LayoutError, NonFiniteError, OutOfRangeError, ShapeError
 
 ROUND_TRIP_TOL = {np.float64: 1e-9, np.float32: 1e-4}
 
@@ -229,3 +229,61 @@ def test_single_action_edges_round_trip():
         assert_same_command(raw, dsd_to_raw(raw_to_dsd(raw)), 1e-9)
     with pytest.raises(ShapeError, match="n_pos direction of action 0"):
         dsd_to_raw(np.array([0.1, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]))
+
+
+_NEGATIVE = r"expected a magnitude >= 0 \(a negative scale would silently reverse the direction"
+
+
+@pytest.mark.parametrize("batched", [False, True])
+@pytest.mark.parametrize("index, name, value", [(0, "s_pos", -0.01), (1, "s_ori", -0.2)])
+def test_dsd_to_raw_rejects_a_negative_scale(batched, index, name, value):
+    """A negative s_pos/s_ori used to flip the motion silently."""
+    d = np.array([0.05, 0.2, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+    d[index] = value
+    x = np.stack([np.abs(d), np.abs(d), d]) if batched else d
+    with pytest.raises(OutOfRangeError, match=rf"dsd: {name} of action {2 if batched else 0} \(flattened\) is "
+                                              rf"{value:g}; {_NEGATIVE}"):
+        dsd_to_raw(x)
+    two = ActionLayout(arms=2)
+    with pytest.raises(OutOfRangeError, match=rf"dsd: arm1\.{name} of action 0 \(flattened\) is {value:g}"):
+        dsd_to_raw(np.concatenate([np.abs(d), d]) if not batched else np.concatenate([np.abs(d), d])[None], two)
+    np.testing.assert_array_equal(dsd_to_raw([-0.0, -0.0, 1, 1, 0, 0, 0, 0, 1])[:6], 0)  # -0.0 is a zero scale
+
+
+def test_dsd_wrapper_path_rejects_a_negative_scale():
+    from dsd_bench.actions._single import dsd_to_raw_one
+
+    with pytest.raises(OutOfRangeError, match=rf"dsd: s_pos of action 0 \(flattened\) is -0.5; {_NEGATIVE}"):
+        dsd_to_raw_one([-0.5, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0], ActionLayout(), 1e-6)
+
+
+@pytest.mark.parametrize("arg", [np.ones(7, bool), [True, False, True, False, False, False, True], np.bool_(True)])
+@pytest.mark.parametrize("fn", [raw_to_dsd, dsd_to_raw])
+def test_booleans_are_refused(fn, arg):
+    if fn is dsd_to_raw and np.ndim(arg):
+        arg = np.ones(9, bool)
+    with pytest.raises(ArgumentTypeError, match=r"expected a real numeric array, received dtype bool"):
+        fn(arg)
+
+
+@pytest.mark.parametrize("dtype, big", [(np.float64, 1e300), (np.float32, 1e20)])
+@pytest.mark.parametrize("batched", [False, True])
+def test_a_norm_that_overflows_is_an_error_not_inf(dtype, big, batched):
+    """A finite 1e300 used to give s_pos = inf with only a RuntimeWarning."""
+    import warnings
+
+    raw = np.array([big, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], dtype)
+    dsd = np.array([0.01, 0.0, 1.0, big, 0.0, 0.0, 0.0, 0.0, 1.0], dtype)
+    rotvec = np.array([0.0, 0.0, 0.0, big, 0.0, 0.0, 1.0], dtype)
+    if batched:
+        raw, dsd, rotvec = (np.stack([np.zeros_like(x), x]) for x in (raw, dsd, rotvec))
+    where = f"action {int(batched)} \\(flattened\\) has a norm that overflows {np.dtype(dtype)}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(OutOfRangeError, match=f"actions: the translation of {where}; expected components"):
+            raw_to_dsd(raw)
+        with pytest.raises(OutOfRangeError, match=f"dsd: the n_pos direction of {where}"):
+            dsd_to_raw(dsd)
+        with pytest.raises(OutOfRangeError, match=f"actions: the rotation vector of {where}"):
+            raw_to_dsd(rotvec, ActionLayout(rotation="rotvec"))
+        raw_to_dsd(np.full(7, 1e150))  # large but representable: still converts

@@ -324,10 +324,74 @@ def test_checkpoint_errors(tmp_path):
     (tmp_path / V.CONFIG_FILE).write_text(json.dumps({**cfg, "format": "other"}))
     with pytest.raises(V.CheckpointError, match="format: expected 'dsd-bench-vla', received 'other'"):
         load_checkpoint_policy(tmp_path)
-    (tmp_path / V.CONFIG_FILE).write_text(json.dumps({**cfg, "model": {**cfg["model"], "d_model": 32,
-                                                                       "n_heads": 2}}))
-    with pytest.raises(Exception, match="size mismatch|do not match"):
+    edited = {**cfg, "model": {**cfg["model"], "d_model": 32, "n_heads": 2}}
+    (tmp_path / V.CONFIG_FILE).write_text(json.dumps(edited))
+    with pytest.raises(V.CheckpointError, match="config.json has SHA-256 .* the file was edited or damaged"):
         load_checkpoint_policy(tmp_path)
+    # a checkpoint from before the hashes is not verified: the mismatch shows when the weights load
+    (tmp_path / V.CONFIG_FILE).write_text(json.dumps({k: v for k, v in edited.items() if k != V.CHECKSUMS_KEY}))
+    with pytest.raises(V.CheckpointError, match="weights do not match config.json: .*size mismatch"):
+        load_checkpoint_policy(tmp_path)
+
+
+def _flip(path, at=-5):
+    data = bytearray(path.read_bytes())
+    data[at] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def test_checkpoints_carry_and_verify_the_sha256_of_each_file(tmp_path):
+    import hashlib
+
+    T.train(_cfg(obs="state"), tmp_path, demos=_samples(obs="state"), progress=False, log=lambda *a: None)
+    cfg = json.loads((tmp_path / V.CONFIG_FILE).read_text())
+    sums = cfg[V.CHECKSUMS_KEY]
+    assert sorted(sums) == sorted(V.CHECKPOINT_FILES)
+    for name in (V.MODEL_FILE, V.CODEC_FILE, V.STATS_FILE):
+        assert sums[name] == hashlib.sha256((tmp_path / name).read_bytes()).hexdigest()
+    assert sums[V.CONFIG_FILE] == V.config_sha256(cfg)
+    originals = {name: (tmp_path / name).read_bytes() for name in V.CHECKPOINT_FILES}
+    # flipped bytes in the tensor data used to load silently (and score 0)
+    _flip(tmp_path / V.MODEL_FILE)
+    with pytest.raises(V.CheckpointError, match=r"model.safetensors has SHA-256 [0-9a-f]{16}\.\.\., not "
+                                                r"[0-9a-f]{16}\.\.\. as recorded in config.json: the file was "
+                                                r"damaged, truncated or replaced"):
+        load_checkpoint_policy(tmp_path)
+    (tmp_path / V.MODEL_FILE).write_bytes(originals[V.MODEL_FILE])
+    for name in (V.CODEC_FILE, V.STATS_FILE):
+        _flip(tmp_path / name, at=len(originals[name]) // 2)
+        with pytest.raises(V.CheckpointError, match=rf"{name} has SHA-256"):
+            load_checkpoint_policy(tmp_path)
+        (tmp_path / name).write_bytes(originals[name])
+    (tmp_path / V.CONFIG_FILE).write_text(json.dumps({**cfg, "horizon": 3}))
+    with pytest.raises(V.CheckpointError, match="config.json has SHA-256 .* the file was edited or damaged"):
+        load_checkpoint_policy(tmp_path)
+    (tmp_path / V.CONFIG_FILE).write_text(json.dumps(cfg, indent=4))   # re-indented: the same content
+    assert load_checkpoint_policy(tmp_path).horizon == 2
+
+
+@pytest.mark.parametrize("damage", ["truncated", "random bytes", "header"])
+def test_a_damaged_safetensors_file_is_named_even_without_hashes(tmp_path, damage):
+    T.train(_cfg(obs="state"), tmp_path, demos=_samples(obs="state"), progress=False, log=lambda *a: None)
+    cfg = json.loads((tmp_path / V.CONFIG_FILE).read_text())
+    (tmp_path / V.CONFIG_FILE).write_text(json.dumps({k: v for k, v in cfg.items() if k != V.CHECKSUMS_KEY}))
+    assert load_checkpoint_policy(tmp_path).horizon == 2   # an old checkpoint without hashes still loads
+    model = tmp_path / V.MODEL_FILE
+    data = model.read_bytes()
+    model.write_bytes({"truncated": data[: len(data) // 2], "random bytes": np.random.default_rng(0).bytes(300),
+                       "header": data[:8] + b"[" + data[9:]}[damage])
+    with pytest.raises(V.CheckpointError, match=r"model.safetensors: not a readable safetensors file \("
+                                                r".*the file is damaged or truncated"):
+        load_checkpoint_policy(tmp_path)
+
+
+def test_resume_from_a_damaged_training_state_names_the_file(tmp_path):
+    T.train(_cfg(obs="state"), tmp_path, demos=_samples(obs="state"), progress=False, log=lambda *a: None,
+            stop_after=3)
+    state = tmp_path / K.STATE_FILE
+    state.write_bytes(state.read_bytes()[:100])
+    with pytest.raises(V.CheckpointError, match=r"training_state.safetensors: not a readable safetensors file"):
+        T.train(_cfg(obs="state"), tmp_path, demos=_samples(obs="state"), progress=False, log=lambda *a: None)
 
 
 def test_demos_without_images_say_how_to_generate_them(tmp_path):
@@ -461,3 +525,22 @@ def test_checkpoint_run_records_its_decoding(tmp_path):
                   temperature=0.5, max_steps=6, progress=False)
     assert (summary["decode"], summary["temperature"]) == ("sample", 0.5)
     assert {(r["decode"], r["temperature"]) for r in read_records(tmp_path / "run/episodes.jsonl")} == {("sample", 0.5)}
+
+
+def test_checkpoint_run_records_the_checkpoints_codec(tmp_path):
+    from dsd_bench import leaderboard as lb
+    from dsd_bench.eval.records import read_records
+    from dsd_bench.eval.runner import run
+
+    T.train(_cfg(obs="state", codec="BIN"), tmp_path / "ck", demos=_samples(obs="state"), progress=False,
+            log=lambda *a: None)
+    summary = run("lighttrack", str(tmp_path / "ck"), episodes=1, out=tmp_path / "run", max_steps=6, progress=False,
+                  command="dsd-bench run --suite lighttrack --policy ck --episodes 1")
+    assert summary["codec"] == "BIN"
+    assert {r["codec"] for r in read_records(tmp_path / "run/episodes.jsonl")} == {"BIN"}
+    # run.json keeps the requested codec (none), so a run from before this still resumes
+    assert json.loads((tmp_path / "run/run.json").read_text())["codec"] is None
+    assert run("lighttrack", str(tmp_path / "ck"), episodes=1, out=tmp_path / "run", max_steps=6, progress=False,
+               resume=True)["codec"] == "BIN"
+    assert lb.make_submission(tmp_path / "run", "vla", "dsd-bench run ...", leaderboard_dir=lb.DEFAULT_DIR)["codec"] \
+        == "BIN"

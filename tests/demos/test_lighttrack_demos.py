@@ -141,8 +141,9 @@ def test_cli_demos(tmp_path, capsys):
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "episodes: 2, steps: 10" in out and "d_demo (camera image plane):" in out
-    assert main(argv[:-1] + ["--seed", "9", "--quiet"]) == 1
-    assert "exists with other settings" in capsys.readouterr().err
+    assert main(argv[:-1] + ["--seed", "9", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "exists with other settings" in err and err.count("\n") == 1
     with pytest.raises(SystemExit):
         main(["demos", "--speeds", "0", "--out", str(tmp_path)])
     assert "expected an integer >= 1, received 0" in capsys.readouterr().err

@@ -96,7 +96,7 @@ def test_cli_demos_mixture(tmp_path, capsys):
 
     assert main(["demos", "--mixture", "oxe5", "--episodes", "1", "--out", str(tmp_path)]) == 0
     assert "taco_play" in capsys.readouterr().out
-    assert main(["demos", "--mixture", "oxe5", "--episodes", "1", "--out", str(tmp_path)]) == 1  # exists
+    assert main(["demos", "--mixture", "oxe5", "--episodes", "1", "--out", str(tmp_path)]) == 2  # exists
 
 
 def test_errors(tmp_path):

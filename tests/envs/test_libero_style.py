@@ -183,8 +183,12 @@ def test_episode_truncates_at_max_steps():
 def test_unknown_suite_and_task_id_list_the_valid_ones():
     with pytest.raises(UnknownNameError, match=r"suite: expected one of \['spatial', 'object', 'goal', 'long'\]"):
         LiberoStyleEnv("kitchen", 0, obs_mode="state")
-    with pytest.raises(UnknownNameError, match=r"task_id: expected one of 0\.\.9 .*received 12"):
+    with pytest.raises(UnknownNameError, match=r"task_id: expected an integer in 0\.\.9 \(LIBERO-style suite 'goal' "
+                                               r"has 10 tasks; .*\), received 12$") as exc:
         gym.make(IDS["goal"], task_id=12)
+    assert len(str(exc.value)) < 200 and "\n" not in str(exc.value)  # one sentence, not the 10 instructions
+    with pytest.raises(UnknownNameError, match=r"0\.\.9 \(LIBERO-style suite 'spatial'.*received 99$"):
+        gym.make(IDS["spatial"], task_id=99)
 
 
 def test_init_state_out_of_range_and_unknown_option():

@@ -217,6 +217,37 @@ def test_bad_options(kwargs, error, match):
         LightTrackEnv(**kwargs)
 
 
+def test_task_id_like_the_other_suites():
+    env = gym.make(ENV_ID, task_id=0, obs_mode="state")
+    assert env.unwrapped.task_id == 0
+    env.close()
+    for bad in (1, -1, True, "0", 0.0):
+        with pytest.raises(UnknownNameError, match=r"task_id: expected 0 \(LightTrack has a single task.*\), "
+                                                   rf"received {bad!r}$"):
+            gym.make(ENV_ID, task_id=bad, obs_mode="state")
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, "DSD/LIBERO-Spatial-v0", "DSD/Bridge-v0"])
+def test_exit_without_close_is_silent(env_id):
+    """A camera env the script never closes: the atexit hook releases its renderers before EGL goes away."""
+    code = f"import gymnasium as gym, dsd_bench; e = gym.make({env_id!r}); e.reset(seed=0)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "MUJOCO_GL": "egl"})
+    assert out.returncode == 0 and out.stderr == ""
+
+
+def test_close_after_the_exit_hook_is_harmless():
+    from dsd_bench.envs.core import render
+
+    env = gym.make(ENV_ID, width=16, height=16)
+    env.reset(seed=0)
+    renderer = env.unwrapped._renderer
+    assert renderer in render._LIVE
+    render._close_live_renderers()
+    assert renderer not in render._LIVE
+    env.close()
+
+
 def test_bad_actions_and_reset_options():
     env = make()
     env.reset(seed=0)

@@ -68,3 +68,17 @@ def test_bar_chart_checks_series_length(tmp_path):
     assert _png_shape(bar_chart(["x", "y"], {"r": [(0.5, 0.2, 0.8), None]}, tmp_path / "b.png"))[2] == 4
     with pytest.raises(ShapeError, match=r"series 'r' has 1 values, expected one per category \(2\)"):
         bar_chart(["x", "y"], {"r": [(0.5, 0.2, 0.8)]}, tmp_path / "c.png")
+
+
+@pytest.mark.parametrize("values", [[(0.5, 0.2, 0.8), None], [None, (1.0, 0.7, 1.0)], [None, None],
+                                    [(0.5, 0.2, 0.8), (0.1, 0.0, 0.3)]])
+def test_bar_chart_no_deprecation_warning_with_one_bar(tmp_path, values):
+    """A series with a single bar (one LightTrack task) used to hit NumPy's ndim > 0 to scalar DeprecationWarning."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        assert _png_shape(bar_chart(["x", "y"], {"r": values}, tmp_path / "b.png"))[2] == 4
+        recs = [make_record(suite="lighttrack", task="trace", task_id=0, episode=e, seed=e, success=e == 0, steps=5,
+                            termination="success" if e == 0 else "truncated") for e in range(3)]
+        assert plot_success_rates([("a", recs), ("b", recs[:1])], tmp_path / "s.png").exists()

@@ -6,7 +6,7 @@ import pytest
 
 from dsd_bench.cli import main
 from dsd_bench.eval import report as rep
-from dsd_bench.eval.records import RecordError, RecordWriter, make_record
+from dsd_bench.eval.records import RecordError, RecordWriter, RunMismatchError, make_record
 from dsd_bench.eval.stats import holm, mcnemar_exact, wilson_interval
 from dsd_bench.eval.summary import format_overall, summarize, summary_document
 
@@ -83,11 +83,23 @@ def test_load_run_forms_and_labels(tmp_path):
     assert rep.load_run(f).label == "ref/BIN"
     g = write_run(tmp_path / "mixed.jsonl", [[1]], policy="scripted", codec=None)
     assert rep.load_run(g).label == "scripted"
-    # records that disagree on the policy: the name of the source
+    # records of one run that disagree on the codec (one from before it was recorded): the run's label
+    h = write_run(tmp_path / "codecs.jsonl", [[1]], codec=None)
+    with open(h, "a") as fh:
+        fh.write(json.dumps(make_record(suite="simpler", task="t", task_id=0, episode=1, seed=1, success=True,
+                                        steps=1, termination="success", policy="ref", codec="BIN")) + "\n")
+    assert rep.load_run(h).label == "ref/BIN"
+    with open(h, "a") as fh:
+        fh.write(json.dumps(make_record(suite="simpler", task="t", task_id=0, episode=2, seed=2, success=True,
+                                        steps=1, termination="success", policy="ref", codec="FAST")) + "\n")
+    assert rep.load_run(h).label == "codecs"
+    # records that disagree on the policy are two runs' records: refused, naming the line
     with open(g, "a") as fh:
         fh.write(json.dumps(make_record(suite="simpler", task="t", task_id=0, episode=1, seed=1, success=True,
                                         steps=1, termination="success", policy="other")) + "\n")
-    assert rep.load_run(g).label == "mixed"
+    with pytest.raises(RunMismatchError, match=r"mixed.jsonl:2: a record of another run: policy 'other', but the "
+                                               r"run it is read into \(.*mixed.jsonl:1\) has 'scripted'"):
+        rep.load_run(g)
     # a directory of run directories (one per suite) is one run
     write_run(tmp_path / "all" / "a" / "episodes.jsonl", [[1]], suite="a")
     write_run(tmp_path / "all" / "b" / "episodes.jsonl", [[0]], suite="b")
@@ -158,9 +170,9 @@ def test_report_cli_writes_markdown_csv_json(tmp_path, capsys):
 def test_report_cli_error_is_one_line(tmp_path, capsys):
     bad = tmp_path / "bad.jsonl"
     bad.write_text('{"task_id": 0, "episode": 0, "seed": 0, "success": true, "termination": "success"}\n{oops\n')
-    assert main(["report", str(bad)]) == 1
+    assert main(["report", str(bad)]) == 2
     err = capsys.readouterr().err
-    assert "dsd-bench report: error:" in err and "bad.jsonl:2: not a valid JSON record" in err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "bad.jsonl:2: not a valid JSON record" in err
 
 
 # ----------------------------------------------------------------------------- compare
@@ -240,7 +252,7 @@ def test_compare_cli(tmp_path, capsys):
     assert data["n_boot"] == 300 and len(data["suites"]) == 2
     assert (tmp_path / "cmp" / "compare.csv").read_text().startswith("suite,metric,n_pairs")
     write_run(tmp_path / "c.jsonl", [[1]])
-    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "c.jsonl")]) == 1
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "c.jsonl")]) == 2
     assert "have no match in" in capsys.readouterr().err
 
 
@@ -258,3 +270,35 @@ def test_report_cli_path_figure_with_reference_file(tmp_path, capsys):
     assert main(["report", str(run.parent), "--plots", "--reference", str(ref)]) == 0
     assert (run.parent / "paths-lighttrack.png").read_bytes()[:4] == b"\x89PNG"
     assert "paths-lighttrack.png" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- one run's records (issue 22)
+
+
+def test_report_and_compare_refuse_records_of_another_run(tmp_path):
+    from dsd_bench.eval.records import settings_hash
+
+    f = write_run(tmp_path / "a" / "episodes.jsonl", [[1, 0]], policy="ref")
+    # run.json beside the records names the run they must belong to
+    (tmp_path / "a" / "run.json").write_text(json.dumps({"suite": "simpler", "policy": "random", "seed": 0}))
+    with pytest.raises(RunMismatchError, match=r"a/episodes.jsonl:1: a record of another run: policy 'ref', but the "
+                                               r"run it is read into \(run.json\) has 'random'"):
+        rep.load_run(tmp_path / "a")
+    settings = {"suite": "simpler", "policy": "ref", "seed": 0}
+    (tmp_path / "a" / "run.json").write_text(json.dumps(settings))
+    assert len(rep.load_run(tmp_path / "a").records) == 2   # records without a hash: suite and policy match
+    # records carrying another run's hash
+    lines = f.read_text().splitlines()
+    f.write_text("".join(json.dumps({**json.loads(line), "settings_hash": "0" * 16}) + "\n" for line in lines))
+    with pytest.raises(RunMismatchError, match=rf"settings hash '0000000000000000', but the run it is read into "
+                                               rf"\(run.json\) has '{settings_hash(settings)}'"):
+        rep.load_run(tmp_path / "a")
+    # without run.json the first record says which run the file holds
+    (tmp_path / "a" / "run.json").unlink()
+    assert len(rep.load_run(tmp_path / "a").records) == 2
+    with open(f, "a") as fh:
+        fh.write(json.dumps({**json.loads(lines[0]), "episode": 5, "settings_hash": "1" * 16}) + "\n")
+    b = write_run(tmp_path / "b.jsonl", [[1, 1, 1]])
+    with pytest.raises(RunMismatchError, match=r"episodes.jsonl:3: a record of another run: settings hash "
+                                               r"'1111111111111111'"):
+        rep.compare(rep.load_run(tmp_path / "a"), rep.load_run(b))

@@ -73,9 +73,9 @@ def test_resume_with_other_settings_is_refused(tmp_path):
 def test_corrupt_line_is_reported_with_its_number(tmp_path):
     run("lighttrack", "random", episodes=1, out=tmp_path, **FAST)
     with open(tmp_path / "episodes.jsonl", "a") as f:
-        f.write('{"task_id": 0, "epi')
+        f.write('{"task_id": 0, "epi\n')   # a whole line (it ends) that is not JSON: damage, not a kill
     with pytest.raises(RecordError, match=r"episodes.jsonl:2: not a valid JSON record"):
-        run("lighttrack", "random", episodes=2, out=tmp_path, resume=True, **FAST)
+        run("lighttrack", "random", episodes=1, out=tmp_path, resume=True, **FAST)
 
 
 def test_lighttrack_records_carry_dtw_score_and_path(tmp_path):
@@ -277,3 +277,170 @@ def test_lighttrack_scorer_first_lap_cuts_extra_laps_in_the_episode_pixels(tmp_p
     # an arm that never moves has no shape: no DTW, no score
     still = scorer({"marker_path_pixels": np.full((5, 2), 64.0), "pixels_per_metre": ppm})
     assert still["dtw"] is None and still["first_lap_dtw"] is None and still["first_lap_score"] == 0.0
+
+
+# --- reliability (issue 22): records belong to one run, failed runs leave nothing, kills are resumable ---------
+
+def _strip_hashes(path):
+    """Make a run's records look like they were written before records carried their settings hash."""
+    recs = [json.loads(line) for line in path.read_text().splitlines()]
+    path.write_text("".join(json.dumps({k: v for k, v in r.items() if k != "settings_hash"}) + "\n" for r in recs))
+
+
+def test_every_record_carries_the_settings_hash_of_run_json(tmp_path):
+    from dsd_bench.eval.records import settings_hash
+
+    summary = run("lighttrack", "random", episodes=2, out=tmp_path, **FAST)
+    h = settings_hash(json.loads((tmp_path / "run.json").read_text()))
+    assert {r["settings_hash"] for r in read_records(tmp_path / "episodes.jsonl")} == {h}
+    assert summary["settings_hash"] == h and summary["settings"] == json.loads((tmp_path / "run.json").read_text())
+    other = run("lighttrack", "random", episodes=2, seed=1, out=tmp_path / "s1", **FAST)
+    assert other["settings_hash"] != h
+
+
+def test_resume_without_run_json_refuses_another_policys_records(tmp_path):
+    import shutil
+
+    from dsd_bench.eval.records import RunMismatchError
+
+    run("lighttrack", "scripted", episodes=2, out=tmp_path / "scripted", **FAST)
+    copy = tmp_path / "copy"
+    shutil.copytree(tmp_path / "scripted", copy)
+    (copy / "run.json").unlink()
+    before = (copy / "summary.json").read_text()
+    with pytest.raises(RunMismatchError, match=r"episodes.jsonl:1: a record of another run: policy 'scripted', but "
+                                               r"the run it is read into \(this run\) has 'random'.*--resume "
+                                               r"continues only the run that wrote these records"):
+        run("lighttrack", "random", episodes=2, out=copy, resume=True, **FAST)
+    assert not (copy / "run.json").exists() and (copy / "summary.json").read_text() == before
+    # the same policy with another seed: the settings hash differs
+    with pytest.raises(RunMismatchError, match=r"episodes.jsonl:1: a record of another run: settings hash "
+                                               r"'[0-9a-f]{16}', but the run it is read into \(this run\) has "
+                                               r"'[0-9a-f]{16}' \(seed,"):
+        run("lighttrack", "scripted", episodes=2, seed=3, out=copy, resume=True, **FAST)
+    # records from before the hash: their suite, policy and episode keys
+    _strip_hashes(copy / "episodes.jsonl")
+    with pytest.raises(RunMismatchError, match=r"policy 'scripted', but the run it is read into \(this run\) has "
+                                               r"'random'"):
+        run("lighttrack", "random", episodes=2, out=copy, resume=True, **FAST)
+    with pytest.raises(RunMismatchError, match=r"episodes.jsonl:1: episode \(task_id, episode, seed\) = \(0, 0, \d+\) "
+                                               r"is not one of this run's episodes \(2 per task from run seed 3\)"):
+        run("lighttrack", "scripted", episodes=2, seed=3, out=copy, resume=True, **FAST)
+    recs = [json.loads(line) for line in (copy / "episodes.jsonl").read_text().splitlines()]
+    (copy / "episodes.jsonl").write_text("".join(json.dumps({**r, "suite": "libero-spatial"}) + "\n" for r in recs))
+    with pytest.raises(RunMismatchError, match=r"suite 'libero-spatial', but the run it is read into \(this run\) "
+                                               r"has 'lighttrack'"):
+        run("lighttrack", "scripted", episodes=2, out=copy, resume=True, **FAST)
+
+
+def test_resume_accepts_records_from_before_the_hash_when_run_json_matches(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    real = runner.make_record
+    calls = {"n": 0}
+
+    def crash_after_two(**kw):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(**kw)
+
+    monkeypatch.setattr(runner, "make_record", crash_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        run("lighttrack", "random", episodes=4, out=out, **FAST)
+    monkeypatch.setattr(runner, "make_record", real)
+    _strip_hashes(out / "episodes.jsonl")   # an older dsd-bench wrote these two
+    summary = run("lighttrack", "random", episodes=4, out=out, resume=True, **FAST)
+    records = read_records(out / "episodes.jsonl")
+    assert summary["overall"]["n"] == 4 and [("settings_hash" in r) for r in records] == [False, False, True, True]
+    run("lighttrack", "random", episodes=4, out=tmp_path / "ref", **FAST)
+    assert comparable(records) == comparable(read_records(tmp_path / "ref/episodes.jsonl"))
+
+
+def test_a_wrongly_typed_field_is_named_and_nothing_is_appended(tmp_path):
+    run("lighttrack", "random", episodes=2, out=tmp_path, **FAST)
+    lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
+    bad = json.loads(lines[1])
+    bad["task_id"] = "0"
+    (tmp_path / "episodes.jsonl").write_text(lines[0] + "\n" + json.dumps(bad) + "\n")
+    before = (tmp_path / "episodes.jsonl").read_text()
+    with pytest.raises(RecordError, match=r"episodes.jsonl:2: field 'task_id': expected an integer >= 0, "
+                                          r"received '0'"):
+        run("lighttrack", "random", episodes=2, out=tmp_path, resume=True, **FAST)
+    assert (tmp_path / "episodes.jsonl").read_text() == before
+
+
+def test_a_repeated_episode_is_refused(tmp_path):
+    run("lighttrack", "random", episodes=2, out=tmp_path, **FAST)
+    first = (tmp_path / "episodes.jsonl").read_text().splitlines()[0]
+    with open(tmp_path / "episodes.jsonl", "a") as f:
+        f.write(first + "\n")
+    with pytest.raises(RecordError, match=r"episodes.jsonl:3: episode \(task_id, episode, seed\) = \(0, 0, \d+\) is "
+                                          r"already recorded at .*episodes.jsonl:1"):
+        run("lighttrack", "random", episodes=2, out=tmp_path, resume=True, **FAST)
+
+
+def test_resume_drops_a_truncated_last_line_says_so_and_replays_it(tmp_path):
+    run("lighttrack", "random", episodes=3, out=tmp_path / "ref", **FAST)
+    out = tmp_path / "run"
+    run("lighttrack", "random", episodes=3, out=out, **FAST)
+    data = (out / "episodes.jsonl").read_bytes()
+    (out / "episodes.jsonl").write_bytes(data[:-40])   # killed while the third record was being written
+    with pytest.raises(RecordError, match=r"episodes.jsonl:3: not a valid JSON record.*--resume drops it"):
+        read_records(out / "episodes.jsonl")
+    notices = []
+    run("lighttrack", "random", episodes=3, out=out, resume=True, log=notices.append, **FAST)
+    assert len(notices) == 1
+    assert "episodes.jsonl:3: dropped a truncated last line (" in notices[0] and "\n" not in notices[0]
+    replayed = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in read_records(out / "episodes.jsonl")]
+    assert replayed == [{k: v for k, v in json.loads(line).items() if k != "wall_time_s"} for line in data.splitlines()]
+    assert comparable(read_records(out / "episodes.jsonl")) == comparable(read_records(tmp_path / "ref/episodes.jsonl"))
+    # a whole last record that only lacks its newline is kept, and the next one starts on its own line
+    (out / "episodes.jsonl").write_bytes(b"\n".join(data.splitlines()[:2]))
+    notices.clear()
+    with pytest.raises(RunConfigError, match="already holds 2 episodes"):   # without --resume nothing changes
+        run("lighttrack", "random", episodes=3, out=out, **FAST)
+    run("lighttrack", "random", episodes=3, out=out, resume=True, log=notices.append, **FAST)
+    assert notices == [] and comparable(read_records(out / "episodes.jsonl")) == comparable(
+        read_records(tmp_path / "ref/episodes.jsonl"))
+
+
+def test_a_failed_run_leaves_nothing_that_blocks_the_corrected_command(tmp_path):
+    with pytest.raises(UnknownNameError, match="received 'scriptd'"):
+        run("lighttrack", "scriptd", episodes=1, out=tmp_path, **FAST)
+    assert not (tmp_path / "run.json").exists() and not (tmp_path / "episodes.jsonl").exists()
+    assert run("lighttrack", "scripted", episodes=1, out=tmp_path, resume=True, **FAST)["overall"]["n"] == 1
+
+
+def _six_dims(suite, codec):
+    class SixDims:
+        name = "six"
+
+        def reset(self, task):
+            pass
+
+        def act(self, observation):
+            return np.zeros((4, 6))
+
+    return SixDims()
+
+
+def test_a_chunk_of_the_wrong_width_names_the_policy_and_leaves_nothing(tmp_path, monkeypatch):
+    import sys
+    import types
+
+    from dsd_bench.errors import ShapeError
+
+    mod = types.ModuleType("six_dims")
+    mod.make = _six_dims
+    monkeypatch.setitem(sys.modules, "six_dims", mod)
+    with pytest.raises(ShapeError, match=r"policy 'six_dims:make': act\(\) returned a chunk of shape \(4, 6\); "
+                                         r"expected \(k, 7\) with k >= 1 \(or \(7,\)\)"):
+        run("lighttrack", "six_dims:make", episodes=1, out=tmp_path, **FAST)
+    assert not (tmp_path / "run.json").exists() and not (tmp_path / "episodes.jsonl").exists()
+
+
+def test_out_naming_an_existing_file_is_refused(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(RunConfigError, match=r"--out '.*file': expected a directory \(new or a run's\), received an "
+                                             "existing file"):
+        run("lighttrack", "random", episodes=1, out=tmp_path / "file", **FAST)

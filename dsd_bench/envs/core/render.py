@@ -9,6 +9,10 @@ time on shadows). ``MUJOCO_GL`` defaults to ``egl`` (set by
 coordinates ``(u, v)``: ``u`` the column (left to right) and ``v`` the row (top to
 bottom) of the rendered image, pixel centres at integers + 0.5.
 
+Every live :class:`CameraRenderer` is closed by an ``atexit`` hook that runs before
+MuJoCo's own EGL teardown, so a script that never calls ``env.close()`` still exits
+without "Exception ignored" tracebacks from renderers garbage-collected after EGL.
+
 >>> import mujoco, numpy as np
 >>> model = mujoco.MjModel.from_xml_string(
 ...     '<mujoco><worldbody><camera name="c" pos="0 0 1" fovy="90"/></worldbody></mujoco>')
@@ -22,6 +26,9 @@ array([[32., 32.],
 """
 
 from __future__ import annotations
+
+import atexit
+import weakref
 
 import mujoco
 import numpy as np
@@ -49,12 +56,36 @@ def project_points(points, cam_pos, cam_rot, intrinsics) -> np.ndarray:
     return np.stack([u, v], axis=-1)
 
 
+_LIVE: "weakref.WeakSet[CameraRenderer]" = weakref.WeakSet()
+_HOOKED = False
+
+
+def _close_live_renderers() -> None:
+    """Close every renderer still open (the ``atexit`` hook; safe to call at any time)."""
+    for renderer in list(_LIVE):
+        try:
+            renderer.close()
+        except Exception:  # noqa: BLE001 -- interpreter exit: nothing left to report to
+            pass
+
+
+def _track(renderer: "CameraRenderer") -> None:
+    # Registered after the first GL context exists: atexit runs hooks last-in first-out, so this
+    # one runs before the eglTerminate that MuJoCo's EGL backend registers when it opens the display.
+    global _HOOKED
+    _LIVE.add(renderer)
+    if not _HOOKED:
+        atexit.register(_close_live_renderers)
+        _HOOKED = True
+
+
 class CameraRenderer:
     """Renders one camera of ``model`` to ``(height, width, 3)`` uint8 arrays."""
 
     def __init__(self, model: mujoco.MjModel, camera: str | int, width: int, height: int):
         self.camera = model.camera(camera).id if isinstance(camera, str) else int(camera)
         self._renderer = mujoco.Renderer(model, height=height, width=width)
+        _track(self)
         flags = self._renderer.scene.flags
         for name in _OFF_FLAGS:
             flags[getattr(mujoco.mjtRndFlag, name)] = False
@@ -67,3 +98,4 @@ class CameraRenderer:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        _LIVE.discard(self)

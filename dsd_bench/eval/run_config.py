@@ -1,0 +1,125 @@
+"""The settings of a ``dsd-bench run`` and the checks that guard its output directory.
+
+A run directory holds ``run.json`` (the run's settings: suite, policy, codec, seed,
+episodes per task, env overrides, dataset, decoding, exactly as requested),
+``episodes.jsonl`` (one record per finished episode, each carrying the
+:func:`~dsd_bench.eval.records.settings_hash` of those settings) and ``summary.json``.
+Before anything is written, :func:`previous_records` checks what the directory
+already holds: with ``--resume`` the settings must equal ``run.json``'s, and every
+record must belong to this run (its settings hash, or for records from before the
+hash its suite and policy, and its ``(task_id, episode, seed)`` one of this run's
+episodes, recorded once), with or without ``run.json``. A truncated last line (a
+run killed while writing) is an unfinished episode: it is reported by
+:func:`previous_records` and cut by :func:`drop_tail` once the run is known good,
+then played again.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+from dsd_bench.errors import DSDBenchError
+from dsd_bench.eval.records import (RecordError, RunMismatchError, check_same_run, drop_truncated_tail, episode_key,
+                                    read_located_records, read_settings, run_identity, truncated_tail)
+
+__all__ = ["RunConfigError", "RUN_FILE", "EPISODES_FILE", "SUMMARY_FILE", "check_out_dir", "previous_records",
+           "drop_tail", "recorded_codec", "recorded_decoding", "git_commit"]
+
+RUN_FILE, EPISODES_FILE, SUMMARY_FILE = "run.json", "episodes.jsonl", "summary.json"
+
+
+class RunConfigError(DSDBenchError, ValueError):
+    """An output directory holds a different run, or results already exist without ``--resume``."""
+
+
+def git_commit() -> str | None:
+    """The checkout's ``HEAD`` commit, or ``None`` outside a git checkout."""
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
+                              cwd=Path(__file__).resolve().parent, check=True).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def check_out_dir(out: Path) -> None:
+    """Refuse an ``--out`` that exists and is not a directory."""
+    if out.exists() and not out.is_dir():
+        raise RunConfigError(f"--out {str(out)!r}: expected a directory (new or a run's), received an existing file")
+
+
+def _normalized(settings: dict) -> dict:
+    # runs from before decoding was a setting decoded by argmax
+    return json.loads(json.dumps({"decode": "argmax", "temperature": 1.0, **settings}))
+
+
+def previous_records(out: Path, config: dict, resume: bool, planned: set) -> tuple[list[dict], tuple | None]:
+    """``(records, tail)``: the records ``out`` holds for this run, all checked, and a truncated last line
+    ``(line number, bytes)`` (``None`` if none); writes nothing.
+
+    ``planned``: this run's ``(task_id, episode, seed)`` keys.
+    """
+    episodes_path, run_path = out / EPISODES_FILE, out / RUN_FILE
+    if not episodes_path.exists():
+        existing, where, tail = [], [], None
+    else:
+        tail = truncated_tail(episodes_path) if resume else None
+        existing, where = read_located_records(episodes_path, allow_truncated=resume)
+    if existing and not resume:
+        raise RunConfigError(f"{episodes_path}: already holds {len(existing)} episodes; pass --resume to continue "
+                             "that run or choose another --out")
+    if resume and run_path.exists():
+        previous = _normalized(read_settings(run_path))
+        wanted = _normalized(config)
+        if previous != wanted:
+            diff = sorted(k for k in {**wanted, **previous} if previous.get(k) != wanted.get(k))
+            raise RunConfigError(f"{run_path}: --resume with different settings {diff}: was {previous}")
+    hint = "; --resume continues only the run that wrote these records: rerun its command or choose another --out"
+    try:
+        check_same_run(existing, run_identity(config), where=where, run_source="this run")
+    except RunMismatchError as exc:
+        raise RunMismatchError(f"{exc}{hint}") from None
+    seen: dict = {}
+    for w, rec in zip(where, existing):
+        key = episode_key(rec)
+        if key not in planned:
+            raise RunMismatchError(f"{w}: episode (task_id, episode, seed) = {key} is not one of this run's "
+                                   f"episodes ({config['episodes_per_task']} per task from run seed "
+                                   f"{config['seed']}): a record of another run{hint}")
+        if key in seen:
+            raise RecordError(f"{w}: episode (task_id, episode, seed) = {key} is already recorded at {seen[key]}; "
+                              "delete one of the two lines and rerun with --resume")
+        seen[key] = w
+    return existing, tail
+
+
+def drop_tail(out: Path, tail, log) -> None:
+    """Cut the truncated last line that :func:`previous_records` found, saying so in one line."""
+    if tail is not None and drop_truncated_tail(out / EPISODES_FILE) is not None:
+        log(f"{out / EPISODES_FILE}:{tail[0]}: dropped a truncated last line ({tail[1]} bytes, an episode cut short "
+            "when the run stopped); that episode is played again")
+
+
+def recorded_codec(codec, policy) -> str | None:
+    """The codec name a run records: the requested one, else the policy's own (a checkpoint's), else ``None``."""
+    if codec is not None:
+        return getattr(codec, "name", codec)
+    own = getattr(policy, "codec", None)
+    name = own if isinstance(own, str) else getattr(own, "name", None)
+    return name if isinstance(name, str) else None
+
+
+def recorded_decoding(policy, decode: str, temperature: float) -> dict:
+    """``{"decode", "temperature"}`` a run records for ``policy`` built with the requested decoding.
+
+    The policy's own ``decode``/``temperature`` attributes when it has them; else the
+    requested ones where they are not the defaults (a factory that took them); else
+    ``"n/a"`` and ``None``: the policy decodes no tokens (scripted, random).
+    """
+    from dsd_bench.tokenizers.decoding import DECODINGS, NOT_APPLICABLE
+
+    chosen = decode != DECODINGS[0] or temperature != 1.0
+    d = getattr(policy, "decode", decode if chosen else NOT_APPLICABLE)
+    t = getattr(policy, "temperature", temperature if chosen else None)
+    return {"decode": str(d), "temperature": None if d == NOT_APPLICABLE or t is None else float(t)}

@@ -21,7 +21,8 @@ from statistics import NormalDist
 
 import numpy as np
 
-__all__ = ["RAW_OF", "trial_key", "matched", "paired_rows", "min_detectable_difference", "fmt_ci", "pct"]
+__all__ = ["RAW_OF", "trial_key", "matched", "paired_rows", "cluster_bootstrap", "min_detectable_difference",
+           "fmt_ci", "pct"]
 
 RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST"}
 
@@ -73,12 +74,41 @@ def min_detectable_difference(differences, alpha: float = 0.05, power: float = 0
     return z * sd / np.sqrt(len(d)) if sd > 0 else z * 1.0 / len(d)
 
 
+def cluster_bootstrap(differences, clusters, n_boot: int = 10000, seed: int = 0, confidence: float = 0.95):
+    """``(mean, low, high)`` of paired differences with a two-level percentile bootstrap: each replicate draws
+    the clusters (training seeds) with replacement, then the trials within each drawn cluster with
+    replacement, so the interval carries the spread between training seeds as well as between starts.
+
+    >>> d = np.r_[np.full(10, 1.0), np.full(10, 0.0)]
+    >>> m, lo, hi = cluster_bootstrap(d, np.repeat([0, 1], 10), n_boot=2000)
+    >>> m, lo, hi
+    (0.5, 0.0, 1.0)
+    """
+    d = np.asarray(differences, float)
+    _, codes = np.unique(np.asarray(clusters), return_inverse=True)
+    order = np.argsort(codes, kind="stable")
+    d, codes = d[order], codes[order]
+    size = np.bincount(codes)
+    start = np.r_[0, np.cumsum(size)[:-1]]
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(size), (n_boot, len(size)))            # clusters drawn per replicate
+    u = rng.random((n_boot, len(size), int(size.max())))               # trials drawn within each
+    n = size[picks][..., None]
+    idx = start[picks][..., None] + np.minimum((u * n).astype(int), n - 1)
+    used = np.arange(u.shape[-1]) < n
+    means = (d[idx] * used).sum((1, 2)) / used.sum((1, 2))
+    q = (1 - confidence) / 2
+    return float(d.mean()), float(np.quantile(means, q)), float(np.quantile(means, 1 - q))
+
+
 def paired_rows(records: dict, pairs, metric: str = "success", *, n_boot: int = 10000, seed: int = 0,
-                stratify=lambda seed, key: key[0]) -> list[dict]:
+                stratify=lambda seed, key: key[0], cluster: bool = False) -> list[dict]:
     """One row per ``(b, a)`` in ``pairs``: mean of ``b - a`` over matched trials with a 95 % paired bootstrap
     interval (stratified by ``stratify(train seed, (task, episode))``, default the task), the minimum
     detectable difference at 80 % power, and for ``metric="success"`` the exact McNemar p-value,
-    Holm-adjusted over the rows (``p_holm``), and the discordant counts."""
+    Holm-adjusted over the rows (``p_holm``), and the discordant counts. ``cluster=True`` replaces the
+    stratified interval by :func:`cluster_bootstrap` over the strata (use it when the strata are training
+    seeds: seeds and starts are then both resampled)."""
     from dsd_bench.eval.stats import holm, mcnemar_exact, paired_bootstrap
 
     rows = []
@@ -88,9 +118,13 @@ def paired_rows(records: dict, pairs, metric: str = "success", *, n_boot: int = 
         va, vb, strata = matched(records, a, b, metric, stratify)
         if len(va) == 0:
             continue
-        res = paired_bootstrap(va, vb, strata, n_boot=n_boot, seed=seed)
-        row = {"b": b, "a": a, "metric": metric, "difference": res.difference, "low": res.low, "high": res.high,
-               "n_pairs": res.n_pairs, "mde80": min_detectable_difference(vb - va)}
+        if cluster:
+            mean, low, high = cluster_bootstrap(vb - va, strata, n_boot=n_boot, seed=seed)
+        else:
+            res = paired_bootstrap(va, vb, strata, n_boot=n_boot, seed=seed)
+            mean, low, high = res.difference, res.low, res.high
+        row = {"b": b, "a": a, "metric": metric, "difference": mean, "low": low, "high": high,
+               "n_pairs": len(va), "mde80": min_detectable_difference(vb - va)}
         if metric == "success":
             row.update(p=mcnemar_exact(va, vb), b_only=int(((vb == 1) & (va == 0)).sum()),
                        a_only=int(((va == 1) & (vb == 0)).sum()))

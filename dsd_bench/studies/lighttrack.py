@@ -17,8 +17,8 @@ Statistics (:mod:`dsd_bench.studies.common`): per method and decoding the succes
 rate, mean full-rollout DTW, mean first-lap DTW and Score; per comparison (a DSD
 codec against its raw counterpart with the same padding and decoding, and each
 protocol variant against its baseline) the paired difference over matched
-(training seed, start) trials with a bootstrap interval stratified by training
-seed, exact McNemar on success with Holm over the family, and the minimum
+(training seed, start) trials with a two-level bootstrap interval (training seeds, then
+starts within them, resampled), exact McNemar on success with Holm over every success comparison, and the minimum
 detectable difference at 80 % power for the study's own sample size.
 
 Layout of ``out`` (default ``leaderboard/lighttrack_study_v2/``)::
@@ -47,10 +47,11 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench.errors import UnknownNameError
+from dsd_bench.eval.stats import holm
 from dsd_bench.studies.common import RAW_OF, fmt_ci, paired_rows, pct
 
 __all__ = ["STUDY_METHODS", "STUDY_DECODINGS", "STUDY_PRESET", "parse_method", "baseline_of", "raw_counterpart",
-           "comparisons", "study_table", "render_markdown", "run_study"]
+           "raw_rivals", "comparisons", "study_table", "render_markdown", "run_study"]
 
 STUDY_METHODS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST", "BIN[minmax]", "BIN/pad=zero", "DSD-BIN/pad=zero",
                  "DSD-BIN/w_min=1")
@@ -95,9 +96,22 @@ def raw_counterpart(method: str) -> str | None:
     return None if raw is None else "/".join([raw] + method.split("/")[1:])
 
 
+def raw_rivals(method: str, methods) -> list[str]:
+    """Every raw method a DSD method is compared with: its raw counterpart and, for a method with the protocol's
+    default options, each raw-bounds variant of that counterpart in ``methods`` (e.g. ``BIN[minmax]``)."""
+    raw = raw_counterpart(method)
+    if raw is None:
+        return []
+    out = [raw] if raw in methods else []
+    if "/" not in method:
+        out += [m for m in methods if m.startswith(raw + "[")]
+    return out
+
+
 def comparisons(methods) -> list[tuple[str, str]]:
-    """``(b, a)`` pairs: each DSD method against its raw counterpart, each variant against its baseline."""
-    pairs = [(m, raw_counterpart(m)) for m in methods if raw_counterpart(m) in methods]
+    """``(b, a)`` pairs: each DSD method against its raw rivals (:func:`raw_rivals`), each variant against its
+    baseline."""
+    pairs = [(m, r) for m in methods for r in raw_rivals(m, methods)]
     pairs += [(m, baseline_of(m)) for m in methods if baseline_of(m) in methods]
     return pairs
 
@@ -125,24 +139,29 @@ def study_table(records: dict, methods, decodings, n_boot: int = 10000, seed: in
     for d in decodings:
         pairs = [(_key(b, d), _key(a, d)) for b, a in comparisons(methods)]
         for metric in ("success", "dtw", "first_lap_dtw"):
-            family += paired_rows(records, pairs, metric, n_boot=n_boot, seed=seed, stratify=by_seed)
+            family += paired_rows(records, pairs, metric, n_boot=n_boot, seed=seed, stratify=by_seed, cluster=True)
     decode_pairs = [(_key(m, d), _key(m, decodings[0])) for m in methods for d in decodings[1:]]
-    family += paired_rows(records, decode_pairs, "success", n_boot=n_boot, seed=seed, stratify=by_seed)
+    family += paired_rows(records, decode_pairs, "success", n_boot=n_boot, seed=seed, stratify=by_seed,
+                          cluster=True)
+    success = [r for r in family if r["metric"] == "success"]
+    for row, p in zip(success, holm([r["p"] for r in success])):   # one family: every success comparison
+        row["p_holm"] = float(p)
     return {"policies": rows, "comparisons": family, "robust": _robust(family, methods, decodings)}
 
 
 def _robust(family, methods, decodings) -> list[dict]:
-    """For each DSD-vs-raw codec pair: does the sign of the success / first-lap DTW difference survive every
-    decoding and padding the study varied, and is it significant (interval excludes 0) in all of them?"""
+    """For each DSD codec against its raw family: does the sign of the success / first-lap DTW difference survive
+    every decoding, padding and raw bound the study varied, and is it significant (interval excludes 0) in all?"""
     out = []
     for dsd in ("DSD-BIN", "DSD-BEAST"):
         for metric in ("success", "first_lap_dtw"):
             rows = [r for r in family if r["metric"] == metric and r["b"].split(" @ ")[0].split("/")[0] == dsd
-                    and r["a"].split(" @ ")[0].split("/")[0] == RAW_OF[dsd]]
+                    and r["a"].split(" @ ")[0].split("/")[0].split("[")[0] == RAW_OF[dsd]]
             if rows:
                 signs = {int(np.sign(r["difference"])) for r in rows}
                 sig = all(r["low"] > 0 or r["high"] < 0 for r in rows)
                 out.append({"dsd": dsd, "metric": metric, "settings": [r["b"] for r in rows],
+                            "against": [r["a"] for r in rows],
                             "same_sign": len(signs) == 1, "significant_everywhere": sig and len(signs) == 1,
                             "differences": [r["difference"] for r in rows]})
     return out
@@ -166,8 +185,8 @@ def render_markdown(doc: dict) -> str:
         lines.append(f"| {m} | {d} | {r['n']} | {pct(None if r['success'] is None else 100 * r['success'])} | "
                      f"{f(r['dtw'])} | {f(r['first_lap_dtw'])} | {f(r['score'], 1.0)} | {r['truncated']} |")
     lines += ["", "## Paired comparisons (B minus A over matched trials)", "",
-              "Matched trials share training seed and start; 95 % interval: paired bootstrap stratified by training "
-              "seed (10,000 replicates); success p: exact McNemar, Holm-adjusted over every success row; MDE: the "
+              "Matched trials share training seed and start; 95 % interval: two-level paired bootstrap (training "
+              "seeds, then starts within them; 10,000 replicates); success p: exact McNemar, Holm-adjusted over every success row; MDE: the "
               "smallest true difference this sample detects with 80 % power (normal approximation). DTW in x1e-2, "
               "success in percentage points.", "",
               "| B vs. A | metric | Δ [95 % CI] | pairs | MDE (80 %) | only B / only A | p (Holm) |",
@@ -179,11 +198,14 @@ def render_markdown(doc: dict) -> str:
         lines.append(f"| {c['b']} vs. {c['a']} | {c['metric']} | {fmt_ci(c, scale, signed=True, digits=2)} | "
                      f"{c['n_pairs']} | {mde} | {extra} |")
     lines += ["", "## Which DSD effects survive every protocol choice", "",
-              "| DSD codec | metric | same sign in every setting | interval excludes 0 in every setting | settings |",
+              "| DSD codec | metric | same sign in every setting | interval excludes 0 in every setting | "
+              "Δ against each raw rival (x100: points or x1e-2) |",
               "|---|---|---|---|---|"]
     for r in t["robust"]:
         lines.append(f"| {r['dsd']} | {r['metric']} | {'yes' if r['same_sign'] else 'no'} | "
-                     f"{'yes' if r['significant_everywhere'] else 'no'} | {len(r['settings'])} |")
+                     f"{'yes' if r['significant_everywhere'] else 'no'} | "
+                     + "; ".join(f"{a.split(' @ ')[0]} @ {a.split(' @ ')[1]}: {100 * d:+.2f}"
+                                 for a, d in zip(r["against"], r["differences"])) + " |")
     if doc.get("notes"):
         lines += ["", "## Notes", "", doc["notes"]]
     return "\n".join(lines) + "\n"

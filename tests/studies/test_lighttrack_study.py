@@ -27,6 +27,8 @@ def test_comparisons_pair_dsd_with_raw_and_variants_with_their_baseline():
     assert ("DSD-BIN", "BIN") in pairs and ("DSD-BEAST", "BEAST") in pairs
     assert ("DSD-BIN/pad=zero", "BIN/pad=zero") in pairs
     assert ("BIN[minmax]", "BIN") in pairs and ("DSD-BIN/w_min=1", "DSD-BIN") in pairs
+    assert ("DSD-BIN", "BIN[minmax]") in pairs and ("DSD-BIN/pad=zero", "BIN[minmax]") not in pairs
+    assert S.raw_rivals("DSD-BIN", S.STUDY_METHODS) == ["BIN", "BIN[minmax]"]
     assert ("BIN/pad=zero", "BIN") in pairs and ("DSD-BIN/pad=zero", "DSD-BIN") in pairs
     assert all(a in S.STUDY_METHODS for _, a in pairs)
 
@@ -76,3 +78,20 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     assert (tmp_path / "study/runs/BIN/argmax/seed0/episodes.jsonl").read_text() == before
     assert again["table"]["policies"] == pol
     assert np.isfinite([p["success"] for p in pol.values()]).all()
+
+
+def test_cluster_bootstrap_resamples_seeds_then_starts():
+    from dsd_bench.studies.common import cluster_bootstrap
+
+    rng = np.random.default_rng(0)
+    same = cluster_bootstrap(np.full(40, 0.25), np.repeat([0, 1, 2, 3], 10), n_boot=500)
+    assert same == (0.25, 0.25, 0.25)
+    # seeds that disagree widen the interval far beyond the trial-level one
+    d = np.r_[rng.normal(1.0, 0.1, 30), rng.normal(-1.0, 0.1, 30)]
+    _, lo, hi = cluster_bootstrap(d, np.repeat([0, 1], 30), n_boot=2000)
+    assert lo < -0.9 and hi > 0.9
+    # one cluster: the ordinary percentile bootstrap of the mean (brute-force oracle with numpy)
+    d = rng.normal(0.3, 1.0, 200)
+    _, lo, hi = cluster_bootstrap(d, np.zeros(200), n_boot=4000)
+    boot = np.array([rng.choice(d, 200).mean() for _ in range(4000)])
+    assert abs(lo - np.quantile(boot, 0.025)) < 0.05 and abs(hi - np.quantile(boot, 0.975)) < 0.05

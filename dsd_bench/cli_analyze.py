@@ -162,6 +162,9 @@ def cmd_analyze(args) -> int:
     from dsd_bench.errors import UsageError
     from dsd_bench.metrics.representation import analyze, format_markdown
 
+    if getattr(args, "out", None) is None:   # each kind of analysis has its own default folder
+        args.out = ("analysis/replay" if getattr(args, "replay", False)
+                    else "analysis/mixture" if getattr(args, "mixture", None) else "analysis/codecs")
     if getattr(args, "replay", False):
         return _cmd_replay(args)
     for flag, value in (("--suite", getattr(args, "suite", None)), ("--demos", getattr(args, "demos", None)),
@@ -215,8 +218,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--n-chunks", type=int, default=200, help="synthetic chunks per dataset (default 200)")
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the synthetic data, or with --replay of the generated demos (default 0)")
-    p.add_argument("--out", default="analysis", type=out_dir_arg,
-                   help="folder for analysis.md and analysis.json (replay.md, replay.json) (default ./analysis)")
+    p.add_argument("--out", default=None, type=out_dir_arg,
+                   help="folder for analysis.md and analysis.json (replay.md, replay.json) (default: analysis/codecs, "
+                        "analysis/mixture with --mixture, analysis/replay with --replay)")
     p.add_argument("--replay", action="store_true",
                    help="the codec ceiling: replay the suite's demos open-loop through each codec (and none)")
     p.add_argument("--suite", choices=("lighttrack",), default=None, help="with --replay: whose demos")

@@ -38,7 +38,6 @@ of the DTW numbers (counted in ``n_no_dtw``) and scores 0.
 
 from __future__ import annotations
 
-import json
 import shlex
 import time
 from pathlib import Path

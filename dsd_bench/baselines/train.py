@@ -191,13 +191,13 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
                         state_mean, state_std).to(device)
     params = list(model.parameters())
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-    step = 0
+    step, best_weights = 0, None
     if resume:
         tstate = load_tensors(out / STATE_FILE)
         saved = load_tensors(out / MODEL_FILE)
         current = {k[len("model."):]: v for k, v in tstate.items() if k.startswith("model.")}
         model.load_state_dict(current or saved)
-        best_weights = {k: v.clone() for k, v in saved.items()}
+        best_weights = saved   # the checkpoint holds the best weights so far
         load_optimizer(opt, params, {k: v for k, v in tstate.items() if k.startswith("optim.")})
         torch.set_rng_state(tstate["torch_rng"])
         rng.bit_generator.state = resume["numpy_rng"]
@@ -253,8 +253,6 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
     t0 = time.perf_counter()
     metrics: dict = dict(resume.get("metrics", {})) if resume else {}
     best = dict(resume.get("best") or {}) if resume else {}
-    if not resume:
-        best_weights = None
     stopped_early, interval_losses = False, []
     state = None
     bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.codec}", unit="step", disable=not progress)

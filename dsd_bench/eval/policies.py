@@ -14,6 +14,7 @@ group, so the harness never imports the learned baselines itself:
 >>> register_checkpoint_format("my-format", lambda path, **kw: RandomPolicy())
 >>> sorted(checkpoint_formats())[:2]
 ['dsd-bench-vla', 'my-format']
+>>> _ = _LOADERS.pop("my-format")   # leave the registry as it was
 """
 
 from __future__ import annotations

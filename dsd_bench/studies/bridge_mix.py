@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.studies.common import RAW_OF, matched, paired_rows, pct, trial_key
+from dsd_bench.studies.common import RAW_OF, paired_rows, pct, study_header, trial_key
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
 __all__ = ["STUDY_CODECS", "TRAININGS", "PAPER", "method_name", "comparisons", "bridge_mix_table",
@@ -109,11 +109,10 @@ def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed:
                       "overall": 100.0 * np.mean([bool(r["success"]) for r in trials]) if trials else None,
                       "n": len(trials), "n_per_task": [len(v) for v in per_task], "seeds": sorted(by_seed)}
     codecs = sorted({m.rsplit("-", 1)[0] for m in records}, key=lambda c: (c.startswith("DSD-"), c))
-    rows = paired_rows(records, comparisons(codecs), "success", n_boot=n_boot, seed=seed)
+    rows = paired_rows(records, comparisons(codecs), "success", n_boot=n_boot, seed=seed, by_stratum=True)
     for row in rows:
-        sa, sb, strata = matched(records, row["a"], row["b"], "success")
-        row["tasks"] = [100.0 * float((sb[strata == t] - sa[strata == t]).mean()) if (strata == t).any() else None
-                        for t in range(n_tasks)]
+        per_task = row.pop("by_stratum")
+        row["tasks"] = [100.0 * per_task[t] if t in per_task else None for t in range(n_tasks)]
         row.update(difference=100 * row["difference"], low=100 * row["low"], high=100 * row["high"])
     return {"methods": methods, "comparisons": rows, "interactions": _interactions(records, codecs, n_boot, seed)}
 
@@ -146,10 +145,7 @@ def _interactions(records: dict, codecs, n_boot: int, seed: int) -> list[dict]:
 def render_markdown(doc: dict) -> str:
     """The study page: setup, the paper's table layout with our numbers, comparisons, the paper's numbers."""
     t = doc["table"]
-    lines = ["# Bridge co-training study (bridge-only vs. oxe5 mixture)", "", f"Command: `{doc['command']}`", "",
-             doc["setup"], ""]
-    if doc.get("reduction"):
-        lines += [f"**Reduced run:** {doc['reduction']}", ""]
+    lines = study_header("Bridge co-training study (bridge-only vs. oxe5 mixture)", doc)
     lines += ["## Success rate (%)", "", "| Method | " + " | ".join(TASK_COLUMNS) + " | Overall | trials |",
               "|---" * (len(TASK_COLUMNS) + 3) + "|"]
     for m in doc["methods"]:

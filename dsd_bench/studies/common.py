@@ -22,7 +22,7 @@ from statistics import NormalDist
 import numpy as np
 
 __all__ = ["RAW_OF", "trial_key", "matched", "paired_rows", "cluster_bootstrap", "min_detectable_difference",
-           "fmt_ci", "pct"]
+           "study_header", "fmt_ci", "pct"]
 
 RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST"}
 
@@ -102,13 +102,14 @@ def cluster_bootstrap(differences, clusters, n_boot: int = 10000, seed: int = 0,
 
 
 def paired_rows(records: dict, pairs, metric: str = "success", *, n_boot: int = 10000, seed: int = 0,
-                stratify=lambda seed, key: key[0], cluster: bool = False) -> list[dict]:
+                stratify=lambda seed, key: key[0], cluster: bool = False, by_stratum: bool = False) -> list[dict]:
     """One row per ``(b, a)`` in ``pairs``: mean of ``b - a`` over matched trials with a 95 % paired bootstrap
     interval (stratified by ``stratify(train seed, (task, episode))``, default the task), the minimum
     detectable difference at 80 % power, and for ``metric="success"`` the exact McNemar p-value,
     Holm-adjusted over the rows (``p_holm``), and the discordant counts. ``cluster=True`` replaces the
     stratified interval by :func:`cluster_bootstrap` over the strata (use it when the strata are training
-    seeds: seeds and starts are then both resampled)."""
+    seeds: seeds and starts are then both resampled). ``by_stratum=True`` adds ``row["by_stratum"]``, the mean
+    difference within each stratum."""
     from dsd_bench.eval.stats import holm, mcnemar_exact, paired_bootstrap
 
     rows = []
@@ -125,6 +126,8 @@ def paired_rows(records: dict, pairs, metric: str = "success", *, n_boot: int = 
             mean, low, high = res.difference, res.low, res.high
         row = {"b": b, "a": a, "metric": metric, "difference": mean, "low": low, "high": high,
                "n_pairs": len(va), "mde80": min_detectable_difference(vb - va)}
+        if by_stratum:
+            row["by_stratum"] = {s.item(): float((vb - va)[strata == s].mean()) for s in np.unique(strata)}
         if metric == "success":
             row.update(p=mcnemar_exact(va, vb), b_only=int(((vb == 1) & (va == 0)).sum()),
                        a_only=int(((va == 1) & (vb == 0)).sum()))
@@ -133,6 +136,12 @@ def paired_rows(records: dict, pairs, metric: str = "success", *, n_boot: int = 
         for row, p in zip(rows, holm([r["p"] for r in rows])):
             row["p_holm"] = float(p)
     return rows
+
+
+def study_header(title: str, doc: dict) -> list[str]:
+    """The first lines of a study page: title, command, setup and, for a reduced run, what was reduced."""
+    lines = [f"# {title}", "", f"Command: `{doc['command']}`", "", doc["setup"], ""]
+    return lines + ([f"**Reduced run:** {doc['reduction']}", ""] if doc.get("reduction") else [])
 
 
 def fmt_ci(ci, scale: float = 1.0, signed: bool = False, digits: int = 3) -> str:

@@ -48,7 +48,7 @@ import numpy as np
 
 from dsd_bench.errors import UnknownNameError
 from dsd_bench.eval.stats import holm
-from dsd_bench.studies.common import RAW_OF, fmt_ci, paired_rows, pct
+from dsd_bench.studies.common import RAW_OF, fmt_ci, paired_rows, pct, study_header
 
 __all__ = ["STUDY_METHODS", "STUDY_DECODINGS", "STUDY_PRESET", "parse_method", "baseline_of", "raw_counterpart",
            "raw_rivals", "comparisons", "study_table", "render_markdown", "run_study"]
@@ -170,10 +170,7 @@ def _robust(family, methods, decodings) -> list[dict]:
 def render_markdown(doc: dict) -> str:
     """The study page: setup, codec ceiling, per-policy table, comparisons, robustness."""
     t = doc["table"]
-    lines = ["# LightTrack representation study (protocol v2)", "", f"Command: `{doc['command']}`", "",
-             doc["setup"], ""]
-    if doc.get("reduction"):
-        lines += [f"**Reduced run:** {doc['reduction']}", ""]
+    lines = study_header("LightTrack representation study (protocol v2)", doc)
     if doc.get("ceiling"):
         lines += ["## Codec ceiling (open-loop replay of the training demos, before learning)", "", doc["ceiling"], ""]
     lines += ["## Policies (pooled over training seeds)", "",
@@ -271,13 +268,16 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
                          "checkpoint": str(out / "checkpoints" / slug / f"seed{seed}"),
                          "runs": {d: str(out / "runs" / slug / d / f"seed{seed}") for d in decodings}})
 
+    records: dict = {}   # filled as each job finishes: every run file is read once
+
+    def finished(job_meta: dict) -> None:
+        meta.append(job_meta)
+        job = next(j for j in todo if (j["method"], j["seed"]) == (job_meta["method"], job_meta["seed"]))
+        for d in decodings:
+            records.setdefault(_key(job["method"], d), {})[job["seed"]] = read_records(
+                Path(job["runs"][d]) / EPISODES_FILE)
+
     def write() -> dict:
-        records: dict = {}
-        for job in todo:
-            for d in decodings:
-                f = Path(job["runs"][d]) / EPISODES_FILE
-                if f.exists():
-                    records.setdefault(_key(job["method"], d), {})[job["seed"]] = read_records(f)
         doc = {"format": "dsd-bench-lighttrack-study", "version": 2, "command": command, "methods": methods,
                "decodings": decodings, "seeds": seeds_list, "episodes": episodes, "eval_seed": eval_seed,
                "termination": termination,
@@ -295,14 +295,14 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
     try:
         if jobs <= 1:
             for job in todo:
-                meta.append(_job(job))
+                finished(_job(job))
                 bar.update(1)
                 write()
         else:
             with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
                 futures = [pool.submit(_job, job) for job in todo]
                 for fut in as_completed(futures):
-                    meta.append(fut.result())
+                    finished(fut.result())
                     bar.update(1)
                     log(f"[{time.strftime('%H:%M:%S')}] done {meta[-1]['method']} seed {meta[-1]['seed']} "
                         f"({meta[-1]['train_seconds'] or 0:.0f} s training)")

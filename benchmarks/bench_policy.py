@@ -13,9 +13,11 @@ run (``decode share`` = the part of ``act`` spent outside the network). Ratios a
 against BIN, measured in the same run.
 
 ``--study`` instead times the training of the LightTrack study's configuration
-(:data:`dsd_bench.studies.lighttrack.STUDY_PRESET`: state observations, MLP trunk)
-against today's ``small`` configuration (64x64 images + state, transformer) in the
-same run, on DSD-BIN (the codec with the most token positions).
+(:data:`dsd_bench.studies.lighttrack.STUDY_PRESET`: state observations, MLP trunk,
+the fused loss kernel) against the configuration before protocol v2 (the ``small``
+preset: 64x64 images + state, transformer, ``loss_kernel="reference"``) in the same
+run, on DSD-BIN (the codec with the most token positions), with the two mixed
+configurations between them to show what each change gives.
 """
 
 from __future__ import annotations
@@ -114,13 +116,18 @@ def study_ratio(samples, steps: int) -> None:
                   val_samples=32, patience=0, val_fraction=0.0)
     rates = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, cfg, data in (("small (today)", TrainConfig.preset("small", **timing), samples),
-                                ("study preset", TrainConfig(**{**STUDY_PRESET, **timing}), state_only)):
-            state = train(cfg, Path(tmp) / name.split()[0], demos=(data, None), progress=False, log=lambda *a: None)
+        runs = (("small, reference loss (before v2)", TrainConfig.preset("small", loss_kernel="reference", **timing),
+                 samples),
+                ("small, fused loss", TrainConfig.preset("small", **timing), samples),
+                ("study preset, reference loss", TrainConfig(**{**STUDY_PRESET, **timing, "loss_kernel": "reference"}),
+                 state_only),
+                ("study preset (fused loss)", TrainConfig(**{**STUDY_PRESET, **timing}), state_only))
+        for i, (name, cfg, data) in enumerate(runs):
+            state = train(cfg, Path(tmp) / str(i), demos=(data, None), progress=False, log=lambda *a: None)
             rates[name] = steps * cfg.batch_size / state["train_seconds"]
-    base = rates["small (today)"]
+    base = next(iter(rates.values()))
     for name, r in rates.items():
-        print(f"{name:14s} {r:8.0f} samples/s  {r / base:5.2f}x")
+        print(f"{name:34s} {r:8.0f} samples/s  {r / base:6.2f}x")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, fields
 from dsd_bench.baselines.model import OBS_MODES, ModelConfig
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
-__all__ = ["TrainConfig", "PRESETS", "field_docs"]
+__all__ = ["TrainConfig", "PRESETS", "LOSS_KERNELS", "field_docs"]
 
 
 @dataclass
@@ -50,6 +50,10 @@ class TrainConfig:
     """final learning rate as a fraction of lr"""
     grad_clip: float = 1.0
     """gradient-norm clip (0 = off)"""
+    loss_kernel: str = "fused"
+    """how the head and the weighted cross-entropy are computed: fused (block by block, the gradient folded in
+    the forward pass, zero-weight positions skipped: several times faster on a CPU) or reference (torch's own
+    ops, as before protocol v2); the same loss to float rounding"""
     pad: str = "mask"
     """chunk padding past a demo's end: mask (no loss on padded steps), last (repeat the last action) or zero
     (zero motion, the behaviour before protocol v2)"""
@@ -102,6 +106,9 @@ class TrainConfig:
                                    f"(e.g. BIN[minmax]), received {self.codec!r}")
         if self.pad not in PAD_MODES:
             raise UnknownNameError(f"pad: expected one of {list(PAD_MODES)}, received {self.pad!r}")
+        if self.loss_kernel not in LOSS_KERNELS:
+            raise UnknownNameError(f"loss_kernel: expected one of {list(LOSS_KERNELS)}, received "
+                                   f"{self.loss_kernel!r}")
         if int(self.patience) < 0:
             raise OutOfRangeError(f"patience: expected an integer >= 0, received {self.patience!r}")
         if self.obs not in OBS_MODES:
@@ -143,6 +150,8 @@ class TrainConfig:
             raise UnknownNameError(f"config: expected one of {sorted(PRESETS)}, received {name!r}")
         return cls(**{**PRESETS[name], **overrides})
 
+
+LOSS_KERNELS = ("fused", "reference")
 
 #: Named configurations (overrides of the :class:`TrainConfig` defaults).
 PRESETS: dict[str, dict] = {

@@ -59,7 +59,7 @@ import numpy as np
 from dsd_bench.errors import DSDBenchError, ShapeError, UnknownNameError
 
 __all__ = ["MissingDependencyError", "ModelConfig", "WordVocab", "INSTRUCTION_ENCODERS", "build_model",
-           "require_torch", "weighted_token_loss", "OBS_MODES", "TRUNKS"]
+           "require_torch", "weighted_token_loss", "fused_linear_token_loss", "OBS_MODES", "TRUNKS"]
 
 OBS_MODES = ("image", "state", "both")
 TRUNKS = ("transformer", "mlp")
@@ -253,7 +253,9 @@ def build_model(cfg: ModelConfig, n_positions: int, vocab_size: int, state_dim: 
                 out["state"] = torch.as_tensor(np.asarray(batch["state"], np.float32), device=device)
             return out
 
-        def forward(self, inputs: dict):
+        def features(self, inputs: dict):
+            """``(B, n_positions, d_model)``: the normalized feature of each action-token position (the head's
+            input; ``forward`` = ``head(features)``)."""
             parts, masks = [], []
             words = inputs["words"]
             b = words.shape[0]
@@ -275,11 +277,14 @@ def build_model(cfg: ModelConfig, n_positions: int, vocab_size: int, state_dim: 
                 h = self.context(torch.cat(pooled, -1)).view(b, self.n_positions, -1) + self.queries
                 for block in self.blocks:
                     h = h + block(h)
-                return self.head(self.norm(h))
+                return self.norm(h)
             parts.append(self.queries.expand(b, -1, -1) + self.type_emb[3])
             masks.append(torch.zeros(b, self.n_positions, dtype=torch.bool, device=w.device))
             h = self.encoder(torch.cat(parts, 1), src_key_padding_mask=torch.cat(masks, 1))
-            return self.head(self.norm(h[:, -self.n_positions:]))
+            return self.norm(h[:, -self.n_positions:])
+
+        def forward(self, inputs: dict):
+            return self.head(self.features(inputs))
 
     return VLAModel()
 
@@ -290,3 +295,65 @@ def weighted_token_loss(logits, targets, weights):
     ce = torch.nn.functional.cross_entropy(logits.flatten(0, 1), targets.flatten(), reduction="none")
     w = weights.flatten()
     return (ce * w).sum() / w.sum().clamp_min(1e-8)
+
+
+_FUSED_LOSS = []
+
+
+def fused_linear_token_loss(features, weight, bias, targets, weights, block_bytes: int = 1 << 19):
+    """``weighted_token_loss(features @ weight.T + bias, targets, weights)``, computed block by block.
+
+    The same loss and gradients as the reference ops (to float rounding), without ever holding the
+    ``(B * L, V)`` logits or their gradient: positions of zero weight are dropped (they add nothing to
+    the loss or its gradient: padded steps under ``pad="mask"``), the rest are taken in blocks of
+    about ``block_bytes`` of logits, and each block's softmax gradient is folded into the gradients of
+    ``features``, ``weight`` and ``bias`` in the forward pass while it is still in cache (the
+    "fused linear cross-entropy" of memory-efficient LLM training). The backward pass only scales the
+    stored gradients. ``weights`` get no gradient.
+
+    >>> import torch
+    >>> from dsd_bench.baselines.model import fused_linear_token_loss, weighted_token_loss
+    >>> g = torch.Generator().manual_seed(0)
+    >>> h, head = torch.randn(2, 3, 4, generator=g), torch.nn.Linear(4, 5)
+    >>> t, w = torch.randint(0, 5, (2, 3), generator=g), torch.tensor([[1.0, 0.5, 0.0], [1.0, 1.0, 1.0]])
+    >>> a = fused_linear_token_loss(h, head.weight, head.bias, t, w)
+    >>> bool(torch.isclose(a, weighted_token_loss(head(h), t, w)))
+    True
+    """
+    torch = require_torch()
+    if not _FUSED_LOSS:
+        class FusedLinearTokenLoss(torch.autograd.Function):
+            @staticmethod
+            def forward(ctx, x, weight, bias, targets, coef, rows):
+                n_all = x.shape[0]
+                keep = torch.nonzero(coef > 0).squeeze(1)
+                x, targets, coef = x[keep], targets[keep], coef[keep]
+                dx, d_weight, d_bias = torch.zeros_like(x), torch.zeros_like(weight), torch.zeros_like(bias)
+                loss = x.new_zeros(())
+                for i in range(0, x.shape[0], rows):
+                    xb, tb, cb = x[i:i + rows], targets[i:i + rows, None], coef[i:i + rows, None]
+                    z = torch.addmm(bias, xb, weight.t())
+                    picked = z.gather(1, tb)
+                    top = z.amax(1, keepdim=True)
+                    z.sub_(top).exp_()
+                    total = z.sum(1, keepdim=True)
+                    loss += ((top + total.log() - picked) * cb).sum()
+                    z.mul_(cb / total).scatter_add_(1, tb, -cb)  # d loss / d logits = coef * (softmax - onehot)
+                    torch.mm(z, weight, out=dx[i:i + rows])
+                    d_weight.addmm_(z.t(), xb)
+                    d_bias += z.sum(0)
+                full_dx = x.new_zeros((n_all, x.shape[1])).index_copy_(0, keep, dx)
+                ctx.save_for_backward(full_dx, d_weight, d_bias)
+                return loss
+
+            @staticmethod
+            def backward(ctx, grad):
+                dx, d_weight, d_bias = ctx.saved_tensors
+                return dx * grad, d_weight * grad, d_bias * grad, None, None, None
+
+        _FUSED_LOSS.append(FusedLinearTokenLoss)
+    x = features.reshape(-1, features.shape[-1])
+    w = weights.reshape(-1).to(x.dtype)
+    coef = w / w.sum().clamp_min(1e-8)
+    rows = max(64, int(block_bytes) // (4 * weight.shape[0]))
+    return _FUSED_LOSS[0].apply(x, weight, bias, targets.reshape(-1), coef, rows)

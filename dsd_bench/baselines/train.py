@@ -46,12 +46,17 @@ def _lr_at(cfg: TrainConfig, step: int) -> float:
     return cfg.lr * (cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * min(t, 1.0))))
 
 
-def _batch(samples: Samples, idx, vocab: WordVocab, cfg: TrainConfig) -> dict:
-    b = {"words": vocab.encode([samples.instructions[i] for i in idx], cfg.max_words),
-         "state": samples.states[idx]}
+def _batch(samples: Samples, idx, words: np.ndarray, cfg: TrainConfig) -> dict:
+    b = {"words": words[idx], "state": samples.states[idx]}
     if samples.images is not None:
         b["image"] = samples.images[idx]
     return b
+
+
+def _encode_words(vocab: WordVocab, instructions, max_words: int) -> np.ndarray:
+    """``(N, max_words)`` word ids of every sample, each distinct instruction encoded once."""
+    distinct, inverse = np.unique(np.asarray(instructions, dtype=object).astype(str), return_inverse=True)
+    return vocab.encode(list(distinct), max_words)[inverse.reshape(-1)]
 
 
 def _encode_by_dataset(codec, samples: Samples, cfg: TrainConfig):
@@ -124,7 +129,7 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
     from tqdm.auto import tqdm
 
     from dsd_bench.actions import DatasetStatistics
-    from dsd_bench.baselines.vla import build_model, weighted_token_loss
+    from dsd_bench.baselines.model import build_model, fused_linear_token_loss, weighted_token_loss
     from dsd_bench.codecs import codec_from_json, make_codec
 
     out = Path(out)
@@ -132,8 +137,10 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
     resume = None
     if trainer_path.exists():
         resume = json.loads(trainer_path.read_text())
-        if resume.get("config") != cfg.to_dict():
-            diff = sorted(k for k, v in cfg.to_dict().items() if resume.get("config", {}).get(k) != v)
+        # a field added to TrainConfig after the run was written matches when the run used its default
+        saved = {**TrainConfig().to_dict(), **resume.get("config", {})}
+        if saved != cfg.to_dict():
+            diff = sorted(k for k, v in cfg.to_dict().items() if saved.get(k) != v)
             raise CheckpointError(f"{out}: holds a run with other settings ({diff}); choose another --out")
         if resume.get("finished"):
             log(f"{out}: already trained ({resume['step']} steps); nothing to do")
@@ -174,6 +181,8 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
     tokens, weights = (torch.as_tensor(x) for x in _encode_by_dataset(codec, train_set, cfg))
     val_tokens, val_weights = (torch.as_tensor(x) for x in _encode_by_dataset(codec, val_set, cfg))
     vocab = WordVocab.build(sorted(set(samples.instructions)))
+    train_words = _encode_words(vocab, train_set.instructions, cfg.max_words)
+    val_words = _encode_words(vocab, val_set.instructions, cfg.max_words)
     if stats_dict is None:
         stats_dict = {}
         for name, idx in groups.items():
@@ -221,7 +230,7 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
         with torch.no_grad():
             for i in range(0, len(val_set), 256):
                 idx = np.arange(i, min(i + 256, len(val_set)))
-                logits = model(model.prepare(_batch(val_set, idx, vocab, cfg), device))
+                logits = model(model.prepare(_batch(val_set, idx, val_words, cfg), device))
                 t, w = val_tokens[idx].to(device), val_weights[idx].to(device)
                 losses.append(float(weighted_token_loss(logits, t, w)) * len(idx))
                 right, used = (logits.argmax(-1) == t).cpu(), (w > 0).cpu()
@@ -262,8 +271,12 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
                 g["lr"] = _lr_at(cfg, step)
             idx = (rng.integers(0, len(train_set), cfg.batch_size) if draw_p is None
                    else rng.choice(len(train_set), cfg.batch_size, p=draw_p))
-            logits = model(model.prepare(_batch(train_set, idx, vocab, cfg), device))
-            loss = weighted_token_loss(logits, tokens[idx].to(device), weights[idx].to(device))
+            inputs = model.prepare(_batch(train_set, idx, train_words, cfg), device)
+            t, w = tokens[idx].to(device), weights[idx].to(device)
+            if cfg.loss_kernel == "fused":
+                loss = fused_linear_token_loss(model.features(inputs), model.head.weight, model.head.bias, t, w)
+            else:
+                loss = weighted_token_loss(model(inputs), t, w)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip > 0:

@@ -177,3 +177,60 @@ def test_mlp_trunk_gives_one_distribution_per_position_and_fits_a_tiny_dataset(t
     assert state["metrics"]["val_token_acc"] > 0.5      # training-set accuracy: it fits
     with pytest.raises(UnknownNameError, match="trunk: expected one of \\('transformer', 'mlp'\\), received 'rnn'"):
         ModelConfig(trunk="rnn")
+
+
+# --- the fused loss kernel ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("block_bytes", [64, 1 << 19])
+def test_fused_loss_equals_the_reference_ops_with_their_gradients(block_bytes):
+    from dsd_bench.baselines.model import fused_linear_token_loss, weighted_token_loss
+
+    g = torch.Generator().manual_seed(3)
+    h = torch.randn(5, 7, 6, generator=g, dtype=torch.float64, requires_grad=True)
+    head = torch.nn.Linear(6, 11).double()
+    t = torch.randint(0, 11, (5, 7), generator=g)
+    w = torch.rand(5, 7, generator=g, dtype=torch.float64) * (torch.rand(5, 7, generator=g) > 0.3)
+    grads = []
+    for fused in (False, True):
+        h.grad = None
+        head.zero_grad()
+        loss = (fused_linear_token_loss(h, head.weight, head.bias, t, w, block_bytes=block_bytes) if fused
+                else weighted_token_loss(head(h), t, w))
+        (2.5 * loss).backward()      # a non-unit upstream gradient is passed through
+        grads.append([loss.detach(), h.grad.clone(), head.weight.grad.clone(), head.bias.grad.clone()])
+    for ref, got in zip(*grads):
+        torch.testing.assert_close(got, ref, rtol=1e-10, atol=1e-12)
+    assert torch.all(grads[1][1][w == 0] == 0)      # positions of zero weight get no gradient
+
+
+def test_fused_loss_of_all_zero_weights_is_zero_with_zero_gradients():
+    from dsd_bench.baselines.model import fused_linear_token_loss
+
+    h, head = torch.randn(2, 3, 4, requires_grad=True), torch.nn.Linear(4, 5)
+    loss = fused_linear_token_loss(h, head.weight, head.bias, torch.zeros(2, 3, dtype=torch.long), torch.zeros(2, 3))
+    loss.backward()
+    assert float(loss.detach()) == 0.0 and not h.grad.any() and not head.weight.grad.any()
+
+
+def test_fused_and_reference_loss_kernels_train_the_same_policy(tmp_path):
+    data = (S.samples_from_episodes(_episodes(), 4, need_images=False), None)
+    states = [T.train(C.TrainConfig(**TINY, codec="DSD-BIN", loss_kernel=k), tmp_path / k, demos=data,
+                      progress=False, log=lambda *a: 0) for k in ("reference", "fused")]
+    ref, fused = (s["metrics"]["val_loss"] for s in states)
+    assert abs(ref - fused) < 1e-4 * abs(ref)
+    with pytest.raises(UnknownNameError, match="loss_kernel: expected one of \\['fused', 'reference'\\], "
+                                               "received 'triton'"):
+        C.TrainConfig(loss_kernel="triton")
+
+
+def test_a_run_written_before_a_config_field_existed_resumes_when_it_used_the_default(tmp_path):
+    data = (S.samples_from_episodes(_episodes(), 4, need_images=False), None)
+    cfg = C.TrainConfig(**TINY)
+    T.train(cfg, tmp_path, demos=data, progress=False, log=lambda *a: 0, stop_after=4)
+    state = json.loads((tmp_path / K.TRAINER_FILE).read_text())
+    del state["config"]["loss_kernel"]
+    (tmp_path / K.TRAINER_FILE).write_text(json.dumps(state))
+    assert T.train(cfg, tmp_path, demos=data, progress=False, log=lambda *a: 0)["finished"]
+    with pytest.raises(T.CheckpointError, match="holds a run with other settings \\(\\['loss_kernel'\\]\\)"):
+        T.train(C.TrainConfig(**TINY, loss_kernel="reference"), tmp_path, demos=data, progress=False,
+                log=lambda *a: 0)

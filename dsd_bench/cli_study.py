@@ -34,13 +34,15 @@ def cmd_study(args) -> int:
         else None
     overrides = {} if args.steps is None else {"steps": args.steps}
     if args.suite == "bridge-mix":
-        from dsd_bench.studies.bridge_mix import STUDY_CODECS, render_markdown, run_bridge_mix_study
+        from dsd_bench.studies.bridge_mix import (STUDY_CODECS, STUDY_DECODINGS, render_markdown,
+                                                  run_bridge_mix_study)
 
-        out = args.out or "leaderboard/bridge_mix_study"
+        out = args.out or "leaderboard/bridge_mix_study_v2"
         doc = run_bridge_mix_study(args.codecs or STUDY_CODECS, 3 if args.seeds is None else args.seeds, out,
+                                   decodings=args.decodings or STUDY_DECODINGS,
                                    episodes_per_dataset=args.episodes_per_dataset,
                                    bridge_weight=args.bridge_weight, configs=args.configs,
-                                   config=args.config, jobs=args.jobs, workers=args.workers or 2,
+                                   config=args.config or "mlp", jobs=args.jobs, workers=args.workers or 2,
                                    progress=not args.quiet, command=command, reduction=args.reduction,
                                    train_overrides=overrides)
     else:
@@ -75,14 +77,16 @@ def add_parser(subparsers) -> None:
                         "(default: lighttrack " + " ".join(_lighttrack_methods()) + "; bridge-mix BIN DSD-BIN)")
     p.add_argument("--seeds", type=int, default=None, help="training seeds per method, 0..N-1 (default: lighttrack "
                    "5, bridge-mix 3)")
-    p.add_argument("--decodings", nargs="+", default=None, help="lighttrack: decodings evaluated on every "
-                   "checkpoint (default argmax median)")
+    p.add_argument("--decodings", nargs="+", default=None, help="decodings evaluated on every checkpoint "
+                   "(default argmax median)")
     p.add_argument("--termination", choices=("paper", "coverage"), default="paper",
                    help="lighttrack: the env's episode-end rule for the rollouts (default paper)")
     p.add_argument("--no-ceiling", action="store_true", help="lighttrack: skip the open-loop codec ceiling replay")
-    p.add_argument("--out", default=None, type=out_dir_arg, help="output directory (default leaderboard/lighttrack_study or "
-                   "leaderboard/bridge_mix_study)")
-    p.add_argument("--config", choices=("small", "base"), default="small", help="training preset (default small)")
+    p.add_argument("--out", default=None, type=out_dir_arg, help="output directory (default "
+                   "leaderboard/lighttrack_study_v2 or leaderboard/bridge_mix_study_v2)")
+    p.add_argument("--config", choices=("mlp", "small", "base"), default=None,
+                   help="bridge-mix: training preset, mlp (the light CPU trunk, default), small (the transformer of "
+                        "its first run) or base (lighttrack always trains its STUDY_PRESET)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's optimizer steps")
     p.add_argument("--episodes", type=int, default=None, help="lighttrack: evaluation rollouts per policy (default 30)")
     p.add_argument("--eval-seed", type=int, default=0, help="lighttrack: harness run seed, shared by every policy (default 0)")

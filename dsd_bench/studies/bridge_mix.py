@@ -4,10 +4,19 @@ For every codec (BIN, DSD-BIN), training set (``bridge``: the oxe5 mixture's
 Bridge-like dataset alone; ``mix``: all five datasets) and training seed: train the
 reference VLA policy on state observations (proprioception + object poses, no
 camera: see :mod:`dsd_bench.baselines.mixture_samples`) and evaluate it on the four
-Bridge-like tasks, once from each of their 25 fixed initial configurations. With 3
-training seeds that is 75 matched trials per task and 300 per method: trial
-``(seed, task, configuration)`` of one method is paired with the same trial of
-another.
+Bridge-like tasks, once from each of their 25 fixed initial configurations, with
+**each decoding** in ``decodings`` (default argmax and median) on the same
+checkpoint. With 3 training seeds that is 75 matched trials per task and 300 per
+method and decoding: trial ``(seed, task, configuration)`` of one method is paired
+with the same trial of another.
+
+**Protocol v2** (as the LightTrack study): chunk padding ``mask`` (no loss past a
+demo's end), 10 % of each dataset's demos held out, early stopping on the held-out
+loss (patience 4 validations), every checkpoint evaluated with every decoding. The
+default training preset ``mlp`` is the light MLP trunk sized for 2 CPU cores
+(:data:`STUDY_MLP`); ``small`` (the transformer of the first run) and ``base`` (a GPU)
+stay available. The first run (protocol v1: argmax, zero padding, the ``small``
+transformer, no held-out data) is kept in ``leaderboard/bridge_mix_study/``.
 
 Co-training follows the paper: raw codecs (BIN) normalize each dataset with its own
 ``BOUNDS_Q99`` statistics, DSD codecs normalize the physical scales (stored scales
@@ -16,11 +25,11 @@ datasets; at evaluation both decode with the ``bridge`` statistics. A mixture ba
 draws a sample from ``bridge`` with probability ``bridge_weight`` (default 0.5) and
 from each other dataset with an equal share of the rest.
 
-Layout of ``out`` (default ``leaderboard/bridge_mix_study/``)::
+Layout of ``out`` (default ``leaderboard/bridge_mix_study_v2/``)::
 
     data/                        the generated oxe5 mixture (not meant for git)
     checkpoints/<method>/seed<s>/  dsd-bench train checkpoints (method = codec-training)
-    runs/<method>/seed<s>/       harness records (episodes.jsonl, summary.json)
+    runs/<method>/<decoding>/seed<s>/  harness records (episodes.jsonl, summary.json)
     study.md, study.json, success.png
 
 Resumable: finished checkpoints and evaluations are kept, unfinished ones resume.
@@ -31,7 +40,8 @@ difference of success rates (B minus A, percentage points) with a paired
 bootstrap interval stratified by task (:func:`~dsd_bench.eval.stats.paired_bootstrap`),
 and the exact McNemar p-value (:func:`~dsd_bench.eval.stats.mcnemar_exact`);
 p-values are Holm-adjusted (:func:`~dsd_bench.eval.stats.holm`) over the family of
-comparisons of the study (DSD vs raw per training set, mix vs bridge per codec).
+comparisons of the study: for every decoding, DSD vs raw per training set and mix
+vs bridge per codec; and every other decoding against the first per method.
 
 >>> comparisons(["BIN", "DSD-BIN"])[0]
 ('DSD-BIN-mix', 'BIN-mix')
@@ -52,23 +62,36 @@ import numpy as np
 from dsd_bench.studies.common import RAW_OF, paired_rows, pct, study_header, trial_key
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
-__all__ = ["STUDY_CODECS", "TRAININGS", "PAPER", "method_name", "comparisons", "bridge_mix_table",
-           "render_markdown", "run_bridge_mix_study", "default_train_config"]
+__all__ = ["STUDY_CODECS", "STUDY_DECODINGS", "TRAININGS", "PAPER", "STUDY_MLP", "method_name", "decoded",
+           "comparisons", "bridge_mix_table", "study_tables", "render_markdown", "run_bridge_mix_study",
+           "default_train_config"]
 
 STUDY_CODECS = ("BIN", "DSD-BIN")
+STUDY_DECODINGS = ("argmax", "median")
 TRAININGS = ("bridge", "mix")
 TASK_COLUMNS = ("Carrot", "Spoon", "Stack", "Eggplant")
 #: The paper's SimplerEnv table (success %, Carrot, Spoon, Stack, Eggplant, Overall).
 PAPER = {"BIN-bridge": (20.0, 40.0, 4.0, 96.0, 40.0), "BIN-mix": (12.0, 49.3, 12.0, 58.7, 33.0),
          "DSD-BIN-bridge": (45.3, 41.3, 9.3, 66.7, 40.7), "DSD-BIN-mix": (49.3, 40.0, 4.0, 80.0, 43.3)}
 #: Observations and chunking of every study policy (overrides of the training preset).
-STUDY_POLICY = dict(obs="state", chunk_len=10, horizon=5)
+STUDY_POLICY = dict(obs="state", chunk_len=10, horizon=5, pad="mask")
+#: Held-out convergence (protocol v2), for every preset.
+STUDY_HELD_OUT = dict(val_fraction=0.1, patience=4)
 #: Optimization of the ``small`` preset in this study, sized for 2 CPU cores (``base``: the preset's own).
 STUDY_SMALL = dict(steps=5000, batch_size=64, val_every=500, save_every=500, threads=1)
+#: The default ``mlp`` preset: the light MLP trunk of the LightTrack study's preset, on 2 CPU cores.
+STUDY_MLP = dict(trunk="mlp", d_model=32, ff_mult=2, n_layers=1, batch_size=256, lr=2e-3, steps=2000,
+                 warmup_steps=50, val_every=100, save_every=200, threads=1)
+CONFIGS = ("mlp", "small", "base")
 
 
 def method_name(codec: str, training: str) -> str:
     return f"{codec}-{training}"
+
+
+def decoded(method: str, decoding: str) -> str:
+    """A method evaluated with one decoding: ``decoded("BIN-mix", "median") == "BIN-mix [median]"``."""
+    return f"{method} [{decoding}]"
 
 
 def comparisons(codecs) -> list[tuple[str, str]]:
@@ -81,17 +104,23 @@ def comparisons(codecs) -> list[tuple[str, str]]:
     return out
 
 
-def default_train_config(codec: str, seed: int, config: str = "small", **overrides):
-    """The study's :class:`~dsd_bench.baselines.config.TrainConfig` of ``codec`` and ``seed`` on preset ``config``.
+def default_train_config(codec: str, seed: int, config: str = "mlp", **overrides):
+    """The study's :class:`~dsd_bench.baselines.config.TrainConfig` of ``codec`` and ``seed`` on preset ``config``
+    (one of :data:`CONFIGS`).
 
     >>> cfg = default_train_config("BIN", 1)
-    >>> cfg.obs, cfg.chunk_len, cfg.horizon, cfg.steps, cfg.seed
-    ('state', 10, 5, 5000, 1)
+    >>> cfg.obs, cfg.trunk, cfg.chunk_len, cfg.horizon, cfg.pad, cfg.val_fraction, cfg.patience, cfg.seed
+    ('state', 'mlp', 10, 5, 'mask', 0.1, 4, 1)
+    >>> default_train_config("BIN", 0, "small").steps
+    5000
     """
     from dsd_bench.baselines.config import TrainConfig
 
-    study = {**STUDY_POLICY, **(STUDY_SMALL if config == "small" else {})}
-    return TrainConfig.preset(config, **{**study, **overrides, "codec": codec, "seed": seed})
+    if config not in CONFIGS:
+        raise UnknownNameError(f"config: expected one of {list(CONFIGS)}, received {config!r}")
+    study = {**STUDY_POLICY, **STUDY_HELD_OUT, **(STUDY_SMALL if config == "small" else {}),
+             **(STUDY_MLP if config == "mlp" else {}), **overrides, "codec": codec, "seed": seed}
+    return TrainConfig(**study) if config == "mlp" else TrainConfig.preset(config, **study)
 
 
 def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed: int = 0) -> dict:
@@ -109,11 +138,8 @@ def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed:
                       "overall": 100.0 * np.mean([bool(r["success"]) for r in trials]) if trials else None,
                       "n": len(trials), "n_per_task": [len(v) for v in per_task], "seeds": sorted(by_seed)}
     codecs = sorted({m.rsplit("-", 1)[0] for m in records}, key=lambda c: (c.startswith("DSD-"), c))
-    rows = paired_rows(records, comparisons(codecs), "success", n_boot=n_boot, seed=seed, by_stratum=True)
-    for row in rows:
-        per_task = row.pop("by_stratum")
-        row["tasks"] = [100.0 * per_task[t] if t in per_task else None for t in range(n_tasks)]
-        row.update(difference=100 * row["difference"], low=100 * row["low"], high=100 * row["high"])
+    rows = _percent_rows(paired_rows(records, comparisons(codecs), "success", n_boot=n_boot, seed=seed,
+                                     by_stratum=True), n_tasks)
     return {"methods": methods, "comparisons": rows, "interactions": _interactions(records, codecs, n_boot, seed)}
 
 
@@ -142,40 +168,86 @@ def _interactions(records: dict, codecs, n_boot: int, seed: int) -> list[dict]:
     return out
 
 
-def render_markdown(doc: dict) -> str:
-    """The study page: setup, the paper's table layout with our numbers, comparisons, the paper's numbers."""
-    t = doc["table"]
-    lines = study_header("Bridge co-training study (bridge-only vs. oxe5 mixture)", doc)
-    lines += ["## Success rate (%)", "", "| Method | " + " | ".join(TASK_COLUMNS) + " | Overall | trials |",
-              "|---" * (len(TASK_COLUMNS) + 3) + "|"]
-    for m in doc["methods"]:
-        if m in t["methods"]:
-            row = t["methods"][m]
-            lines.append(f"| {m} | " + " | ".join(pct(x) for x in row["tasks"]) +
-                         f" | {pct(row['overall'])} | {row['n']} |")
-    lines += ["", "## Paired comparisons (B minus A, percentage points)", "",
-              "Matched trials share training seed, task and initial configuration; 95 % interval: paired bootstrap "
-              "stratified by task (10,000 replicates); p: exact McNemar, Holm-adjusted over the rows below.", "",
-              "| B vs. A | Δ overall [95 % CI] | " + " | ".join(f"Δ {c}" for c in TASK_COLUMNS) +
-              " | only B / only A | pairs | p | p (Holm) |", "|---" * (len(TASK_COLUMNS) + 6) + "|"]
-    for c in t["comparisons"]:
+def _percent_rows(rows: list[dict], n_tasks: int) -> list[dict]:
+    for row in rows:
+        per_task = row.pop("by_stratum")
+        row["tasks"] = [100.0 * per_task[t] if t in per_task else None for t in range(n_tasks)]
+        row.update(difference=100 * row["difference"], low=100 * row["low"], high=100 * row["high"])
+    return rows
+
+
+def study_tables(records_by_decoding: dict, n_tasks: int = 4, n_boot: int = 10000, seed: int = 0) -> dict:
+    """The study's tables from ``records_by_decoding[decoding][method][train seed] = [harness records]``.
+
+    ``{"by_decoding": {decoding: bridge_mix_table(...)}, "decoding_comparisons": [rows]}``: one
+    :func:`bridge_mix_table` per decoding, then each later decoding against the first, per method
+    (``decoded(method, decoding)`` names), on matched trials. Every success comparison of the study
+    is one Holm family: ``p_holm`` is adjusted over all of them (``p_holm_within`` keeps a table's own).
+    """
+    from dsd_bench.eval.stats import holm
+
+    tables = {d: bridge_mix_table(recs, n_tasks, n_boot, seed) for d, recs in records_by_decoding.items()}
+    decodings = list(records_by_decoding)
+    flat = {decoded(m, d): v for d, recs in records_by_decoding.items() for m, v in recs.items()}
+    pairs = [(decoded(m, d), decoded(m, decodings[0])) for d in decodings[1:] for m in records_by_decoding[d]
+             if m in records_by_decoding[decodings[0]]]
+    rows = _percent_rows(paired_rows(flat, pairs, "success", n_boot=n_boot, seed=seed, by_stratum=True), n_tasks)
+    family = [r for t in tables.values() for r in t["comparisons"]] + rows
+    if family:
+        for r, p in zip(family, holm([r["p"] for r in family])):
+            r["p_holm_within"], r["p_holm"] = r["p_holm"], float(p)
+    return {"by_decoding": tables, "decoding_comparisons": rows}
+
+
+def _comparison_lines(rows: list[dict]) -> list[str]:
+    lines = ["| B vs. A | Δ overall [95 % CI] | " + " | ".join(f"Δ {c}" for c in TASK_COLUMNS) +
+             " | only B / only A | pairs | p | p (Holm) |", "|---" * (len(TASK_COLUMNS) + 6) + "|"]
+    for c in rows:
         lines.append(f"| {c['b']} vs. {c['a']} | {c['difference']:+.1f} [{c['low']:+.1f}, {c['high']:+.1f}] | " +
                      " | ".join("-" if x is None else f"{x:+.1f}" for x in c["tasks"]) +
                      f" | {c['b_only']} / {c['a_only']} | {c['n_pairs']} | {c['p']:.4f} | {c['p_holm']:.4f} |")
-    for i in t.get("interactions", []):
-        lines += ["", f"Co-training gain of {i['dsd']} minus that of {i['raw']} (per matched trial, "
-                      f"{i['n_trials']} trials): {i['difference']:+.1f} points [{i['low']:+.1f}, {i['high']:+.1f}] "
-                      "(paper: +2.7 - (-7.0) = +9.7)."]
+    return lines
+
+
+def render_markdown(doc: dict) -> str:
+    """The study page: setup, per decoding the paper's table layout with our numbers and the comparisons, the
+    decodings against each other, the paper's numbers."""
+    tables = doc["tables"]
+    lines = study_header("Bridge co-training study (bridge-only vs. oxe5 mixture), protocol v2", doc)
+    for decoding, t in tables["by_decoding"].items():
+        lines += [f"## Success rate (%), {decoding} decoding", "",
+                  "| Method | " + " | ".join(TASK_COLUMNS) + " | Overall | trials |",
+                  "|---" * (len(TASK_COLUMNS) + 3) + "|"]
+        for m in doc["methods"]:
+            if m in t["methods"]:
+                row = t["methods"][m]
+                lines.append(f"| {m} | " + " | ".join(pct(x) for x in row["tasks"]) +
+                             f" | {pct(row['overall'])} | {row['n']} |")
+        lines += ["", f"Paired comparisons, {decoding} decoding (B minus A, percentage points). Matched trials share "
+                      "training seed, task and initial configuration; 95 % interval: paired bootstrap stratified by "
+                      "task (10,000 replicates); p: exact McNemar, Holm-adjusted over every comparison of the "
+                      "study.", ""]
+        lines += _comparison_lines(t["comparisons"])
+        for i in t.get("interactions", []):
+            lines += ["", f"Co-training gain of {i['dsd']} minus that of {i['raw']} (per matched trial, "
+                          f"{i['n_trials']} trials): {i['difference']:+.1f} points [{i['low']:+.1f}, "
+                          f"{i['high']:+.1f}] (paper: +2.7 - (-7.0) = +9.7)."]
+        lines.append("")
+    if tables["decoding_comparisons"]:
+        lines += ["## Decodings against each other (same checkpoints)", ""]
+        lines += _comparison_lines(tables["decoding_comparisons"])
     lines += ["", "## The paper's table (SimplerEnv, real OXE data, 75 trials per task)", "",
               "| Method | " + " | ".join(TASK_COLUMNS) + " | Overall |", "|---" * (len(TASK_COLUMNS) + 2) + "|"]
     lines += [f"| {m} | " + " | ".join(f"{x:.1f}" for x in v) + " |" for m, v in PAPER.items()]
     lines += ["", "Paper: DSD-BIN-mix minus BIN-mix +10.3 points (CI 5.0-15.7), Holm-adjusted McNemar p = 0.003.", "",
-              "## Policies", "", "| method | seed | trials | success % | train s | final val token acc |",
-              "|---|---|---|---|---|---|"]
+              "## Policies", "", "| method | seed | decoding | trials | success % | train s | steps (best) | "
+                                 "held-out token acc |", "|---|---|---|---|---|---|---|---|"]
     for p in doc["policies"]:
         acc = (p.get("final_metrics") or {}).get("val_token_acc")
-        lines.append(f"| {p['method']} | {p['seed']} | {p['n']} | {100 * p['success_rate']:.1f} | "
-                     f"{p['train_seconds'] or 0:.0f} | {'-' if acc is None else f'{acc:.3f}'} |")
+        best = p.get("best") or {}
+        lines.append(f"| {p['method']} | {p['seed']} | {p['decoding']} | {p['n']} | {100 * p['success_rate']:.1f} | "
+                     f"{p['train_seconds'] or 0:.0f} | {p.get('steps', '-')} ({best.get('step', '-')}) | "
+                     f"{'-' if acc is None else f'{acc:.3f}'} |")
     lines += ["", "## Data", "", "| dataset | episodes kept / tried | transitions |", "|---|---|---|"]
     lines += [f"| {d['name']} | {d['kept']} / {d['tried']} | {d['transitions']} |" for d in doc["data"]]
     lines += ["", "![success rates](success.png)", ""]
@@ -217,21 +289,25 @@ def _train_job(job: dict) -> dict:
         weights = {d: (job["bridge_weight"] if d == "bridge" else rest) for d in job["datasets"]}
     state = train(cfg, job["out"], demos=(samples, None), progress=False, log=lambda *a: None, target="bridge",
                   scale_factors=factors, state_keys=STATE_KEYS, dataset_weights=weights)
-    return {"train_seconds": state.get("train_seconds"), "metrics": state.get("metrics")}
+    return {"train_seconds": state.get("train_seconds"), "metrics": state.get("metrics"), "steps": state.get("step"),
+            "best": state.get("best")}
 
 
-def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_mix_study", *,
-                         episodes_per_dataset: int = 100, data_seed: int = 0, bridge_weight: float = 0.5,
-                         configs: int = 25, config: str = "small", jobs: int = 2, workers: int = 2,
+def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_mix_study_v2", *,
+                         decodings=STUDY_DECODINGS, episodes_per_dataset: int = 100, data_seed: int = 0,
+                         bridge_weight: float = 0.5, configs: int = 25, config: str = "mlp", jobs: int = 2,
+                         workers: int = 2,
                          progress: bool = True,
                          command: str | None = None, reduction: str | None = None, notes: str | None = None,
                          train_overrides: dict | None = None, log=print) -> dict:
     """Generate, train, evaluate and tabulate (see the module docstring); returns the study document.
 
-    ``configs`` initial configurations per task are evaluated (25: all); ``config`` is
-    the training preset (``small``: CPU; ``base``: the 12 M-parameter GPU model with its
-    own optimization settings); ``jobs`` trainings run side by side (one torch thread
-    each on the CPU); ``workers`` harness sub-envs.
+    ``configs`` initial configurations per task are evaluated (25: all), each with every
+    decoding in ``decodings`` (the first is the reference of the decoding comparisons);
+    ``config`` is the training preset (:data:`CONFIGS`: ``mlp``, the light CPU trunk;
+    ``small``, the transformer of the first run; ``base``, the 12 M-parameter GPU model
+    with its own optimization settings); ``jobs`` trainings run side by side (one torch
+    thread each on the CPU); ``workers`` harness sub-envs.
     """
     from dsd_bench._io import write_json_atomic
     from dsd_bench.codecs import CODEC_NAMES
@@ -241,7 +317,11 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
     from dsd_bench.eval.records import read_records
     from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE, run
     from dsd_bench.eval.stats import wilson_interval
+    from dsd_bench.tokenizers.decoding import check_decoding
 
+    decodings = [check_decoding(d) for d in decodings]
+    if not decodings or len(set(decodings)) != len(decodings):
+        raise OutOfRangeError(f"decodings: expected distinct decoding names, received {list(decodings)}")
     for c in codecs:
         if c not in CODEC_NAMES:
             raise UnknownNameError(f"codecs: expected names among {CODEC_NAMES}, received {c!r}")
@@ -251,7 +331,8 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
         raise OutOfRangeError(f"configs: expected 1..{N_INIT_STATES}, received {configs!r}")
     out = Path(out)
     seeds_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
-    command = command or (f"dsd-bench study bridge-mix --codecs {' '.join(codecs)} --seeds {seeds} --out {out}")
+    command = command or (f"dsd-bench study bridge-mix --codecs {' '.join(codecs)} --seeds {seeds} --decodings "
+                          f"{' '.join(decodings)} --config {config} --out {out}")
     data = out / "data"
     t_data = time.perf_counter()
     data_info = _mixture(data, episodes_per_dataset, data_seed, progress)
@@ -261,25 +342,27 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
     datasets = {"bridge": ["bridge"], "mix": [d.name for d in OXE5]}
     methods = [method_name(c, t) for c in codecs for t in TRAININGS]
     base = default_train_config(codecs[0], 0, config, **(train_overrides or {}))
-    records: dict = {}
+    records: dict = {d: {} for d in decodings}
     policies: list = []
 
     def write() -> dict:
-        table = bridge_mix_table(records)
-        doc = {"format": "dsd-bench-bridge-mix-study", "version": 1, "command": command, "codecs": list(codecs),
-               "methods": methods, "seeds": seeds_list, "config": config, "configs": configs,
+        tables = study_tables(records)
+        doc = {"format": "dsd-bench-bridge-mix-study", "version": 2, "command": command, "codecs": list(codecs),
+               "methods": methods, "decodings": decodings, "seeds": seeds_list, "config": config, "configs": configs,
                "bridge_weight": bridge_weight, "episodes_per_dataset": episodes_per_dataset, "data_seed": data_seed,
                "data": data_info, "train_config": {k: v for k, v in base.to_dict().items() if k not in ("codec", "seed")},
                "reduction": reduction, "notes": notes,
-               "setup": _setup(base, config, configs, seeds_list, bridge_weight, episodes_per_dataset),
-               "table": table, "policies": policies}
+               "setup": _setup(base, config, configs, seeds_list, bridge_weight, episodes_per_dataset, decodings),
+               "tables": tables, "policies": policies}
         out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(out / "study.json", doc)
         (out / "study.md").write_text(render_markdown(doc))
         def bar(rate, n):  # a table cell (percent of n trials) as (fraction, Wilson low, high)
             return None if rate is None else (rate / 100, *wilson_interval(round(rate * n / 100), n))
 
-        series = {m: [bar(r, n) for r, n in zip(row["tasks"], row["n_per_task"])] + [bar(row["overall"], row["n"])]
+        series = {decoded(m, d): [bar(r, n) for r, n in zip(row["tasks"], row["n_per_task"])]
+                  + [bar(row["overall"], row["n"])]
+                  for d, table in tables["by_decoding"].items()
                   for m, row in ((m, table["methods"][m]) for m in methods if m in table["methods"])}
         if series:
             bar_chart([*TASK_COLUMNS, "Overall"], series, out / "success.png",
@@ -297,29 +380,34 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
             trained = list(pool.map(_train_job, jobs_list))
         log(f"[{time.strftime('%H:%M:%S')}] seed {seed}: trained {len(jobs_list)} policies in "
             f"{time.perf_counter() - t0:.0f} s")
-        for job, state in zip(jobs_list, trained):
-            run_dir = out / "runs" / job["method"] / f"seed{seed}"
+        for (job, state), decoding in ((js, d) for js in zip(jobs_list, trained) for d in decodings):
+            run_dir = out / "runs" / job["method"] / decoding / f"seed{seed}"
             done = read_records(run_dir / EPISODES_FILE) if (run_dir / EPISODES_FILE).exists() else []
             if not ((run_dir / SUMMARY_FILE).exists() and len(done) >= configs * len(TASK_COLUMNS)):
                 run("bridge", job["out"], episodes=configs, seed=0, workers=workers, out=run_dir, resume=True,
-                    progress=progress, command=f"dsd-bench run --suite bridge --policy {job['out']} "
-                                               f"--episodes {configs} --seed 0")
+                    decode=decoding, progress=progress,
+                    command=f"dsd-bench run --suite bridge --policy {job['out']} --episodes {configs} --seed 0 "
+                            f"--decode {decoding}")
             recs = read_records(run_dir / EPISODES_FILE)
-            records.setdefault(job["method"], {})[seed] = recs
+            records[decoding].setdefault(job["method"], {})[seed] = recs
             rate = float(np.mean([bool(r["success"]) for r in recs]))
-            policies.append({"method": job["method"], "seed": seed, "checkpoint": job["out"], "run": str(run_dir),
-                             "n": len(recs), "success_rate": rate, "train_seconds": state["train_seconds"],
+            policies.append({"method": job["method"], "seed": seed, "decoding": decoding, "checkpoint": job["out"],
+                             "run": str(run_dir), "n": len(recs), "success_rate": rate,
+                             "train_seconds": state["train_seconds"], "steps": state["steps"], "best": state["best"],
                              "final_metrics": state["metrics"]})
-            log(f"[{time.strftime('%H:%M:%S')}] {job['method']} seed {seed}: {100 * rate:.1f} % of {len(recs)}")
+            log(f"[{time.strftime('%H:%M:%S')}] {job['method']} seed {seed} {decoding}: {100 * rate:.1f} % of "
+                f"{len(recs)}")
         write()
     return write()
 
 
-def _setup(base, config: str, configs: int, seeds_list, bridge_weight: float, episodes: int) -> str:
+def _setup(base, config: str, configs: int, seeds_list, bridge_weight: float, episodes: int, decodings) -> str:
     return (f"Policy: dsd_bench.baselines.vla ({config} preset on state observations: proprioception + the two "
-            f"objects' poses, no camera; d_model {base.d_model}, {base.n_layers} layers; {base.steps} steps x "
-            f"{base.batch_size}), parallel decoding of one {base.chunk_len}-step chunk, argmax, executing "
-            f"{base.horizon} actions per chunk. Data: `dsd-bench demos --mixture oxe5` with {episodes} scripted "
+            f"objects' poses, no camera; {base.trunk} trunk, d_model {base.d_model}, {base.n_layers} layers; at most "
+            f"{base.steps} steps x {base.batch_size}, padding {base.pad}, {base.val_fraction:.0%} of the demos held "
+            f"out, early stopping with patience {base.patience}), parallel decoding of one {base.chunk_len}-step "
+            f"chunk, decoded with {' and '.join(decodings)} on the same checkpoints, executing {base.horizon} actions "
+            f"per chunk. Data: `dsd-bench demos --mixture oxe5` with {episodes} scripted "
             f"tries per dataset (seed 0; failed tries dropped); -bridge trains on its bridge dataset, -mix on all "
             f"five (a batch sample comes from bridge with probability {bridge_weight}). Evaluation: the 4 "
             f"Bridge-like tasks from each of {configs} fixed initial configurations x {len(seeds_list)} training "

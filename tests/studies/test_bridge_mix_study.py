@@ -65,6 +65,24 @@ def test_interaction_is_the_difference_of_cotraining_gains():
     assert B.bridge_mix_table({k: rec[k] for k in ("BIN-bridge", "BIN-mix")}, n_tasks=1)["interactions"] == []
 
 
+def test_one_holm_family_over_every_decoding_and_the_decoding_comparisons():
+    from dsd_bench.eval.stats import holm
+
+    rng = np.random.default_rng(5)
+    by_dec = {d: {m: {0: _records(rng.random((4, 8)) < p)} for m, p in
+                  (("BIN-bridge", 0.3), ("BIN-mix", 0.5), ("DSD-BIN-bridge", 0.4), ("DSD-BIN-mix", 0.7))}
+              for d in ("argmax", "median")}
+    t = B.study_tables(by_dec, n_boot=500)
+    rows = [r for d in ("argmax", "median") for r in t["by_decoding"][d]["comparisons"]] + t["decoding_comparisons"]
+    assert len(rows) == 4 + 4 + 4
+    np.testing.assert_allclose([r["p_holm"] for r in rows], holm([r["p"] for r in rows]))
+    row = t["decoding_comparisons"][1]
+    assert (row["b"], row["a"]) == ("BIN-mix [median]", "BIN-mix [argmax]")
+    b = np.array([r["success"] for r in by_dec["median"]["BIN-mix"][0]], float)
+    a = np.array([r["success"] for r in by_dec["argmax"]["BIN-mix"][0]], float)
+    assert row["difference"] == pytest.approx(100 * (b - a).mean()) and row["n_pairs"] == 32
+
+
 def test_table_pairs_only_matching_trials():
     a = {0: _records([[1, 0, 1]])}
     b = {0: _records([[1, 1]])}  # configuration 2 missing: 2 pairs
@@ -80,6 +98,11 @@ def test_study_rejects_bad_arguments(tmp_path):
         B.run_bridge_mix_study(["BIN"], 1, tmp_path, bridge_weight=1.5)
     with pytest.raises(OutOfRangeError, match="configs: expected 1..25, received 0"):
         B.run_bridge_mix_study(["BIN"], 1, tmp_path, configs=0)
+    with pytest.raises(OutOfRangeError, match=r"decodings: expected distinct decoding names, received \['argmax', "
+                                              r"'argmax'\]"):
+        B.run_bridge_mix_study(["BIN"], 1, tmp_path, decodings=["argmax", "argmax"])
+    with pytest.raises(UnknownNameError, match=r"config: expected one of \['mlp', 'small', 'base'\], received 'huge'"):
+        B.default_train_config("BIN", 0, "huge")
 
 
 @pytest.fixture(scope="module")
@@ -150,17 +173,26 @@ def smoke(tmp_path_factory):
 def test_study_end_to_end_smoke(smoke):
     doc, out = smoke
     assert doc["methods"] == ["BIN-bridge", "BIN-mix", "DSD-BIN-bridge", "DSD-BIN-mix"]
-    for m in doc["methods"]:
-        row = doc["table"]["methods"][m]
-        assert row["n"] == 4 and row["n_per_task"] == [1, 1, 1, 1]
-    assert [(c["b"], c["a"]) for c in doc["table"]["comparisons"]] == B.comparisons(["BIN", "DSD-BIN"])
+    assert doc["decodings"] == ["argmax", "median"] and doc["version"] == 2
+    for table in doc["tables"]["by_decoding"].values():
+        for m in doc["methods"]:
+            row = table["methods"][m]
+            assert row["n"] == 4 and row["n_per_task"] == [1, 1, 1, 1]
+        assert [(c["b"], c["a"]) for c in table["comparisons"]] == B.comparisons(["BIN", "DSD-BIN"])
+    assert [(c["b"], c["a"]) for c in doc["tables"]["decoding_comparisons"]] == [
+        (B.decoded(m, "median"), B.decoded(m, "argmax")) for m in doc["methods"]]
+    cfg = json.loads((out / "checkpoints/BIN-mix/seed0/config.json").read_text())["train"]
+    assert (cfg["pad"], cfg["trunk"], cfg["val_fraction"], cfg["patience"]) == ("mask", "mlp", 0.1, 4)
+    for d in ("argmax", "median"):
+        summary = json.loads((out / f"runs/BIN-mix/{d}/seed0/summary.json").read_text())
+        assert summary["decode"] == d
     ck = json.loads((out / "checkpoints/DSD-BIN-mix/seed0/config.json").read_text())
     assert ck["dataset"] == "bridge" and len(ck["datasets"]) == 5 and ck["state_keys"] == ["state", "objects"]
     assert json.loads((out / "checkpoints/BIN-bridge/seed0/config.json").read_text())["datasets"] == ["bridge"]
     md = (out / "study.md").read_text()
     assert "| DSD-BIN-mix vs. BIN-mix |" in md and "| Method | Carrot | Spoon | Stack | Eggplant | Overall |" in md
     assert (out / "success.png").stat().st_size > 0
-    recs = [json.loads(x) for x in (out / "runs/BIN-mix/seed0/episodes.jsonl").read_text().splitlines()]
+    recs = [json.loads(x) for x in (out / "runs/BIN-mix/median/seed0/episodes.jsonl").read_text().splitlines()]
     assert [r["init_state"] for r in recs] == [0, 0, 0, 0]
 
 
@@ -174,7 +206,7 @@ def test_study_rerun_keeps_finished_work(smoke, monkeypatch):
     monkeypatch.setattr(runner, "run", no_eval)
     again = B.run_bridge_mix_study(["BIN", "DSD-BIN"], 1, out, episodes_per_dataset=2, configs=1, jobs=1,
                                    workers=1, progress=False, train_overrides=TINY, log=lambda *a: None)
-    assert again["table"] == doc["table"]
+    assert again["tables"] == doc["tables"]
 
 
 def test_cotrained_policy_decodes_with_the_target_and_needs_its_state_keys(smoke):

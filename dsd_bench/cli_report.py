@@ -1,4 +1,4 @@
-"""``dsd-bench report``, ``dsd-bench compare`` and ``dsd-bench leaderboard {submit,build,check}``.
+"""``dsd-bench report``, ``dsd-bench compare`` and ``dsd-bench leaderboard {submit,build,check,verify}``.
 
 Thin over :mod:`dsd_bench.eval.report`, :mod:`dsd_bench.eval.plots` and :mod:`dsd_bench.leaderboard`.
 """
@@ -88,10 +88,17 @@ def _check_board(board) -> None:
 
 
 def _cmd_submit(args) -> int:
+    from dsd_bench.errors import UsageError
     from dsd_bench.leaderboard import submit
 
     _check_board(args.dir)
-    path = submit(args.results, args.name, args.run_command, args.dir, force=args.force)
+    rebuild = None
+    if args.rebuild is not None:
+        rebuild = {"command": args.rebuild, "seed": args.rebuild_seed, "git_commit": args.rebuild_commit}
+    elif args.rebuild_seed is not None or args.rebuild_commit is not None:
+        raise UsageError("--rebuild-seed/--rebuild-commit: they describe --rebuild COMMAND, which was not given; "
+                         "pass --rebuild with the command that trains the checkpoint")
+    path = submit(args.results, args.name, args.run_command, args.dir, force=args.force, rebuild=rebuild)
     print(f"wrote {path}; now run `dsd-bench leaderboard build` and commit both")
     return 0
 
@@ -115,6 +122,42 @@ def _cmd_check(args) -> int:
     if not problems:
         print(f"leaderboard {args.dir}: all submissions valid, README.md up to date")
     return 1 if problems else 0
+
+
+def _cmd_verify(args) -> int:
+    import json
+    import os
+
+    from dsd_bench.errors import UsageError
+    from dsd_bench.leaderboard import (record_verification, required_extras, resolve_submission, validate_submission,
+                                       verify_submission)
+
+    _check_board(args.dir)
+    if args.record and (args.episodes is not None or args.time_limit is not None):
+        raise UsageError("--record with --episodes/--time-limit: only a re-run of every episode can make a row "
+                         "reproduced; drop them to re-run all of its episodes")
+    paths = [resolve_submission(s, args.dir) for s in args.submissions] or \
+        sorted((Path(args.dir) / "submissions").glob("*.json"))
+    if args.print_extras:
+        subs = [validate_submission(json.loads(p.read_text()), args.dir) for p in paths]
+        for extra in required_extras(subs):
+            print(extra)
+        return 0
+    failed = 0
+    for p in paths:
+        shown = os.path.relpath(p) if not os.path.relpath(p).startswith("..") else str(p)
+        result = verify_submission(p, episodes=args.episodes, time_limit=args.time_limit, workers=args.workers,
+                                   leaderboard_dir=args.dir)
+        result.source = shown
+        print(result.line(), flush=True)
+        if args.record and record_verification(p, result, f"dsd-bench leaderboard verify {shown} --record"):
+            status = "reproduced" if result.outcome == "matched" else "reported"
+            print(f"{shown}: status is now {status}; run `dsd-bench leaderboard build` and commit both")
+        failed += result.failed
+    if failed:
+        print(f"leaderboard verify: {failed} of {len(paths)} submissions failed (a mismatch, or a 'reproduced' row "
+              "that cannot be re-run here)", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def _usage(parser):
@@ -168,11 +211,36 @@ def add_parser(subparsers) -> None:
     s.add_argument("--command", dest="run_command", default=None,
                    help="the exact command that produced the run (required unless the run recorded it)")
     s.add_argument("--force", action="store_true", help="overwrite an existing submission of that name")
+    s.add_argument("--rebuild", default=None, metavar="COMMAND",
+                   help="checkpoint policies: the command that trains the weights (e.g. the study command)")
+    s.add_argument("--rebuild-seed", type=int, default=None, metavar="SEED",
+                   help="the training seed of this checkpoint among those --rebuild trains")
+    s.add_argument("--rebuild-commit", default=None, metavar="SHA", help="the git commit to run --rebuild at")
     s.set_defaults(func=_cmd_submit)
     s = sub.add_parser("build", help="regenerate README.md and plots/ from submissions/")
     s.add_argument("--no-plots", action="store_true", help="only README.md")
     s.set_defaults(func=_cmd_build)
     s = sub.add_parser("check", help="validate every submission and check README.md is up to date (exit 1 if not)")
     s.set_defaults(func=_cmd_check)
+    s = sub.add_parser(
+        "verify", help="re-run submissions here and compare every episode (exit 1 on a mismatch)",
+        description="Re-run each submission's settings through the harness and compare every episode's seed, "
+                    "success and (LightTrack) DTW to 1e-6 with the submitted ones; print the first difference. "
+                    "Re-runs scripted, random and module:factory policies and checkpoints whose files match the "
+                    "recorded SHA-256; says why it does not re-run the others. Exit 1 on a mismatch, or when a "
+                    "'reproduced' row cannot be re-run here.")
+    s.add_argument("submissions", nargs="*", metavar="SUBMISSION",
+                   help="submission files or names in submissions/ (default: every submission)")
+    s.add_argument("--episodes", type=int, default=None, metavar="K",
+                   help="re-run only the first K episodes per task (the same seeds: a deterministic subset)")
+    s.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                   help="re-run per submission at most what fits in SECONDS, by its recorded wall time")
+    s.add_argument("--workers", type=int, default=1, help="harness sub-envs (results do not depend on it)")
+    s.add_argument("--record", action="store_true",
+                   help="write the result into each submission: 'reproduced' after a full match, 'reported' after a "
+                        "mismatch (then run `dsd-bench leaderboard build`)")
+    s.add_argument("--print-extras", action="store_true",
+                   help="only print the dsd-bench extras (e.g. torch) that re-running these submissions needs")
+    s.set_defaults(func=_cmd_verify)
     for s in sub.choices.values():
         s.add_argument("--dir", default="leaderboard", help="the leaderboard directory (default ./leaderboard)")

@@ -190,6 +190,7 @@ def _cases(p):
         ("leaderboard build", ["leaderboard", "build"], r"'leaderboard' does not exist; run this from the root"),
         ("leaderboard build", ["leaderboard", "build", "--dir", str(root)], r"'.*schema\.json' does not exist"),
         ("leaderboard check", ["leaderboard", "check"], r"'leaderboard' does not exist; run this from the root"),
+        ("leaderboard verify", ["leaderboard", "verify"], r"'leaderboard' does not exist; run this from the root"),
         ("leaderboard", ["leaderboard", "frobnicate"], r"argument ACTION: invalid choice: 'frobnicate'"),
         ("train", ["train", "--out", str(root / "ck"), "--codec", "FOO"], r"argument --codec: invalid codec name"),
         ("train", ["train", "--out", str(root / "ck"), "--demos", "/nonexistent"],

@@ -16,7 +16,7 @@ COMMAND = "dsd-bench run --suite lighttrack --policy ref --codec BIN --episodes 
 
 
 def _run_dir(tmp_path, name="bin", codec="BIN", wins=(1, 1, 0), dtw=(0.02, 0.01, 0.04), meta=None):
-    """A synthetic run directory as the harness writes it (episodes.jsonl + summary.json)."""
+    """A synthetic run directory as the harness writes it (run.json + episodes.jsonl + summary.json)."""
     out = tmp_path / "runs" / name
     recs = [make_record(suite="lighttrack", task="trace", task_id=0, episode=i, seed=10 + i, success=bool(w),
                         steps=50 + i, termination="success" if w else "safety_stop", dtw=d,
@@ -29,7 +29,14 @@ def _run_dir(tmp_path, name="bin", codec="BIN", wins=(1, 1, 0), dtw=(0.02, 0.01,
     meta = {"dsd_bench_version": "0.1.0", "git_commit": "0123456789abcdef0123456789abcdef01234567",
             "suite": "lighttrack", "policy": "ref", "codec": codec, "seeds": {"0": [10, 11, 12]}, **(meta or {})}
     (out / "summary.json").write_text(json.dumps(summary_document(recs, meta)))
+    (out / "run.json").write_text(json.dumps(_settings(meta["policy"], codec, len(wins))))
     return out
+
+
+def _settings(policy="ref", codec="BIN", n=3):
+    """A run's settings (run.json) as the harness writes them."""
+    return {"suite": "lighttrack", "policy": policy, "codec": codec, "seed": 0, "episodes_per_task": n,
+            "env_overrides": {}, "dataset": None, "decode": "argmax", "temperature": 1.0}
 
 
 @pytest.fixture
@@ -80,7 +87,10 @@ def test_make_submission_from_run_dir(submission):
 
 
 def test_make_submission_accepts_summary_file_and_dict(tmp_path, board):
-    run = _run_dir(tmp_path, meta={"command": COMMAND})
+    from dsd_bench.eval.records import settings_hash
+
+    run = _run_dir(tmp_path, meta={"command": COMMAND, "settings": _settings(),
+                                   "settings_hash": settings_hash(_settings())})
     a = make_submission(run / "summary.json", "x", date="2025-01-02", leaderboard_dir=board)
     b = make_submission(json.loads((run / "summary.json").read_text()), "x", date="2025-01-02", leaderboard_dir=board)
     assert a == b and a["command"] == COMMAND
@@ -128,7 +138,13 @@ def _set(data, path, value):
     (("git_commit",), "not-a-sha", r"submission \$.git_commit"),
     (("dsd_bench_version",), "v1", r"submission \$.dsd_bench_version"),
     (("command",), "", r"submission \$.command"),
-    (("schema_version",), 2, r"submission \$.schema_version: 1 was expected"),
+    (("schema_version",), 3, r"submission \$.schema_version: 2 was expected"),
+    (("schema_version",), 1, r"submission \$.schema_version: 1 is the format before provenance .*expected 2"),
+    (("status",), "verified", r"submission \$.status: 'verified' is not one of \['reproduced', 'reported'\]"),
+    (("status",), KeyError, r"submission \$: 'status' is a required property"),
+    (("provenance", "settings"), KeyError, r"submission \$.provenance: 'settings' is a required property"),
+    (("episodes",), KeyError, r"submission \$: 'episodes' is a required property"),
+    (("episodes", "0", "success", 0), 1, r"submission \$.episodes.0.success\[0\]: 1 is not of type 'boolean'"),
     (("extra",), 1, r"submission \$: Additional properties are not allowed \('extra' was unexpected\)"),
     (("n_episodes",), 0, r"submission \$.n_episodes: 0 is less than the minimum of 1"),
     (("seeds", "0"), [], r"submission \$.seeds.0: \[\] should be non-empty"),
@@ -148,6 +164,37 @@ def _set(data, path, value):
     (("n_episodes",), 4, r"submission \$.n_episodes: 4 is not overall.n = 3"),
     (("seeds", "0"), [1, 2], r"submission \$.seeds.0: expected 3 seeds for task 0"),
     (("seeds", "7"), [1], r"submission \$.seeds: seeds for task ids \['7'\] that have no task block"),
+    # per-episode outcomes must give the task blocks
+    (("episodes", "0", "success"), [True, True], r"submission \$.episodes.0.success: 2 episodes, but the task "
+                                                 r"block has n = 3"),
+    (("episodes", "0", "success"), [True, False, False], r"submission \$.episodes.0.success: 1 episodes succeed, "
+                                                         r"but the task block has successes = 2"),
+    (("episodes", "0", "dtw"), [0.02, 0.01, 0.05], r"submission \$.episodes.0.dtw: the episodes' mean is "
+                                                   r"0.02666.*but the task block has dtw_mean = 0.02333"),
+    (("episodes", "0", "dtw"), [0.02, 0.01, None], r"submission \$.episodes.0.dtw: 2 episodes with a DTW, but the "
+                                                   r"task block has n_dtw = 3"),
+    (("episodes", "0", "dtw"), KeyError, r"submission \$.episodes.0: no per-episode dtw, but the task block has "
+                                         r"n_dtw = 3"),
+    (("episodes", "3"), {"success": [True]}, r"submission \$.episodes: episodes for task ids \['3'\] that have no "
+                                             r"task block"),
+    # provenance
+    (("settings_hash",), "0123456789abcdef", r"submission \$.settings_hash: '0123456789abcdef' is not the hash of "
+                                             r"provenance.settings, '[0-9a-f]{16}'"),
+    (("provenance", "settings", "policy"), "random", r"submission \$.provenance.settings.policy: 'random', but the "
+                                                     r"submission's policy is 'ref'"),
+    (("provenance", "checkpoint"), None, r"submission \$.provenance.checkpoint: expected a checkpoint block for a "
+                                         r"checkpoint policy 'ref', received null"),
+    (("provenance", "checkpoint", "path"), "other", r"submission \$.provenance.checkpoint.path: 'other' is not the "
+                                                    r"policy 'ref'"),
+    (("provenance", "checkpoint", "sha256"), "0" * 64, r"submission \$.provenance.checkpoint.sha256: sha256 and "
+                                                       r"files are given together or both null"),
+    (("provenance", "checkpoint", "sha256"), "x", r"submission \$.provenance.checkpoint.sha256"),
+    (("provenance", "wall_time_s"), -1, r"submission \$.provenance.wall_time_s: -1 is less than the minimum of 0"),
+    (("status",), "reproduced", r"submission \$.status: 'reproduced' for a checkpoint whose weights were not "
+                                r"hashed: no re-run can show"),
+    (("verification",), {"date": "2025-01-02", "dsd_bench_version": "0.1.0", "git_commit": None,
+                         "episodes_per_task": 3, "command": "x"},
+     r"submission \$.status: 'reported' with a verification block; expected 'reproduced' with the verification"),
 ])
 def test_schema_rejects_with_field_path(submission, board, path, value, match):
     bad = copy.deepcopy(submission)
@@ -156,10 +203,48 @@ def test_schema_rejects_with_field_path(submission, board, path, value, match):
         validate_submission(bad, board)
 
 
+def _rehash(sub):
+    from dsd_bench.eval.records import settings_hash
+
+    sub["settings_hash"] = settings_hash(sub["provenance"]["settings"])
+    return sub
+
+
+def test_provenance_must_describe_the_run(submission, board):
+    bad = copy.deepcopy(submission)
+    bad["provenance"]["settings"]["episodes_per_task"] = 4
+    with pytest.raises(SubmissionError, match=r"\$.seeds.0: 3 seeds, but provenance.settings.episodes_per_task is 4"):
+        validate_submission(_rehash(bad), board)
+    builtin = copy.deepcopy(submission)
+    builtin["policy"] = builtin["provenance"]["settings"]["policy"] = "random"
+    with pytest.raises(SubmissionError, match=r"\$.provenance.checkpoint: expected null for a builtin policy "
+                                              r"'random', received a checkpoint block"):
+        validate_submission(_rehash(builtin), board)
+    builtin["provenance"]["checkpoint"] = None
+    assert validate_submission(builtin, board)["status"] == "reported"
+    check = {"date": "2025-01-02", "dsd_bench_version": "0.1.0", "git_commit": None, "episodes_per_task": 2,
+             "command": "dsd-bench leaderboard verify x --record"}
+    with pytest.raises(SubmissionError, match=r"\$.verification.episodes_per_task: 2 episodes per task were re-run, "
+                                              r"not all 3: a subset does not reproduce a row"):
+        validate_submission({**builtin, "status": "reproduced", "verification": check}, board)
+    with pytest.raises(SubmissionError, match=r"\$.status: 'reproduced' without a verification block"):
+        validate_submission({**builtin, "status": "reproduced"}, board)
+    assert validate_submission({**builtin, "status": "reproduced", "verification": {**check, "episodes_per_task": 3}},
+                               board)["status"] == "reproduced"
+    served = copy.deepcopy(builtin)
+    served["policy"] = served["provenance"]["settings"]["policy"] = "ws://localhost:8000"
+    _rehash(served)
+    assert lb.policy_kind(served["policy"]) == "served"
+    with pytest.raises(SubmissionError, match=r"\$.status: 'reproduced' for a served policy"):
+        validate_submission({**served, "status": "reproduced", "verification": {**check, "episodes_per_task": 3}},
+                            board)
+
+
 def test_task_counts_must_add_up(submission, board):
     bad = copy.deepcopy(submission)
     bad["tasks"].append({**bad["tasks"][0], "task_id": 1})
     bad["seeds"]["1"] = [1, 2, 3]
+    bad["episodes"]["1"] = copy.deepcopy(bad["episodes"]["0"])
     with pytest.raises(SubmissionError, match=r"\$.overall.n: 3 is not the sum over tasks, 6"):
         validate_submission(bad, board)
     bad["tasks"][1]["task_id"] = 0
@@ -186,7 +271,10 @@ def test_build_is_deterministic_sorted_and_checked(tmp_path, board):
     rows = [line for line in text.splitlines() if line.startswith("| 1 ") or line.startswith("| 2 ")]
     assert rows[0].startswith("| 1 | DSD-BIN |") and rows[1].startswith("| 2 | BIN |")  # higher mean Score first
     assert "## `lighttrack`" in text and "![lighttrack success rates](plots/lighttrack.png)" in text
-    assert "- BIN: `" + COMMAND + "`" in text
+    assert "| reported | `ref` | BIN | argmax |" in rows[1] and rows[1].endswith("| [command](#lighttrack-bin) |")
+    assert ('- <a id="lighttrack-bin"></a>**BIN** (reported, [submissions/bin.json](submissions/bin.json)): `'
+            + COMMAND + "` at `0123456789`, settings hash `") in text
+    assert "weights not hashed (they were not present when it was submitted)" in text
     assert (board / "plots" / "lighttrack.png").read_bytes()[:4] == b"\x89PNG"
     # a hand edit of the README is caught
     (board / "README.md").write_text(text + "edited\n")
@@ -247,6 +335,13 @@ def test_leaderboard_cli(tmp_path, board, capsys):
     assert main(["leaderboard", "submit", str(run), "--name", "BIN", "--command", "x", "--dir", str(board)]) == 2
     assert "already exists" in capsys.readouterr().err
     assert main(["leaderboard"]) == 2
+    assert main(["leaderboard", "submit", str(run), "--name", "B", "--rebuild-seed", "0", "--dir", str(board)]) == 2
+    assert capsys.readouterr().err.startswith("error: --rebuild-seed/--rebuild-commit: they describe --rebuild "
+                                              "COMMAND, which was not given")
+    assert main(["leaderboard", "submit", str(run), "--name", "B", "--command", COMMAND, "--rebuild", "dsd-bench "
+                 "train --out ck", "--rebuild-seed", "1", "--rebuild-commit", "abcdef0", "--dir", str(board)]) == 0
+    rebuild = json.loads((board / "submissions" / "b.json").read_text())["provenance"]["checkpoint"]["rebuild"]
+    assert rebuild == {"command": "dsd-bench train --out ck", "seed": 1, "git_commit": "abcdef0"}
 
 
 # ----------------------------------------------------------------------------- decoding
@@ -313,8 +408,14 @@ def test_submit_refuses_a_summary_over_another_runs_episodes(tmp_path, board):
     with pytest.raises(SubmissionError, match=r"results \$: a record of another run: policy 'ref', but the run it is "
                                               r"read into \(.*run.json\) has 'scripted'"):
         make_submission(run, "x", COMMAND, leaderboard_dir=board)
-    (run / "run.json").write_text(json.dumps({"suite": "lighttrack", "policy": "ref", "seed": 0}))
+    (run / "run.json").write_text(json.dumps({"suite": "lighttrack", "policy": "ref", "seed": 0,
+                                              "episodes_per_task": 3}))
     assert make_submission(run, "x", COMMAND, leaderboard_dir=board)["n_episodes"] == 3
+    # a summary (here a dict) without its settings cannot be re-run, so it is not a submission
+    doc = json.loads((run / "summary.json").read_text())
+    with pytest.raises(SubmissionError, match=r"results \$.settings: the run records no settings \(run.json beside "
+                                              r"summary.json, or the summary's settings\)"):
+        make_submission(doc, "x", COMMAND, leaderboard_dir=board)
 
 
 def test_a_real_runs_submission_carries_its_hash_and_a_copy_cannot_be_mislabelled(tmp_path, board):
@@ -341,6 +442,13 @@ def test_a_real_runs_submission_carries_its_hash_and_a_copy_cannot_be_mislabelle
     with pytest.raises(SubmissionError, match=r"episodes\[0\]: a record of another run: policy 'scripted', but the "
                                               r"run it is read into \(results\) has 'random'"):
         lb.submit(copy, "random?", leaderboard_dir=board)
+
+
+def test_a_rebuild_command_is_for_checkpoints_only(tmp_path, board):
+    run = _run_dir(tmp_path, "s", codec=None, meta={"policy": "scripted", "codec": None})
+    with pytest.raises(SubmissionError, match=r"\$.provenance.checkpoint.rebuild: policy 'scripted' is not a "
+                                              r"checkpoint directory; a rebuild command is for checkpoint weights"):
+        make_submission(run, "x", COMMAND, leaderboard_dir=board, rebuild={"command": "dsd-bench train"})
 
 
 def test_submission_codec_falls_back_to_the_records(tmp_path, board):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench._io import sha256_file
 from dsd_bench.baselines.model import (INSTRUCTION_ENCODERS, OBS_MODES, TRUNKS, MissingDependencyError,  # noqa: F401
                                        ModelConfig, WordVocab, build_model, require_torch, weighted_token_loss)
 from dsd_bench.errors import DSDBenchError, ShapeError
@@ -30,15 +31,6 @@ class CheckpointError(DSDBenchError, ValueError):
     """A checkpoint directory is missing a file, holds a damaged one, or is not a dsd-bench VLA checkpoint."""
 
 
-def sha256_file(path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def config_sha256(config: dict) -> str:

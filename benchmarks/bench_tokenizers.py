@@ -1,6 +1,6 @@
-"""Speed of the BIN and BEAST tokenizers against their upstream-style baselines, in one run.
+"""Speed of the tokenizers against baselines measured in the same run.
 
-Run: ``python benchmarks/bench_tokenizers.py [--n 200000] [--chunks 20000] [--repeats 5]``
+Run: ``python benchmarks/bench_tokenizers.py [--n 200000] [--chunks 20000] [--repeats 5] [--fit-chunks 10000]``
 
 1. BIN encode + decode of ``n`` 7-D actions: :class:`UniformBinTokenizer` against an
    OpenVLA-style tokenizer written below (``np.clip`` + ``np.digitize`` against
@@ -8,9 +8,14 @@ Run: ``python benchmarks/bench_tokenizers.py [--n 200000] [--chunks 20000] [--re
 2. BEAST fit of ``chunks`` 20-step 7-D chunks: :meth:`BSplineTokenizer.control_points`
    (one batched matmul with the precomputed pseudo-inverse) against one
    ``np.linalg.lstsq`` per chunk (timed on ``min(chunks, 2000)`` chunks and scaled).
-3. Tokens per chunk and vocabulary of every codec at ``T = 20`` (7-D actions).
+3. Learned tokenizers: the fit of the FSQ, DSD-FSQ, VQ and DSD-VQ codecs (default
+   options: 1500 Adam steps of 256 chunks, one torch thread) on ``fit-chunks``
+   synthetic 20-step chunks (half per dataset), against fitting BEAST and FAST
+   (its BPE) on the same chunks; target: under 60 s each on a 2-core CPU. Then the
+   encode and decode time per chunk of a batch of ``fit-chunks`` chunks (numpy).
+4. Tokens per chunk and vocabulary of every codec at ``T = 20`` (7-D actions).
 
-Each figure is the best of ``repeats``; ratios are baseline / ours in the same run.
+Each figure is the best of ``repeats`` (learned fits: one run each); ratios are baseline / ours in the same run.
 """
 
 from __future__ import annotations
@@ -84,7 +89,43 @@ def bench_beast(n_chunks: int, repeats: int) -> None:
     print(f"  speed-up                         : {t_base / t_ours:8.1f}x")
 
 
-def token_table() -> None:
+def bench_learned(n_chunks: int) -> dict:
+    """Fit times of the learned codecs and of BEAST / FAST on the same chunks; returns the fitted learned codecs."""
+    import os
+    import time
+
+    import torch
+
+    from dsd_bench.codecs import make_codec
+    from dsd_bench.metrics.representation import synthetic_datasets
+
+    data = synthetic_datasets(n_chunks=n_chunks // 2, chunk_len=20, seed=0)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    print(f"Learned tokenizer fit, {n_chunks:,} chunks of 20 x 7 ({cores} CPU cores, torch {torch.__version__}, "
+          "one torch thread during the fit)")
+    times, fitted = {}, {}
+    for name in ("BEAST", "FAST", "FSQ", "DSD-FSQ", "VQ", "DSD-VQ"):
+        t0 = time.perf_counter()
+        codec = make_codec(name, chunk_len=20).fit(data)
+        times[name] = time.perf_counter() - t0
+        if name not in ("BEAST", "FAST"):
+            fitted[name] = codec
+    for name in ("BEAST", "FAST"):
+        print(f"  baseline {name:<9}          : {times[name]:8.2f} s")
+    for name, codec in fitted.items():
+        x = data["bridge"]
+        t_enc = best_of(lambda: codec.encode(x, dataset="bridge"), 3)
+        tokens = codec.encode(x, dataset="bridge")
+        t_dec = best_of(lambda: codec.decode(tokens, dataset="bridge", strict=False), 3)
+        verdict = "under" if times[name] < 60 else "OVER"
+        print(f"  {name:<7} fit {times[name]:6.1f} s ({verdict} the 60 s target; {times[name] / times['FAST']:5.1f}x "
+              f"FAST's BPE fit, final training loss {codec.tokenizer.fit_loss:.4f}); encode "
+              f"{1e6 * t_enc / len(x):5.1f} us/chunk, decode {1e6 * t_dec / len(x):5.1f} us/chunk in a batch of "
+              f"{len(x):,}")
+    return fitted
+
+
+def token_table(learned: dict) -> None:
     from dsd_bench.codecs import CODEC_NAMES, make_codec
     from dsd_bench.metrics.representation import synthetic_datasets
 
@@ -93,7 +134,7 @@ def token_table() -> None:
     print("| codec | tokens per chunk | vocab size | mean FAST length |")
     print("|---|---|---|---|")
     for name in CODEC_NAMES:
-        codec = make_codec(name, chunk_len=20).fit(data)
+        codec = learned.get(name) or make_codec(name, chunk_len=20).fit(data)
         mean = "-"
         if "FAST" in name:
             tokens = codec.encode(data["bridge"], dataset="bridge")
@@ -106,10 +147,12 @@ def main(argv=None) -> None:
     parser.add_argument("--n", type=int, default=200_000, help="actions for the BIN benchmark")
     parser.add_argument("--chunks", type=int, default=20_000, help="chunks for the BEAST benchmark")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--fit-chunks", type=int, default=10_000, help="chunks for the learned tokenizer fits")
     args = parser.parse_args(argv)
     bench_bin(args.n, args.repeats)
     bench_beast(args.chunks, args.repeats)
-    token_table()
+    learned = bench_learned(args.fit_chunks)
+    token_table(learned)
 
 
 if __name__ == "__main__":

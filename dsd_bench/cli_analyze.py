@@ -1,6 +1,10 @@
-"""``dsd-bench analyze``: the Problems 1-3 diagnostics, one table row per codec.
+"""``dsd-bench analyze``: the Problems 1-3 diagnostics and the tokenizer metrics, one table row per codec.
 
-Thin over :func:`dsd_bench.metrics.representation.analyze`. Without ``--data`` it
+Thin over :func:`dsd_bench.metrics.representation.analyze`: every codec is fitted
+on the same chunks and measured on the same held-out ones (the last ``--holdout``
+of each dataset): speed invariance, cross-dataset agreement, direction distortion;
+reconstruction error, tokens per chunk, compression, vocabulary use, decode
+failures of random and of one-token-changed sequences, latency. Without ``--data`` it
 uses two synthetic datasets of speed-varied chunks
 (:func:`~dsd_bench.metrics.representation.synthetic_datasets`); ``--data PATH``
 reads a ``.npz`` file of raw chunks ``(N, T, 7)``, one array per dataset (the
@@ -81,7 +85,7 @@ def _cmd_mixture(args) -> int:
     import numpy as np
 
     from dsd_bench.demos.mixture import load_mixture_actions, mixture_chunks
-    from dsd_bench.metrics.representation import analyze, format_markdown
+    from dsd_bench.metrics.representation import analyze, format_markdown, format_tokenizer_markdown
 
     actions = load_mixture_actions(args.mixture)
     chunks = mixture_chunks(actions, args.chunk_len)
@@ -99,9 +103,9 @@ def _cmd_mixture(args) -> int:
                      f"{np.round(q99, 4).tolist()} |")
     pairs = {}
     for a, b in itertools.combinations(names, 2):
-        rows = analyze(args.codecs, data={a: chunks[a], b: chunks[b]}, seed=args.seed)
+        rows = analyze(args.codecs, data={a: chunks[a], b: chunks[b]}, seed=args.seed, holdout=args.holdout)
         pairs[f"{a}|{b}"] = rows
-        lines += ["", f"## A = `{a}`, B = `{b}`", "", format_markdown(rows)]
+        lines += ["", f"## A = `{a}`, B = `{b}`", "", format_markdown(rows), "", format_tokenizer_markdown(rows)]
     text = "\n".join(lines) + "\n"
     _write(args.out, text, {"data": str(args.mixture), "statistics": stats, "pairs": pairs})
     print(text)
@@ -157,10 +161,11 @@ def _cmd_replay(args) -> int:
 
 
 def cmd_analyze(args) -> int:
-    """Measure speed invariance, cross-dataset token agreement and direction distortion per codec (or, with
-    --replay, each codec's open-loop replay ceiling on a suite's demos)."""
+    """Measure speed invariance, cross-dataset token agreement, direction distortion and the tokenizer metrics
+    (reconstruction, tokens, vocabulary use, decode failures, latency) per codec (or, with --replay, each codec's
+    open-loop replay ceiling on a suite's demos)."""
     from dsd_bench.errors import UsageError
-    from dsd_bench.metrics.representation import analyze, format_markdown
+    from dsd_bench.metrics.representation import analyze, format_markdown, format_tokenizer_markdown
 
     if getattr(args, "out", None) is None:   # each kind of analysis has its own default folder
         args.out = ("analysis/replay" if getattr(args, "replay", False)
@@ -174,20 +179,38 @@ def cmd_analyze(args) -> int:
     if getattr(args, "mixture", None):
         return _cmd_mixture(args)
     data = load_chunks(args.data, args.datasets) if args.data else None
-    rows = analyze(args.codecs, data=data, chunk_len=args.chunk_len, n_chunks=args.n_chunks, seed=args.seed)
+    rows = analyze(args.codecs, data=data, chunk_len=args.chunk_len, n_chunks=args.n_chunks, seed=args.seed,
+                   holdout=args.holdout)
     a, b = rows[0]["datasets"]
     source = f"`{args.data}`" if args.data else f"synthetic (seed {args.seed}, {args.n_chunks} chunks each)"
-    table = format_markdown(rows)
-    text = (f"# Representation diagnostics\n\nData: {source}; datasets A = `{a}`, B = `{b}`.\n"
+    table = format_markdown(rows) + "\n\n" + format_tokenizer_markdown(rows)
+    fit = ", ".join(f"{n} {k}" for n, k in rows[0]["n_fit"].items())
+    where = (f"A's {rows[0]['n_eval']} held-out chunks (holdout {args.holdout})" if args.holdout else
+             f"A's {rows[0]['n_eval']} chunks, the fitted ones (holdout 0)")
+    text = (f"# Representation diagnostics\n\nData: {source}; datasets A = `{a}`, B = `{b}`. Codecs fitted on "
+            f"{fit} chunks; measured on {where}.\n"
             f"Speed invariance: A's chunks at speed factors 0.5, 0.75, 1.5, 2 against 1 (direction tokens).\n"
             f"Agreement: A's chunks encoded with A's and with B's statistics (all tokens).\n"
-            f"Distortion: A's chunks encoded with A's statistics, decoded with B's (translation angle).\n\n"
+            f"Distortion: A's chunks encoded with A's statistics, decoded with B's (translation angle).\n"
+            f"Reconstruction (A's statistics): per-step translation error, translation angle, rotation angle, "
+            f"gripper flips. Compression: T x 7 values over the mean emitted tokens. Ids used and entropy: A's and "
+            f"B's held-out tokens. Decode failures (DecodeError, A's statistics): 1000 uniformly random sequences; "
+            f"each held-out chunk's tokens with one token changed. Latency: one chunk, median of 30 calls, one "
+            f"BLAS thread.\n\n"
             f"{table}\n")
-    _write(args.out, text, {"data": str(args.data) if args.data else "synthetic", "seed": args.seed, "rows": rows})
+    _write(args.out, text, {"data": str(args.data) if args.data else "synthetic", "seed": args.seed,
+                            "holdout": args.holdout, "rows": rows})
     out = Path(args.out)
     print(table)
     print(f"written: {out / 'analysis.md'}, {out / 'analysis.json'}")
     return 0
+
+
+def _holdout(text: str) -> float:
+    value = float(text)
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1), received {text}")
+    return value
 
 
 def _positive_int(text: str) -> int:
@@ -205,8 +228,9 @@ def add_parser(subparsers) -> None:
 
     p = subparsers.add_parser("analyze", help=cmd_analyze.__doc__, description=cmd_analyze.__doc__)
     p.add_argument("--codecs", nargs="+", type=codec_name_arg, default=list(DEFAULT_CODECS), metavar="CODEC",
-                   help="codecs to compare: BIN, DSD-BIN, BEAST, DSD-BEAST, FAST, DSD-FAST, raw ones optionally with "
-                        "bounds, e.g. BIN[minmax] (default: BIN DSD-BIN BEAST DSD-BEAST)")
+                   help="codecs to compare: BIN, DSD-BIN, BEAST, DSD-BEAST, FAST, DSD-FAST, FSQ, DSD-FSQ, VQ, DSD-VQ "
+                        "(the last four train with torch), raw ones optionally with bounds, e.g. BIN[minmax] "
+                        "(default: BIN DSD-BIN BEAST DSD-BEAST)")
     p.add_argument("--data", default=None,
                    help="a .npz file of raw chunks (N, T, 7), one array per dataset (default: synthetic data)")
     p.add_argument("--mixture", default=None, metavar="DIR",
@@ -216,6 +240,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--chunk-len", type=int, default=20,
                    help="steps per chunk: synthetic, or with --replay the demo chunks (default 20)")
     p.add_argument("--n-chunks", type=int, default=200, help="synthetic chunks per dataset (default 200)")
+    p.add_argument("--holdout", type=_holdout, default=0.2,
+                   help="fraction of each dataset's chunks (the last ones) held out of fitting and measured on; 0 "
+                        "measures on the fitted chunks (default 0.2)")
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the synthetic data, or with --replay of the generated demos (default 0)")
     p.add_argument("--out", default=None, type=out_dir_arg,

@@ -37,6 +37,10 @@ class DecodeError(TokenError):
     """A token sequence cannot be decoded into an action chunk."""
 
 
+class WeightsError(DSDBenchError, ValueError):
+    """Learned weights (a safetensors buffer, a tokenizer's tensors) are malformed or do not match their config."""
+
+
 class NotFittedError(DSDBenchError, RuntimeError):
     """A tokenizer, codec or normalizer was used before ``fit``."""
 

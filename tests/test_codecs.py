@@ -30,9 +30,13 @@ def data():
     return {"bridge": make_chunks(rng, 40, 0.01, 0.004), "viola": make_chunks(rng, 40, 0.03, -0.01)}
 
 
+# the codecs without training (the learned FSQ / VQ ones are tested in tests/test_learned_codecs.py)
+FIXED = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST", "FAST", "DSD-FAST")
+
+
 @pytest.fixture(scope="module")
 def fitted(data):
-    return {name: make_codec(name, chunk_len=T).fit(data) for name in CODEC_NAMES}
+    return {name: make_codec(name, chunk_len=T).fit(data) for name in FIXED}
 
 
 def test_tokens_per_chunk_and_vocab_at_t20(fitted):

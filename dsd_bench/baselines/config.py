@@ -25,7 +25,7 @@ class TrainConfig:
     """Training and model settings of ``dsd-bench train`` (each field's docstring is its ``--help``)."""
 
     codec: str = "DSD-BIN"
-    """action codec: BIN, DSD-BIN, BEAST, DSD-BEAST, FAST or DSD-FAST"""
+    """action codec: BIN, DSD-BIN, BEAST, DSD-BEAST, FAST, DSD-FAST, FSQ, DSD-FSQ, VQ or DSD-VQ"""
     obs: str = "both"
     """observations the policy sees: image, state or both (image + proprioception)"""
     image_size: int = 64

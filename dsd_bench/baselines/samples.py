@@ -86,7 +86,7 @@ def token_validity(codec, valid) -> np.ndarray:
     v = np.asarray(valid, np.float64)
     if v.shape[-1] != codec.chunk_len:
         raise ShapeError(f"valid: expected (..., {codec.chunk_len}) step flags, received shape {v.shape}")
-    if codec.family == "FAST":
+    if codec.token_channels is None:
         return np.ones(v.shape[:-1] + (codec.tokens_per_chunk,))
     if codec.family == "BEAST":
         v = np.matmul(v, codec.tokenizer.control_point_weights().T)   # (..., n_ctrl)

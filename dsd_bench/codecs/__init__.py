@@ -9,7 +9,25 @@ BEAST      raw             percentile                                  B-spline 
 DSD-BEAST  DSD             scale                                       B-spline (BEAST)
 FAST       raw             percentile                                  DCT + BPE (FAST)
 DSD-FAST   DSD             scale                                       DCT + BPE (FAST)
+FSQ        raw             percentile                                  learned, FSQ latent
+DSD-FSQ    DSD             scale                                       learned, FSQ latent
+VQ         raw             percentile                                  learned, residual VQ
+DSD-VQ     DSD             scale                                       learned, residual VQ
 =========  ==============  ==========================================  =====================
+
+**Learned codecs** (FSQ, VQ; :mod:`dsd_bench.tokenizers.learned`): an MLP encoder
+and decoder trained with torch by :meth:`Codec.fit` (per-dataset statistics as for
+the others, the networks on every dataset's normalized chunks, deterministic for
+``seed``); encode and decode run in numpy. Options (:data:`~dsd_bench.codecs.codec.LEARNED_DEFAULTS`):
+``n_latent`` latent vectors (FSQ 8, VQ 2), ``levels`` (FSQ, ``[8, 5, 5, 5]``: 1000
+ids), ``codebook_size`` / ``n_codebooks`` / ``code_dim`` (VQ, 256 / 4 / 16),
+``hidden`` (256), ``steps`` (1500), ``batch_size`` (256), ``lr`` (3e-3), ``seed`` (0),
+and for the DSD variants ``split`` (default True): the scale and gripper channels
+and the direction channels get separate networks and half of the latent vectors
+each (the directions the odd one), so direction tokens do not depend on the
+speed; ``split=False`` encodes the whole DSD chunk at once. A DSD variant sees the
+DSD chunk with normalized scales and directions as they are, and decodes like
+the other DSD codecs (below).
 
 **Modules.** :mod:`~dsd_bench.codecs.names` (the names, their bounds options and their parsing),
 :mod:`~dsd_bench.codecs.codec` (the :class:`Codec` class); this module builds and loads codecs
@@ -63,6 +81,11 @@ DSD channels per arm, in :attr:`ActionLayout.raw_names` / ``dsd_names`` order):
   ``<eos>`` (id 1), then ``<pad>`` (id 0) up to ``L = T * D + 1`` (141 / 181);
   vocabulary as trained (1024 by default). A policy head predicts ``L``
   positions over ``vocab_size`` ids and stops at ``<eos>``.
+* FSQ, DSD-FSQ: one id per latent vector (``L = n_latent``: 8), vocabulary
+  ``prod(levels)`` (1000); split DSD: the scale/gripper group's ids, then the
+  direction group's.
+* VQ, DSD-VQ: per latent vector its ``n_codebooks`` residual ids, coarse first
+  (``L = n_latent * n_codebooks``: 8), vocabulary ``codebook_size`` (256).
 
 **Gripper** (it keeps its original encoding, as in the paper: the raw gripper
 value, never normalized, is tokenized the same way in a codec and its DSD
@@ -77,10 +100,11 @@ counterpart):
   pieces; each control point (the mean of its piece's steps) in 256 bins within
   the bounds fitted once by :meth:`Codec.fit`.
 * FAST, DSD-FAST: one more channel of the DCT, as in upstream FAST.
+* FSQ, VQ: one more input channel of the encoder (split DSD: of the scale group).
 
 **Decoding DSD.** Decoded scales are clipped to ``[-1, 1]`` (a magnitude is never
 negative), then denormalized, then :func:`~dsd_bench.actions.dsd_to_raw`
-renormalizes each decoded direction. BEAST and FAST can decode a direction of
+renormalizes each decoded direction. BEAST, FAST, FSQ and VQ can decode a direction of
 near-zero norm (``< 1e-6``): it becomes ``e3`` with zero motion when its decoded
 scale lies in the lowest bin (normalized ``<= -1 + 2 / n_bins``, a negligible
 motion); otherwise :class:`~dsd_bench.errors.DecodeError` names the positions
@@ -111,13 +135,14 @@ import json
 import os
 
 from dsd_bench.actions import ActionLayout, PercentileNormalizer, ScaleNormalizer
-from dsd_bench.codecs.codec import FORMAT, Codec
+from dsd_bench.codecs.codec import FORMAT, LEARNED_DEFAULTS, Codec
 from dsd_bench.codecs.names import (CODEC_NAMES, NAMED_BOUNDS, canonical_codec_name, codec_name_arg, is_codec_name,
                                     parse_codec_name)
 from dsd_bench.errors import StatisticsError, UnknownNameError
 from dsd_bench.tokenizers import tokenizer_from_dict
 
-__all__ = ["CODEC_NAMES", "NAMED_BOUNDS", "Codec", "make_codec", "codec_from_json", "parse_codec_name",
+__all__ = ["CODEC_NAMES", "NAMED_BOUNDS", "LEARNED_DEFAULTS", "Codec", "make_codec", "codec_from_json",
+           "parse_codec_name",
            "is_codec_name", "canonical_codec_name", "codec_name_arg"]
 
 
@@ -127,7 +152,8 @@ def make_codec(name: str, chunk_len: int = 20, layout: ActionLayout | None = Non
     ``name`` may carry raw bounds, ``"BIN[minmax]"`` (see :func:`parse_codec_name`).
     ``options``: ``shared``, ``n_bins`` (all), ``bounds`` (raw: a pair
     ``(q_lo, q_hi)`` or a key of :data:`NAMED_BOUNDS`), ``n_ctrl``, ``degree``
-    (BEAST), ``scale``, ``vocab_size`` (FAST).
+    (BEAST), ``scale``, ``vocab_size`` (FAST), and the learned codecs' options
+    (FSQ, VQ; see *Learned codecs*).
 
     >>> from dsd_bench.actions import ActionLayout
     >>> make_codec("BIN", chunk_len=5, layout=ActionLayout(rotation="none")).tokens_per_chunk

@@ -14,27 +14,33 @@ from dsd_bench.actions.normalizers import BOUNDS_Q99
 from dsd_bench.codecs.names import bounds_label, parse_bounds, parse_codec_name
 from dsd_bench.errors import (ArgumentTypeError, DecodeError, LayoutError, NotFittedError, StatisticsError,
                               TokenError, UnknownNameError)
-from dsd_bench.tokenizers import BSplineTokenizer, FASTTokenizer, UniformBinTokenizer
+from dsd_bench.tokenizers import BSplineTokenizer, FASTTokenizer, FSQTokenizer, ResidualVQTokenizer, UniformBinTokenizer
 from dsd_bench.tokenizers.base import check_chunk
 
-__all__ = ["Codec"]
+__all__ = ["Codec", "LEARNED_FAMILIES", "LEARNED_DEFAULTS"]
 
 FORMAT = "dsd-bench-codec"  # the "format" field of the codec JSON
 SHARED = "*shared*"  # the normalizers key of the statistics all datasets share
+_COMMON = {"n_latent": 8, "hidden": 256, "steps": 1500, "batch_size": 256, "lr": 3e-3, "seed": 0, "split": None}
+#: The options of the learned codecs and their defaults (``split``: None means True for DSD, False for raw).
+LEARNED_DEFAULTS = {"FSQ": {**_COMMON, "levels": [8, 5, 5, 5]},
+                    "VQ": {**_COMMON, "n_latent": 2, "codebook_size": 256, "n_codebooks": 4, "code_dim": 16}}
+LEARNED_FAMILIES = tuple(LEARNED_DEFAULTS)
 
 
 class Codec:
     """One named pipeline; build it with :func:`make_codec` (see the module docstring).
 
     ``n_ctrl`` / ``degree`` (BEAST) default to ``min(10, chunk_len)`` and
-    ``min(4, n_ctrl - 1)``; ``scale`` / ``vocab_size`` (FAST) to 10 and 1024.
+    ``min(4, n_ctrl - 1)``; ``scale`` / ``vocab_size`` (FAST) to 10 and 1024;
+    ``learned`` (FSQ, VQ only) takes the options of :data:`LEARNED_DEFAULTS`.
     ``bounds`` (raw codecs; ``None`` for DSD ones) is ``(q_lo, q_hi)``, and
     ``name`` shows it (``"BIN[minmax]"``); ``base_name`` is the name without it.
     """
 
     def __init__(self, name: str, chunk_len: int = 20, layout: ActionLayout | None = None, *,
                  shared: bool | None = None, bounds=None, n_bins: int = 256, n_ctrl: int | None = None,
-                 degree: int | None = None, scale: float = 10.0, vocab_size: int = 1024):
+                 degree: int | None = None, scale: float = 10.0, vocab_size: int = 1024, **learned):
         base, named = parse_codec_name(name)
         if layout is not None and not isinstance(layout, ActionLayout):
             raise LayoutError(f"layout: expected an ActionLayout or None, received {type(layout).__name__}")
@@ -74,14 +80,48 @@ class Codec:
         elif self.family == "FAST":
             self.options = {"scale": float(scale), "vocab_size": int(vocab_size)}
             self.tokenizer = FASTTokenizer(scale, vocab_size, self.chunk_len, self.dim)
+        elif self.family in LEARNED_FAMILIES:
+            self.tokenizer = self._learned_tokenizer(learned)
         else:
             self.tokenizer = self._bin_tokenizer(np.full(len(self.gripper_index), -1.0),
                                                  np.full(len(self.gripper_index), 1.0))
+        if learned and self.family not in LEARNED_FAMILIES:
+            raise ArgumentTypeError(f"{base}: options {sorted(learned)} apply only to the learned codecs "
+                                    f"{', '.join(LEARNED_FAMILIES)} and their DSD variants")
         self.normalizers: dict[str, object] = {}
         self.datasets: list[str] = []
         self.fitted = False
 
     # --- construction helpers -----------------------------------------------------------------
+    def _learned_tokenizer(self, learned: dict):
+        """FSQ / VQ: one channel group, or (``split``, DSD only) the scales and gripper apart from the directions,
+        each with half of the ``n_latent`` latent vectors (the directions get the odd one)."""
+        defaults = LEARNED_DEFAULTS[self.family]
+        unknown = sorted(set(learned) - set(defaults))
+        if unknown:
+            raise ArgumentTypeError(f"{self.base_name}: unknown options {unknown}; expected some of {sorted(defaults)}")
+        opts = {**defaults, **learned}
+        split = (self.representation == "dsd") if opts["split"] is None else opts["split"]
+        if not isinstance(split, bool) or (split and self.representation == "raw"):
+            raise ArgumentTypeError(f"split: expected True or False (True only for DSD codecs, whose scales and "
+                                    f"directions it separates), received {opts['split']!r} for {self.base_name}")
+        opts["split"] = split
+        if "levels" in opts:
+            opts["levels"] = list(opts["levels"]) if isinstance(opts["levels"], (list, tuple)) else opts["levels"]
+        self.options = opts
+        kw = {k: v for k, v in opts.items() if k != "split"}
+        if split:
+            n = kw["n_latent"]
+            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+                raise ArgumentTypeError(f"n_latent: a split {self.base_name} gives half of its latent vectors to the "
+                                        f"scales and half to the directions; expected an integer >= 2, received {n!r}")
+            lay = self.layout
+            magnitude = sorted(np.concatenate([lay.dsd_scale_index, lay.dsd_gripper_index]).tolist())
+            kw["groups"] = [magnitude, self.direction_index.tolist()]
+            kw["n_latent"] = [int(n) // 2, int(n) - int(n) // 2]
+        cls = FSQTokenizer if self.family == "FSQ" else ResidualVQTokenizer
+        return cls(self.chunk_len, self.dim, **kw)
+
     def _bin_tokenizer(self, g_min: np.ndarray, g_max: np.ndarray) -> UniformBinTokenizer:
         low, high = np.full(self.dim, -1.0), np.full(self.dim, 1.0)
         same = g_max - g_min <= 0
@@ -204,8 +244,8 @@ class Codec:
 
     @property
     def token_channels(self) -> np.ndarray | None:
-        """Channel of each token position ``(L,)`` (None for FAST, whose BPE tokens mix channels)."""
-        if self.family == "FAST":
+        """Channel of each token position ``(L,)`` (None for FAST, FSQ and VQ, whose tokens mix channels and steps)."""
+        if self.family == "FAST" or self.family in LEARNED_FAMILIES:
             return None
         steps = self.chunk_len if self.family == "BIN" else self.options["n_ctrl"]
         return np.tile(np.arange(self.dim), steps)
@@ -215,9 +255,14 @@ class Codec:
         """``(L,)`` True where a token carries the direction of motion.
 
         DSD: the ``n_pos``/``n_ori`` tokens; raw: translation and rotation tokens
-        (direction and magnitude are entangled there); FAST: every position.
+        (direction and magnitude are entangled there); FAST and the unsplit learned
+        codecs: every position; split DSD-FSQ / DSD-VQ: the direction group's tokens.
         """
         channels = self.token_channels
+        if self.family in LEARNED_FAMILIES and self.options["split"]:
+            mask = np.zeros(self.tokens_per_chunk, bool)
+            mask[self.tokenizer.group_token_slices()[1]] = True
+            return mask
         if channels is None:
             return np.ones(self.tokens_per_chunk, bool)
         return np.isin(channels, self.direction_index)
@@ -286,7 +331,8 @@ class Codec:
         A direction/axis token whose scale is below ``tau`` (a fraction of the
         normalizer's full scale range ``[low, high]``; 0.5 % by default) gets
         ``w_min``; every other token gets 1. Raw and FAST codecs have no
-        direction tokens: all ones. DSD-BEAST maps the per-step weights ``m[t]``
+        direction tokens: all ones, and so do FSQ and VQ (every token shapes every
+        step). DSD-BEAST maps the per-step weights ``m[t]``
         onto control point ``k`` as their basis-weighted mean
         ``sum_t B[t, k] m[t] / sum_t B[t, k]`` (:meth:`BSplineTokenizer.control_point_weights`):
         ``w_min`` when every step the control point shapes is below ``tau``, 1
@@ -296,7 +342,7 @@ class Codec:
             raise TokenError(f"tau, w_min: expected fractions in [0, 1], received tau={tau!r}, w_min={w_min!r}")
         x = check_chunk(raw_chunk, self.chunk_len, self.layout.raw_dim, "raw_chunk")
         lead = x.shape[:-2]
-        if self.representation == "raw" or self.family == "FAST":
+        if self.representation == "raw" or self.family == "FAST" or self.family in LEARNED_FAMILIES:
             self._need_fit()
             return np.ones(lead + (self.tokens_per_chunk,))
         y = self._normalize(x, dataset)

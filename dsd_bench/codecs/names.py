@@ -1,4 +1,4 @@
-"""Codec names: the six base names, the raw-bounds options a name may carry, and their parsing.
+"""Codec names: the ten base names, the raw-bounds options a name may carry, and their parsing.
 
 A name is a base name (:data:`CODEC_NAMES`), optionally followed by raw bounds in
 brackets: ``BIN``, ``BIN[minmax]``, ``BIN[q999]``, ``BIN[q0.05-0.95]`` (see
@@ -20,7 +20,7 @@ from dsd_bench.errors import DSDBenchError, UnknownNameError
 __all__ = ["CODEC_NAMES", "NAMED_BOUNDS", "parse_bounds", "bounds_label", "parse_codec_name", "is_codec_name",
            "canonical_codec_name", "codec_name_arg"]
 
-CODEC_NAMES = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST", "FAST", "DSD-FAST")
+CODEC_NAMES = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST", "FAST", "DSD-FAST", "FSQ", "DSD-FSQ", "VQ", "DSD-VQ")
 NAMED_BOUNDS = {"q99": BOUNDS_Q99, "q999": (0.001, 0.999), "minmax": (0.0, 1.0)}
 # how a codec name is spelled, for error messages
 NAME_SYNTAX = (f"one of {', '.join(CODEC_NAMES)}, raw ones optionally with bounds in brackets: NAME[minmax], "

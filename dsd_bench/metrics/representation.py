@@ -30,15 +30,19 @@ True
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import numpy as np
 
 from dsd_bench.actions import ActionLayout, dsd_to_raw, raw_to_dsd
-from dsd_bench.errors import StatisticsError
+from dsd_bench.errors import OutOfRangeError, StatisticsError
+from dsd_bench.metrics.tokenizer_metrics import (decode_failures, latency_us, one_token_changed, random_sequences,
+                                                 reconstruction_error, token_usage, translation_angles,
+                                                 translation_index)
 
 __all__ = ["SPEED_FACTORS", "speed_scaled", "synthetic_datasets", "speed_invariance", "cross_dataset_agreement",
-           "direction_distortion", "analyze", "format_markdown"]
+           "direction_distortion", "split_holdout", "analyze", "format_markdown", "format_tokenizer_markdown"]
 
 SPEED_FACTORS = (0.5, 0.75, 1.0, 1.5, 2.0)
 
@@ -130,14 +134,6 @@ def cross_dataset_agreement(codec, raw_chunks, dataset_a, dataset_b) -> float:
     return _agreement(codec, a, b, directions=False)
 
 
-def _translation_index(layout: ActionLayout) -> list[int]:
-    idx, r = [], 0
-    for spec in layout.specs:
-        idx += [r, r + 1, r + 2]
-        r += spec.raw_dim
-    return idx
-
-
 def direction_distortion(codec, raw_chunks, source, target, min_norm: float = 1e-9) -> dict:
     """Angle (degrees) between intended translations and those decoded with ``target``'s statistics.
 
@@ -151,27 +147,52 @@ def direction_distortion(codec, raw_chunks, source, target, min_norm: float = 1e
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         back = codec.decode(tokens, dataset=target, strict=False)
-    idx = _translation_index(codec.layout)
-    p = x[..., idx].reshape(-1, 3)
-    q = back[..., idx].reshape(-1, 3)
-    pn, qn = np.linalg.norm(p, axis=-1), np.linalg.norm(q, axis=-1)
-    keep = pn >= min_norm
-    if not keep.any():
+    idx = translation_index(codec.layout)
+    angle = translation_angles(x[..., idx].reshape(-1, 3), back[..., idx].reshape(-1, 3), min_norm)
+    if not angle.size:
         raise StatisticsError(f"raw_chunks: no step has a translation of norm >= {min_norm:g}; nothing to measure")
-    p, q, pn, qn = p[keep], q[keep], pn[keep], qn[keep]
-    cos = np.einsum("ij,ij->i", p, q) / (pn * np.where(qn > 0, qn, 1))
-    angle = np.where(qn > 0, np.degrees(np.arccos(np.clip(cos, -1, 1))), 90.0)
     return {"mean_deg": float(angle.mean()), "p95_deg": float(np.percentile(angle, 95)), "n": int(angle.size)}
 
 
+def split_holdout(data: dict, holdout: float) -> tuple[dict, dict]:
+    """``(fit, held_out)``: the last ``holdout`` fraction (rounded) of each dataset's chunks held out.
+
+    ``holdout = 0`` fits and evaluates on every chunk.
+
+    >>> fit, held = split_holdout({"a": np.zeros((10, 2, 7))}, 0.2)
+    >>> fit["a"].shape[0], held["a"].shape[0]
+    (8, 2)
+    """
+    if isinstance(holdout, bool) or not isinstance(holdout, (int, float)) or not 0 <= holdout < 1:
+        raise OutOfRangeError(f"holdout: expected a fraction in [0, 1), received {holdout!r}")
+    fit, held = {}, {}
+    for name, x in data.items():
+        x = np.asarray(x)
+        k = int(round(holdout * x.shape[0]))
+        if holdout and not 1 <= k < x.shape[0]:
+            raise StatisticsError(f"data[{name!r}]: holdout={holdout} of {x.shape[0]} chunks leaves {k} to evaluate "
+                                  f"and {x.shape[0] - k} to fit; expected at least one of each")
+        fit[name], held[name] = (x[:x.shape[0] - k], x[x.shape[0] - k:]) if k else (x, x)
+    return fit, held
+
+
 def analyze(codecs=("BIN", "DSD-BIN", "BEAST", "DSD-BEAST"), data: dict | None = None, chunk_len: int = 20,
-            n_chunks: int = 200, seed: int = 0, factors=SPEED_FACTORS) -> list[dict]:
-    """One row per codec: tokens per chunk, vocabulary, and the three diagnostics.
+            n_chunks: int = 200, seed: int = 0, factors=SPEED_FACTORS, holdout: float = 0.2, n_random: int = 1000,
+            codec_options: dict | None = None, latency: bool = True) -> list[dict]:
+    """One row per codec: the Problems 1-3 diagnostics and the tokenizer metrics, on the same held-out chunks.
 
     ``data`` maps dataset names to raw chunks ``(N, T, 7)``; the first two are the
-    pair (A, B). Each codec is fitted on all of ``data``; speed invariance uses A's
-    chunks and statistics, agreement encodes A's chunks with A's and B's
-    statistics, distortion encodes with A's and decodes with B's.
+    pair (A, B). The last ``holdout`` of each dataset's chunks are held out
+    (:func:`split_holdout`); each codec is fitted on the rest of all of ``data``
+    (``codec_options[name]``: options for :func:`~dsd_bench.codecs.make_codec`).
+    On A's held-out chunks: speed invariance (A's statistics), agreement (A's and
+    B's statistics), distortion (encoded with A's, decoded with B's), the
+    reconstruction error (:func:`~dsd_bench.metrics.tokenizer_metrics.reconstruction_error`,
+    A's statistics), decode failures of each chunk's tokens with one token changed
+    and of ``n_random`` uniformly random sequences (decoded with A's statistics;
+    drawn from ``numpy.random.default_rng(seed)``), and the latency of one chunk.
+    Token usage pools the tokens of A's and B's held-out chunks. Compression is
+    ``T * raw_dim`` over the mean emitted tokens.
     """
     from dsd_bench.codecs import make_codec
 
@@ -181,16 +202,31 @@ def analyze(codecs=("BIN", "DSD-BIN", "BEAST", "DSD-BEAST"), data: dict | None =
         raise StatisticsError(f"data: expected at least two datasets, received {sorted(data)}")
     a, b = list(data)[:2]
     chunk_len = int(np.asarray(data[a]).shape[-2])
+    fit, held = split_holdout(data, holdout)
+    x = held[a]
     rows = []
     for name in codecs:
-        codec = make_codec(name, chunk_len=chunk_len).fit(data)
-        speed = speed_invariance(codec, data[a], factors, dataset=a)
-        dist = direction_distortion(codec, data[a], a, b)
+        t0 = time.perf_counter()
+        codec = make_codec(name, chunk_len=chunk_len, **(codec_options or {}).get(name, {})).fit(fit)
+        fit_seconds = time.perf_counter() - t0
+        rng = np.random.default_rng(seed)
+        speed = speed_invariance(codec, x, factors, dataset=a)
+        dist = direction_distortion(codec, x, a, b)
+        tokens = {k: codec.encode(held[k], dataset=k) for k in (a, b)}
+        usage = token_usage(codec, np.concatenate([tokens[a], tokens[b]]))
+        lat = latency_us(codec, x[0], a) if latency else {"encode_us": None, "decode_us": None}
         rows.append({"codec": name, "tokens_per_chunk": codec.tokens_per_chunk, "vocab_size": codec.vocab_size,
                      "speed_invariance": speed["mean"], "speed_invariance_by_factor": speed["per_factor"],
-                     "cross_dataset_agreement": cross_dataset_agreement(codec, data[a], a, b),
+                     "cross_dataset_agreement": cross_dataset_agreement(codec, x, a, b),
                      "distortion_mean_deg": dist["mean_deg"], "distortion_p95_deg": dist["p95_deg"],
-                     "datasets": [a, b]})
+                     **reconstruction_error(codec, x, a), **usage,
+                     "compression": chunk_len * codec.layout.raw_dim / usage["mean_tokens"],
+                     "decode_failure_random": float(decode_failures(codec, random_sequences(codec, n_random, rng),
+                                                                    a).mean()),
+                     "decode_failure_one_token": float(decode_failures(codec, one_token_changed(codec, tokens[a], rng),
+                                                                       a).mean()),
+                     **lat, "fit_seconds": fit_seconds, "datasets": [a, b], "holdout": holdout,
+                     "n_fit": {k: int(v.shape[0]) for k, v in fit.items()}, "n_eval": int(x.shape[0])})
     return rows
 
 
@@ -211,4 +247,35 @@ def format_markdown(rows: list[dict]) -> str:
         lines.append(f"| {r['codec']} | {r['tokens_per_chunk']} | {r['vocab_size']} | {r['speed_invariance']:.3f} | "
                      f"{r['cross_dataset_agreement']:.3f} | {r['distortion_mean_deg']:.2f} | "
                      f"{r['distortion_p95_deg']:.2f} |")
+    return "\n".join(lines)
+
+
+def _num(v, fmt: str) -> str:
+    return "-" if v is None else format(v, fmt)
+
+
+def format_tokenizer_markdown(rows: list[dict]) -> str:
+    """The tokenizer metrics of :func:`analyze`'s rows as one markdown table (FAST: mean tokens, padded width).
+
+    >>> print(format_tokenizer_markdown([{"codec": "BIN", "tokens_per_chunk": 140, "mean_tokens": 140.0,
+    ...     "compression": 1.0, "vocab_size": 256, "utilization": 0.5, "entropy_bits": 6.5, "position_mm": 0.07,
+    ...     "direction_deg": 0.4, "rotation_deg": 0.1, "gripper_flips": 0.0, "decode_failure_random": 0.0,
+    ...     "decode_failure_one_token": 0.0, "encode_us": 20.0, "decode_us": 30.0}]))  # doctest: +ELLIPSIS
+    | codec | tokens/chunk | compression | vocab | ids used | entropy (bits) | position (mm) | ...
+    |---|---|---|---|---|---|---|---|---|---|---|---|---|---|
+    | BIN | 140 | 1.0 | 256 | 50.0 % | 6.50 | 0.070 | 0.40 | 0.10 | 0.00 | 0.0 | 0.0 | 20 | 30 |
+    """
+    head = ("| codec | tokens/chunk | compression | vocab | ids used | entropy (bits) | position (mm) | "
+            "direction (deg) | rotation (deg) | gripper flips (%) | random tokens fail (%) | one token changed fails (%) | encode (us) "
+            "| decode (us) |")
+    lines = [head, "|" + "---|" * 14]
+    for r in rows:
+        tokens = (f"{r['mean_tokens']:.1f} (<= {r['tokens_per_chunk']})" if r["mean_tokens"] != r["tokens_per_chunk"]
+                  else str(r["tokens_per_chunk"]))
+        flips = None if r["gripper_flips"] is None else 100 * r["gripper_flips"]
+        lines.append(f"| {r['codec']} | {tokens} | {r['compression']:.1f} | {r['vocab_size']} | "
+                     f"{100 * r['utilization']:.1f} % | {r['entropy_bits']:.2f} | {r['position_mm']:.3f} | "
+                     f"{_num(r['direction_deg'], '.2f')} | {_num(r['rotation_deg'], '.2f')} | {_num(flips, '.2f')} | "
+                     f"{100 * r['decode_failure_random']:.1f} | {100 * r['decode_failure_one_token']:.1f} | "
+                     f"{_num(r['encode_us'], '.0f')} | {_num(r['decode_us'], '.0f')} |")
     return "\n".join(lines)

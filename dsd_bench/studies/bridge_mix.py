@@ -310,7 +310,7 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
     thread each on the CPU); ``workers`` harness sub-envs.
     """
     from dsd_bench._io import write_json_atomic
-    from dsd_bench.codecs import CODEC_NAMES
+    from dsd_bench.codecs import CODEC_NAMES, make_codec
     from dsd_bench.demos.mixture import OXE5
     from dsd_bench.envs.bridge_tasks import N_INIT_STATES
     from dsd_bench.eval.plots import bar_chart
@@ -325,6 +325,8 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
     for c in codecs:
         if c not in CODEC_NAMES:
             raise UnknownNameError(f"codecs: expected names among {CODEC_NAMES}, received {c!r}")
+        for d in decodings:    # before any work: a decoding that does not apply to a codec fails now
+            check_decoding(d, make_codec(c))
     if not 0 < bridge_weight < 1:
         raise OutOfRangeError(f"bridge_weight: expected a fraction in (0, 1), received {bridge_weight!r}")
     if not 1 <= configs <= N_INIT_STATES:

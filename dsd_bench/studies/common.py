@@ -24,7 +24,7 @@ import numpy as np
 __all__ = ["RAW_OF", "trial_key", "matched", "paired_rows", "cluster_bootstrap", "min_detectable_difference",
            "study_header", "fmt_ci", "pct"]
 
-RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST"}
+RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST", "DSD-FSQ": "FSQ", "DSD-VQ": "VQ"}
 
 
 def trial_key(record) -> tuple:

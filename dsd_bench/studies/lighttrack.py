@@ -241,11 +241,13 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
     from dsd_bench.eval.runner import EPISODES_FILE
     from dsd_bench.tokenizers.decoding import check_decoding
 
+    from dsd_bench.codecs import make_codec
+
     methods, decodings = list(methods), list(decodings)
-    for m in methods:
-        parse_method(m)
-    for d in decodings:
-        check_decoding(d)
+    for m in methods:   # before any training: a decoding that does not apply to a codec fails now
+        codec = make_codec(parse_method(m)[0])
+        for d in decodings:
+            check_decoding(d, codec)
     from dsd_bench.envs.light_track import TERMINATION_RULES
 
     if termination not in TERMINATION_RULES:

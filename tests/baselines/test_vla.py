@@ -91,7 +91,8 @@ def test_samples_cover_every_timestep():
 @pytest.mark.parametrize("name", CODEC_NAMES)
 def test_output_shapes_for_every_codec(name):
     samples, _ = _samples(n_eps=3, steps=12)
-    opts = {"vocab_size": 300} if name.endswith("FAST") else {}
+    opts = ({"vocab_size": 300} if name.endswith("FAST") else
+            {"steps": 20, "hidden": 16} if name.endswith(("FSQ", "VQ")) else {})
     codec = make_codec(name, chunk_len=CHUNK, **opts).fit({"lighttrack": samples.chunks})
     cfg = V.ModelConfig(obs="both", image_size=16, cnn_channels=(4, 8), d_model=16, n_layers=1, n_heads=2)
     vocab = V.WordVocab.build([INSTR])
@@ -421,7 +422,8 @@ def test_cli_train_flags_carry_the_field_docstrings(capsys):
 def _tiny_policy(name="BIN", **kw):
     """A VLAPolicy over a tiny state model whose head predicts one bimodal distribution at every position."""
     samples, _ = _samples(obs="state", n_eps=3, steps=12)
-    opts = {"vocab_size": 300} if name.endswith("FAST") else {}
+    opts = ({"vocab_size": 300} if name.endswith("FAST") else
+            {"steps": 20, "hidden": 16} if name.endswith(("FSQ", "VQ")) else {})
     codec = make_codec(name, chunk_len=CHUNK, **opts).fit({"lighttrack": samples.chunks})
     cfg = V.ModelConfig(obs="state", d_model=16, n_layers=1, n_heads=2)
     vocab = V.WordVocab.build([INSTR])

@@ -101,6 +101,10 @@ def test_study_rejects_bad_arguments(tmp_path):
     with pytest.raises(OutOfRangeError, match=r"decodings: expected distinct decoding names, received \['argmax', "
                                               r"'argmax'\]"):
         B.run_bridge_mix_study(["BIN"], 1, tmp_path, decodings=["argmax", "argmax"])
+    from dsd_bench.tokenizers.decoding import DecodingError
+
+    with pytest.raises(DecodingError, match="codec 'FAST' has non-ordinal tokens .* so 'median' does not apply"):
+        B.run_bridge_mix_study(["FAST"], 1, tmp_path)
     with pytest.raises(UnknownNameError, match=r"config: expected one of \['mlp', 'small', 'base'\], received 'huge'"):
         B.default_train_config("BIN", 0, "huge")
 

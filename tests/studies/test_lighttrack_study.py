@@ -20,6 +20,10 @@ def test_method_names_parse_to_codec_and_training_overrides():
     with pytest.raises(UnknownNameError, match="expected options field=value with field in \\['pad', 'tau', 'w_min'\\]"
                                                ", received 'lr=3'"):
         S.parse_method("BIN/lr=3")
+    from dsd_bench.tokenizers.decoding import DecodingError
+
+    with pytest.raises(DecodingError, match="codec 'FAST' has non-ordinal tokens .* so 'median' does not apply"):
+        S.run_study(["BIN", "FAST"], 1, "unused", decodings=["argmax", "median"], demos="unused", ceiling=False)
 
 
 def test_comparisons_pair_dsd_with_raw_and_variants_with_their_baseline():

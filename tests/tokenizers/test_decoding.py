@@ -177,7 +177,7 @@ def test_n_valid_excludes_ids_per_position():
 @pytest.mark.parametrize("name", CODEC_NAMES)
 def test_only_bin_tokenizers_are_ordinal(name):
     codec = make_codec(name, chunk_len=4)
-    ordinal = not name.endswith("FAST")
+    ordinal = name.split("-")[-1] in ("BIN", "BEAST")
     assert is_ordinal(codec) is ordinal and is_ordinal(codec.tokenizer) is ordinal
     assert type(tokenizer_from_dict(codec.tokenizer.to_dict())).ordinal is ordinal
     for method in DECODINGS:

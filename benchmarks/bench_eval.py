@@ -1,10 +1,13 @@
-"""Harness throughput: episodes per minute with 1 and 2 workers, in one run.
+"""Harness throughput: episodes per minute with 1 and 2 workers, process and Ray backends, in one run.
 
-Run: ``python benchmarks/bench_eval.py [--episodes 64] [--image-size 64] [--suite lighttrack] [--policy scripted]``
+Run: ``python benchmarks/bench_eval.py [--episodes 64] [--image-size 64] [--suite lighttrack] [--policy scripted]
+[--backends process ray]``
 
-Both runs evaluate the same episodes (same seeds) and the script checks that
-their records are identical; the ratio is the speed-up of ``--workers 2``
-(target >= 1.7x on 2 cores).
+Every run evaluates the same episodes (same seeds) and the script checks that
+their records are identical; the ratios are against ``--backend process --workers 1``
+(target >= 1.7x for 2 process workers on 2 cores). Ray is started once before the
+timing (as a running cluster would be); each timed Ray run includes starting its
+actors, as each process run includes starting its worker processes.
 """
 
 from __future__ import annotations
@@ -24,9 +27,9 @@ def _comparable(out: Path) -> list[dict]:
     return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in records]
 
 
-def timed_run(suite, policy, episodes, workers, out, **env) -> float:
+def timed_run(suite, policy, episodes, workers, out, backend="process", **env) -> float:
     t0 = time.perf_counter()
-    run(suite, policy, episodes=episodes, workers=workers, out=out, progress=False, **env)
+    run(suite, policy, episodes=episodes, workers=workers, out=out, progress=False, backend=backend, **env)
     return time.perf_counter() - t0
 
 
@@ -37,24 +40,35 @@ def main(argv=None) -> None:
     parser.add_argument("--policy", default="scripted")
     parser.add_argument("--image-size", type=int, default=64,
                         help="render the camera at this size every step, as an image policy needs (0: state only)")
+    parser.add_argument("--backends", nargs="+", default=["process", "ray"], choices=["process", "ray"])
     args = parser.parse_args(argv)
     env = {"obs_mode": "image", "width": args.image_size, "height": args.image_size} if args.image_size else {}
     scorer = get_suite(args.suite).make_scorer(0)
     if scorer is not None:
         scorer.reference  # build the cached reference outside the timing
+    if "ray" in args.backends:
+        import ray
+
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    times = {}
     with tempfile.TemporaryDirectory() as tmp:
-        timed_run(args.suite, args.policy, 2, 1, Path(tmp) / "warmup", **env)
-        t1 = timed_run(args.suite, args.policy, args.episodes, 1, Path(tmp) / "w1", **env)
-        t2 = timed_run(args.suite, args.policy, args.episodes, 2, Path(tmp) / "w2", **env)
-        same = _comparable(Path(tmp) / "w1") == _comparable(Path(tmp) / "w2")
+        for backend in args.backends:
+            timed_run(args.suite, args.policy, 2, 1, Path(tmp) / f"warmup-{backend}", backend, **env)
+            for workers in (1, 2):
+                out = Path(tmp) / f"{backend}-{workers}"
+                times[backend, workers] = timed_run(args.suite, args.policy, args.episodes, workers, out, backend,
+                                                    **env)
+        results = [_comparable(Path(tmp) / f"{b}-{w}") for b, w in times]
+        same = all(r == results[0] for r in results)
     obs = f"{args.image_size}x{args.image_size} images" if args.image_size else "state only"
     n_tasks = len(get_suite(args.suite).tasks)
     print(f"suite {args.suite}, policy {args.policy}, {args.episodes} episodes x {n_tasks} task(s), "
           f"observations: {obs}")
     total = args.episodes * n_tasks
-    print(f"1 worker : {60 * total / t1:8.1f} episodes/min ({t1:.2f} s)")
-    print(f"2 workers: {60 * total / t2:8.1f} episodes/min ({t2:.2f} s)")
-    print(f"speed-up : {t1 / t2:8.2f}x")
+    base = next(iter(times.values()))
+    for (backend, workers), t in times.items():
+        print(f"{backend:7s} {workers} worker{'s' if workers > 1 else ' '}: {60 * total / t:8.1f} episodes/min "
+              f"({t:6.2f} s)  {base / t:5.2f}x")
     print(f"records identical (all fields but wall_time_s): {same}")
 
 

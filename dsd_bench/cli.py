@@ -67,6 +67,8 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "dsd_bench.cli_demos",
     "dsd_bench.cli_analyze",
     "dsd_bench.cli_run",
+    "dsd_bench.cli_serve",
+    "dsd_bench.cli_merge",
     "dsd_bench.cli_report",
     "dsd_bench.cli_train",
     "dsd_bench.cli_study",

@@ -17,12 +17,17 @@ def _cmd_run(args) -> int:
     codec = args.codec
     summary = run(args.suite, args.policy, episodes=args.episodes, seed=args.seed, workers=args.workers,
                   out=args.out, resume=args.resume, codec=codec, decode=args.decode, temperature=args.temperature,
-                  progress=not args.quiet,
+                  progress=not args.quiet, backend=args.backend, ray_address=args.ray_address, shard=args.shard,
                   command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]), **overrides)
     print(format_overall(summary))
     print(f"results: {args.out}/episodes.jsonl, {args.out}/summary.json")
     if args.json:
         print(json.dumps(summary["overall"], indent=2))
+    failed = summary.get("failed_to_run") or []
+    if failed:
+        print(f"{len(failed)} episodes failed to run (the policy could not be called; first: {failed[0]['error']}); "
+              f"listed in {args.out}/failed.jsonl: rerun with --resume to play them", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -35,10 +40,13 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "run", help="evaluate a policy on a suite; writes episodes.jsonl and summary.json",
         description="Evaluate POLICY on every task of SUITE. Episode seeds derive from --seed, so results do not "
-                    "depend on --workers. Records are flushed per episode; --resume skips finished ones.")
+                    "depend on --workers. Records are flushed per episode; --resume skips finished ones. Episodes "
+                    "whose policy could not be called (a served policy's server gone) are listed in failed.jsonl, "
+                    "the command exits 1, and --resume plays them.")
     p.add_argument("--suite", required=True, help=f"suite name: one of {sorted(SUITES)}")
     p.add_argument("--policy", required=True,
-                   help=f"one of {list(BUILTIN_POLICIES)}, a checkpoint directory, or module:factory")
+                   help=f"one of {list(BUILTIN_POLICIES)}, a checkpoint directory, module:factory, or ws://HOST:PORT "
+                        "(a policy served by `dsd-bench serve`; its API key from $DSD_BENCH_API_KEY)")
     p.add_argument("--codec", default=None, help="codec name (BIN, DSD-BIN, ...) for token-emitting policies")
     p.add_argument("--decode", default=DECODINGS[0], choices=DECODINGS,
                    help="how a token policy reads each token from its predicted distribution: argmax (most likely), "
@@ -48,7 +56,17 @@ def add_parser(subparsers) -> None:
                    help="softmax temperature of median, expectation and sample (> 0; must be 1 for argmax; default 1)")
     p.add_argument("--episodes", type=int, default=None, help="episodes per task (default: the suite's)")
     p.add_argument("--seed", type=int, default=0, help="run seed; per-episode seeds derive from it (default 0)")
-    p.add_argument("--workers", type=int, default=1, help="parallel sub-envs (AsyncVectorEnv when > 1; default 1)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="parallel workers (process backend: AsyncVectorEnv sub-envs when > 1; ray: actors; default 1)")
+    p.add_argument("--backend", default="process", choices=("process", "ray"),
+                   help="where the episodes run: process (this machine's processes, default) or ray (Ray actors: a "
+                        "local Ray started on demand, or the cluster at --ray-address; needs dsd-bench[ray]); the "
+                        "records are the same")
+    p.add_argument("--ray-address", default=None,
+                   help="Ray cluster to run on with --backend ray: auto or HOST:PORT (default: a local Ray)")
+    p.add_argument("--shard", default=None, metavar="I/N",
+                   help="play shard I of N (0 <= I < N) of the episodes; join the shards' --out directories with "
+                        "`dsd-bench merge`")
     p.add_argument("--out", default="runs/latest", type=out_dir_arg, help="output directory (default runs/latest)")
     p.add_argument("--resume", action="store_true", help="continue a run in --out, skipping recorded episodes")
     p.add_argument("--max-steps", type=int, default=None, help="override the env's episode step limit")

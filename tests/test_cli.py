@@ -178,6 +178,16 @@ def _cases(p):
         ("run", ["run", "--suite", "lighttrack"], r"the following arguments are required: --policy"),
         ("run", runargs + ["--out", str(p["corrupt"]), "--resume", "--episodes", "1", "--max-steps", "2"],
          r"corrupt.*episodes\.jsonl:\d+: not a valid JSON record"),
+        ("run", runargs + ["--shard", "2/2", "--out", str(root / "r")], r"--shard '2/2': expected I/N with integers "
+                                                                        r"0 <= I < N"),
+        ("run", runargs + ["--backend", "dask"], r"argument --backend: invalid choice: 'dask'"),
+        ("serve", ["serve", "--policy", "random", "--max-batch", "0"], r"max_batch: expected an integer >= 1, "
+                                                                       r"received 0"),
+        ("serve", ["serve", "--policy", "ws://127.0.0.1:1"], r"a served policy cannot be served again"),
+        ("serve", ["serve", "--policy", "random", "--suite", "nosuch"], r"suite: expected one of"),
+        ("merge", ["merge", str(root / "nowhere"), "--out", str(root / "m")],
+         r"nowhere: expected a run directory written by `dsd-bench run`"),
+        ("merge", ["merge", run_dir, "--out", run_dir], r"--out '.*done' is one of the shards; expected a new directory"),
         ("report", ["report", "/nonexistent"], r"/nonexistent: expected a run directory"),
         ("report", ["report", str(p["corrupt"])], r"episodes\.jsonl:\d+: not a valid JSON record"),
         ("report", ["report", run_dir, "--plots", "--reference", f], r"--reference: expected a JSON list"),

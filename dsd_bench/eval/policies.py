@@ -4,10 +4,14 @@ The protocol (``reset(task)``, ``act(observation)``) is documented in
 :mod:`dsd_bench.experts.protocol`; :class:`TaskInfo` is re-exported here.
 
 ``dsd-bench run --policy`` accepts ``scripted`` (the suite's scripted expert),
-``random``, a checkpoint directory, or ``module:factory`` (``factory(suite=...,
-codec=...)`` builds a user's policy). A checkpoint directory names its format in
-``config.json`` (``{"format": NAME, ...}``); the harness finds the loader for that
-format in a registry that the packages providing it fill, through
+``random``, a checkpoint directory, ``module:factory`` (``factory(suite=...,
+codec=...)`` builds a user's policy), or ``ws://HOST:PORT``, a policy served by
+``dsd-bench serve`` (:class:`~dsd_bench.eval.remote.RemotePolicy`). A policy whose
+call cannot be made at all (a lost connection) raises :class:`PolicyCallError`: the
+harness then records the episode as failed to run, not as a failure of the policy.
+
+A checkpoint directory names its format in ``config.json`` (``{"format": NAME, ...}``);
+the harness finds the loader for that format in a registry that the packages providing it fill, through
 :func:`register_checkpoint_format` or the ``dsd_bench.checkpoint_formats`` entry-point
 group, so the harness never imports the learned baselines itself:
 
@@ -30,15 +34,27 @@ from dsd_bench.errors import DSDBenchError, UnknownNameError
 from dsd_bench.experts.protocol import TaskInfo
 
 __all__ = ["TaskInfo", "RandomPolicy", "load_policy", "BUILTIN_POLICIES", "register_checkpoint_format",
-           "checkpoint_formats", "load_checkpoint", "CheckpointFormatError", "CHECKPOINT_FORMATS_GROUP"]
+           "checkpoint_formats", "load_checkpoint", "CheckpointFormatError", "CHECKPOINT_FORMATS_GROUP",
+           "PolicyCallError", "is_remote"]
 
 BUILTIN_POLICIES = ("scripted", "random")
+REMOTE_SCHEMES = ("ws://", "wss://")
 CHECKPOINT_FORMATS_GROUP = "dsd_bench.checkpoint_formats"
 _LOADERS: dict = {}
 
 
 class CheckpointFormatError(DSDBenchError, ValueError):
     """A checkpoint directory whose ``config.json`` is missing, unreadable or names no known format."""
+
+
+class PolicyCallError(DSDBenchError, ConnectionError):
+    """The policy could not be called (its server is unreachable, the connection was lost): the episode failed
+    to run; it says nothing about the policy."""
+
+
+def is_remote(spec) -> bool:
+    """Whether ``--policy spec`` names a served policy (``ws://HOST:PORT`` or ``wss://...``)."""
+    return isinstance(spec, str) and spec.startswith(REMOTE_SCHEMES)
 
 
 def register_checkpoint_format(name: str, loader) -> None:
@@ -96,7 +112,8 @@ class RandomPolicy:
 
 
 def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temperature: float | None = None):
-    """Build a policy from ``--policy``: ``scripted``, ``random``, a checkpoint directory, or ``module:factory``.
+    """Build a policy from ``--policy``: ``scripted``, ``random``, a checkpoint directory, ``module:factory`` or
+    ``ws://HOST:PORT``.
 
     ``decode``/``temperature``: how a token policy reads its tokens from the
     distributions it predicts (:mod:`dsd_bench.tokenizers.decoding`); ``None`` means
@@ -112,6 +129,9 @@ def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temp
       ``temperature`` other than 1), so factories without those parameters keep
       working; a factory that cannot take a non-default one raises
       :class:`~dsd_bench.tokenizers.decoding.DecodingError`;
+    * ``ws://HOST:PORT``: a :class:`~dsd_bench.eval.remote.RemotePolicy`; the codec and the
+      decoding are the server's, and a ``codec`` or a non-default ``decode``/``temperature``
+      other than the server's is refused;
     * ``scripted`` and ``random`` emit actions, not tokens: a non-default ``decode``
       or ``temperature`` raises :class:`~dsd_bench.tokenizers.decoding.DecodingError`
       (the harness records their decoding as ``"n/a"``).
@@ -143,6 +163,10 @@ def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temp
         raise DecodingError(f"decode: policy {spec!r} emits actions, not tokens, so decode={decode or DECODINGS[0]!r} "
                             f"(temperature={1.0 if t is None else t}) does not apply; expected the default "
                             f"decode={DECODINGS[0]!r}, temperature=1.0 (recorded as 'n/a')")
+    if is_remote(spec):
+        from dsd_bench.eval.remote import RemotePolicy
+
+        return RemotePolicy(spec, suite=suite, codec=codec, **given)
     if spec == "random":
         return RandomPolicy()
     if spec == "scripted":
@@ -161,4 +185,5 @@ def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temp
                                 "decode=, temperature=) (or run with the default decoding)")
         return factory(suite=suite.name, codec=codec, **non_default)
     raise UnknownNameError(f"policy: expected one of {list(BUILTIN_POLICIES)}, a checkpoint directory, or "
-                           f"'module:factory', received {spec!r}")
+                           f"'module:factory', or 'ws://HOST:PORT' (a policy served by `dsd-bench serve`), "
+                           f"received {spec!r}")

@@ -27,21 +27,21 @@ that emit actions rather than decode tokens (``scripted``, ``random``).
 
 from __future__ import annotations
 
+import json
 import os
 import sys
-import time
 from collections import deque
 from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.errors import DSDBenchError, ShapeError
-from dsd_bench.eval.policies import TaskInfo, load_policy
+from dsd_bench.eval.policies import PolicyCallError, is_remote, load_policy
 from dsd_bench.eval.records import RecordWriter, episode_key, make_record, read_records, settings_hash
 from dsd_bench.eval.run_config import (EPISODES_FILE, RUN_FILE, SUMMARY_FILE, RunConfigError,  # noqa: F401
                                        check_out_dir, drop_tail, git_commit, previous_records, recorded_codec,
                                        recorded_decoding)
 from dsd_bench.eval.suites import get_suite
+from dsd_bench.eval.workers import EpisodeWorker, _termination, play_episode  # noqa: F401  (re-exported)
 
 __all__ = ["run", "episode_seeds", "RunConfigError", "play_episode"]
 
@@ -51,55 +51,6 @@ def episode_seeds(seed: int, task_id: int, n: int) -> list[int]:
     return [int(s) for s in np.random.SeedSequence([seed, task_id]).generate_state(n)]
 
 
-def _termination(terminated: bool, info: dict) -> tuple[bool, str]:
-    success = bool(info.get("is_success", info.get("success", False)))
-    if success:
-        return True, "success"
-    if terminated:
-        return False, "safety_stop" if info.get("safety_stop") else "terminated"
-    return False, "truncated"
-
-
-def _next_chunk(policy, obs, codec, dataset, dim: int, label: str):
-    out = policy.act(obs)
-    if getattr(policy, "outputs", "actions") == "tokens":
-        out = np.asarray(codec.decode(np.asarray(out)[None], dataset=dataset))[0]
-    try:
-        out = np.asarray(out, np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"policy {label!r}: act() returned {type(out).__name__}, not a numeric array of shape "
-                         f"(k, {dim}) ({exc})") from None
-    chunk = out[None] if out.ndim == 1 else out
-    if chunk.ndim != 2 or chunk.shape[0] < 1 or chunk.shape[1] != dim:
-        raise ShapeError(f"policy {label!r}: act() returned a chunk of shape {out.shape}; expected (k, {dim}) with "
-                         f"k >= 1 (or ({dim},)): {dim}-D actions for this suite's action space")
-    return chunk
-
-
-def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None, label: str | None = None) -> dict:
-    """Run one episode of ``env`` with ``policy`` (reset with ``task.seed``); return what a record needs.
-
-    A chunk that is not ``(k, action_dim)`` raises :class:`~dsd_bench.errors.ShapeError`
-    naming the policy (``label``, default its ``name``), before any action is clipped.
-    """
-    t0 = time.perf_counter()
-    space = env.action_space
-    dim = int(np.prod(space.shape))
-    label = label or str(getattr(policy, "name", type(policy).__name__))
-    policy.reset(task)
-    obs, info = env.reset(seed=task.seed, options=task.options)
-    steps, ret, queue = 0, 0.0, deque()
-    terminated = truncated = False
-    while not (terminated or truncated):
-        if not queue:
-            queue.extend(_next_chunk(policy, obs, codec, dataset, dim, label))
-        obs, reward, terminated, truncated, info = env.step(np.clip(queue.popleft(), space.low, space.high))
-        steps += 1
-        ret += float(reward)
-    return {"steps": steps, "return": ret, "terminated": bool(terminated), "info": info,
-            "wall_time_s": round(time.perf_counter() - t0, 4)}
-
-
 def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, policy_spec, codec, dataset,
                      decoding: dict):
     import gymnasium as gym
@@ -107,37 +58,27 @@ def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, 
     threads = str(max(1, (os.cpu_count() or 1) // workers))
 
     class EpisodeWorkerEnv(gym.Wrapper):
-        """Lives in one vector-env worker and plays whole episodes there with its own policy.
+        """Lives in one vector-env worker and plays whole episodes there (an :class:`EpisodeWorker`).
 
-        The harness sets ``pending`` (a ``TaskInfo`` or ``None``) on every sub-env with
-        ``set_attr`` and collects results with ``call("play_pending")``: one round trip
-        per episode instead of one per step, so the workers really run in parallel. The
-        worker keeps one env per task it has seen, so a multi-task suite starts its
-        workers once per run.
+        The harness sets ``pending`` (a ``(task_id, episode, seed)`` or ``None``) on every
+        sub-env with ``set_attr`` and collects results with ``call("play_pending")``: one
+        round trip per episode instead of one per step, so the workers really run in
+        parallel. The worker keeps one env per task it has seen, so a multi-task suite
+        starts its workers once per run.
         """
 
         def __init__(self, env):
             super().__init__(env)
             self.pending = None
-            self._policy = None
-            self._envs = {first_task: env}
+            self._worker = EpisodeWorker(suite, policy_spec, codec, dataset, decoding, env_overrides,
+                                         envs={first_task: env})
 
         def play_pending(self):
-            task, self.pending = self.pending, None
-            if task is None:
-                return None
-            try:
-                if self._policy is None:
-                    self._policy = load_policy(policy_spec, suite, codec, **decoding)
-                if task.task_id not in self._envs:
-                    self._envs[task.task_id] = suite.make_env(task.task_id, **env_overrides)
-                return play_episode(self._envs[task.task_id], self._policy, task, codec, dataset, label=policy_spec)
-            except DSDBenchError as exc:   # raised again by the harness, without the vector env's worker log
-                return {"error": exc}
+            item, self.pending = self.pending, None
+            return None if item is None else self._worker.play(item)
 
         def close(self):
-            for env in self._envs.values():
-                env.close()
+            self._worker.close()
 
     def make():
         import multiprocessing
@@ -182,8 +123,61 @@ def _assign(pending, workers: int) -> list[deque]:
     return queues
 
 
-def _run_episodes(suite, pending, policy_spec, probe, codec, dataset, workers, env_overrides, writer, bar, meta):
-    """Run ``pending`` ``(task_id, episode, seed)`` triples, one episode per worker at a time."""
+class _ProcessBackend:
+    """The ``process`` backend: the sub-envs of a vector env, each playing one episode at a time."""
+
+    def __init__(self, suite, pending, workers, env_overrides, policy_spec, codec, dataset, decoding):
+        self.envs = _make_vector_env(suite, pending[0][0], workers, env_overrides, policy_spec, codec, dataset,
+                                     decoding)
+        self.workers, self.queues = workers, _assign(pending, workers)
+        self.parallel = hasattr(self.envs, "call_async")
+        self.limiter = None if self.parallel else _single_thread_blas()
+
+    def _dispatch(self):
+        batch = [q.popleft() if q else None for q in self.queues]
+        self.envs.set_attr("pending", batch)
+        if self.parallel:
+            self.envs.call_async("play_pending")
+        return batch
+
+    def results(self):
+        """``(item, result)`` pairs as the episodes finish."""
+        batch = self._dispatch()
+        while any(b is not None for b in batch):
+            results = self.envs.call_wait() if self.parallel else self.envs.call("play_pending")
+            done = [(b, res) for b, res in zip(batch, results) if b is not None]
+            errors = [pair for pair in done if "error" in pair[1]]
+            if errors:   # before the next batch is dispatched: no worker is busy when the envs close
+                yield errors[0]
+                return
+            batch = self._dispatch() if any(self.queues) else [None] * self.workers
+            yield from done   # the workers play the next batch while this one is scored and written
+
+    def close(self, terminate: bool = False) -> None:
+        if self.limiter is not None:
+            self.limiter.restore_original_limits()
+        if terminate and self.workers > 1:
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self.envs.close(terminate=True)
+        else:
+            self.envs.close()
+
+
+BACKENDS = ("process", "ray")
+FAILED_FILE = "failed.jsonl"
+MAX_FAILED_IN_A_ROW = 3
+"""episodes in a row that fail to run (the policy cannot be called) before the run stops"""
+
+
+def _run_episodes(suite, pending, policy_spec, probe, codec, dataset, workers, env_overrides, writer, bar, meta,
+                  backend: str = "process", ray_address: str | None = None, failed: list | None = None):
+    """Run ``pending`` ``(task_id, episode, seed)`` triples, one episode per worker at a time.
+
+    Episodes that fail to run are appended to ``failed`` as ``{task_id, episode, seed, error}``.
+    """
     scorers = {t: suite.make_scorer(t) for t in sorted({p[0] for p in pending})}
     for scorer in scorers.values():
         if scorer is not None and hasattr(scorer, "reference"):
@@ -192,68 +186,54 @@ def _run_episodes(suite, pending, policy_spec, probe, codec, dataset, workers, e
     decoding = {"decode": meta["requested_decode"], "temperature": meta["requested_temperature"]}
     # a policy may need other observations than the suite's default (e.g. 64x64 images)
     env_overrides = {**getattr(probe, "env_overrides", {}), **env_overrides}
-    envs = _make_vector_env(suite, pending[0][0], workers, env_overrides, policy_spec, codec, dataset, decoding)
-    space = envs.single_action_space
-    low = tuple(np.asarray(space.low, float).tolist())
-    high = tuple(np.asarray(space.high, float).tolist())
-    queues = _assign(pending, workers)
-    parallel = hasattr(envs, "call_async")
+    args = (suite, pending, workers, env_overrides, policy_spec, codec, dataset, decoding)
+    if backend == "ray":
+        from dsd_bench.eval.ray_backend import RayBackend
 
-    def dispatch():
-        batch = [q.popleft() if q else None for q in queues]
-        envs.set_attr("pending", [None if b is None else TaskInfo(
-            suite.name, b[0], suite.tasks[b[0]], b[2], space.shape[0], low, high, suite.reset_options(b[1]))
-            for b in batch])
-        if parallel:
-            envs.call_async("play_pending")
-        return batch
-
-    limiter = None if parallel else _single_thread_blas()
+        runner = RayBackend(*args, address=ray_address)
+    else:
+        runner = _ProcessBackend(*args)
+    failed = [] if failed is None else failed
+    in_a_row = 0
     try:
-        batch = dispatch()
-        while any(b is not None for b in batch):
-            results = envs.call_wait() if parallel else envs.call("play_pending")
-            errors = [res["error"] for b, res in zip(batch, results) if b is not None and "error" in res]
-            if errors:   # before the next batch is dispatched: no worker is busy when the envs close
-                raise errors[0]
-            done_batch, batch = batch, (dispatch() if any(queues) else [None] * workers)
-            # the workers play the next batch while this one is scored and written
-            for b, res in zip(done_batch, results):
-                if b is None:
-                    continue
-                task_id, episode, seed = b
-                info = res["info"]
-                success, why = _termination(res["terminated"], info)
-                scorer = scorers[task_id]
-                extra = scorer(info) if scorer is not None else {}
-                record = make_record(
-                    suite=suite.name, task=suite.tasks[task_id], task_id=task_id, episode=episode, seed=seed,
-                    success=success, steps=res["steps"], termination=why, policy=meta["policy"],
-                    codec=meta["codec"], wall_time_s=res["wall_time_s"], init_state=info.get("init_state"),
-                    **{"return": res["return"]}, **extra)
-                # the decoding is a setting of the episode, beside its policy and codec; the hash names the run
-                writer.write({**record, "decode": meta["decode"], "temperature": meta["temperature"],
-                              "settings_hash": meta["settings_hash"]})
-                bar.update(1)
+        for (task_id, episode, seed), res in runner.results():
+            if "error" in res:
+                raise res["error"]
+            if "failed_to_run" in res:
+                failed.append({"task_id": task_id, "episode": episode, "seed": seed, "error": res["failed_to_run"]})
+                in_a_row += 1
+                if in_a_row >= MAX_FAILED_IN_A_ROW:
+                    raise PolicyCallError(f"{in_a_row} episodes in a row failed to run (last: {res['failed_to_run']})"
+                                          f"; {writer.written} episodes recorded in this call; rerun with --resume "
+                                          "once the policy can be called")
+                continue
+            in_a_row = 0
+            info = res["info"]
+            success, why = _termination(res["terminated"], info)
+            scorer = scorers[task_id]
+            extra = scorer(info) if scorer is not None else {}
+            record = make_record(
+                suite=suite.name, task=suite.tasks[task_id], task_id=task_id, episode=episode, seed=seed,
+                success=success, steps=res["steps"], termination=why, policy=meta["policy"],
+                codec=meta["codec"], wall_time_s=res["wall_time_s"], init_state=info.get("init_state"),
+                **{"return": res["return"]}, **extra)
+            # the decoding is a setting of the episode, beside its policy and codec; the hash names the run
+            writer.write({**record, "decode": meta["decode"], "temperature": meta["temperature"],
+                          "settings_hash": meta["settings_hash"]})
+            bar.update(1)
     except KeyboardInterrupt:
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            envs.close(terminate=True) if workers > 1 else envs.close()
-        envs = None
+        runner.close(terminate=True)
+        runner = None
         raise
     finally:
-        if limiter is not None:
-            limiter.restore_original_limits()
-        if envs is not None:
-            envs.close()
+        if runner is not None:
+            runner.close()
 
 
 def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, workers: int = 1,
         out="runs/latest", resume: bool = False, codec=None, dataset: str | None = None,
         decode: str = "argmax", temperature: float = 1.0, progress: bool = True, command: str | None = None,
-        log=None, **env_overrides) -> dict:
+        log=None, backend: str = "process", ray_address: str | None = None, shard=None, **env_overrides) -> dict:
     """Evaluate ``policy`` on every task of ``suite``; write ``episodes.jsonl`` and ``summary.json`` in ``out``.
 
     ``codec``: a fitted codec (or its name, which then needs a policy that provides a
@@ -274,6 +254,17 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     policy is built before ``run.json`` is written, and a run that fails before its
     first episode is recorded removes the ``run.json`` it wrote.
 
+    ``backend``: ``"process"`` (sub-envs of a vector env) or ``"ray"`` (Ray actors,
+    :mod:`dsd_bench.eval.ray_backend`; a local Ray started on demand, or the cluster at
+    ``ray_address``); the records do not depend on it. ``shard``: ``"I/N"`` plays shard
+    ``I`` of ``N`` of the episodes (:mod:`dsd_bench.eval.shards`; ``dsd-bench merge``
+    joins them). ``policy="ws://HOST:PORT"`` plays against a served policy
+    (:mod:`dsd_bench.eval.remote`), whose settings become the run's. Episodes whose
+    policy could not be called are listed in ``failed.jsonl`` and the summary's
+    ``failed_to_run`` (not recorded as episodes) and played on ``--resume``; after
+    :data:`MAX_FAILED_IN_A_ROW` of them in a row the run stops with a
+    :class:`~dsd_bench.eval.policies.PolicyCallError`.
+
     With ``workers > 1`` the sub-envs run in processes started by ``forkserver``:
     a script that calls :func:`run` must guard its entry point with
     ``if __name__ == "__main__":`` (as for any ``multiprocessing`` code), and
@@ -289,6 +280,13 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     n = suite_obj.default_episodes if episodes is None else int(episodes)
     if n < 1 or workers < 1:
         raise RunConfigError(f"episodes and workers: expected >= 1, received episodes={n}, workers={workers}")
+    if backend not in BACKENDS or (ray_address is not None and backend != "ray"):
+        raise RunConfigError(f"backend: expected one of {list(BACKENDS)} (ray_address only with 'ray'), received "
+                             f"backend={backend!r}, ray_address={ray_address!r}")
+    if shard is not None:
+        from dsd_bench.eval.shards import parse_shard, shard_items
+
+        shard = parse_shard(shard)
     if isinstance(codec, str):
         from dsd_bench.codecs import CODEC_NAMES, is_codec_name
         from dsd_bench.errors import UnknownNameError
@@ -302,30 +300,50 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     decode = check_decoding(decode, codec if hasattr(codec, "tokenizer") else None, temperature=temperature)
     out = Path(out)
     check_out_dir(out)
+    spec, probe = policy, None
+    if is_remote(spec):   # a served policy's settings are the run's: ask the server before the config is built
+        probe = load_policy(spec, suite_obj, codec, decode=decode, temperature=temperature)
+        if dataset not in (None, probe.settings["dataset"]):
+            raise RunConfigError(f"dataset: the policy server {spec} decodes with {probe.settings['dataset']!r}, "
+                                 f"received {dataset!r}")
+        policy, codec, dataset, decode, temperature = (probe.settings[k] for k in ("policy", "codec", "dataset",
+                                                                                    "decode", "temperature"))
     config = {"suite": suite_obj.name, "policy": policy, "codec": getattr(codec, "name", codec), "seed": seed,
               "episodes_per_task": n, "env_overrides": env_overrides, "dataset": dataset, "decode": decode,
               "temperature": temperature}
     tasks = range(len(suite_obj.tasks))
     planned = [(t, e, s) for t in tasks for e, s in enumerate(episode_seeds(seed, t, n))]
+    if shard is not None:
+        total, planned = len(planned), shard_items(planned, *shard)
+        if not planned:
+            raise RunConfigError(f"--shard {shard[0]}/{shard[1]}: the run has {total} episodes, so this shard has "
+                                 f"none; expected at most {total} shards")
     existing, tail = previous_records(out, config, resume, set(planned))
     # the policy is built before anything is written: a run that cannot start leaves nothing behind
-    probe = load_policy(policy, suite_obj, codec, decode=decode, temperature=temperature)
+    if probe is None:
+        probe = load_policy(spec, suite_obj, codec, decode=decode, temperature=temperature)
     meta = {"policy": policy, "codec": recorded_codec(codec, probe), "requested_decode": decode,
             "requested_temperature": temperature, "settings_hash": settings_hash(config),
             **recorded_decoding(probe, decode, temperature)}
+    if spec != policy:
+        probe.close()   # a served policy's probe has told its settings; an idle connection would hold up batches
     drop_tail(out, tail, log or (lambda msg: print(msg, file=sys.stderr)))
     episodes_path, run_path = out / EPISODES_FILE, out / RUN_FILE
     new_run = not run_path.exists()
     write_json_atomic(run_path, config)
 
+    (out / FAILED_FILE).unlink(missing_ok=True)   # the episodes it listed are pending again
     done = {episode_key(r) for r in existing}
     pending = [p for p in planned if p not in done]
-    writer = RecordWriter(episodes_path)
+    writer, failed = RecordWriter(episodes_path), []
     try:
         with tqdm(total=len(pending), desc=f"{suite_obj.name} / {policy}", unit="ep", disable=not progress) as bar:
             if pending:
-                _run_episodes(suite_obj, pending, policy, probe, codec, dataset, workers, env_overrides, writer, bar,
-                              meta)
+                _run_episodes(suite_obj, pending, spec, probe, codec, dataset, workers, env_overrides, writer, bar,
+                              meta, backend, ray_address, failed)
+        if failed and not existing and writer.written == 0:
+            raise PolicyCallError(f"no episode could be played: all {len(failed)} failed to run (first: "
+                                  f"{failed[0]['error']})")
     except BaseException:
         if new_run and not existing and writer.written == 0:  # nothing recorded: leave no run behind either
             writer.close()
@@ -335,6 +353,11 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
         raise
     finally:
         writer.close()
+        if hasattr(probe, "close"):
+            probe.close()
+        if failed and run_path.exists():
+            (out / FAILED_FILE).write_text("".join(json.dumps({**f, "settings_hash": meta["settings_hash"]}) + "\n"
+                                                   for f in failed))
 
     records = sorted(read_records(episodes_path, settings=config), key=episode_key)
     env_spec = None
@@ -351,7 +374,9 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
         "seed": seed, "episodes_per_task": n,
         "env_id": suite_obj.env_id, "env_spec": env_spec, "env_overrides": env_overrides,
         "seeds": {str(t): episode_seeds(seed, t, n) for t in tasks}, "command": command,
-        "settings": config, "settings_hash": meta["settings_hash"],
+        "settings": config, "settings_hash": meta["settings_hash"], "failed_to_run": failed,
+        **({"shard": f"{shard[0]}/{shard[1]}"} if shard is not None else {}),
+        **({"policy_server": spec} if spec != policy else {}),
     })
     write_json_atomic(out / SUMMARY_FILE, summary)
     return summary

@@ -504,3 +504,11 @@ def test_validate_submission_accepts_or_raises_submission_error(submission, boar
         make_submission(value, "x", COMMAND, leaderboard_dir=board)
     except SubmissionError:
         pass
+
+
+def test_submit_refuses_a_run_with_episodes_that_failed_to_run(tmp_path, board):
+    doc = json.loads((_run_dir(tmp_path) / "summary.json").read_text())
+    failed = {**doc, "failed_to_run": [{"task_id": 0, "episode": 3, "seed": 13, "error": "connection lost"}]}
+    with pytest.raises(SubmissionError, match=r"results \$.failed_to_run: 1 episode\(s\) of the run could not be "
+                                              r"played .* --resume` first"):
+        make_submission(failed, "x", COMMAND, leaderboard_dir=board)

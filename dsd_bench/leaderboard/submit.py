@@ -170,6 +170,9 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
     episodes = doc.get("episodes") or []
     if not episodes:
         raise SubmissionError("results $.episodes: the summary holds no episode records")
+    if doc.get("failed_to_run"):
+        raise SubmissionError(f"results $.failed_to_run: {len(doc['failed_to_run'])} episode(s) of the run could not "
+                              "be played (policy calls failed); finish them with `dsd-bench run ... --resume` first")
     suites = sorted({str(r.get("suite")) for r in episodes})
     if len(suites) != 1:
         raise SubmissionError(f"results $.episodes: a submission covers one suite, the run holds {suites}; "

@@ -5,7 +5,8 @@
 
 Runs :mod:`dsd_bench.experts.libero` in ``obs_mode="state"`` on init states
 ``0 .. states-1`` of every task and prints success %, mean steps of the successes, and
-the failed init states. The bar: every task >= 90 % of its 50 initial states.
+the failed init states. The bar: every task >= 90 % of its 50 initial states. ``long`` is
+``DSD/LIBERO-Long-v1`` (LIBERO-10); ``long-v0`` the deprecated Long-v0 suite.
 """
 
 from __future__ import annotations
@@ -18,12 +19,11 @@ import gymnasium as gym
 import numpy as np
 
 import dsd_bench  # noqa: F401
+from dsd_bench.envs.libero_tasks import N_INIT_STATES, SUITE_ENV_IDS as IDS
 from dsd_bench.experts.libero import ScriptedLiberoPolicy
-from dsd_bench.envs.libero_style import N_INIT_STATES
 from dsd_bench.experts.protocol import TaskInfo
 
-IDS = {"spatial": "DSD/LIBERO-Spatial-v0", "object": "DSD/LIBERO-Object-v0", "goal": "DSD/LIBERO-Goal-v0",
-       "long": "DSD/LIBERO-Long-v0"}
+DEFAULT_SUITES = ["spatial", "object", "goal", "long"]
 
 
 def run_task(suite: str, task_id: int, states) -> list[tuple[int, bool, int]]:
@@ -44,13 +44,14 @@ def run_task(suite: str, task_id: int, states) -> list[tuple[int, bool, int]]:
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--suites", nargs="+", default=list(IDS), choices=list(IDS))
+    ap.add_argument("--suites", nargs="+", default=DEFAULT_SUITES, choices=list(IDS))
     ap.add_argument("--tasks", nargs="+", type=int, default=list(range(10)))
     ap.add_argument("--states", type=int, default=N_INIT_STATES)
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     results = {}
-    print(f"{'suite':8s} {'task':>4s} {'success':>8s} {'steps':>6s}  failed init states")
+    print(f"{'suite':8s} {'task':>4s} {'success':>8s} {'steps':>6s}  failed init states   (env ids: "
+          f"{', '.join(IDS[s] for s in args.suites)})")
     for suite in args.suites:
         rates = []
         for task_id in args.tasks:

@@ -12,7 +12,9 @@ the initial states are fixed and the policy is deterministic.
 encoded by Minari: lossy); ``actions`` (raw 7-D delta-EEF, float64 ``(T, 7)``);
 ``rewards``, ``terminations``, ``truncations``; ``infos`` ``task_id`` and
 ``init_state`` per step; ``dataset_statistics.json`` beside Minari's files (actions,
-with the state as ``proprio``).
+with the state as ``proprio``); ``generation.json`` with the arguments and the env id
+(with its version). ``suite="long"`` runs ``DSD/LIBERO-Long-v1`` (LIBERO-10; ``objects``
+then has 61 values) and its default dataset id ends in ``-v1``.
 
 >>> import tempfile
 >>> with tempfile.TemporaryDirectory() as out:
@@ -33,11 +35,11 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench.envs.core.options import check_choice, check_int
+from dsd_bench.envs.libero_tasks import SUITE_ENV_IDS
 
 __all__ = ["LiberoDemo", "rollout_libero", "generate_libero_dataset"]
 
-_IDS = {"spatial": "DSD/LIBERO-Spatial-v0", "object": "DSD/LIBERO-Object-v0", "goal": "DSD/LIBERO-Goal-v0",
-        "long": "DSD/LIBERO-Long-v0"}
+_IDS = {k: SUITE_ENV_IDS[k] for k in ("spatial", "object", "goal", "long")}
 
 
 @dataclass
@@ -107,7 +109,7 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
     check_choice(suite, "suite", _IDS)
     check_int(states_per_task, "states_per_task", minimum=1)
     tasks = list(range(10)) if tasks is None else list(tasks)
-    dataset_id = dataset_id or f"libero-{suite}-scripted-v0"
+    dataset_id = dataset_id or f"libero-{suite}-scripted-{_IDS[suite].rsplit('-', 1)[1]}"
     final = Path(out) / dataset_id
     if final.exists() and not overwrite:
         raise DatasetExistsError(f"{final}: exists; pass overwrite=True (--overwrite) to replace it")
@@ -140,15 +142,16 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
                 dataset_id=dataset_id, buffer=[_buffer(i, d) for i, d in enumerate(demos)], env=env, eval_env=env,
                 algorithm_name="dsd_bench.experts.libero (scripted primitives)", author="dsd-bench",
                 code_permalink="https://github.com/dsd-bench/dsd-bench", data_format="hdf5",
-                description=f"Scripted demos of libero-{suite}, tasks {tasks}, init states 0..{states_per_task - 1}; "
+                description=f"Scripted demos of libero-{suite} ({_IDS[suite]}), tasks {tasks}, init states "
+                            f"0..{states_per_task - 1}; "
                             f"successful episodes only ({len(demos)} of {tried}).")
         stats = DatasetStatistics.from_actions(np.concatenate([d.actions for d in demos]), name=dataset_id,
                                                num_trajectories=len(demos),
                                                proprio=np.concatenate([d.observations["state"] for d in demos]))
         stats.to_json(tmp / dataset_id / STATISTICS_FILE)
         (tmp / dataset_id / "generation.json").write_text(json.dumps(
-            {"suite": suite, "tasks": tasks, "states_per_task": states_per_task, "image_size": image_size,
-             "kept": len(demos), "tried": tried}, indent=1))
+            {"suite": suite, "env_id": _IDS[suite], "tasks": tasks, "states_per_task": states_per_task,
+             "image_size": image_size, "kept": len(demos), "tried": tried}, indent=1))
         if final.exists():
             shutil.rmtree(final)
         final.parent.mkdir(parents=True, exist_ok=True)

@@ -19,7 +19,8 @@ ENV_IDS: dict[str, str] = {
     "DSD/LIBERO-Spatial-v0": "dsd_bench.envs.libero_style:LiberoSpatialEnv",
     "DSD/LIBERO-Object-v0": "dsd_bench.envs.libero_style:LiberoObjectEnv",
     "DSD/LIBERO-Goal-v0": "dsd_bench.envs.libero_style:LiberoGoalEnv",
-    "DSD/LIBERO-Long-v0": "dsd_bench.envs.libero_style:LiberoLongEnv",
+    "DSD/LIBERO-Long-v0": "dsd_bench.envs.libero_style:LiberoLongV0Env",  # deprecated: not LIBERO-10's tasks
+    "DSD/LIBERO-Long-v1": "dsd_bench.envs.libero_style:LiberoLongEnv",
     "DSD/Bridge-v0": "dsd_bench.envs.bridge_like:BridgeLikeEnv",
 }
 

@@ -1,9 +1,10 @@
-"""``DSD/LIBERO-{Spatial,Object,Goal,Long}-v0``: LIBERO-style tabletop suites on the shared manipulation core."""
+"""``DSD/LIBERO-{Spatial,Object,Goal}-v0`` and ``DSD/LIBERO-Long-v1``: LIBERO-style suites on the shared core."""
 
 from __future__ import annotations
 
 import functools
 import numbers
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -13,8 +14,9 @@ from dsd_bench.actions.rotations import rpy_to_matrix
 from dsd_bench.envs.core.controller import DeltaEEFController, delta_eef_action_space, proprio_space, proprio_state
 from dsd_bench.envs.core.options import check_choice, check_delta_action, check_int
 from dsd_bench.envs.core.render import CameraRenderer
-from dsd_bench.envs.libero_tasks import (INIT_STATE_SEED, INSTRUCTION_CHARSET, MAX_OBJECTS, N_INIT_STATES,
-                                         SUITE_MAX_STEPS, Placement, SpecError, TaskSpec, get_task, suite_tasks, suites)
+from dsd_bench.envs.libero_tasks import (FIXTURE_JOINTS, INIT_STATE_SEED, INSTRUCTION_CHARSET, MAX_OBJECTS,
+                                         N_INIT_STATES, SUITE_MAX_STEPS, Placement, SpecError, TaskSpec, get_task,
+                                         objects_dim, suite_tasks, suites)
 from dsd_bench.envs.manipulation import DRAWERS, Predicates, scene_xml
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, UnknownNameError
 
@@ -22,9 +24,9 @@ import mujoco  # noqa: E402,I001
 
 __all__ = ["LiberoStyleEnv", "init_states", "OBJECTS_DIM",  # and, re-exported from libero_tasks:
            "TaskSpec", "Placement", "SpecError", "suite_tasks", "SUITE_MAX_STEPS", "suites", "get_task",
-           "N_INIT_STATES", "INIT_STATE_SEED", "MAX_OBJECTS"]
+           "N_INIT_STATES", "INIT_STATE_SEED", "MAX_OBJECTS", "objects_dim"]
 
-OBJECTS_DIM = MAX_OBJECTS * 7 + len(DRAWERS) + 1
+OBJECTS_DIM = MAX_OBJECTS * 7 + len(DRAWERS) + 1  # the v0 suites' (Long-v1: objects_dim("long") = 61)
 _CONTROL_HZ, _TIMESTEP = 20, 0.005
 _SUBSTEPS = round(1 / (_CONTROL_HZ * _TIMESTEP))
 _SETTLE_STEPS = 10
@@ -38,10 +40,10 @@ _WORKSPACE = ((0.25, -0.45, 0.005), (0.85, 0.45, 0.6))
 class _Scene:
     """Compiled model + data + controller + predicates of one task."""
 
-    def __init__(self, spec: TaskSpec, offscreen=(640, 480)):
+    def __init__(self, spec: TaskSpec, offscreen=(640, 480), fixture_joints=FIXTURE_JOINTS["spatial"]):
         self.spec = spec
-        self.model = mujoco.MjModel.from_xml_string(scene_xml(spec.objects, spec.fixtures, offscreen=offscreen,
-                                                              timestep=_TIMESTEP))
+        self.model = mujoco.MjModel.from_xml_string(scene_xml(spec.objects, spec.fixtures, regions=spec.regions,
+                                                              offscreen=offscreen, timestep=_TIMESTEP))
         self.data = mujoco.MjData(self.model)
         self.controller = DeltaEEFController(self.model, self.data, workspace=_WORKSPACE)
         for a in self.controller.finger_act:  # a firmer squeeze than the core's default (no slip under gravity)
@@ -53,12 +55,12 @@ class _Scene:
         m = self.model
         self.obj_qpos = [m.joint(f"{o.name}_joint").qposadr[0] for o in spec.objects]
         self.fixture_joints = []
-        for name in [f"{d}_slide" for d in DRAWERS] + ["stove_knob_hinge"]:
+        for name in fixture_joints:
             jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
             self.fixture_joints.append(m.jnt_qposadr[jid] if jid >= 0 else -1)
 
     def objects_vector(self) -> np.ndarray:
-        out = np.zeros(OBJECTS_DIM, np.float32)
+        out = np.zeros(MAX_OBJECTS * 7 + len(self.fixture_joints), np.float32)
         q = self.data.qpos
         for i, a in enumerate(self.obj_qpos):
             out[7 * i:7 * i + 7] = q[a:a + 7]
@@ -94,7 +96,7 @@ class _Scene:
         for p in self.spec.placements:
             for _ in range(100):
                 xy = np.asarray(p.xy, float) + rng.uniform(-p.jitter, p.jitter, 2)
-                yaw = rng.uniform(-p.yaw, p.yaw)
+                yaw = p.heading + rng.uniform(-p.yaw, p.yaw)
                 z = 0.0
                 if p.on is not None:
                     c, z, _ = self._surface(p.on, placed)
@@ -136,14 +138,25 @@ class _Scene:
 _SUITE_INDEX = {s: i for i, s in enumerate(SUITE_MAX_STEPS)}
 
 
+@functools.lru_cache(maxsize=8)
+def _generator(suite: str, task_id: int) -> _Scene:
+    return _Scene(get_task(suite, task_id), fixture_joints=FIXTURE_JOINTS[suite])
+
+
+@functools.lru_cache(maxsize=2048)
+def _init_state(suite: str, task_id: int, index: int) -> np.ndarray:
+    """State ``index`` alone (each state has its own seed and starts from a reset scene, so generating one
+    gives the same ``qpos`` as generating all of them)."""
+    out = _generator(suite, task_id).sample_state(
+        np.random.default_rng([INIT_STATE_SEED, _SUITE_INDEX[suite], task_id, index]))
+    out.setflags(write=False)
+    return out
+
+
 @functools.lru_cache(maxsize=64)
 def init_states(suite: str, task_id: int) -> np.ndarray:
     """``(50, nq)`` fixed initial ``qpos`` of a task, regenerated deterministically (see :data:`INIT_STATE_SEED`)."""
-    spec = get_task(suite, task_id)
-    scene = _Scene(spec)
-    out = [scene.sample_state(np.random.default_rng([INIT_STATE_SEED, _SUITE_INDEX[suite], task_id, i]))
-           for i in range(N_INIT_STATES)]
-    out = np.array(out)
+    out = np.array([_init_state(suite, task_id, i) for i in range(N_INIT_STATES)])
     out.setflags(write=False)
     return out
 
@@ -155,25 +168,31 @@ class LiberoStyleEnv(gym.Env):
 
     The 7-DoF Franka-like arm of :mod:`dsd_bench.envs.core` (MuJoCo primitives, parallel
     gripper) works at a table (the plane ``z = 0``) with primitive objects (bowls, a basket,
-    plates, boxes, cans, bottles) and articulated fixtures (a cabinet with three drawers,
-    a stove with a knob, a rack) from :mod:`dsd_bench.envs.manipulation`. Grasps hold by
-    contact and friction only. Tasks are data (:class:`TaskSpec`), modelled on LIBERO's
-    lists (:func:`suites`):
+    plates, boxes, cans, bottles, mugs, a frying pan) and articulated fixtures (two
+    cabinets with three drawers, a stove with a knob, a rack, a microwave with a hinged
+    door, a desk caddy) from :mod:`dsd_bench.envs.manipulation`. Grasps hold by contact
+    and friction only. Tasks are data (:class:`TaskSpec`); every suite's instructions
+    equal the LIBERO benchmark's, in its index order
+    (:mod:`dsd_bench.envs.libero_reference`):
 
     * ``DSD/LIBERO-Spatial-v0``: "pick up the black bowl <where> and place it on the
       plate" from ten layouts (two identical black bowls; the layout says which);
     * ``DSD/LIBERO-Object-v0``: pick one of ten groceries and place it in the basket;
     * ``DSD/LIBERO-Goal-v0``: ten goals in one scene (drawers, stove, rack, bowl, plate,
       cream cheese, wine bottle);
-    * ``DSD/LIBERO-Long-v0``: ten two-stage tasks (turn on the stove and put the moka
-      pot on it, put the bowl in the top drawer and close it, two groceries into the
-      basket, two mugs onto two plates, ...). Long task 1 uses the top drawer where
-      LIBERO's uses the bottom one: the drawers' hook handles overhang a lower drawer's
-      opening.
+    * ``DSD/LIBERO-Long-v1``: LIBERO-10, task for task
+      (:mod:`dsd_bench.envs.libero_long_tasks`): each task's scene objects and fixtures
+      and its BDDL goal (``In``, ``On``, ``Close``, ``TurnOn``; "to the right of the
+      plate" as LIBERO's table region), e.g. the book into the caddy's back
+      compartment, the mug into the microwave and the door closed, the bowl into the
+      bottom drawer and the drawer closed, both moka pots on the stove.
+    * ``DSD/LIBERO-Long-v0`` (deprecated, ``suite="long-v0"``): the earlier Long suite,
+      whose tasks are not LIBERO-10's; kept for the results made with it.
 
     Objects are primitives (a "bowl" is a 6 x 6 cm thin-walled square box, a can a
     square prism drawn as a cylinder); the fixtures sit at fixed poses
-    (:mod:`dsd_bench.envs.manipulation`).
+    (:mod:`dsd_bench.envs.manipulation`). Left and right are as the agentview camera
+    sees the table (right = +y), as in LIBERO's instructions.
 
     ## Action Space
 
@@ -193,10 +212,11 @@ class LiberoStyleEnv(gym.Env):
       ``cameras`` selects which of the two are rendered;
     * ``"state"``: ``Box((7,), float32)``, the proprioceptive ``(x, y, z, roll, pitch,
       yaw, opening)`` (as in LightTrack);
-    * ``"objects"``: ``Box((60,), float32)``: for each of the task's objects in
-      ``spec.objects`` order (up to 8 slots, zeros beyond), its bottom-centre position
-      (m) and orientation quaternion ``(w, x, y, z)``; then the top, middle and bottom
-      drawer openings (m) and the stove knob angle (rad) (0 when absent);
+    * ``"objects"``: ``Box((60,), float32)`` (Long-v1: ``(61,)``): for each of the task's
+      objects in ``spec.objects`` order (up to 8 slots, zeros beyond), its bottom-centre
+      position (m) and orientation quaternion ``(w, x, y, z)``; then the top, middle and
+      bottom drawer openings (m) and the stove knob angle (rad), and in Long-v1 the
+      microwave door angle (rad) (0 when absent; :data:`~dsd_bench.envs.libero_tasks.FIXTURE_JOINTS`);
     * ``"instruction"``: ``Text``, the task's instruction.
 
     ``obs_mode="state"`` renders nothing and creates no OpenGL context.
@@ -209,8 +229,10 @@ class LiberoStyleEnv(gym.Env):
 
     Each task has 50 fixed initial states (:func:`init_states`), generated
     deterministically from :data:`INIT_STATE_SEED` (placements jittered by up to 1.5 cm
-    and +-0.2 rad, then 10 settling steps). ``reset(options={"init_state": i})``
-    selects state ``i``; ``reset(seed=s)`` without it picks one with ``self.np_random``.
+    and +-0.2 rad around each placement's heading, fixture joints set as the task's
+    BDDL ``:init`` says, e.g. a drawer or the microwave door open, then 10 settling
+    steps). ``reset(options={"init_state": i})`` selects state ``i``; ``reset(seed=s)``
+    without it picks one with ``self.np_random``.
 
     ## Episode End
 
@@ -239,10 +261,21 @@ class LiberoStyleEnv(gym.Env):
     >>> terminated, info["is_success"]
     (False, False)
     >>> env.close()
+    >>> env = gym.make("DSD/LIBERO-Long-v1", task_id=9, obs_mode="state")
+    >>> obs, info = env.reset(options={"init_state": 0})
+    >>> obs["instruction"], obs["objects"].shape, info["goal"]
+    ('put the yellow and white mug in the microwave and close it', (61,), [False, False])
+    >>> env.close()
 
     ## Version History
 
     * v0: initial release (primitive objects and fixtures, 50 init states per task).
+    * v1 (Long only): LIBERO-10 task for task, in the benchmark's order (v0's Long tasks
+      matched none of LIBERO-10's by index and five were not in it): new fixtures
+      (white cabinet with a reachable bottom drawer, microwave with a hinged door, desk
+      caddy), mugs, a frying pan, a second moka pot, the chocolate pudding; table regions;
+      the ``Close`` predicate and the door; the microwave door angle appended to
+      ``"objects"`` (61 values). Spatial, Object and Goal stay v0 (unchanged).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": _CONTROL_HZ}
@@ -266,14 +299,15 @@ class LiberoStyleEnv(gym.Env):
         self.height = check_int(height, "height", minimum=1)
         self.max_steps = self.spec_task.max_steps if max_steps is None else check_int(max_steps, "max_steps", minimum=1)
         self.instruction = self.spec_task.instruction
-        self._scene = _Scene(self.spec_task, offscreen=(max(640, self.width), max(480, self.height)))
+        self._scene = _Scene(self.spec_task, offscreen=(max(640, self.width), max(480, self.height)),
+                             fixture_joints=FIXTURE_JOINTS[self.suite])
         self.model, self.data = self._scene.model, self._scene.data
         self.controller = self._scene.controller
         self._renderers: dict = {}
         self.action_space = delta_eef_action_space()
         obs = {
             "state": proprio_space(),
-            "objects": spaces.Box(-10.0, 10.0, (OBJECTS_DIM,), np.float32),
+            "objects": spaces.Box(-10.0, 10.0, (objects_dim(self.suite),), np.float32),
             "instruction": spaces.Text(max_length=160, charset=INSTRUCTION_CHARSET),
         }
         if self.obs_mode == "image":
@@ -315,7 +349,7 @@ class LiberoStyleEnv(gym.Env):
         elif isinstance(index, bool) or not isinstance(index, numbers.Integral) or not 0 <= index < N_INIT_STATES:
             raise OutOfRangeError(f"init_state: expected an integer in 0..{N_INIT_STATES - 1}, received {index!r}")
         self._init_index = int(index)
-        self._scene.set_state(self.init_states[self._init_index])
+        self._scene.set_state(_init_state(self.suite, self.task_id, self._init_index))
         self._steps = 0
         return self._obs(), self._info(self._scene.goal_status())
 
@@ -366,7 +400,17 @@ class LiberoGoalEnv(LiberoStyleEnv):
 
 
 class LiberoLongEnv(LiberoStyleEnv):
-    """``DSD/LIBERO-Long-v0`` (:class:`LiberoStyleEnv` with ``suite="long"``)."""
+    """``DSD/LIBERO-Long-v1``: LIBERO-10 (:class:`LiberoStyleEnv` with ``suite="long"``)."""
 
     def __init__(self, task_id: int = 0, **kwargs):
         super().__init__("long", task_id, **kwargs)
+
+
+class LiberoLongV0Env(LiberoStyleEnv):
+    """``DSD/LIBERO-Long-v0``, deprecated (:class:`LiberoStyleEnv` with ``suite="long-v0"``): its tasks are not
+    LIBERO-10's; use ``DSD/LIBERO-Long-v1``. Kept, unchanged, for the results made with it."""
+
+    def __init__(self, task_id: int = 0, **kwargs):
+        warnings.warn("DSD/LIBERO-Long-v0 is deprecated: its tasks are not LIBERO-10's (none matches by index); "
+                      "use DSD/LIBERO-Long-v1, LIBERO-10 task for task", DeprecationWarning, stacklevel=2)
+        super().__init__("long-v0", task_id, **kwargs)

@@ -1,11 +1,20 @@
 """The LIBERO-style suites as data: :class:`TaskSpec` s (scene, placements, instruction, goal, step limit).
 
+Suites: ``spatial``, ``object``, ``goal`` (``DSD/LIBERO-{Spatial,Object,Goal}-v0``) and
+``long`` (``DSD/LIBERO-Long-v1``: LIBERO-10, task for task, defined in
+:mod:`dsd_bench.envs.libero_long_tasks`); ``long-v0`` holds the tasks of the deprecated
+``DSD/LIBERO-Long-v0`` (not LIBERO-10's; kept for the results made with them) and is
+left out of :func:`suites`. The instructions equal the benchmark's, in its order
+(:mod:`dsd_bench.envs.libero_reference`).
+
 Importing this module does not import :mod:`mujoco` (the harness's suite registry reads
 the instructions from here); :mod:`dsd_bench.envs.libero_style` builds and runs them.
 
 >>> spec = get_task("goal", 3)
 >>> spec.instruction, spec.goal
 ('open the top drawer and put the bowl inside', (('Open', 'top_drawer'), ('In', 'bowl', 'top_drawer')))
+>>> get_task("long", 9).goal
+(('In', 'yellow_white_mug', 'microwave_heating'), ('Close', 'microwave'))
 """
 
 from __future__ import annotations
@@ -15,12 +24,14 @@ import numbers
 import string
 from dataclasses import dataclass, field
 
+from dsd_bench.envs.core.cabinet import CABINETS
 from dsd_bench.envs.core.options import check_choice
-from dsd_bench.envs.manipulation import DRAWERS, FIXTURES, REGIONS, ObjectSpec
+from dsd_bench.envs.manipulation import DRAWERS, FIXTURES, REGIONS, ObjectSpec, check_table_regions
 from dsd_bench.errors import UnknownNameError
 
 __all__ = ["TaskSpec", "Placement", "SpecError", "suites", "suite_tasks", "get_task", "SUITE_MAX_STEPS",
-           "N_INIT_STATES", "INIT_STATE_SEED", "MAX_OBJECTS", "GROCERIES"]
+           "N_INIT_STATES", "INIT_STATE_SEED", "MAX_OBJECTS", "GROCERIES", "FIXTURE_JOINTS", "objects_dim",
+           "SUITE_ENV_IDS"]
 
 N_INIT_STATES = 50
 #: Base seed of the fixed initial states: state ``i`` of task ``t`` in suite ``s`` comes from
@@ -28,7 +39,7 @@ N_INIT_STATES = 50
 INIT_STATE_SEED = 20240917
 MAX_OBJECTS = 8
 INSTRUCTION_CHARSET = frozenset(string.ascii_letters + string.digits + " .,'-")
-_PREDICATE_ARITY = {"On": 2, "In": 2, "Open": 1, "Closed": 1, "TurnOn": 1}
+_PREDICATE_ARITY = {"On": 2, "In": 2, "Open": 1, "Close": 1, "Closed": 1, "TurnOn": 1}
 
 
 class SpecError(UnknownNameError):
@@ -37,15 +48,16 @@ class SpecError(UnknownNameError):
 
 @dataclass(frozen=True)
 class Placement:
-    """Where an object starts: ``xy`` nominal position, uniformly jittered by ``+-jitter`` (m) and
-    ``+-yaw`` (rad); ``on``: an object or region to rest on (``xy`` is then an offset from its centre;
-    for drawers, from the drawer's front half)."""
+    """Where an object starts: ``xy`` nominal position, uniformly jittered by ``+-jitter`` (m); its yaw
+    ``heading`` (rad) jittered by ``+-yaw``; ``on``: an object or region to rest on (``xy`` is then an offset
+    from its centre; for drawers, from the drawer's front half)."""
 
     obj: str
     xy: tuple = (0.0, 0.0)
     on: str | None = None
     jitter: float = 0.015
     yaw: float = 0.2
+    heading: float = 0.0
 
     def __post_init__(self):
         if len(tuple(self.xy)) != 2 or not all(isinstance(v, numbers.Real) for v in self.xy):
@@ -59,9 +71,11 @@ class TaskSpec:
     """One task as data: scene, initial-state distribution, instruction, goal, step limit.
 
     ``goal`` is a conjunction of predicates ``("On", a, b)``, ``("In", a, b)``, ``("Open", d)``,
-    ``("Closed", d)``, ``("TurnOn", "stove")`` (:class:`~dsd_bench.envs.manipulation.Predicates`);
-    ``joints`` sets fixture joints at the start (e.g. ``{"top_drawer_slide": 0.14}``).
-    Construction checks every field and names the bad one.
+    ``("Close", d)`` (v0 spelling ``"Closed"``), ``("TurnOn", "stove")``
+    (:class:`~dsd_bench.envs.manipulation.Predicates`), in the BDDL file's order; ``d`` is a drawer or
+    ``"microwave"``. ``joints`` sets fixture joints at the start (e.g. ``{"top_drawer_slide": 0.14}``);
+    ``regions`` adds table regions ``{name: (x, y, hx, hy)}`` (BDDL's table regions, e.g. LIBERO's
+    ``plate_right_region``) that ``On``/``In`` may name. Construction checks every field and names the bad one.
     """
 
     name: str
@@ -72,6 +86,7 @@ class TaskSpec:
     max_steps: int
     fixtures: tuple = ()
     joints: dict = field(default_factory=dict)
+    regions: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if not isinstance(self.instruction, str) or not self.instruction or set(self.instruction) - INSTRUCTION_CHARSET:
@@ -87,7 +102,15 @@ class TaskSpec:
         for f in self.fixtures:
             if f not in FIXTURES:
                 raise SpecError(f"TaskSpec.fixtures: expected names in {sorted(FIXTURES)}, received {f!r}")
-        regions = [r for r, f in REGIONS.items() if f in self.fixtures]
+        cabinets = [f for f in self.fixtures if f in CABINETS]
+        if len(cabinets) > 1:
+            raise SpecError(f"TaskSpec.fixtures: expected at most one cabinet, received {cabinets}")
+        try:
+            table = check_table_regions(self.regions, taken=names)
+        except UnknownNameError as e:
+            raise SpecError(f"TaskSpec.{e}") from None
+        object.__setattr__(self, "regions", table)
+        regions = [r for r, f in REGIONS.items() if set(f) & set(self.fixtures)] + list(table)
         placed = []
         for p in self.placements:
             if not isinstance(p, Placement) or p.obj not in names or p.obj in placed:
@@ -100,7 +123,7 @@ class TaskSpec:
             raise SpecError(f"TaskSpec.placements: expected a placement for each of {names}, received {placed}")
         if not self.goal:
             raise SpecError("TaskSpec.goal: expected at least one predicate, received none")
-        drawers = [d for d in DRAWERS if "cabinet" in self.fixtures]
+        drawers = list(DRAWERS if cabinets else ()) + (["microwave"] if "microwave" in self.fixtures else [])
         for pred in self.goal:
             if not isinstance(pred, tuple) or not pred or pred[0] not in _PREDICATE_ARITY \
                     or len(pred) != 1 + _PREDICATE_ARITY[pred[0]]:
@@ -111,8 +134,8 @@ class TaskSpec:
                 if args[0] not in names or (args[1] not in names and args[1] not in regions):
                     raise SpecError(f"TaskSpec.goal: {pred!r}: expected an object of {names} and an object or "
                                     f"region of {regions}")
-            elif kind in ("Open", "Closed") and args[0] not in drawers:
-                raise SpecError(f"TaskSpec.goal: {pred!r}: expected a drawer of {drawers}")
+            elif kind in ("Open", "Close", "Closed") and args[0] not in drawers:
+                raise SpecError(f"TaskSpec.goal: {pred!r}: expected a drawer or door of {drawers}")
             elif kind == "TurnOn" and (args[0] != "stove" or "stove" not in self.fixtures):
                 raise SpecError(f"TaskSpec.goal: {pred!r}: expected ('TurnOn', 'stove') in a scene with a stove")
         for j, v in self.joints.items():
@@ -125,7 +148,25 @@ class TaskSpec:
 
 # -- the four suites ------------------------------------------------------------------------------
 BLACK, WHITE, RED = (0.08, 0.08, 0.09, 1), (0.92, 0.92, 0.9, 1), (0.8, 0.15, 0.1, 1)
-SUITE_MAX_STEPS = {"spatial": 220, "object": 280, "goal": 300, "long": 520}
+#: Suite -> step limit. The order fixes each suite's seed index (:data:`INIT_STATE_SEED`): ``long-v0`` (the
+#: deprecated Long-v0 tasks) keeps index 3, the index ``long`` had before LIBERO-10's tasks replaced them.
+SUITE_MAX_STEPS = {"spatial": 220, "object": 280, "goal": 300, "long-v0": 520, "long": 520}
+#: Suite -> the registered env id that runs it.
+SUITE_ENV_IDS = {"spatial": "DSD/LIBERO-Spatial-v0", "object": "DSD/LIBERO-Object-v0", "goal": "DSD/LIBERO-Goal-v0",
+                 "long-v0": "DSD/LIBERO-Long-v0", "long": "DSD/LIBERO-Long-v1"}
+_CURRENT = ("spatial", "object", "goal", "long")
+_V0_JOINTS = ("top_drawer_slide", "middle_drawer_slide", "bottom_drawer_slide", "stove_knob_hinge")
+#: Suite -> the fixture joints ``obs["objects"]`` reports after the objects (0 where the scene has none).
+FIXTURE_JOINTS = {**{k: _V0_JOINTS for k in SUITE_MAX_STEPS}, "long": _V0_JOINTS + ("microwave_door_hinge",)}
+
+
+def objects_dim(suite: str) -> int:
+    """Length of ``obs["objects"]`` in ``suite``: 7 per object slot, then one per fixture joint.
+
+    >>> objects_dim("goal"), objects_dim("long")
+    (60, 61)
+    """
+    return MAX_OBJECTS * 7 + len(FIXTURE_JOINTS[check_choice(suite, "suite", SUITE_MAX_STEPS)])
 
 
 def _spatial() -> list[TaskSpec]:
@@ -220,8 +261,9 @@ def _goal() -> list[TaskSpec]:
             for i, (text, goal) in enumerate(goals)]
 
 
-def _long() -> list[TaskSpec]:
-    n = SUITE_MAX_STEPS["long"]
+def _long_v0() -> list[TaskSpec]:
+    """The deprecated ``DSD/LIBERO-Long-v0`` tasks (not LIBERO-10's; see :mod:`dsd_bench.envs.libero_long_tasks`)."""
+    n = SUITE_MAX_STEPS["long-v0"]
     bowl, plate = ObjectSpec("black_bowl", "bowl", rgba=BLACK), ObjectSpec("plate", "plate", rgba=WHITE)
     moka = ObjectSpec("moka_pot", "can", (0.028, 0.08), (0.3, 0.3, 0.32, 1))
     wine = ObjectSpec("wine_bottle", "bottle", (0.022, 0.11), (0.2, 0.05, 0.1, 1))
@@ -275,11 +317,15 @@ def _long() -> list[TaskSpec]:
 
 @functools.lru_cache(maxsize=None)
 def _suite_tasks() -> dict[str, tuple[TaskSpec, ...]]:
-    return {"spatial": tuple(_spatial()), "object": tuple(_object()), "goal": tuple(_goal()), "long": tuple(_long())}
+    from dsd_bench.envs.libero_long_tasks import long_tasks  # LIBERO-10; it builds on this module
+
+    return {"spatial": tuple(_spatial()), "object": tuple(_object()), "goal": tuple(_goal()),
+            "long-v0": tuple(_long_v0()), "long": tuple(long_tasks())}
 
 
 def suites() -> dict[str, tuple[str, ...]]:
-    """Suite name -> its tasks' instructions (index = ``task_id``).
+    """Suite name -> its tasks' instructions (index = ``task_id``), for the four current suites (``long`` is
+    LIBERO-10; the deprecated ``long-v0`` is left out, :func:`suite_tasks` still has it).
 
     >>> s = suites()
     >>> sorted(s), [len(v) for v in s.values()]
@@ -287,7 +333,7 @@ def suites() -> dict[str, tuple[str, ...]]:
     >>> s["object"][0]
     'pick up the alphabet soup and place it in the basket'
     """
-    return {k: tuple(t.instruction for t in v) for k, v in _suite_tasks().items()}
+    return {k: tuple(t.instruction for t in _suite_tasks()[k]) for k in _CURRENT}
 
 
 def suite_tasks(suite: str) -> tuple[TaskSpec, ...]:

@@ -6,21 +6,30 @@ table whose top is the plane ``z = 0`` (the arm's base stands on it), plus
 * **objects** - free bodies made of MuJoCo primitives, each with its body origin at
   the centre of its *bottom* face (so a resting object has ``z = 0``); see
   :data:`OBJECT_KINDS`: ``bowl`` (thin-walled, holds small things), ``basket``
-  (a large thin-walled box), ``plate``, ``box``, ``can``, ``bottle``, ``ramekin``;
+  (a large thin-walled box), ``plate``, ``box``, ``can``, ``bottle``, ``ramekin``,
+  ``mug`` (a can with a handle drawn on) and ``pan`` (a frying pan with a handle);
 * **fixtures** - bodies fixed to the table, at fixed poses (:data:`FIXTURES`):
-  ``cabinet`` (three drawers ``top_drawer``/``middle_drawer``/``bottom_drawer`` on
-  slide joints, opening towards the robot, a hook handle each, a flat top),
-  ``stove`` (a burner plate and a knob lever on a hinge) and ``rack`` (a railed shelf).
+  ``cabinet`` (LIBERO's wooden cabinet: three drawers ``top_drawer``/``middle_drawer``/
+  ``bottom_drawer`` on slide joints, opening towards the robot, a hook handle each, a
+  flat top) or ``white_cabinet`` (the same drawers, deeper, with a reachable bottom
+  drawer; :mod:`dsd_bench.envs.core.cabinet`), ``stove`` (a burner plate and a knob
+  lever on a hinge), ``rack`` (a railed shelf), ``microwave`` (a hinged door;
+  :mod:`dsd_bench.envs.core.microwave`) and ``caddy`` (a desk caddy with four
+  compartments; :mod:`dsd_bench.envs.core.caddy`).
 
 Named **regions** are box sites ``region_<name>`` (:data:`REGIONS`): the cabinet
 top, each drawer's inside, the stove burner, the area in front of the stove, the
-rack top. Objects also act as regions (``In(a, "basket")``).
+rack top, the microwave's cavity and roof, the caddy's compartments. A task can add
+**table regions** of its own (``scene_xml(..., regions={name: (x, y, hx, hy)})``, as
+BDDL's ``<table>_<name>_region``). Objects also act as regions (``In(a, "basket")``).
+Left and right are as the ``agentview`` camera sees the table (right = +y), as in
+LIBERO's instructions.
 
 Grasps hold by contact and friction only (no welds): the finger pads and every
 object use ``condim=4`` (torsional friction), sliding friction 1.5 (pads) / 1.0
-(objects), elliptic friction cones with ``impratio=10``; cans and bottles collide as
-square prisms (a cylinder between flat pads gets one wandering contact point and
-squirts out) and look like cylinders; bowl and basket walls are 6 mm thick.
+(objects), elliptic friction cones with ``impratio=10``; cans, mugs and bottles
+collide as square prisms (a cylinder between flat pads gets one wandering contact
+point and squirts out) and look like cylinders; bowl and basket walls are 6 mm thick.
 :class:`~dsd_bench.envs.libero_style.LiberoStyleEnv` stiffens the finger servos
 (800 N/m, ~19 N squeeze) and rate-limits their targets (8 mm per control step) so a
 closing finger never tunnels through a wall.
@@ -29,10 +38,13 @@ Predicates (:class:`Predicates`), after LIBERO's BDDL predicates:
 
 * ``On(a, b)``: ``a`` touches ``b``, ``a``'s bottom is above ``b``'s bottom and
   their xy distance is < 0.03 m (``b`` an object); for a region ``b``: ``a`` touches
-  the region's body and ``a``'s xy lies inside the region box;
+  the region's body (the table, for a table region) and ``a``'s xy lies inside the
+  region box;
 * ``In(a, b)``: ``a`` touches ``b`` (or the region's body) and ``a``'s centre lies
   inside ``b``'s inner box (a region's box);
-* ``Open(d)``: the drawer is out by >= 0.08 m; ``Closed(d)``: by <= 0.01 m;
+* ``Open(d)``: a drawer is out by >= 0.08 m, the microwave door open by >= 1.3 rad;
+  ``Close(d)`` (v0 spelling ``Closed``): a drawer out by <= 0.01 m, the door open by
+  <= 0.005 rad;
 * ``TurnOn(stove)``: the knob is turned by >= 0.5 rad.
 
 Importing this module does not import :mod:`mujoco` (task specs are plain data);
@@ -47,15 +59,22 @@ Importing this module does not import :mod:`mujoco` (task specs are plain data);
 
 from __future__ import annotations
 
+import functools
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from dsd_bench.envs.core.arm import scene_xml as arm_scene_xml
+from dsd_bench.envs.core.caddy import caddy_xml
+from dsd_bench.envs.core.cabinet import (CABINETS, DRAWERS, FIX_CONTACT, WOODEN, cabinet_height, cabinet_xml,
+                                         drawer_front_x, drawer_z, handle_z)
+from dsd_bench.envs.core.microwave import DOOR_CLOSED_THRESHOLD, DOOR_OPEN_THRESHOLD, microwave_xml
 from dsd_bench.errors import UnknownNameError
 
 __all__ = ["OBJECT_KINDS", "FIXTURES", "REGIONS", "DRAWERS", "ObjectSpec", "scene_xml", "Predicates",
-           "OPEN_THRESHOLD", "CLOSED_THRESHOLD", "TURN_ON_THRESHOLD", "ON_XY_TOLERANCE"]
+           "OPEN_THRESHOLD", "CLOSED_THRESHOLD", "TURN_ON_THRESHOLD", "ON_XY_TOLERANCE", "DOOR_OPEN_THRESHOLD",
+           "DOOR_CLOSED_THRESHOLD", "check_table_regions", "drawer_z", "cabinet_height", "drawer_front_x"]
 
 ON_XY_TOLERANCE = 0.03
 OPEN_THRESHOLD = 0.08
@@ -64,7 +83,8 @@ TURN_ON_THRESHOLD = 0.5
 
 #: Object kinds: default size (see each builder) and mass (kg). ``size`` meanings:
 #: bowl/basket ``(half width, height)``; plate ``(radius, height)``; box ``(hx, hy, height)``;
-#: can/bottle/ramekin ``(radius, height)``.
+#: can/bottle/ramekin/mug/pan ``(radius, height)`` (a mug's handle is drawn only; a pan's 9 cm handle,
+#: along its +x, collides).
 OBJECT_KINDS: dict[str, dict] = {
     "bowl": {"size": (0.03, 0.035), "mass": 0.12},
     "basket": {"size": (0.085, 0.07), "mass": 0.6},
@@ -73,6 +93,8 @@ OBJECT_KINDS: dict[str, dict] = {
     "can": {"size": (0.025, 0.07), "mass": 0.15},
     "bottle": {"size": (0.02, 0.12), "mass": 0.15},
     "ramekin": {"size": (0.028, 0.03), "mass": 0.15},
+    "mug": {"size": (0.026, 0.065), "mass": 0.15},
+    "pan": {"size": (0.07, 0.03), "mass": 0.4},
 }
 _WALL = 0.006
 _OBJ_CONTACT = 'contype="1" conaffinity="3" condim="4" friction="1.0 0.02 0.001" solref="0.01 1" solimp="0.95 0.99 0.001"'
@@ -136,19 +158,28 @@ def _object_xml(o: ObjectSpec, index: int = 0) -> str:
         geoms = _walled(o.name, s[0], s[1], o.rgba, mass)
     elif o.kind == "box":
         geoms = [f'<geom type="box" size="{s[0]} {s[1]} {s[2] / 2}" pos="0 0 {s[2] / 2}" mass="{mass}" rgba="{c}" {_OBJ_CONTACT}/>']
-    elif o.kind in ("bottle", "can"):
+    elif o.kind in ("bottle", "can", "mug"):
         # box colliders (exact box-box contacts: a cylinder between flat pads gets one jumping contact
         # point and squirts out), cylinders for the eye
         r, h = s
         vis = 'contype="0" conaffinity="0" mass="0"'
-        if o.kind == "can":
+        if o.kind in ("can", "mug"):
             geoms = [f'<geom type="box" size="{r * 0.94} {r * 0.94} {h / 2}" pos="0 0 {h / 2}" mass="{mass}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
                      f'<geom type="cylinder" size="{r} {h / 2}" pos="0 0 {h / 2}" rgba="{c}" {vis}/>']
+            if o.kind == "mug":  # the handle, drawn only (it never gets between the fingers)
+                geoms += [f'<geom type="capsule" fromto="{r + 0.012} 0 {h * 0.3} {r + 0.012} 0 {h * 0.75}" size="0.005" rgba="{c}" {vis}/>']
+                geoms += [f'<geom type="capsule" fromto="{r - 0.002} 0 {z} {r + 0.012} 0 {z}" size="0.005" rgba="{c}" {vis}/>'
+                          for z in (h * 0.3, h * 0.75)]
         else:
             geoms = [f'<geom type="box" size="{r * 0.94} {r * 0.94} {h * 0.375}" pos="0 0 {h * 0.375}" mass="{mass * 0.8}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
                      f'<geom type="box" size="{r * 0.5} {r * 0.5} {h * 0.125}" pos="0 0 {h * 0.875}" mass="{mass * 0.2}" rgba="{c}" group="3" {_OBJ_CONTACT}/>',
                      f'<geom type="cylinder" size="{r} {h * 0.375}" pos="0 0 {h * 0.375}" rgba="{c}" {vis}/>',
                      f'<geom type="cylinder" size="{r * 0.55} {h * 0.125}" pos="0 0 {h * 0.875}" rgba="{c}" {vis}/>']
+    elif o.kind == "pan":  # a flat cylinder and its handle
+        r, h = s
+        geoms = [f'<geom type="cylinder" size="{r} {h / 2}" pos="0 0 {h / 2}" mass="{mass * 0.8}" rgba="{c}" {_OBJ_CONTACT}/>',
+                 f'<geom type="box" size="0.045 0.01 0.006" pos="{r + 0.045} 0 {h * 0.8}" mass="{mass * 0.2}" rgba="0.1 0.1 0.1 1" '
+                 f'{_OBJ_CONTACT}/>']
     else:  # plate, ramekin: cylinders
         geoms = [f'<geom type="cylinder" size="{s[0]} {s[1] / 2}" pos="0 0 {s[1] / 2}" mass="{mass}" rgba="{c}" {_OBJ_CONTACT}/>']
     return (f'<body name="{o.name}" pos="{-1 - 0.3 * index} 0 0">'
@@ -156,73 +187,12 @@ def _object_xml(o: ObjectSpec, index: int = 0) -> str:
 
 
 # -- fixtures (fixed poses; x forward from the robot base, y left) ---------------------------------
-CABINET_POS = np.array([0.70, 0.30])
+CABINET_POS = np.array(WOODEN.pos)
 STOVE_POS = np.array([0.60, -0.28])
 RACK_POS = np.array([0.72, -0.02])
-_CAB = {"hx": 0.10, "hy": 0.12, "drawer_h": 0.08, "base": 0.01, "travel": 0.16}
-DRAWERS = ("top_drawer", "middle_drawer", "bottom_drawer")
-HANDLE_OFFSET = 0.065  # handle bar in front of the drawer face (m)
-HANDLE_Z = _CAB["drawer_h"] / 2 - 0.012  # handle height above the drawer floor body
-_WOOD = "0.55 0.38 0.22 1"
-_FIX_CONTACT = 'contype="1" conaffinity="3" condim="4" friction="1.0 0.02 0.001" solref="0.01 1"'
-
-
-def drawer_z(name: str) -> float:
-    """Height (m) of a drawer's floor."""
-    i = 2 - DRAWERS.index(name)  # bottom drawer = 0
-    return _CAB["base"] + i * _CAB["drawer_h"] + 0.008
-
-
-def cabinet_height() -> float:
-    return _CAB["base"] + 3 * _CAB["drawer_h"] + 0.01
-
-
-def drawer_front_x() -> float:
-    """x of a closed drawer's front face (towards the robot)."""
-    return float(CABINET_POS[0] - _CAB["hx"])
-
-
-def _cabinet_xml() -> tuple[str, list[str]]:
-    cx, cy = CABINET_POS
-    hx, hy, dh, base = _CAB["hx"], _CAB["hy"], _CAB["drawer_h"], _CAB["base"]
-    top = cabinet_height()
-    t = 0.008
-    g = [f'<body name="cabinet" pos="{cx} {cy} 0">',
-         f'<geom type="box" size="{hx} {hy} {base / 2}" pos="0 0 {base / 2}" rgba="{_WOOD}" {_FIX_CONTACT}/>',
-         f'<geom type="box" size="{hx} {hy} {t / 2}" pos="0 0 {top - t / 2}" rgba="{_WOOD}" {_FIX_CONTACT}/>',
-         f'<geom type="box" size="{t / 2} {hy} {top / 2}" pos="{hx - t / 2} 0 {top / 2}" rgba="{_WOOD}" {_FIX_CONTACT}/>']
-    for s in (1, -1):
-        g.append(f'<geom type="box" size="{hx} {t / 2} {top / 2}" pos="0 {s * (hy - t / 2)} {top / 2}" rgba="{_WOOD}" {_FIX_CONTACT}/>')
-    g.append(f'<site name="region_cabinet_top" type="box" size="{hx - 0.02} {hy - 0.02} 0.005" pos="0 0 {top}" rgba="0 0 0 0"/>')
-    excludes = []
-    dhx, dhy = hx - 0.012, hy - 0.012
-    for name in DRAWERS:
-        z0 = drawer_z(name)
-        wall = dh - 0.03
-        g.append(f'<body name="{name}" pos="0 0 {z0}">')
-        g.append(f'<joint name="{name}_slide" type="slide" axis="-1 0 0" range="0 {_CAB["travel"]}" damping="8" '
-                 f'frictionloss="0.5" armature="0.2"/>')
-        g.append(f'<geom type="box" size="{dhx} {dhy} 0.004" pos="0 0 0" mass="0.5" rgba="{_WOOD}" {_FIX_CONTACT}/>')
-        g.append(f'<geom name="{name}_front" type="box" size="0.006 {hy} {dh / 2 - 0.004}" pos="{-hx + 0.006} 0 {dh / 2 - 0.012}" '
-                 f'mass="0.2" rgba="0.62 0.44 0.27 1" {_FIX_CONTACT}/>')
-        g.append(f'<geom type="box" size="0.004 {dhy} {wall / 2}" pos="{dhx} 0 {wall / 2}" mass="0.1" rgba="{_WOOD}" {_FIX_CONTACT}/>')
-        for s in (1, -1):
-            g.append(f'<geom type="box" size="{dhx} 0.004 {wall / 2}" pos="0 {s * dhy} {wall / 2}" mass="0.1" rgba="{_WOOD}" {_FIX_CONTACT}/>')
-        # hook handle: a bar along y, 5 cm in front of the face, on two posts
-        hz = HANDLE_Z
-        g.append(f'<geom name="{name}_handle" type="capsule" fromto="{-hx - HANDLE_OFFSET} -0.097 {hz} {-hx - HANDLE_OFFSET} 0.097 {hz}" size="0.006" '
-                 f'mass="0.05" rgba="0.8 0.8 0.82 1" {_FIX_CONTACT}/>')
-        for s in (1, -1):
-            g.append(f'<geom type="box" size="{HANDLE_OFFSET / 2} 0.005 0.005" pos="{-hx - HANDLE_OFFSET / 2} {s * 0.097} {hz}" mass="0.02" '
-                     f'rgba="0.8 0.8 0.82 1" {_FIX_CONTACT}/>')
-        g.append(f'<site name="region_{name}" type="box" size="{dhx - 0.01} {dhy - 0.01} {wall / 2 + 0.01}" '
-                 f'pos="0 0 {wall / 2 + 0.004}" rgba="0 0 0 0"/>')
-        g.append("</body>")
-        excludes.append(f'<exclude body1="cabinet" body2="{name}"/>')
-    for a, b in ((0, 1), (1, 2), (0, 2)):
-        excludes.append(f'<exclude body1="{DRAWERS[a]}" body2="{DRAWERS[b]}"/>')
-    g.append("</body>")
-    return "\n".join(g), excludes
+HANDLE_OFFSET = WOODEN.handle_offset  # handle bar in front of the drawer face (m)
+HANDLE_Z = handle_z(WOODEN)  # handle height above the drawer floor body
+_FIX_CONTACT = FIX_CONTACT
 
 
 STOVE_H = 0.03
@@ -268,12 +238,19 @@ def _rack_xml() -> tuple[str, list[str]]:
 
 
 #: Fixture name -> MJCF builder.
-FIXTURES = {"cabinet": _cabinet_xml, "stove": _stove_xml, "rack": _rack_xml}
-#: Region name -> the fixture that holds it.
-REGIONS = {"cabinet_top": "cabinet", "top_drawer": "cabinet", "middle_drawer": "cabinet",
-           "bottom_drawer": "cabinet", "stove_burner": "stove", "stove_front": "stove", "rack": "rack"}
-_REGION_BODY = {"cabinet_top": "cabinet", "top_drawer": "top_drawer", "middle_drawer": "middle_drawer",
-                "bottom_drawer": "bottom_drawer", "stove_burner": "stove", "stove_front": None, "rack": "rack"}
+FIXTURES = {"cabinet": functools.partial(cabinet_xml, CABINETS["cabinet"]), "stove": _stove_xml, "rack": _rack_xml,
+            "white_cabinet": functools.partial(cabinet_xml, CABINETS["white_cabinet"]), "microwave": microwave_xml,
+            "caddy": caddy_xml}
+_CABINET_REGIONS = ("cabinet_top",) + DRAWERS
+#: Region name -> the fixtures that hold it (both cabinets have the same drawers).
+REGIONS = {**{r: tuple(CABINETS) for r in _CABINET_REGIONS}, "stove_burner": ("stove",), "stove_front": ("stove",),
+           "rack": ("rack",), "microwave_heating": ("microwave",), "microwave_top": ("microwave",),
+           **{f"caddy_{side}": ("caddy",) for side in ("back", "front", "left", "right")}}
+_REGION_BODY = {"cabinet_top": "cabinet", **{d: d for d in DRAWERS}, "stove_burner": "stove", "stove_front": None,
+                "rack": "rack", "microwave_heating": "microwave", "microwave_top": "microwave",
+                **{f"caddy_{side}": "caddy" for side in ("back", "front", "left", "right")}}
+#: Fixtures that may not share a scene (same body names).
+_EXCLUSIVE = (tuple(CABINETS),)
 
 _SCENE = """
 <light name="key" pos="1.0 -0.8 1.8" dir="-0.4 0.4 -0.8" diffuse="0.55 0.55 0.55" castshadow="false"/>
@@ -281,9 +258,30 @@ _SCENE = """
 """
 
 
-def scene_xml(objects, fixtures=(), *, offscreen=(640, 480), timestep: float = 0.005) -> str:
-    """MJCF of the arm, ``objects`` (:class:`ObjectSpec` s), ``fixtures`` (names in :data:`FIXTURES`) and cameras
-    ``agentview`` (in front of the table, facing the robot) and ``wrist`` (on the hand)."""
+def check_table_regions(regions, taken=()) -> dict:
+    """Validate table regions ``{name: (x, y, hx, hy)}`` (centre and half extents, m); returns them as floats.
+
+    >>> check_table_regions({"plate_right": (0.57, 0.10, 0.05, 0.05)})
+    {'plate_right': (0.57, 0.1, 0.05, 0.05)}
+    """
+    out = {}
+    for name, box in dict(regions or {}).items():
+        if not isinstance(name, str) or not name.isidentifier() or name in REGIONS or name in taken:
+            raise UnknownNameError(f"regions: expected a new identifier (not a fixture region or object), "
+                                   f"received {name!r}")
+        box = tuple(box) if isinstance(box, (tuple, list)) else (box,)
+        if len(box) != 4 or not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in box) \
+                or not (box[2] > 0 and box[3] > 0):
+            raise UnknownNameError(f"regions[{name!r}]: expected (x, y, hx, hy) with hx, hy > 0 (m), "
+                                   f"received {box!r}")
+        out[name] = tuple(float(v) for v in box)
+    return out
+
+
+def scene_xml(objects, fixtures=(), *, regions=None, offscreen=(640, 480), timestep: float = 0.005) -> str:
+    """MJCF of the arm, ``objects`` (:class:`ObjectSpec` s), ``fixtures`` (names in :data:`FIXTURES`), table
+    ``regions`` (:func:`check_table_regions`) and cameras ``agentview`` (in front of the table, facing the robot)
+    and ``wrist`` (on the hand)."""
     body, excludes = [_SCENE], []
     for f in fixtures:
         if f not in FIXTURES:
@@ -291,6 +289,12 @@ def scene_xml(objects, fixtures=(), *, offscreen=(640, 480), timestep: float = 0
         xml, ex = FIXTURES[f]()
         body.append(xml)
         excludes += ex
+    for group in _EXCLUSIVE:
+        if len(set(fixtures) & set(group)) > 1:
+            raise UnknownNameError(f"fixtures: expected at most one of {list(group)}, received {list(fixtures)}")
+    for name, (x, y, hx, hy) in check_table_regions(regions).items():
+        body.append(f'<site name="region_{name}" type="box" size="{hx} {hy} 0.005" pos="{x} {y} 0.005" '
+                    'rgba="0 0 0 0"/>')
     body += [_object_xml(o, i) for i, o in enumerate(objects)]
     extra = "<contact>" + "".join(excludes) + "</contact>" if excludes else ""
     return arm_scene_xml("\n".join(body), offscreen=offscreen, timestep=timestep, arm_collisions=True,
@@ -305,7 +309,10 @@ def _box_contains(point, center, rot, half, dims=3) -> bool:
 
 @dataclass
 class Predicates:
-    """State-based goal predicates over a compiled scene (``objects``: the :class:`ObjectSpec` s in it)."""
+    """State-based goal predicates over a compiled scene (``objects``: the :class:`ObjectSpec` s in it).
+
+    Table regions are the scene's sites ``region_<name>`` that no fixture owns (:func:`scene_xml`'s
+    ``regions``); their body is the table (the world body)."""
 
     model: "mujoco.MjModel"  # noqa: F821
     data: "mujoco.MjData"  # noqa: F821
@@ -314,32 +321,31 @@ class Predicates:
     def __post_init__(self):
         import mujoco
 
+        m = self.model
         self.objects = {o.name: o for o in self.objects} if not isinstance(self.objects, dict) else self.objects
-        self._body = {}
-        for name in list(self.objects) + [r for r in _REGION_BODY.values() if r] + ["stove_knob"]:
-            bid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        self._body = {"table": 0}
+        for name in list(self.objects) + [r for r in _REGION_BODY.values() if r] + ["stove_knob", "microwave_door"]:
+            bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
             if bid >= 0:
                 self._body[name] = bid
+        sites = [m.site(i).name for i in range(m.nsite)]
+        self._owner = {r: _REGION_BODY[r] for r in REGIONS if f"region_{r}" in sites}
+        self._owner.update({n[7:]: "table" for n in sites if n.startswith("region_") and n[7:] not in REGIONS})
 
     # -- helpers --------------------------------------------------------------------
     def _check(self, name, kinds=("object", "region")):
-        import mujoco
-
         if "object" in kinds and name in self.objects:
             return "object"
-        if "region" in kinds and name in REGIONS and mujoco.mj_name2id(
-                self.model, mujoco.mjtObj.mjOBJ_SITE, f"region_{name}") >= 0:
+        if "region" in kinds and name in self._owner:
             return "region"
-        valid = (sorted(self.objects) if "object" in kinds else []) + (
-            [r for r in REGIONS if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, f"region_{r}") >= 0]
-            if "region" in kinds else [])
+        valid = (sorted(self.objects) if "object" in kinds else []) + (list(self._owner) if "region" in kinds else [])
         raise UnknownNameError(f"predicate argument: expected one of {valid}, received {name!r}")
 
     def pos(self, name) -> np.ndarray:
         return self.data.xpos[self._body[name]]
 
     def touching(self, a: str, b: str) -> bool:
-        """Whether any geom of body ``a`` touches any geom of body ``b``."""
+        """Whether any geom of body ``a`` touches any geom of body ``b`` (``"table"``: the world body)."""
         ba, bb = self._body[a], self._body[b]
         d, gb = self.data, self.model.geom_bodyid
         for i in range(d.ncon):
@@ -361,7 +367,7 @@ class Predicates:
             pb = self.pos(b)  # the cheap tests first; the contact scan last
             return bool(pa[2] > pb[2] and np.linalg.norm(pa[:2] - pb[:2]) < ON_XY_TOLERANCE and self.touching(a, b))
         center, rot, half = self._region(b)
-        owner = _REGION_BODY[b]
+        owner = self._owner[b]
         if not (pa[2] >= center[2] - 0.01 and _box_contains(pa, center, rot, half, dims=2)):
             return False
         return owner is None or self.touching(a, owner)
@@ -375,19 +381,26 @@ class Predicates:
             center = self.pos(b) + rot @ offset
             return bool(_box_contains(pa, center, rot, half) and self.touching(a, b))
         center, rot, half = self._region(b)
-        owner = _REGION_BODY[b]
+        owner = self._owner[b]
         return bool(_box_contains(pa, center, rot, half) and (owner is None or self.touching(a, owner)))
 
+    def _openables(self) -> list[str]:
+        return [d for d in DRAWERS if d in self._body] + (["microwave"] if "microwave_door" in self._body else [])
+
     def drawer_opening(self, drawer: str) -> float:
-        if drawer not in DRAWERS or drawer not in self._body:
-            raise UnknownNameError(f"drawer: expected one of {[d for d in DRAWERS if d in self._body]}, received {drawer!r}")
-        return float(self.data.qpos[self.model.joint(f"{drawer}_slide").qposadr[0]])
+        """How far ``drawer`` is out (m); for ``"microwave"``, the door's angle (rad)."""
+        if drawer not in self._openables():
+            raise UnknownNameError(f"Open/Close: expected one of {self._openables()}, received {drawer!r}")
+        joint = "microwave_door_hinge" if drawer == "microwave" else f"{drawer}_slide"
+        return float(self.data.qpos[self.model.joint(joint).qposadr[0]])
 
     def open(self, drawer: str) -> bool:
-        return self.drawer_opening(drawer) >= OPEN_THRESHOLD
+        limit = DOOR_OPEN_THRESHOLD if drawer == "microwave" else OPEN_THRESHOLD
+        return self.drawer_opening(drawer) >= limit
 
     def closed(self, drawer: str) -> bool:
-        return self.drawer_opening(drawer) <= CLOSED_THRESHOLD
+        limit = DOOR_CLOSED_THRESHOLD if drawer == "microwave" else CLOSED_THRESHOLD
+        return self.drawer_opening(drawer) <= limit
 
     def knob_angle(self) -> float:
         if "stove_knob" not in self._body:
@@ -400,9 +413,11 @@ class Predicates:
         return self.knob_angle() >= TURN_ON_THRESHOLD
 
     def evaluate(self, predicate: tuple) -> bool:
-        """Evaluate ``("On", a, b)``, ``("In", a, b)``, ``("Open", d)``, ``("Closed", d)``, ``("TurnOn", "stove")``."""
+        """Evaluate ``("On", a, b)``, ``("In", a, b)``, ``("Open", d)``, ``("Close", d)`` (or ``"Closed"``),
+        ``("TurnOn", "stove")``."""
         name, *args = predicate
-        fn = {"On": self.on, "In": self.inside, "Open": self.open, "Closed": self.closed, "TurnOn": self.turned_on}
+        fn = {"On": self.on, "In": self.inside, "Open": self.open, "Close": self.closed, "Closed": self.closed,
+              "TurnOn": self.turned_on}
         if name not in fn:
             raise UnknownNameError(f"predicate: expected one of {sorted(fn)}, received {name!r}")
         return fn[name](*args)

@@ -206,15 +206,16 @@ SUITES: dict[str, Suite] = {
 
 
 def _libero_suites() -> dict[str, Suite]:
-    """``libero-{spatial,object,goal,long}``: 10 tasks each (DSD/LIBERO-*-v0); each episode's seed picks one
-    of the task's 50 fixed initial states."""
-    from dsd_bench.envs.libero_tasks import suites  # plain data, no mujoco
+    """``libero-{spatial,object,goal,long}``: 10 tasks each (DSD/LIBERO-{Spatial,Object,Goal}-v0 and
+    DSD/LIBERO-Long-v1, LIBERO-10); episode ``e`` of a task starts from its fixed initial state ``e % 50``, as
+    LIBERO's evaluation walks its 50 initial states in order."""
+    from dsd_bench.envs.libero_tasks import N_INIT_STATES, SUITE_ENV_IDS, suites  # plain data, no mujoco
 
     return {f"libero-{name}": Suite(
-        name=f"libero-{name}", env_id=f"DSD/LIBERO-{name.capitalize()}-v0", tasks=tasks,
+        name=f"libero-{name}", env_id=SUITE_ENV_IDS[name], tasks=tasks,
         task_kwargs=tuple({"task_id": i} for i in range(len(tasks))), default_episodes=50,
         scripted=f"dsd_bench.experts.libero:Libero{name.capitalize()}ScriptedPolicy",
-        env_kwargs={"obs_mode": "state"}) for name, tasks in suites().items()}
+        env_kwargs={"obs_mode": "state"}, init_states=N_INIT_STATES) for name, tasks in suites().items()}
 
 
 SUITES.update(_libero_suites())

@@ -2,8 +2,10 @@
 
 Each task's plan comes from its goal (:data:`PLANNERS`, one map from predicate to
 primitives): ``On``/``In`` with a graspable object -> :func:`pick` then :func:`place`
-(a plate is pushed instead, :func:`push`), ``Open`` -> :func:`open_drawer`, ``Closed`` ->
-:func:`close_drawer`, ``TurnOn`` -> :func:`turn_knob`. Primitives are generators
+(a plate is pushed instead, :func:`push`), ``Open`` -> :func:`open_drawer`, ``Close``
+(``Closed``) -> :func:`close_drawer`, ``TurnOn`` -> :func:`turn_knob`; the fixtures and goals
+of ``DSD/LIBERO-Long-v1`` (LIBERO-10) get theirs from :mod:`dsd_bench.experts.libero_long`
+first. Primitives are generators
 (``obs = yield action``): every phase change is decided from the current observation
 (tcp position from ``obs["state"]``, object poses and fixture joints from
 ``obs["objects"]``), as Meta-World's scripted policies do; :func:`pick` re-grasps when
@@ -50,6 +52,7 @@ class _View:
         self.index = {o.name: i for i, o in enumerate(spec.objects)}
         self.obs = None
         self.yaw_goal = 0.0  # gripper yaw every primitive steers towards (rad)
+        self.suite = None  # the policy's suite (the LIBERO-10 primitives apply to "long")
 
     @property
     def tcp(self) -> np.ndarray:
@@ -148,14 +151,17 @@ def grasp_height(obj) -> float:
     return float(np.clip(max(0.65 * h, h - 0.042), 0.015, h - 0.01))  # above the centre of mass: the object hangs, never tips
 
 
-def pick(v: _View, name: str, attempts: int = 3):
-    """Reach above ``name``, descend open, close, lift; retry if the object did not come up."""
+def pick(v: _View, name: str, attempts: int = 3, gz: float | None = None, turn: float = 0.0):
+    """Reach above ``name``, descend open, close, lift; retry if the object did not come up.
+
+    ``gz``: the tcp's height above the object's bottom at the grasp (default :func:`grasp_height`); ``turn``:
+    the hand's yaw from the pads-on-faces alignment (``pi / 2``: a box by its other pair of faces)."""
     obj = v.spec.object(name)
-    gz = grasp_height(obj)
+    gz = grasp_height(obj) if gz is None else gz
     period = np.pi if obj.kind == "box" and obj.size[0] != obj.size[1] else np.pi / 2
     for _ in range(attempts):
         yaw = v.yaw(name)
-        v.yaw_goal = yaw - period * np.round(yaw / period)  # align the pads with the object's faces
+        v.yaw_goal = yaw - period * np.round(yaw / period) + turn  # align the pads with the object's faces
         z0 = v.pos(name)[2]
         z_safe = max(0.22, z0 + obj.height + 0.08)
         yield from wait(v, -1.0, 3)
@@ -170,14 +176,15 @@ def pick(v: _View, name: str, attempts: int = 3):
     return False
 
 
-def holding(v: _View, name: str) -> bool:
-    """Whether the observation shows ``name`` between the fingers."""
-    return bool(np.linalg.norm(v.point(name, grasp_height(v.spec.object(name))) - v.tcp) < 0.03
-                and v.opening > 0.01)
+def holding(v: _View, name: str, gz: float | None = None) -> bool:
+    """Whether the observation shows ``name`` between the fingers (grasped ``gz`` up, default :func:`grasp_height`)."""
+    gz = grasp_height(v.spec.object(name)) if gz is None else gz
+    return bool(np.linalg.norm(v.point(name, gz) - v.tcp) < 0.03 and v.opening > 0.01)
 
 
-def place(v: _View, name: str, target, carry: float = 0.30):
-    """Carry ``name`` (held) so that *it* ends above ``target(v) -> (xy, bottom z)``, lower, release, retreat.
+def place(v: _View, name: str, target, carry: float = 0.30, gz: float | None = None):
+    """Carry ``name`` (held, grasped ``gz`` up) so that *it* ends above ``target(v) -> (xy, bottom z)``, lower,
+    release, retreat.
 
     Returns False if the object is dropped on the way (the caller picks it up again)."""
     def tcp_xy(v):
@@ -190,7 +197,7 @@ def place(v: _View, name: str, target, carry: float = 0.30):
 
     _, zt = target(v)
     z_carry = max(carry, zt + (v.tcp[2] - v.pos(name)[2]) + 0.05)
-    dropped = lambda v: not holding(v, name)  # noqa: E731
+    dropped = lambda v: not holding(v, name, gz)  # noqa: E731
     if not (yield from travel(v, tcp_xy, z_carry, 1.0, speed=_CARRY_SPEED, abort=dropped)):
         return False
     if not (yield from move_to(v, low, 1.0, tol=0.005, speed=0.015, abort=dropped)):
@@ -320,15 +327,21 @@ PLANNERS = {
     "On": _pick_place(_on_target),
     "In": _pick_place(_in_target),
     "Open": lambda v, spec, d: open_drawer(v, d),
+    "Close": lambda v, spec, d: close_drawer(v, d),
     "Closed": lambda v, spec, d: close_drawer(v, d),
     "TurnOn": lambda v, spec, s: turn_knob(v),
 }
 
 
 def plan(v: _View, spec):
-    """The whole task: each goal predicate's primitives in order, then stand still (gripper open)."""
-    for pred in spec.goal:
-        yield from PLANNERS[pred[0]](v, spec, *pred[1:])
+    """The whole task: each goal predicate's primitives in the goal's order, ``Close`` ones last (a drawer is
+    filled before it is shut), then stand still (gripper open). The fixtures and goals LIBERO-10 adds get their
+    primitives from :func:`dsd_bench.experts.libero_long.special_planner`."""
+    from dsd_bench.experts.libero_long import special_planner  # it builds on this module's primitives
+
+    for pred in sorted(spec.goal, key=lambda p: p[0] in ("Close", "Closed")):
+        special = special_planner(v, spec, pred)
+        yield from (special if special is not None else PLANNERS[pred[0]](v, spec, *pred[1:]))
     while True:
         yield _action(np.zeros(3), -1.0, v)
 
@@ -349,6 +362,7 @@ class ScriptedLiberoPolicy:
 
         self.spec = get_task(self.suite, task.task_id)
         self._view = _View(self.spec)
+        self._view.suite = self.suite
         self._gen = None
 
     def act(self, observation) -> np.ndarray:
@@ -371,4 +385,6 @@ class LiberoGoalScriptedPolicy(ScriptedLiberoPolicy):
 
 
 class LiberoLongScriptedPolicy(ScriptedLiberoPolicy):
+    """``DSD/LIBERO-Long-v1`` (LIBERO-10); the deprecated Long-v0's tasks: ``ScriptedLiberoPolicy("long-v0")``."""
+
     suite = "long"

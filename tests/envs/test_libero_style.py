@@ -1,4 +1,5 @@
-"""DSD/LIBERO-*-v0: API checks, predicates on hand-placed states, fixed initial states, scripted success, errors."""
+"""DSD/LIBERO-{Spatial,Object,Goal}-v0, -Long-v1: API checks, predicates on hand-placed states, fixed initial
+states, scripted success, errors (the LIBERO-10 specifics: test_libero_long.py)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 import dsd_bench  # noqa: E402,F401
 from dsd_bench.experts.libero import ScriptedLiberoPolicy  # noqa: E402
 from dsd_bench.envs import suites  # noqa: E402
+from dsd_bench.envs import libero_style  # noqa: E402
 from dsd_bench.envs.libero_style import (N_INIT_STATES, LiberoStyleEnv, Placement, SpecError, TaskSpec,  # noqa: E402
                                          get_task, init_states)
 from dsd_bench.envs.manipulation import ObjectSpec, Predicates, scene_xml  # noqa: E402
@@ -22,7 +24,7 @@ from dsd_bench.errors import OutOfRangeError, ShapeError, UnknownNameError  # no
 from dsd_bench.experts.protocol import TaskInfo  # noqa: E402
 
 IDS = {"spatial": "DSD/LIBERO-Spatial-v0", "object": "DSD/LIBERO-Object-v0", "goal": "DSD/LIBERO-Goal-v0",
-       "long": "DSD/LIBERO-Long-v0"}
+       "long": "DSD/LIBERO-Long-v1"}
 
 
 @pytest.mark.parametrize("suite", list(IDS))
@@ -133,9 +135,11 @@ def test_predicate_errors_name_the_valid_arguments():
 # -- fixed initial states ----------------------------------------------------------------------------
 def test_init_states_are_deterministic_and_distinct():
     a = init_states("spatial", 2)
-    init_states.cache_clear()
+    for cached in (init_states, libero_style._init_state, libero_style._generator):
+        cached.cache_clear()
+    one = libero_style._init_state("spatial", 2, 17)  # a state alone, from a fresh scene: the same qpos
     b = init_states("spatial", 2)
-    assert a.shape[0] == N_INIT_STATES and np.array_equal(a, b)
+    assert a.shape[0] == N_INIT_STATES and np.array_equal(a, b) and np.array_equal(one, a[17])
     assert len({tuple(np.round(s, 6)) for s in a}) == N_INIT_STATES
 
 
@@ -153,7 +157,7 @@ def test_reset_selects_init_state_and_seed_picks_one():
 
 # -- scripted policy on a sampled subset (the full sweep: benchmarks/sweep_libero_scripted.py) ---------
 SAMPLED = {"spatial": [(0, 0), (4, 1), (9, 2)], "object": [(2, 0), (6, 1)], "goal": [(0, 0), (7, 1), (8, 2)],
-           "long": [(0, 0), (7, 1)]}
+           "long": [(3, 0), (8, 1)]}
 
 
 @pytest.mark.parametrize("suite", list(SAMPLED))
@@ -181,7 +185,8 @@ def test_episode_truncates_at_max_steps():
 
 # -- bad input -------------------------------------------------------------------------------------
 def test_unknown_suite_and_task_id_list_the_valid_ones():
-    with pytest.raises(UnknownNameError, match=r"suite: expected one of \['spatial', 'object', 'goal', 'long'\]"):
+    with pytest.raises(UnknownNameError, match=r"suite: expected one of \['spatial', 'object', 'goal', 'long-v0', 'long'\], "
+                                               r"received 'kitchen'"):
         LiberoStyleEnv("kitchen", 0, obs_mode="state")
     with pytest.raises(UnknownNameError, match=r"task_id: expected an integer in 0\.\.9 \(LIBERO-style suite 'goal' "
                                                r"has 10 tasks; .*\), received 12$") as exc:

@@ -1,4 +1,4 @@
-"""``dsd-bench study lighttrack | bridge-mix``: the paper's studies (need the ``torch`` extra).
+"""``dsd-bench study lighttrack | bridge-mix | libero``: the paper's studies (need the ``torch`` extra).
 
 ``lighttrack`` is thin over :func:`dsd_bench.studies.lighttrack.run_study` (protocol
 v2): trains the reference policy per method (codec plus training variant) and seed,
@@ -7,8 +7,10 @@ starts, and writes ``study.md`` and ``study.json`` into ``--out``. ``bridge-mix`
 :func:`dsd_bench.studies.bridge_mix.run_bridge_mix_study`: per codec, bridge-only
 and oxe5-mixture training, 25 configurations x seeds matched trials per Bridge-like
 task, the paper's table with paired bootstrap CIs and Holm-adjusted McNemar p-values
-(``study.md``, ``study.json``, ``success.png``). A rerun skips trained checkpoints
-and finished evaluations.
+(``study.md``, ``study.json``, ``success.png``). ``libero`` is thin over
+:func:`dsd_bench.studies.libero.run_libero_study`: one multi-task policy per suite,
+codec and seed, 10 tasks x 50 initial states per suite, the paper's Table 2 layout.
+A rerun skips trained checkpoints and finished evaluations.
 
 >>> import argparse
 >>> parser = argparse.ArgumentParser(prog="dsd-bench")
@@ -33,7 +35,17 @@ def cmd_study(args) -> int:
     command = " ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]) if sys.argv[1:2] == ["study"] \
         else None
     overrides = {} if args.steps is None else {"steps": args.steps}
-    if args.suite == "bridge-mix":
+    if args.suite == "libero":
+        from dsd_bench.studies.libero import (STUDY_CODECS, STUDY_DECODINGS, SUITES, render_markdown,
+                                              run_libero_study)
+
+        out = args.out or "leaderboard/libero_study"
+        doc = run_libero_study(args.suites or SUITES, args.codecs or STUDY_CODECS,
+                               1 if args.seeds is None else args.seeds, out,
+                               decodings=args.decodings or STUDY_DECODINGS, demos=args.demos_per_task,
+                               states=args.states, image=args.image, jobs=args.jobs, progress=not args.quiet,
+                               command=command, reduction=args.reduction, train_overrides=overrides)
+    elif args.suite == "bridge-mix":
         from dsd_bench.studies.bridge_mix import (STUDY_CODECS, STUDY_DECODINGS, render_markdown,
                                                   run_bridge_mix_study)
 
@@ -42,7 +54,7 @@ def cmd_study(args) -> int:
                                    decodings=args.decodings or STUDY_DECODINGS,
                                    episodes_per_dataset=args.episodes_per_dataset,
                                    bridge_weight=args.bridge_weight, configs=args.configs,
-                                   config=args.config or "mlp", jobs=args.jobs, workers=args.workers or 2,
+                                   config=args.config or "small", jobs=args.jobs, workers=args.workers or 2,
                                    progress=not args.quiet, command=command, reduction=args.reduction,
                                    train_overrides=overrides)
     else:
@@ -70,13 +82,21 @@ def add_parser(subparsers) -> None:
     from dsd_bench.cli_common import out_dir_arg
 
     p = subparsers.add_parser("study", help=cmd_study.__doc__, description=cmd_study.__doc__)
-    p.add_argument("suite", choices=("lighttrack", "bridge-mix"), help="the study")
+    p.add_argument("suite", choices=("lighttrack", "bridge-mix", "libero"), help="the study")
     p.add_argument("--codecs", nargs="+", default=None, metavar="METHOD",
                    help="codecs to compare, raw ones optionally with bounds, e.g. BIN[minmax]; lighttrack also takes "
                         "training variants CODEC/field=value (pad, w_min, tau), e.g. BIN/pad=zero DSD-BIN/w_min=1 "
                         "(default: lighttrack " + " ".join(_lighttrack_methods()) + "; bridge-mix BIN DSD-BIN)")
     p.add_argument("--seeds", type=int, default=None, help="training seeds per method, 0..N-1 (default: lighttrack "
-                   "5, bridge-mix 3)")
+                   "5, bridge-mix 3, libero 1)")
+    p.add_argument("--suites", nargs="+", default=None, choices=("spatial", "object", "goal", "long"),
+                   help="libero: suites (default all four)")
+    p.add_argument("--demos-per-task", type=int, default=50,
+                   help="libero: successful scripted demos per task, from training initial states (default 50)")
+    p.add_argument("--states", type=int, default=50,
+                   help="libero: fixed initial states evaluated per task, 1..50 (default 50)")
+    p.add_argument("--image", action="store_true", help="libero: train on the agentview + wrist cameras (a GPU "
+                   "job) instead of the state observation")
     p.add_argument("--decodings", nargs="+", default=None, help="decodings evaluated on every checkpoint "
                    "(default argmax median)")
     p.add_argument("--termination", choices=("paper", "coverage"), default="paper",
@@ -85,8 +105,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", default=None, type=out_dir_arg, help="output directory (default "
                    "leaderboard/lighttrack_study_v2 or leaderboard/bridge_mix_study_v2)")
     p.add_argument("--config", choices=("mlp", "small", "base"), default=None,
-                   help="bridge-mix: training preset, mlp (the light CPU trunk, default), small (the transformer of "
-                        "its first run) or base (lighttrack always trains its STUDY_PRESET)")
+                   help="bridge-mix: training preset, small (the transformer of its first run, default), mlp (the "
+                        "light CPU trunk with early stopping) or base (lighttrack always trains its STUDY_PRESET)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's optimizer steps")
     p.add_argument("--episodes", type=int, default=None, help="lighttrack: evaluation rollouts per policy (default 30)")
     p.add_argument("--eval-seed", type=int, default=0, help="lighttrack: harness run seed, shared by every policy (default 0)")

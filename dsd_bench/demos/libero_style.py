@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench.envs.core.options import check_choice, check_int
+from dsd_bench.errors import OutOfRangeError
 from dsd_bench.envs.libero_tasks import SUITE_ENV_IDS
 
 __all__ = ["LiberoDemo", "rollout_libero", "generate_libero_dataset"]
@@ -56,14 +57,15 @@ class LiberoDemo:
     truncated: bool
 
 
-def rollout_libero(env, suite: str, task_id: int, init_state: int) -> LiberoDemo:
-    """Run the scripted policy from ``init_state`` until the episode ends."""
+def rollout_libero(env, suite: str, task_id: int, init_state: int, split: str = "eval") -> LiberoDemo:
+    """Run the scripted policy from ``init_state`` (of ``split``: the evaluation or training states) until the
+    episode ends."""
     from dsd_bench.experts.libero import ScriptedLiberoPolicy
     from dsd_bench.experts.protocol import TaskInfo
 
     policy = ScriptedLiberoPolicy(suite)
     policy.reset(TaskInfo(f"libero-{suite}", task_id, "", seed=init_state))
-    obs, info = env.reset(options={"init_state": init_state})
+    obs, info = env.reset(options={"init_state": init_state, "split": split})
     keys = [k for k in obs if k != "instruction"]
     frames = {k: [obs[k]] for k in keys}
     actions, rewards = [], []
@@ -93,11 +95,15 @@ def _buffer(i: int, d: LiberoDemo):
 
 
 def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks=None, image_size: int | None = None,
-                            dataset_id: str | None = None, overwrite: bool = False,
-                            progress: bool = True) -> tuple[Path, int, int]:
+                            dataset_id: str | None = None, overwrite: bool = False, progress: bool = True,
+                            split: str = "eval", successes_per_task: int | None = None) -> tuple[Path, int, int]:
     """Scripted demos of ``suite`` (successful episodes only) under ``out``.
 
-    Returns ``(dataset directory, episodes kept, episodes tried)``.
+    ``split``: start from the evaluation initial states (``"eval"``: the 50 fixed ones,
+    ``states_per_task`` of them) or from training states disjoint from them (``"train"``).
+    ``successes_per_task``: instead of a fixed number of tries, try training states
+    0, 1, 2, ... of each task until that many episodes succeed (at most twice as many
+    tries, plus 10). Returns ``(dataset directory, episodes kept, episodes tried)``.
     """
     import gymnasium as gym
     import minari
@@ -107,7 +113,13 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
     from dsd_bench.demos.lighttrack import STATISTICS_FILE, DatasetExistsError, _minari_root
 
     check_choice(suite, "suite", _IDS)
+    check_choice(split, "split", ("eval", "train"))
     check_int(states_per_task, "states_per_task", minimum=1)
+    if successes_per_task is not None:
+        check_int(successes_per_task, "successes_per_task", minimum=1)
+        if split != "train":
+            raise OutOfRangeError("successes_per_task: tries states until enough succeed, so it needs "
+                                     f"split='train' (the evaluation states are only 50), received split={split!r}")
     tasks = list(range(10)) if tasks is None else list(tasks)
     dataset_id = dataset_id or f"libero-{suite}-scripted-{_IDS[suite].rsplit('-', 1)[1]}"
     final = Path(out) / dataset_id
@@ -117,19 +129,25 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
     if image_size is not None:
         check_int(image_size, "image_size", minimum=32)  # Minari 0.5 decodes no smaller JPEG images
     demos, tried = [], 0
-    iterator = [(t, i) for t in tasks for i in range(states_per_task)]
-    if progress:
-        from tqdm import tqdm
+    want = states_per_task if successes_per_task is None else successes_per_task
+    from tqdm.auto import tqdm
 
-        iterator = tqdm(iterator, desc=f"libero-{suite} demos")
+    bar = tqdm(total=want * len(tasks), desc=f"libero-{suite} demos", disable=not progress)
     envs = {}
-    for task_id, state in iterator:
-        if task_id not in envs:
-            envs[task_id] = gym.make(_IDS[suite], task_id=task_id, **kwargs)
-        d = rollout_libero(envs[task_id], suite, task_id, state)
-        tried += 1
-        if d.success:
-            demos.append(d)
+    for task_id in tasks:
+        envs[task_id] = gym.make(_IDS[suite], task_id=task_id, **kwargs)
+        limit = states_per_task if successes_per_task is None else 2 * successes_per_task + 10
+        kept = 0
+        for state in range(limit):
+            if successes_per_task is not None and kept == successes_per_task:
+                break
+            d = rollout_libero(envs[task_id], suite, task_id, state, split)
+            tried += 1
+            if d.success:
+                demos.append(d)
+                kept += 1
+            bar.update(1 if successes_per_task is None or d.success else 0)
+    bar.close()
     if not demos:
         raise DatasetExistsError(f"libero-{suite}: no successful scripted episode out of {tried}")
     env = envs[tasks[0]]
@@ -151,7 +169,8 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
         stats.to_json(tmp / dataset_id / STATISTICS_FILE)
         (tmp / dataset_id / "generation.json").write_text(json.dumps(
             {"suite": suite, "env_id": _IDS[suite], "tasks": tasks, "states_per_task": states_per_task,
-             "image_size": image_size, "kept": len(demos), "tried": tried}, indent=1))
+             "image_size": image_size, "split": split, "successes_per_task": successes_per_task,
+             "kept": len(demos), "tried": tried}, indent=1))
         if final.exists():
             shutil.rmtree(final)
         final.parent.mkdir(parents=True, exist_ok=True)

@@ -22,7 +22,7 @@ from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, UnknownNameErro
 
 import mujoco  # noqa: E402,I001
 
-__all__ = ["LiberoStyleEnv", "init_states", "OBJECTS_DIM",  # and, re-exported from libero_tasks:
+__all__ = ["LiberoStyleEnv", "init_states", "train_init_state", "INIT_SPLITS", "OBJECTS_DIM",  # and, re-exported from libero_tasks:
            "TaskSpec", "Placement", "SpecError", "suite_tasks", "SUITE_MAX_STEPS", "suites", "get_task",
            "N_INIT_STATES", "INIT_STATE_SEED", "MAX_OBJECTS", "objects_dim"]
 
@@ -143,12 +143,16 @@ def _generator(suite: str, task_id: int) -> _Scene:
     return _Scene(get_task(suite, task_id), fixture_joints=FIXTURE_JOINTS[suite])
 
 
+INIT_SPLITS = ("eval", "train")
+
+
 @functools.lru_cache(maxsize=2048)
-def _init_state(suite: str, task_id: int, index: int) -> np.ndarray:
+def _init_state(suite: str, task_id: int, index: int, split: str = "eval") -> np.ndarray:
     """State ``index`` alone (each state has its own seed and starts from a reset scene, so generating one
-    gives the same ``qpos`` as generating all of them)."""
-    out = _generator(suite, task_id).sample_state(
-        np.random.default_rng([INIT_STATE_SEED, _SUITE_INDEX[suite], task_id, index]))
+    gives the same ``qpos`` as generating all of them). ``split="train"`` draws from a seed stream of its own
+    (one more seed word), so training states are never evaluation states."""
+    words = [INIT_STATE_SEED, _SUITE_INDEX[suite], task_id, index] + ([1] if split == "train" else [])
+    out = _generator(suite, task_id).sample_state(np.random.default_rng(words))
     out.setflags(write=False)
     return out
 
@@ -159,6 +163,12 @@ def init_states(suite: str, task_id: int) -> np.ndarray:
     out = np.array([_init_state(suite, task_id, i) for i in range(N_INIT_STATES)])
     out.setflags(write=False)
     return out
+
+
+def train_init_state(suite: str, task_id: int, index: int) -> np.ndarray:
+    """Training initial state ``index`` (``qpos``) of a task: drawn like :func:`init_states`' from a disjoint
+    seed stream (``reset(options={"init_state": index, "split": "train"})`` starts from it)."""
+    return _init_state(suite, task_id, int(index), "train")
 
 
 class LiberoStyleEnv(gym.Env):
@@ -232,7 +242,9 @@ class LiberoStyleEnv(gym.Env):
     and +-0.2 rad around each placement's heading, fixture joints set as the task's
     BDDL ``:init`` says, e.g. a drawer or the microwave door open, then 10 settling
     steps). ``reset(options={"init_state": i})`` selects state ``i``; ``reset(seed=s)``
-    without it picks one with ``self.np_random``.
+    without it picks one with ``self.np_random``. ``reset(options={"init_state": i,
+    "split": "train"})`` starts from training state ``i`` (any ``i >= 0``), drawn the same way
+    from a seed stream disjoint from the evaluation states' (for demonstrations).
 
     ## Episode End
 
@@ -242,8 +254,9 @@ class LiberoStyleEnv(gym.Env):
 
     ## Info
 
-    ``is_success``, ``init_state`` (the index), ``goal`` (each predicate's truth value,
-    in ``spec.goal`` order), ``task`` (the task's name).
+    ``is_success``, ``init_state`` (the index), ``init_split`` (``"eval"``: the 50 fixed
+    states; ``"train"``), ``goal`` (each predicate's truth value, in ``spec.goal`` order),
+    ``task`` (the task's name).
 
     ## Arguments
 
@@ -276,6 +289,8 @@ class LiberoStyleEnv(gym.Env):
       caddy), mugs, a frying pan, a second moka pot, the chocolate pudding; table regions;
       the ``Close`` predicate and the door; the microwave door angle appended to
       ``"objects"`` (61 values). Spatial, Object and Goal stay v0 (unchanged).
+    * Training initial states (``split="train"``) came later without a version bump: the
+      evaluation states and every episode from them are unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": _CONTROL_HZ}
@@ -315,7 +330,7 @@ class LiberoStyleEnv(gym.Env):
                 obs[c] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
         self.observation_space = spaces.Dict(obs)
         self._steps = 0
-        self._init_index = 0
+        self._init_index, self._init_split = 0, "eval"
 
     @property
     def init_states(self) -> np.ndarray:
@@ -336,20 +351,28 @@ class LiberoStyleEnv(gym.Env):
         return obs
 
     def _info(self, goal: list) -> dict:
-        return {"is_success": all(goal), "init_state": self._init_index, "task": self.spec_task.name, "goal": goal}
+        return {"is_success": all(goal), "init_state": self._init_index, "init_split": self._init_split,
+                "task": self.spec_task.name, "goal": goal}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = dict(options or {})
         index = options.pop("init_state", None)
+        split = options.pop("split", "eval")
         if options:
-            raise UnknownNameError(f"reset: expected options among ['init_state'], received {sorted(options)}")
+            raise UnknownNameError(f"reset: expected options among ['init_state', 'split'], received "
+                                   f"{sorted(options)}")
+        if split not in INIT_SPLITS:
+            raise UnknownNameError(f"split: expected one of {list(INIT_SPLITS)}, received {split!r}")
+        top = N_INIT_STATES if split == "eval" else None
         if index is None:
             index = int(self.np_random.integers(N_INIT_STATES))
-        elif isinstance(index, bool) or not isinstance(index, numbers.Integral) or not 0 <= index < N_INIT_STATES:
-            raise OutOfRangeError(f"init_state: expected an integer in 0..{N_INIT_STATES - 1}, received {index!r}")
-        self._init_index = int(index)
-        self._scene.set_state(_init_state(self.suite, self.task_id, self._init_index))
+        elif (isinstance(index, bool) or not isinstance(index, numbers.Integral) or index < 0
+              or (top is not None and index >= top)):
+            raise OutOfRangeError(f"init_state: expected an integer in {f'0..{top - 1}' if top else '0, 1, ...'} "
+                                  f"for split {split!r}, received {index!r}")
+        self._init_index, self._init_split = int(index), split
+        self._scene.set_state(_init_state(self.suite, self.task_id, self._init_index, split))
         self._steps = 0
         return self._obs(), self._info(self._scene.goal_status())
 

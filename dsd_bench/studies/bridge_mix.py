@@ -11,12 +11,16 @@ method and decoding: trial ``(seed, task, configuration)`` of one method is pair
 with the same trial of another.
 
 **Protocol v2** (as the LightTrack study): chunk padding ``mask`` (no loss past a
-demo's end), 10 % of each dataset's demos held out, early stopping on the held-out
-loss (patience 4 validations), every checkpoint evaluated with every decoding. The
-default training preset ``mlp`` is the light MLP trunk sized for 2 CPU cores
-(:data:`STUDY_MLP`); ``small`` (the transformer of the first run) and ``base`` (a GPU)
-stay available. The first run (protocol v1: argmax, zero padding, the ``small``
-transformer, no held-out data) is kept in ``leaderboard/bridge_mix_study/``.
+demo's end), 10 % of each dataset's demos held out and the held-out loss and token
+accuracy recorded, every checkpoint evaluated with every decoding. The default
+preset is ``small``, the transformer of the first run, trained for its full schedule:
+on these ~90-demo datasets the held-out token loss is lowest after about 100 steps
+and then rises while the training loss keeps falling, and early stopping on it
+(``mlp``: the light MLP trunk with patience 4, :data:`STUDY_MLP`) picks policies that
+fail in closed loop (BIN-bridge 0 % of 100 trials); without early stopping the MLP
+trunk reaches 5-15 % where the transformer reached 27-31 % in the first run. ``base``
+(a GPU) stays available. The first run (protocol v1: argmax, zero padding, no held-out
+data) is kept in ``leaderboard/bridge_mix_study/``.
 
 Co-training follows the paper: raw codecs (BIN) normalize each dataset with its own
 ``BOUNDS_Q99`` statistics, DSD codecs normalize the physical scales (stored scales
@@ -75,14 +79,14 @@ PAPER = {"BIN-bridge": (20.0, 40.0, 4.0, 96.0, 40.0), "BIN-mix": (12.0, 49.3, 12
          "DSD-BIN-bridge": (45.3, 41.3, 9.3, 66.7, 40.7), "DSD-BIN-mix": (49.3, 40.0, 4.0, 80.0, 43.3)}
 #: Observations and chunking of every study policy (overrides of the training preset).
 STUDY_POLICY = dict(obs="state", chunk_len=10, horizon=5, pad="mask")
-#: Held-out convergence (protocol v2), for every preset.
-STUDY_HELD_OUT = dict(val_fraction=0.1, patience=4)
-#: Optimization of the ``small`` preset in this study, sized for 2 CPU cores (``base``: the preset's own).
+#: Held-out demos (protocol v2), for every preset: the held-out loss is recorded; ``mlp`` also stops on it.
+STUDY_HELD_OUT = dict(val_fraction=0.1)
+#: Optimization of the default ``small`` preset in this study, sized for 2 CPU cores (``base``: the preset's own).
 STUDY_SMALL = dict(steps=5000, batch_size=64, val_every=500, save_every=500, threads=1)
-#: The default ``mlp`` preset: the light MLP trunk of the LightTrack study's preset, on 2 CPU cores.
+#: The ``mlp`` preset: the light MLP trunk of the LightTrack study's preset, with early stopping (see above).
 STUDY_MLP = dict(trunk="mlp", d_model=32, ff_mult=2, n_layers=1, batch_size=256, lr=2e-3, steps=2000,
-                 warmup_steps=50, val_every=100, save_every=200, threads=1)
-CONFIGS = ("mlp", "small", "base")
+                 warmup_steps=50, val_every=100, save_every=200, patience=4, threads=1)
+CONFIGS = ("small", "mlp", "base")
 
 
 def method_name(codec: str, training: str) -> str:
@@ -104,15 +108,16 @@ def comparisons(codecs) -> list[tuple[str, str]]:
     return out
 
 
-def default_train_config(codec: str, seed: int, config: str = "mlp", **overrides):
+def default_train_config(codec: str, seed: int, config: str = "small", **overrides):
     """The study's :class:`~dsd_bench.baselines.config.TrainConfig` of ``codec`` and ``seed`` on preset ``config``
     (one of :data:`CONFIGS`).
 
     >>> cfg = default_train_config("BIN", 1)
-    >>> cfg.obs, cfg.trunk, cfg.chunk_len, cfg.horizon, cfg.pad, cfg.val_fraction, cfg.patience, cfg.seed
-    ('state', 'mlp', 10, 5, 'mask', 0.1, 4, 1)
-    >>> default_train_config("BIN", 0, "small").steps
-    5000
+    >>> cfg.obs, cfg.trunk, cfg.chunk_len, cfg.horizon, cfg.pad, cfg.val_fraction, cfg.patience, cfg.steps, cfg.seed
+    ('state', 'transformer', 10, 5, 'mask', 0.1, 0, 5000, 1)
+    >>> cfg = default_train_config("BIN", 0, "mlp")
+    >>> cfg.trunk, cfg.patience
+    ('mlp', 4)
     """
     from dsd_bench.baselines.config import TrainConfig
 
@@ -295,7 +300,7 @@ def _train_job(job: dict) -> dict:
 
 def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_mix_study_v2", *,
                          decodings=STUDY_DECODINGS, episodes_per_dataset: int = 100, data_seed: int = 0,
-                         bridge_weight: float = 0.5, configs: int = 25, config: str = "mlp", jobs: int = 2,
+                         bridge_weight: float = 0.5, configs: int = 25, config: str = "small", jobs: int = 2,
                          workers: int = 2,
                          progress: bool = True,
                          command: str | None = None, reduction: str | None = None, notes: str | None = None,
@@ -304,9 +309,9 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
 
     ``configs`` initial configurations per task are evaluated (25: all), each with every
     decoding in ``decodings`` (the first is the reference of the decoding comparisons);
-    ``config`` is the training preset (:data:`CONFIGS`: ``mlp``, the light CPU trunk;
-    ``small``, the transformer of the first run; ``base``, the 12 M-parameter GPU model
-    with its own optimization settings); ``jobs`` trainings run side by side (one torch
+    ``config`` is the training preset (:data:`CONFIGS`: ``small``, the transformer of the
+    first run; ``mlp``, the light CPU trunk with early stopping; ``base``, the 12 M-parameter
+    GPU model with its own optimization settings); ``jobs`` trainings run side by side (one torch
     thread each on the CPU); ``workers`` harness sub-envs.
     """
     from dsd_bench._io import write_json_atomic
@@ -407,7 +412,8 @@ def _setup(base, config: str, configs: int, seeds_list, bridge_weight: float, ep
     return (f"Policy: dsd_bench.baselines.vla ({config} preset on state observations: proprioception + the two "
             f"objects' poses, no camera; {base.trunk} trunk, d_model {base.d_model}, {base.n_layers} layers; at most "
             f"{base.steps} steps x {base.batch_size}, padding {base.pad}, {base.val_fraction:.0%} of the demos held "
-            f"out, early stopping with patience {base.patience}), parallel decoding of one {base.chunk_len}-step "
+            f"out, {f'early stopping with patience {base.patience}' if base.patience else 'no early stopping'}), "
+            f"parallel decoding of one {base.chunk_len}-step "
             f"chunk, decoded with {' and '.join(decodings)} on the same checkpoints, executing {base.horizon} actions "
             f"per chunk. Data: `dsd-bench demos --mixture oxe5` with {episodes} scripted "
             f"tries per dataset (seed 0; failed tries dropped); -bridge trains on its bridge dataset, -mix on all "

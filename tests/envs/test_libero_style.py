@@ -198,9 +198,10 @@ def test_unknown_suite_and_task_id_list_the_valid_ones():
 
 def test_init_state_out_of_range_and_unknown_option():
     env = gym.make(IDS["spatial"], task_id=0, obs_mode="state")
-    with pytest.raises(OutOfRangeError, match=r"init_state: expected an integer in 0\.\.49, received 50"):
+    with pytest.raises(OutOfRangeError, match=r"init_state: expected an integer in 0\.\.49 for split 'eval', "
+                                              r"received 50"):
         env.reset(options={"init_state": 50})
-    with pytest.raises(UnknownNameError, match=r"options among \['init_state'\], received \['state'\]"):
+    with pytest.raises(UnknownNameError, match=r"options among \['init_state', 'split'\], received \['state'\]"):
         env.reset(options={"state": 1})
     env.reset(seed=0)
     with pytest.raises(ShapeError, match=r"expected shape \(7,\)"):

@@ -105,7 +105,7 @@ def test_study_rejects_bad_arguments(tmp_path):
 
     with pytest.raises(DecodingError, match="codec 'FAST' has non-ordinal tokens .* so 'median' does not apply"):
         B.run_bridge_mix_study(["FAST"], 1, tmp_path)
-    with pytest.raises(UnknownNameError, match=r"config: expected one of \['mlp', 'small', 'base'\], received 'huge'"):
+    with pytest.raises(UnknownNameError, match=r"config: expected one of \['small', 'mlp', 'base'\], received 'huge'"):
         B.default_train_config("BIN", 0, "huge")
 
 
@@ -186,7 +186,7 @@ def test_study_end_to_end_smoke(smoke):
     assert [(c["b"], c["a"]) for c in doc["tables"]["decoding_comparisons"]] == [
         (B.decoded(m, "median"), B.decoded(m, "argmax")) for m in doc["methods"]]
     cfg = json.loads((out / "checkpoints/BIN-mix/seed0/config.json").read_text())["train"]
-    assert (cfg["pad"], cfg["trunk"], cfg["val_fraction"], cfg["patience"]) == ("mask", "mlp", 0.1, 4)
+    assert (cfg["pad"], cfg["trunk"], cfg["val_fraction"], cfg["patience"]) == ("mask", "transformer", 0.1, 0)
     for d in ("argmax", "median"):
         summary = json.loads((out / f"runs/BIN-mix/{d}/seed0/summary.json").read_text())
         assert summary["decode"] == d

@@ -1,0 +1,273 @@
+"""The LIBERO-style representation study (paper, Table 2): ``dsd-bench study libero``.
+
+For every suite (Spatial, Object, Goal, Long), codec (BIN, DSD-BIN, BEAST,
+DSD-BEAST) and training seed: one **multi-task** reference policy trained on the
+suite's scripted demos, evaluated through the harness on the suite's 10 tasks x 50
+fixed initial states = 500 trials, with **each decoding** in ``decodings`` (default
+argmax and median) on the same checkpoint.
+
+* **Demos**: the scripted experts (:mod:`dsd_bench.experts.libero`), ``demos`` successful
+  episodes per task (default 50, as LIBERO ships 50 human demos per task), started
+  from the task's *training* initial states, which are disjoint from the 50
+  evaluation states (:func:`dsd_bench.envs.libero_style.init_states` with
+  ``split="train"``).
+* **Training**: protocol v2 (:data:`STUDY_PRESET`): state observations
+  (proprioception + the objects vector + the instruction;
+  :mod:`dsd_bench.baselines.libero_samples`), the light MLP trunk, padding ``mask``,
+  10 % of the demos held out, early stopping on the held-out loss. ``image=True``
+  trains on the agentview and wrist cameras instead (LIBERO's observations; for a
+  GPU: it is far slower on a CPU).
+* **Evaluation**: ``dsd-bench run --suite libero-SUITE --policy CHECKPOINT --episodes
+  50 --decode D``: episode ``e`` of every task starts from initial state ``e``, so
+  trials of two methods are matched on (training seed, task, initial state).
+* **Statistics** (:mod:`dsd_bench.studies.libero_tables`): Wilson intervals per
+  cell, paired McNemar and bootstrap comparisons DSD vs raw per tokenizer, suite and
+  decoding, Holm over every row; the paper's numbers beside ours; per-task appendix.
+
+Layout of ``out`` (default ``leaderboard/libero_study/``)::
+
+    data/<suite>/                    scripted demos (Minari; git-ignored)
+    checkpoints/<suite>/<codec>/seed<s>/  dsd-bench train checkpoints (git-ignored)
+    runs/<suite>/<codec>/<decoding>/seed<s>/  harness records
+    study.md, study.json, success.png
+
+Resumable per (suite, codec, seed): a rerun keeps finished demos, checkpoints and
+evaluations and continues the unfinished ones, so the study can run in parts.
+
+>>> STUDY_PRESET["trunk"], STUDY_PRESET["pad"], STUDY_PRESET["chunk_len"]
+('mlp', 'mask', 20)
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+
+from dsd_bench.errors import OutOfRangeError, UnknownNameError
+from dsd_bench.studies.libero_tables import SUITE_COLUMNS, SUITES, label, libero_table, render_tables
+
+__all__ = ["STUDY_CODECS", "STUDY_DECODINGS", "STUDY_PRESET", "IMAGE_PRESET", "run_libero_study",
+           "render_markdown"]
+
+STUDY_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
+STUDY_DECODINGS = ("argmax", "median")
+#: The training preset of the study (overrides of TrainConfig's defaults), sized for 2 CPU cores.
+STUDY_PRESET = dict(obs="state", trunk="mlp", d_model=64, ff_mult=2, n_layers=1, batch_size=256, lr=2e-3, steps=1500,
+                    warmup_steps=50, chunk_len=20, horizon=10, pad="mask", val_fraction=0.1, val_every=100,
+                    save_every=100, patience=4, threads=1)
+#: ``image=True``: LIBERO's two cameras (agentview + wrist at 128x128, as LIBERO renders them) and the transformer.
+IMAGE_PRESET = dict(obs="both", trunk="transformer", image_size=128, d_model=64, n_layers=2, batch_size=64,
+                    steps=20000, threads=0, device="auto")
+
+
+def _train_config(codec: str, seed: int, image: bool, overrides: dict | None):
+    from dsd_bench.baselines.config import TrainConfig
+
+    return TrainConfig(**{**STUDY_PRESET, **(IMAGE_PRESET if image else {}), **(overrides or {}), "codec": codec,
+                          "seed": seed})
+
+
+def _data_job(job: dict) -> dict:
+    """Generate one suite's demos (or find them generated); returns what the study records of them."""
+    from dsd_bench.demos.libero_style import generate_libero_dataset
+
+    root = Path(job["root"])
+    info_file = root / "study_data.json"
+    want = {k: job[k] for k in ("suite", "demos", "tasks", "image_size")}
+    if info_file.exists() and json.loads(info_file.read_text()).get("request") == want:
+        return json.loads(info_file.read_text())
+    t0 = time.perf_counter()
+    path, kept, tried = generate_libero_dataset(root, job["suite"], successes_per_task=job["demos"],
+                                                tasks=job["tasks"], split="train", image_size=job["image_size"],
+                                                overwrite=True, progress=False)
+    info = {"request": want, "path": str(path), "kept": kept, "tried": tried,
+            "seconds": round(time.perf_counter() - t0, 1)}
+    info_file.write_text(json.dumps(info, indent=1))
+    return info
+
+
+def _policy_job(job: dict) -> dict:
+    """Train one (suite, codec, seed) and evaluate it with every decoding (one process, one torch thread)."""
+    from dsd_bench.baselines.config import TrainConfig
+    from dsd_bench.baselines.libero_samples import STATE_KEYS, load_libero_samples
+    from dsd_bench.baselines.train import train
+    from dsd_bench.eval.runner import run
+
+    cfg = TrainConfig.from_dict(job["config"])
+    t0 = time.perf_counter()
+    samples = load_libero_samples(job["data"], chunk_len=cfg.chunk_len, pad=cfg.pad)
+    state = train(cfg, job["checkpoint"], demos=(samples, None), progress=False, log=lambda *a: None,
+                  state_keys=STATE_KEYS)
+    t_train = time.perf_counter() - t0
+    eval_seconds = {}
+    for d in job["decodings"]:
+        t1 = time.perf_counter()
+        run(f"libero-{job['suite']}", job["checkpoint"], episodes=job["states"], seed=0, out=job["runs"][d],
+            resume=True, progress=False, decode=d, **job["env_overrides"],
+            command=f"dsd-bench run --suite libero-{job['suite']} --policy {shlex.quote(job['checkpoint'])} "
+                    f"--episodes {job['states']} --decode {d}")
+        eval_seconds[d] = round(time.perf_counter() - t1, 1)
+    return {"suite": job["suite"], "codec": job["codec"], "seed": job["seed"],
+            "train_seconds": state.get("train_seconds"), "job_train_seconds": round(t_train, 1),
+            "eval_seconds": eval_seconds, "steps": state.get("step"), "stopped_early": state.get("stopped_early"),
+            "best": state.get("best"), "val_token_acc": (state.get("metrics") or {}).get("val_token_acc")}
+
+
+def run_libero_study(suites=SUITES, codecs=STUDY_CODECS, seeds=1, out="leaderboard/libero_study", *,
+                     decodings=STUDY_DECODINGS, demos: int = 50, states: int = 50, tasks=None, image: bool = False,
+                     jobs: int = 2, progress: bool = True, command: str | None = None, reduction: str | None = None,
+                     notes: str | None = None, train_overrides: dict | None = None,
+                     env_overrides: dict | None = None, log=print) -> dict:
+    """Generate, train, evaluate and tabulate (see the module docstring); returns the study document.
+
+    ``tasks`` restricts the demos to those task ids (default all ten; the evaluation
+    always covers the suite's ten tasks); ``states`` initial states are evaluated per
+    task (50: all); ``env_overrides`` go to every evaluation env (e.g. ``max_steps``
+    for a smoke run); ``jobs`` trainings and evaluations run side by side.
+    """
+    from tqdm.auto import tqdm
+
+    from dsd_bench._io import write_json_atomic
+    from dsd_bench.codecs import CODEC_NAMES, make_codec
+    from dsd_bench.envs.libero_tasks import N_INIT_STATES
+    from dsd_bench.eval.records import read_records
+    from dsd_bench.eval.runner import EPISODES_FILE
+    from dsd_bench.tokenizers.decoding import check_decoding
+
+    suites, codecs, decodings = list(suites), list(codecs), [check_decoding(d) for d in decodings]
+    for s in suites:
+        if s not in SUITES:
+            raise UnknownNameError(f"suites: expected names among {list(SUITES)}, received {s!r}")
+    for c in codecs:
+        if c not in CODEC_NAMES:
+            raise UnknownNameError(f"codecs: expected names among {list(CODEC_NAMES)}, received {c!r}")
+        for d in decodings:    # before any work: a decoding that does not apply to a codec fails now
+            check_decoding(d, make_codec(c))
+    if not 1 <= int(states) <= N_INIT_STATES:
+        raise OutOfRangeError(f"states: expected 1..{N_INIT_STATES}, received {states!r}")
+    if int(demos) < 1:
+        raise OutOfRangeError(f"demos: expected >= 1 successful demos per task, received {demos!r}")
+    out = Path(out)
+    seeds_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
+    command = command or (f"dsd-bench study libero --suites {' '.join(suites)} --codecs {' '.join(codecs)} "
+                          f"--seeds {seeds} --decodings {' '.join(decodings)} --out {out}")
+    t_start = time.perf_counter()
+    image_size = 128 if image else None
+    data_jobs = [{"root": str(out / "data" / s), "suite": s, "demos": int(demos), "image_size": image_size,
+                  "tasks": None if tasks is None else [int(t) for t in tasks]} for s in suites]
+    todo = [{"suite": s, "codec": c, "seed": seed, "states": int(states), "decodings": decodings,
+             "env_overrides": dict(env_overrides or {}),
+             "config": _train_config(c, seed, image, train_overrides).to_dict(),
+             "checkpoint": str(out / "checkpoints" / s / c / f"seed{seed}"),
+             "runs": {d: str(out / "runs" / s / c / d / f"seed{seed}") for d in decodings}}
+            for seed in seeds_list for s in suites for c in codecs]      # seed-major, then suite-major
+    data: dict = {}
+    records: dict = {}
+    policies: list = []
+
+    def finished(meta: dict) -> None:
+        policies.append(meta)
+        job = next(j for j in todo if (j["suite"], j["codec"], j["seed"]) == (meta["suite"], meta["codec"],
+                                                                             meta["seed"]))
+        for d in decodings:
+            records.setdefault(job["suite"], {}).setdefault(label(job["codec"], d), {})[job["seed"]] = \
+                read_records(Path(job["runs"][d]) / EPISODES_FILE)
+
+    def write() -> dict:
+        ordered = {s: {label(c, d): records[s][label(c, d)] for c in codecs for d in decodings
+                       if label(c, d) in records.get(s, {})} for s in suites if s in records}
+        doc = {"format": "dsd-bench-libero-study", "version": 1, "command": command, "suites": suites,
+               "codecs": codecs, "decodings": decodings, "seeds": seeds_list, "demos_per_task": demos,
+               "states": states, "image": image, "reduction": reduction, "notes": notes,
+               "train_preset": {**STUDY_PRESET, **(IMAGE_PRESET if image else {}), **(train_overrides or {})},
+               "env_overrides": dict(env_overrides or {}), "data": data,
+               "policies": sorted(policies, key=lambda p: (p["seed"], suites.index(p["suite"]),
+                                                           codecs.index(p["codec"]))),
+               "wall_seconds": round(time.perf_counter() - t_start, 1),
+               "setup": _setup(suites, codecs, decodings, seeds_list, demos, states, image, train_overrides),
+               "table": libero_table(ordered)}
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(out / "study.json", doc)
+        (out / "study.md").write_text(render_markdown(doc))
+        _plot(doc, out / "success.png")
+        return doc
+
+    ctx = get_context("spawn")
+    bar = tqdm(total=len(data_jobs) + len(todo), desc="study libero", unit="job", disable=not progress)
+    try:
+        with ProcessPoolExecutor(max(1, jobs), mp_context=ctx) as pool:
+            for info in pool.map(_data_job, data_jobs):
+                data[info["request"]["suite"]] = info
+                bar.update(1)
+                log(f"[{time.strftime('%H:%M:%S')}] libero-{info['request']['suite']} demos: {info['kept']} kept "
+                    f"of {info['tried']} tried")
+            for job in todo:
+                job["data"] = data[job["suite"]]["path"]
+            futures = [pool.submit(_policy_job, job) for job in todo]
+            for fut in as_completed(futures):
+                finished(fut.result())
+                bar.update(1)
+                p = policies[-1]
+                log(f"[{time.strftime('%H:%M:%S')}] done {p['suite']} {p['codec']} seed {p['seed']} "
+                    f"({p['train_seconds'] or 0:.0f} s training)")
+                write()
+    finally:
+        bar.close()
+    return write()
+
+
+def _plot(doc: dict, path: Path) -> None:
+    from dsd_bench.eval.plots import bar_chart
+
+    t = doc["table"]["methods"]
+    suites = [s for s in doc["suites"] if any(s in row["suites"] for row in t.values())]
+    if not suites:
+        return
+    series = {n: [None if s not in row["suites"] else
+                  (row["suites"][s]["rate"] / 100, row["suites"][s]["low"] / 100, row["suites"][s]["high"] / 100)
+                  for s in suites] for n, row in t.items()}
+    bar_chart([SUITE_COLUMNS[s] for s in suites], series, path,
+              title="LIBERO-style success rate (Wilson 95 % intervals)")
+
+
+def _setup(suites, codecs, decodings, seeds_list, demos, states, image, overrides) -> str:
+    preset = {**STUDY_PRESET, **(IMAGE_PRESET if image else {}), **(overrides or {})}
+    obs = "agentview + wrist cameras and proprioception" if image else \
+        "proprioception + the objects vector (no camera)"
+    return (f"Policy: dsd_bench.baselines, one multi-task policy per suite, codec and training seed ({preset['trunk']} "
+            f"trunk, {obs}, the instruction; d_model {preset['d_model']}; up to {preset['steps']} steps x "
+            f"{preset['batch_size']}, padding {preset['pad']}, {preset['val_fraction']:.0%} of the demos held out, "
+            f"early stopping with patience {preset['patience']}), one {preset['chunk_len']}-step chunk per observation "
+            f"decoded in parallel, {preset['horizon']} actions executed per chunk. Demos: {demos} successful scripted "
+            f"episodes per task from training initial states disjoint from the evaluation states. Evaluation: "
+            f"{states} fixed initial states x 10 tasks per suite x {len(seeds_list)} training "
+            f"seed(s), decodings {', '.join(decodings)} on the same checkpoints. Suites: "
+            f"{', '.join(SUITE_COLUMNS[s] for s in suites)}; codecs: {', '.join(codecs)}. Recorded in study.json: "
+            + json.dumps(preset))
+
+
+def render_markdown(doc: dict) -> str:
+    """The study page: setup, the paper's layout with our numbers and the paper's, comparisons, appendix."""
+    from dsd_bench.studies.common import study_header
+
+    lines = study_header("LIBERO-style representation study", doc)
+    lines += [f"Wall time: {doc['wall_seconds'] / 60:.1f} min on this machine.", ""]
+    lines += render_tables(doc["table"], [s for s in doc["suites"]])
+    lines += ["## Policies", "", "| suite | codec | seed | steps (best) | train s | eval s | held-out token acc |",
+              "|---|---|---|---|---|---|---|"]
+    for p in doc["policies"]:
+        best = p.get("best") or {}
+        acc = p.get("val_token_acc")
+        lines.append(f"| {p['suite']} | {p['codec']} | {p['seed']} | {p.get('steps')} ({best.get('step', '-')}) | "
+                     f"{p['train_seconds'] or 0:.0f} | {sum(p['eval_seconds'].values()):.0f} | "
+                     f"{'-' if acc is None else f'{acc:.3f}'} |")
+    lines += ["", "## Demos", "", "| suite | kept / tried | seconds |", "|---|---|---|"]
+    lines += [f"| {s} | {d['kept']} / {d['tried']} | {d['seconds']} |" for s, d in doc["data"].items()]
+    lines += ["", "![success rates](success.png)", ""]
+    if doc.get("notes"):
+        lines += ["## Notes", "", doc["notes"], ""]
+    return "\n".join(lines)

@@ -1,0 +1,148 @@
+"""Tables of the LIBERO-style representation study (:mod:`dsd_bench.studies.libero`).
+
+``records[suite][label][train seed]`` holds harness records (``task_id``, ``episode``,
+``success``) of one method; a method's ``label`` is its codec and decoding,
+``"DSD-BIN [median]"``. Trials are matched on (training seed, task, initial state):
+the harness starts episode ``e`` of every task from fixed initial state ``e``.
+
+* A cell is the success rate over the suite's trials (pooled over training seeds)
+  with its Wilson 95 % interval; *Average* is the mean of the four suites' rates, as
+  the paper reports it.
+* A comparison ``DSD-X vs X`` (same decoding) is the paired difference over matched
+  trials, per suite and pooled over the suites (the pooled difference equals the
+  mean of the per-suite differences when every suite has the same trials), with a
+  paired bootstrap interval stratified by task, the exact McNemar p-value and the
+  minimum detectable difference at 80 % power; every p-value of the study is
+  Holm-adjusted in one family.
+
+>>> label("DSD-BIN", "median")
+'DSD-BIN [median]'
+>>> rec = {"spatial": {label("BIN", "argmax"): {0: [{"task_id": 0, "episode": e, "success": e < 3}
+...                                                 for e in range(4)]}}}
+>>> t = libero_table(rec, n_boot=100)
+>>> t["methods"]["BIN [argmax]"]["suites"]["spatial"]["rate"], t["methods"]["BIN [argmax]"]["average"]
+(75.0, 75.0)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dsd_bench.studies.common import RAW_OF, paired_rows, pct
+
+__all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "label", "libero_table", "render_tables"]
+
+SUITES = ("spatial", "object", "goal", "long")
+SUITE_COLUMNS = {"spatial": "Spatial", "object": "Object", "goal": "Goal", "long": "Long"}
+#: The paper's Table 2 (LIBERO, 500 trials per suite, one run per method): Spatial, Object, Goal, Long, Average.
+PAPER = {"BIN": (83.4, 93.4, 91.8, 85.2, 88.5), "DSD-BIN": (93.6, 96.8, 95.0, 83.8, 92.3),
+         "BEAST": (88.4, 96.4, 88.6, 78.4, 88.0), "DSD-BEAST": (92.4, 97.2, 89.4, 88.6, 91.9)}
+
+
+def label(codec: str, decoding: str) -> str:
+    return f"{codec} [{decoding}]"
+
+
+def _split(name: str) -> tuple[str, str]:
+    codec, _, rest = name.partition(" [")
+    return codec, rest.rstrip("]")
+
+
+def _cell(flags) -> dict:
+    from dsd_bench.eval.stats import wilson_interval
+
+    n, k = len(flags), int(np.sum(flags))
+    low, high = wilson_interval(k, n)
+    return {"rate": 100.0 * k / n, "low": 100.0 * float(low), "high": 100.0 * float(high), "n": n, "successes": k}
+
+
+def _pooled(records: dict, name: str) -> dict:
+    """One method's trials over every suite, task ids made distinct (``"spatial:3"``)."""
+    out: dict = {}
+    for suite, by_method in records.items():
+        for s, recs in by_method.get(name, {}).items():
+            out.setdefault(s, []).extend({**r, "task_id": f"{suite}:{r['task_id']}"} for r in recs)
+    return out
+
+
+def comparison_pairs(names) -> list[tuple[str, str]]:
+    """``(DSD method, its raw counterpart)`` for every method whose raw counterpart (same decoding) is present."""
+    names = list(names)
+    out = []
+    for n in names:
+        codec, decoding = _split(n)
+        raw = RAW_OF.get(codec)
+        if raw is not None and label(raw, decoding) in names:
+            out.append((n, label(raw, decoding)))
+    return out
+
+
+def libero_table(records: dict, n_boot: int = 10000, seed: int = 0) -> dict:
+    """``{"methods": {label: {"suites": {suite: cell}, "average", "tasks": {suite: [rate per task]}}},
+    "comparisons": [rows]}`` (rates and differences in percent; see the module docstring)."""
+    from dsd_bench.eval.stats import holm
+
+    names = list(dict.fromkeys(n for by_method in records.values() for n in by_method))
+    methods = {}
+    for n in names:
+        suites, tasks = {}, {}
+        for suite, by_method in records.items():
+            trials = [r for s in sorted(by_method.get(n, {})) for r in by_method[n][s]]
+            if not trials:
+                continue
+            suites[suite] = _cell([bool(r["success"]) for r in trials])
+            ids = sorted({int(r["task_id"]) for r in trials})
+            tasks[suite] = {t: 100.0 * np.mean([bool(r["success"]) for r in trials if r["task_id"] == t]) for t in ids}
+        rates = [c["rate"] for c in suites.values()]
+        methods[n] = {"suites": suites, "tasks": tasks, "average": float(np.mean(rates)) if rates else None}
+    rows = []
+    pairs = comparison_pairs(names)
+    for scope in [*records, "all"]:
+        recs = {n: (_pooled(records, n) if scope == "all" else records[scope].get(n, {})) for n in names}
+        for row in paired_rows({n: v for n, v in recs.items() if v}, pairs, "success", n_boot=n_boot, seed=seed):
+            row.pop("p_holm", None)
+            rows.append({**row, "scope": scope, "difference": 100 * row["difference"], "low": 100 * row["low"],
+                         "high": 100 * row["high"],
+                         "mde80": None if row["mde80"] is None else 100 * row["mde80"]})
+    if rows:
+        for row, p in zip(rows, holm([r["p"] for r in rows])):
+            row["p_holm"] = float(p)
+    return {"methods": methods, "comparisons": rows}
+
+
+def render_tables(table: dict, suites, show_paper: bool = True) -> list[str]:
+    """Markdown lines: the success table in the paper's layout, the paired comparisons, the per-task appendix."""
+    cols = [SUITE_COLUMNS[s] for s in suites]
+    lines = ["## Success rate (%), Wilson 95 % interval", "", "| Method | " + " | ".join(cols) + " | Average |",
+             "|---" * (len(cols) + 2) + "|"]
+    for n, row in table["methods"].items():
+        cells = [f"{c['rate']:.1f} [{c['low']:.1f}, {c['high']:.1f}]" if c else "-"
+                 for c in (row["suites"].get(s) for s in suites)]
+        lines.append(f"| {n} | " + " | ".join(cells) + f" | {pct(row['average'])} |")
+    if show_paper:
+        lines += ["", "The paper's Table 2 (real LIBERO, Florence-2 policies, 500 trials per suite):", "",
+                  "| Method | Spatial | Object | Goal | Long | Average |", "|---|---|---|---|---|---|"]
+        lines += [f"| {m} (paper) | " + " | ".join(f"{x:.1f}" for x in v) + " |" for m, v in PAPER.items()]
+    lines += ["", "## Paired comparisons (DSD minus raw, same tokenizer and decoding; percentage points)", "",
+              "Matched trials share training seed, task and initial state; 95 % interval: paired bootstrap "
+              "stratified by task (10,000 replicates); p: exact McNemar, Holm-adjusted over every row; MDE: the "
+              "smallest difference these trials detect with 80 % power.", "",
+              "| B vs. A | scope | Δ [95 % CI] | only B / only A | pairs | MDE | p | p (Holm) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for c in table["comparisons"]:
+        scope = "all suites" if c["scope"] == "all" else SUITE_COLUMNS.get(c["scope"], c["scope"])
+        mde = "-" if c["mde80"] is None else f"{c['mde80']:.1f}"
+        lines.append(f"| {c['b']} vs. {c['a']} | {scope} | {c['difference']:+.1f} [{c['low']:+.1f}, "
+                     f"{c['high']:+.1f}] | {c['b_only']} / {c['a_only']} | {c['n_pairs']} | {mde} | {c['p']:.4f} | "
+                     f"{c['p_holm']:.4f} |")
+    lines += ["", "## Appendix: success per task (%)", ""]
+    for s in suites:
+        have = [(n, row["tasks"][s]) for n, row in table["methods"].items() if s in row["tasks"]]
+        if not have:
+            continue
+        ids = sorted({t for _, tasks in have for t in tasks})
+        lines += [f"### {SUITE_COLUMNS[s]}", "", "| Method | " + " | ".join(f"task {t}" for t in ids) + " |",
+                  "|---" * (len(ids) + 1) + "|"]
+        lines += [f"| {n} | " + " | ".join(pct(tasks.get(t)) for t in ids) + " |" for n, tasks in have]
+        lines.append("")
+    return lines

@@ -1,0 +1,190 @@
+"""The LIBERO-style study: its table and pairing against brute force / scipy, the split of initial states, a smoke."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.stats import binomtest
+
+from dsd_bench.errors import OutOfRangeError, UnknownNameError
+from dsd_bench.studies import libero_tables as LT
+
+
+def _records(flags):
+    """``flags[t][e]``: success of task ``t`` from initial state ``e``."""
+    return [{"task_id": t, "episode": e, "success": bool(s)} for t, row in enumerate(flags) for e, s in enumerate(row)]
+
+
+def _study_records(seed=0, tasks=3, states=8):
+    rng = np.random.default_rng(seed)
+    rates = {"BIN": 0.5, "DSD-BIN": 0.7, "BEAST": 0.4, "DSD-BEAST": 0.45}
+    return {suite: {LT.label(c, d): {s: _records(rng.random((tasks, states)) < p) for s in (0, 1)}
+                    for c, p in rates.items() for d in ("argmax", "median")} for suite in ("spatial", "goal")}
+
+
+def test_cells_average_and_tasks_against_brute_force():
+    from dsd_bench.eval.stats import wilson_interval
+
+    rec = _study_records()
+    t = LT.libero_table(rec, n_boot=200)
+    for name, row in t["methods"].items():
+        rates = []
+        for suite in ("spatial", "goal"):
+            trials = [r for s in (0, 1) for r in rec[suite][name][s]]
+            k, n = sum(r["success"] for r in trials), len(trials)
+            cell = row["suites"][suite]
+            assert (cell["n"], cell["successes"]) == (n, k) and cell["rate"] == pytest.approx(100 * k / n)
+            low, high = wilson_interval(k, n)
+            assert (cell["low"], cell["high"]) == pytest.approx((100 * low, 100 * high))
+            for task in range(3):
+                assert row["tasks"][suite][task] == pytest.approx(
+                    100 * np.mean([r["success"] for r in trials if r["task_id"] == task]))
+            rates.append(100 * k / n)
+        assert row["average"] == pytest.approx(np.mean(rates))
+
+
+def test_comparisons_pair_dsd_with_raw_per_decoding_suite_and_pooled_with_one_holm_family():
+    from dsd_bench.eval.stats import holm
+
+    rec = _study_records()
+    t = LT.libero_table(rec, n_boot=200)
+    rows = t["comparisons"]
+    assert {(r["b"], r["a"]) for r in rows} == {(LT.label(d, x), LT.label(r, x)) for d, r in
+                                               (("DSD-BIN", "BIN"), ("DSD-BEAST", "BEAST"))
+                                               for x in ("argmax", "median")}
+    assert sorted({r["scope"] for r in rows}) == ["all", "goal", "spatial"] and len(rows) == 4 * 3
+    for row in rows:
+        suites = ["spatial", "goal"] if row["scope"] == "all" else [row["scope"]]
+        b = np.array([r["success"] for s in suites for seed in (0, 1) for r in rec[s][row["b"]][seed]], float)
+        a = np.array([r["success"] for s in suites for seed in (0, 1) for r in rec[s][row["a"]][seed]], float)
+        assert row["n_pairs"] == len(a) and row["difference"] == pytest.approx(100 * (b - a).mean())
+        n01, n10 = int(((b == 1) & (a == 0)).sum()), int(((a == 1) & (b == 0)).sum())
+        assert (row["b_only"], row["a_only"]) == (n01, n10)
+        assert row["p"] == pytest.approx(binomtest(n01, n01 + n10, 0.5).pvalue if n01 + n10 else 1.0)
+        assert row["low"] <= row["difference"] <= row["high"]
+    np.testing.assert_allclose([r["p_holm"] for r in rows], holm([r["p"] for r in rows]))
+    pooled = next(r for r in rows if r["scope"] == "all" and r["b"] == "DSD-BIN [argmax]")
+    per_suite = [r["difference"] for r in rows if r["scope"] != "all" and r["b"] == "DSD-BIN [argmax]"]
+    assert pooled["difference"] == pytest.approx(np.mean(per_suite))   # equal trials per suite
+
+
+def test_pairs_only_matching_trials_and_skips_a_missing_raw_counterpart():
+    rec = {"spatial": {"BIN [argmax]": {0: _records([[1, 0, 1]])}, "DSD-BIN [argmax]": {0: _records([[1, 1]])},
+                       "DSD-BEAST [argmax]": {0: _records([[1, 1, 1]])}}}
+    t = LT.libero_table(rec, n_boot=100)
+    assert [(r["b"], r["scope"], r["n_pairs"]) for r in t["comparisons"]] == [
+        ("DSD-BIN [argmax]", "spatial", 2), ("DSD-BIN [argmax]", "all", 2)]
+    md = "\n".join(LT.render_tables(t, ["spatial"]))
+    assert "| DSD-BIN [argmax] vs. BIN [argmax] | Spatial | +50.0" in md and "| BIN (paper) | 83.4 |" in md
+    assert "### Spatial" in md and "| task 0 |" in md
+
+
+def test_study_rejects_bad_arguments(tmp_path):
+    from dsd_bench.studies.libero import run_libero_study
+
+    with pytest.raises(UnknownNameError, match=r"suites: expected names among \['spatial', 'object', 'goal', "
+                                               r"'long'\], received 'kitchen'"):
+        run_libero_study(["kitchen"], out=tmp_path)
+    with pytest.raises(UnknownNameError, match="codecs: expected names among .* received 'BIM'"):
+        run_libero_study(["goal"], ["BIM"], out=tmp_path)
+    with pytest.raises(OutOfRangeError, match="states: expected 1..50, received 51"):
+        run_libero_study(["goal"], states=51, out=tmp_path)
+    with pytest.raises(OutOfRangeError, match="demos: expected >= 1 successful demos per task, received 0"):
+        run_libero_study(["goal"], demos=0, out=tmp_path)
+    from dsd_bench.tokenizers.decoding import DecodingError
+
+    with pytest.raises(DecodingError, match="codec 'FAST' has non-ordinal tokens .* so 'median' does not apply"):
+        run_libero_study(["goal"], ["FAST"], out=tmp_path)
+
+
+@pytest.mark.parametrize("suite", ["spatial", "long"])
+def test_training_initial_states_are_disjoint_from_the_evaluation_states(suite):
+    from dsd_bench.envs.libero_style import init_states, train_init_state
+
+    evaluation = init_states(suite, 0)
+    train = np.array([train_init_state(suite, 0, i) for i in range(60)])
+    assert len(evaluation) == 50 and train.shape[1] == evaluation.shape[1]
+    gaps = np.abs(train[:, None, :] - evaluation[None, :, :]).max(-1)
+    assert gaps.min() > 1e-6           # no training state is an evaluation state
+    assert len(np.unique(train.round(9), axis=0)) == 60
+
+
+def test_an_env_starts_from_a_training_state_and_refuses_bad_splits():
+    import gymnasium as gym
+
+    from dsd_bench.envs.libero_style import train_init_state
+
+    env = gym.make("DSD/LIBERO-Goal-v0", task_id=7, obs_mode="state")
+    _, info = env.reset(options={"init_state": 120, "split": "train"})
+    assert (info["init_state"], info["init_split"]) == (120, "train")
+    np.testing.assert_array_equal(env.unwrapped.data.qpos, train_init_state("goal", 7, 120))
+    with pytest.raises(UnknownNameError, match=r"split: expected one of \['eval', 'train'\], received 'test'"):
+        env.reset(options={"init_state": 0, "split": "test"})
+    with pytest.raises(OutOfRangeError, match=r"init_state: expected an integer in 0..49 for split 'eval', "
+                                              r"received 50"):
+        env.reset(options={"init_state": 50})
+    with pytest.raises(OutOfRangeError, match=r"init_state: expected an integer in 0, 1, ... for split 'train', "
+                                              r"received -1"):
+        env.reset(options={"init_state": -1, "split": "train"})
+    env.close()
+
+
+def test_demos_from_training_states_until_enough_succeed(tmp_path):
+    from dsd_bench.demos.libero_style import generate_libero_dataset
+
+    path, kept, tried = generate_libero_dataset(tmp_path, "goal", tasks=[7], split="train", successes_per_task=2,
+                                                progress=False)
+    gen = json.loads((path / "generation.json").read_text())
+    assert kept == 2 and tried >= 2 and (gen["split"], gen["successes_per_task"]) == ("train", 2)
+    with pytest.raises(OutOfRangeError, match="successes_per_task: .* needs split='train'"):
+        generate_libero_dataset(tmp_path / "b", "goal", tasks=[7], successes_per_task=2, progress=False)
+
+
+@pytest.fixture(scope="module")
+def libero_smoke(tmp_path_factory):
+    """The whole study at toy size: one suite, demos of one task, two initial states, a few optimizer steps."""
+    pytest.importorskip("torch")
+    from dsd_bench.studies.libero import run_libero_study
+
+    out = tmp_path_factory.mktemp("libero") / "study"
+    tiny = dict(steps=4, batch_size=16, val_every=2, save_every=2, d_model=16, chunk_len=8, horizon=4)
+    doc = run_libero_study(["goal"], ["BIN", "DSD-BIN"], 1, out, demos=2, states=2, tasks=[7], jobs=2,
+                           progress=False, train_overrides=tiny, env_overrides={"max_steps": 12},
+                           log=lambda *a: None)
+    return doc, out
+
+
+def test_libero_study_end_to_end_smoke(libero_smoke):
+    doc, out = libero_smoke
+    assert doc["data"]["goal"]["kept"] == 2
+    for name in ("BIN [argmax]", "BIN [median]", "DSD-BIN [argmax]", "DSD-BIN [median]"):
+        cell = doc["table"]["methods"][name]["suites"]["goal"]
+        assert cell["n"] == 10 * 2                  # ten tasks x two initial states
+    assert {(r["b"], r["scope"]) for r in doc["table"]["comparisons"]} == {
+        ("DSD-BIN [argmax]", "goal"), ("DSD-BIN [argmax]", "all"), ("DSD-BIN [median]", "goal"),
+        ("DSD-BIN [median]", "all")}
+    recs = [json.loads(x) for x in (out / "runs/goal/BIN/median/seed0/episodes.jsonl").read_text().splitlines()]
+    assert sorted({r["init_state"] for r in recs}) == [0, 1] and len(recs) == 20
+    summary = json.loads((out / "runs/goal/BIN/median/seed0/summary.json").read_text())
+    assert summary["decode"] == "median"
+    ck = json.loads((out / "checkpoints/goal/DSD-BIN/seed0/config.json").read_text())
+    assert ck["state_keys"] == ["state", "objects"] and ck["train"]["pad"] == "mask"
+    md = (out / "study.md").read_text()
+    assert "| Method | Goal | Average |" in md and "DSD-BIN [argmax] vs. BIN [argmax]" in md
+    assert (out / "success.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
+    from dsd_bench.studies.libero import run_libero_study
+
+    doc, out = libero_smoke
+    import dsd_bench.eval.runner as runner
+
+    calls = []
+    real_run = runner.run
+    monkeypatch.setattr(runner, "run", lambda *a, **k: calls.append(a) or real_run(*a, **k))
+    tiny = dict(steps=4, batch_size=16, val_every=2, save_every=2, d_model=16, chunk_len=8, horizon=4)
+    again = run_libero_study(["goal"], ["BIN", "DSD-BIN"], 1, out, demos=2, states=2, tasks=[7], jobs=1,
+                             progress=False, train_overrides=tiny, env_overrides={"max_steps": 12},
+                             log=lambda *a: None)
+    assert again["table"] == doc["table"]

@@ -14,7 +14,8 @@ argmax and median) on the same checkpoint.
 * **Training**: protocol v2 (:data:`STUDY_PRESET`): state observations
   (proprioception + the objects vector + the instruction;
   :mod:`dsd_bench.baselines.libero_samples`), the light MLP trunk, padding ``mask``,
-  10 % of the demos held out, early stopping on the held-out loss. ``image=True``
+  10 % of the demos held out (the held-out loss recorded; the full schedule is
+  trained, without early stopping). ``image=True``
   trains on the agentview and wrist cameras instead (LIBERO's observations; for a
   GPU: it is far slower on a CPU).
 * **Evaluation**: ``dsd-bench run --suite libero-SUITE --policy CHECKPOINT --episodes
@@ -56,9 +57,11 @@ __all__ = ["STUDY_CODECS", "STUDY_DECODINGS", "STUDY_PRESET", "IMAGE_PRESET", "r
 STUDY_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
 STUDY_DECODINGS = ("argmax", "median")
 #: The training preset of the study (overrides of TrainConfig's defaults), sized for 2 CPU cores.
-STUDY_PRESET = dict(obs="state", trunk="mlp", d_model=64, ff_mult=2, n_layers=1, batch_size=256, lr=2e-3, steps=1500,
+#: No early stopping: on the Bridge study's small datasets the held-out token loss bottoms out long before the
+#: policy works in closed loop (see :mod:`dsd_bench.studies.bridge_mix`); the held-out loss is still recorded.
+STUDY_PRESET = dict(obs="state", trunk="mlp", d_model=64, ff_mult=2, n_layers=1, batch_size=256, lr=2e-3, steps=1000,
                     warmup_steps=50, chunk_len=20, horizon=10, pad="mask", val_fraction=0.1, val_every=100,
-                    save_every=100, patience=4, threads=1)
+                    save_every=100, patience=0, threads=1)
 #: ``image=True``: LIBERO's two cameras (agentview + wrist at 128x128, as LIBERO renders them) and the transformer.
 IMAGE_PRESET = dict(obs="both", trunk="transformer", image_size=128, d_model=64, n_layers=2, batch_size=64,
                     steps=20000, threads=0, device="auto")
@@ -241,7 +244,8 @@ def _setup(suites, codecs, decodings, seeds_list, demos, states, image, override
     return (f"Policy: dsd_bench.baselines, one multi-task policy per suite, codec and training seed ({preset['trunk']} "
             f"trunk, {obs}, the instruction; d_model {preset['d_model']}; up to {preset['steps']} steps x "
             f"{preset['batch_size']}, padding {preset['pad']}, {preset['val_fraction']:.0%} of the demos held out, "
-            f"early stopping with patience {preset['patience']}), one {preset['chunk_len']}-step chunk per observation "
+            f"{'early stopping with patience %d' % preset['patience'] if preset['patience'] else 'no early stopping'}"
+            f"), one {preset['chunk_len']}-step chunk per observation "
             f"decoded in parallel, {preset['horizon']} actions executed per chunk. Demos: {demos} successful scripted "
             f"episodes per task from training initial states disjoint from the evaluation states. Evaluation: "
             f"{states} fixed initial states x 10 tasks per suite x {len(seeds_list)} training "

@@ -22,6 +22,8 @@ ENV_IDS: dict[str, str] = {
     "DSD/LIBERO-Long-v0": "dsd_bench.envs.libero_style:LiberoLongV0Env",  # deprecated: not LIBERO-10's tasks
     "DSD/LIBERO-Long-v1": "dsd_bench.envs.libero_style:LiberoLongEnv",
     "DSD/Bridge-v0": "dsd_bench.envs.bridge_like:BridgeLikeEnv",
+    # the real LIBERO benchmark (dsd-bench[libero], its own environment); the simulator is built on first reset
+    "DSD/LIBERO-Real-v0": "dsd_bench.wrappers.libero_real:LiberoRealEnv",
 }
 
 

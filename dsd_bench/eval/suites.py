@@ -234,6 +234,23 @@ def _bridge_suite() -> Suite:
 SUITES["bridge"] = _bridge_suite()
 
 
+def _libero_real_suites() -> dict[str, Suite]:
+    """``libero-real-{spatial,object,goal,10,90}``: the real LIBERO benchmark (``dsd-bench[libero]``, in its own
+    environment) through DSD/LIBERO-Real-v0; episode ``e`` of a task starts from its official initial state
+    ``e % 50``; no scripted expert (``--policy scripted`` is refused)."""
+    from dsd_bench.envs.libero_real_tasks import N_INIT_STATES, REAL_TASKS, real_instructions  # plain data
+
+    return {f"libero-real-{name}": Suite(
+        name=f"libero-real-{name}", env_id="DSD/LIBERO-Real-v0", tasks=real_instructions(name),
+        task_kwargs=tuple({"task_id": i} for i in range(len(tasks))), default_episodes=N_INIT_STATES,
+        scripted="dsd_bench.wrappers.libero_real:no_scripted_expert",
+        scorer="dsd_bench.wrappers.libero_real:LiberoRealScorer", env_kwargs={"suite": name, "obs_mode": "state"},
+        init_states=N_INIT_STATES) for name, tasks in REAL_TASKS.items()}
+
+
+SUITES.update(_libero_real_suites())
+
+
 def get_suite(name: str) -> Suite:
     """The suite called ``name`` (case-insensitive), or an error listing the known ones."""
     key = name.lower()

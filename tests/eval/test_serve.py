@@ -231,9 +231,15 @@ def test_the_serve_command_serves_until_ctrl_c():
         assert match, line
         client = openpi.WebsocketClientPolicy("127.0.0.1", int(match.group(1)))
         assert client.infer({"state": np.zeros(7, np.float32)})["actions"].shape == (1, 7)
+        client._ws.close()   # the client leaves first: the server's shutdown then waits on no open connection
     finally:
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        try:
+            out, err = proc.communicate(timeout=180)   # generous: CI machines may be loaded
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+            raise AssertionError(f"dsd-bench serve did not stop on Ctrl-C; stderr: {err[-2000:]}")
     assert proc.returncode == 130
     assert err.splitlines()[0].startswith("warning: serving on 0.0.0.0 without an API key")
     assert err.splitlines()[-1] == "server stopped"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 
 
@@ -36,6 +37,8 @@ def _cmd_serve(args) -> int:
         print(f"serving {s.spec!r} ({s.metadata['policy_name']}, suite {s.suite.name}) at {s.url}, {batching}"
               f"{', API key required' if key else ''}; Ctrl-C stops", flush=True)
 
+    # a server started in the background of a shell inherits an ignored SIGINT: Ctrl-C (or kill -INT) must stop it
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     server.serve_forever(on_ready=ready)
     return 0
 

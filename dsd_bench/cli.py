@@ -72,6 +72,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "dsd_bench.cli_report",
     "dsd_bench.cli_train",
     "dsd_bench.cli_study",
+    "dsd_bench.cli_rl",
 )
 
 

@@ -18,7 +18,7 @@ def _cmd_run(args) -> int:
     summary = run(args.suite, args.policy, episodes=args.episodes, seed=args.seed, workers=args.workers,
                   out=args.out, resume=args.resume, codec=codec, decode=args.decode, temperature=args.temperature,
                   progress=not args.quiet, backend=args.backend, ray_address=args.ray_address, shard=args.shard,
-                  command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]), **overrides)
+                  tasks=args.tasks, command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]), **overrides)
     print(format_overall(summary))
     print(f"results: {args.out}/episodes.jsonl, {args.out}/summary.json")
     if args.json:
@@ -55,6 +55,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--temperature", type=float, default=1.0,
                    help="softmax temperature of median, expectation and sample (> 0; must be 1 for argmax; default 1)")
     p.add_argument("--episodes", type=int, default=None, help="episodes per task (default: the suite's)")
+    p.add_argument("--tasks", type=int, nargs="+", default=None, metavar="ID",
+                   help="play only these task ids (default: every task of the suite)")
     p.add_argument("--seed", type=int, default=0, help="run seed; per-episode seeds derive from it (default 0)")
     p.add_argument("--workers", type=int, default=1,
                    help="parallel workers (process backend: AsyncVectorEnv sub-envs when > 1; ray: actors; default 1)")

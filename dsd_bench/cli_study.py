@@ -7,7 +7,8 @@ starts, and writes ``study.md`` and ``study.json`` into ``--out``. ``bridge-mix`
 :func:`dsd_bench.studies.bridge_mix.run_bridge_mix_study`: per codec, bridge-only
 and oxe5-mixture training, 25 configurations x seeds matched trials per Bridge-like
 task, the paper's table with paired bootstrap CIs and Holm-adjusted McNemar p-values
-(``study.md``, ``study.json``, ``success.png``). ``libero`` is thin over
+(``study.md``, ``study.json``, ``success.png``). ``rl`` is thin over :func:`dsd_bench.studies.rl.run_rl_study` (SB3 agents per action
+representation on LightTrack and one LIBERO-style task). ``libero`` is thin over
 :func:`dsd_bench.studies.libero.run_libero_study`: one multi-task policy per suite,
 codec and seed, 10 tasks x 50 initial states per suite, the paper's Table 2 layout.
 A rerun skips trained checkpoints and finished evaluations.
@@ -35,7 +36,13 @@ def cmd_study(args) -> int:
     command = " ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]) if sys.argv[1:2] == ["study"] \
         else None
     overrides = {} if args.steps is None else {"steps": args.steps}
-    if args.suite == "libero":
+    if args.suite == "rl":
+        from dsd_bench.studies.rl import render_markdown, run_rl_study
+
+        out = args.out or "leaderboard/rl_study"
+        doc = run_rl_study(3 if args.seeds is None else args.seeds, out, jobs=args.jobs, progress=not args.quiet,
+                           command=command, reduction=args.reduction)
+    elif args.suite == "libero":
         from dsd_bench.studies.libero import (STUDY_CODECS, STUDY_DECODINGS, SUITES, render_markdown,
                                               run_libero_study)
 
@@ -82,13 +89,14 @@ def add_parser(subparsers) -> None:
     from dsd_bench.cli_common import out_dir_arg
 
     p = subparsers.add_parser("study", help=cmd_study.__doc__, description=cmd_study.__doc__)
-    p.add_argument("suite", choices=("lighttrack", "bridge-mix", "libero"), help="the study")
+    p.add_argument("suite", choices=("lighttrack", "bridge-mix", "libero", "rl"), help="the study (rl: SB3 agents over "
+                   "action representations, dsd_bench.studies.rl; needs the rl extra)")
     p.add_argument("--codecs", nargs="+", default=None, metavar="METHOD",
                    help="codecs to compare, raw ones optionally with bounds, e.g. BIN[minmax]; lighttrack also takes "
                         "training variants CODEC/field=value (pad, w_min, tau), e.g. BIN/pad=zero DSD-BIN/w_min=1 "
                         "(default: lighttrack " + " ".join(_lighttrack_methods()) + "; bridge-mix BIN DSD-BIN)")
     p.add_argument("--seeds", type=int, default=None, help="training seeds per method, 0..N-1 (default: lighttrack "
-                   "5, bridge-mix 3, libero 1)")
+                   "5, bridge-mix 3, libero 1, rl 3)")
     p.add_argument("--suites", nargs="+", default=None, choices=("spatial", "object", "goal", "long"),
                    help="libero: suites (default all four)")
     p.add_argument("--demos-per-task", type=int, default=50,

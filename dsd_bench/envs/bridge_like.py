@@ -13,8 +13,9 @@ from dsd_bench.actions.rotations import rpy_to_matrix
 from dsd_bench.envs.bridge_tasks import (BRIDGE_TASKS, CONTROL_HZ, INIT_STATE_SEED, N_INIT_STATES, XY_TOLERANCE,
                                          BridgeTask)
 from dsd_bench.envs.core.controller import DeltaEEFController, delta_eef_action_space, proprio_space, proprio_state
-from dsd_bench.envs.core.options import check_choice, check_delta_action, check_int, init_state_option
+from dsd_bench.envs.core.options import check_bool, check_choice, check_delta_action, check_int, init_state_option
 from dsd_bench.envs.core.render import CameraRenderer
+from dsd_bench.envs.core.shaping import REWARD_TYPES, reach_place_potential, shaped_reward
 from dsd_bench.envs.core.arm import arm_xml as franka_arm_xml
 from dsd_bench.envs.core.widowx import UR5, WIDOWX, arm_xml
 from dsd_bench.envs.libero_tasks import INSTRUCTION_CHARSET
@@ -133,6 +134,19 @@ class _Scene:
         return success_status(self.task, q[self.src_qpos:self.src_qpos + 3], q[self.tgt_qpos:self.tgt_qpos + 3],
                               self.source_contacts())
 
+    def place_target(self) -> np.ndarray:
+        """Where the source's bottom centre rests on the target (in it, for a bowl or basket), world m."""
+        target = self.task.target
+        lift = 0.0 if target.kind in ("bowl", "basket") else target.height
+        return self.data.qpos[self.tgt_qpos:self.tgt_qpos + 3] + np.array([0.0, 0.0, lift])
+
+    def potential(self, status: dict) -> float:
+        """The dense reward's ``phi`` (:class:`BridgeLikeEnv`'s *Rewards*) given :meth:`status`."""
+        if status["success"]:
+            return 1.0
+        src = self.data.qpos[self.src_qpos:self.src_qpos + 3]
+        return reach_place_potential(self.controller.tcp_pos, src, self.place_target())
+
     def sample_state(self, rng: np.random.Generator) -> np.ndarray:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
@@ -217,11 +231,19 @@ class BridgeLikeEnv(gym.Env):
     width, 3), uint8)``; ``"state"``: ``Box((7,), float32)`` tcp ``(x, y, z, roll, pitch,
     yaw, opening)``; ``"objects"``: ``Box((14,), float32)``, the source's then the
     target's bottom-centre position and quaternion ``(w, x, y, z)``; ``"instruction"``:
-    ``Text``. ``obs_mode="state"`` renders nothing.
+    ``Text`` (absent with ``instruction=False``, for RL libraries without ``Text``
+    spaces, e.g. Stable-Baselines3). ``obs_mode="state"`` renders nothing.
 
     ## Rewards
 
-    1.0 at the final step if the task succeeded, else 0.0.
+    ``reward_type="sparse"`` (the default): 1.0 at the final step if the task succeeded,
+    else 0.0. ``reward_type="dense"``: that plus potential-based shaping,
+    ``sparse + phi(s_t) - phi(s_{t-1})`` (:mod:`dsd_bench.envs.core.shaping`), with
+    ``phi`` in ``[0, 1]`` after the reset and each step (``info["potential"]``): 1 while
+    the success check holds, else ``(reach + 2 * place) / 3`` with
+    ``reach = 1 - tanh(10 |tcp - source|)`` and ``place = 1 - tanh(10 |source - target|)``
+    (``source``: its bottom centre; ``target``: the target's top centre, or its floor for
+    the basket). The shaping sums to ``phi(s_T) - phi(s_0)`` over an episode.
 
     ## Starting State
 
@@ -247,7 +269,9 @@ class BridgeLikeEnv(gym.Env):
     ## Arguments
 
     ``gym.make("DSD/Bridge-v0", task_id=0, obs_mode="image", width=128, height=128,
-    max_steps=None, render_mode=None)``.
+    max_steps=None, render_mode=None, instruction=True, reward_type="sparse")``.
+    ``instruction=False`` drops the ``"instruction"`` observation; ``reward_type`` is
+    ``"sparse"`` or ``"dense"`` (see *Rewards*).
 
     >>> import gymnasium as gym, numpy as np
     >>> import dsd_bench
@@ -262,16 +286,21 @@ class BridgeLikeEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial release (primitive objects, 25 configurations per task).
+    * v0: initial release (primitive objects, 25 configurations per task). Added within v0
+      for RL, default unchanged: ``instruction`` (default ``True``) and ``reward_type``
+      (default ``"sparse"``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
 
     def __init__(self, task_id: int = 0, *, render_mode: str | None = None, obs_mode: str = "image",
-                 width: int = 128, height: int = 128, max_steps: int | None = None):
+                 width: int = 128, height: int = 128, max_steps: int | None = None, instruction: bool = True,
+                 reward_type: str = "sparse"):
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
+        self.include_instruction = check_bool(instruction, "instruction")
+        self.reward_type = check_choice(reward_type, "reward_type", REWARD_TYPES)
         if isinstance(task_id, bool) or not isinstance(task_id, numbers.Integral) or not 0 <= task_id < len(BRIDGE_TASKS):
             raise UnknownNameError(f"task_id: expected an integer in 0..{len(BRIDGE_TASKS) - 1}, received {task_id!r}")
         self.task_id = int(task_id)
@@ -286,12 +315,13 @@ class BridgeLikeEnv(gym.Env):
         self.controller = self._scene.controller
         self._renderer = None
         self.action_space = delta_eef_action_space()
-        obs = {"state": proprio_space(), "objects": spaces.Box(-10.0, 10.0, (14,), np.float32),
-               "instruction": spaces.Text(max_length=160, charset=INSTRUCTION_CHARSET)}
+        obs = {"state": proprio_space(), "objects": spaces.Box(-10.0, 10.0, (14,), np.float32)}
+        if self.include_instruction:
+            obs["instruction"] = spaces.Text(max_length=160, charset=INSTRUCTION_CHARSET)
         if self.obs_mode == "image":
             obs["3rd_view"] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
         self.observation_space = spaces.Dict(obs)
-        self._steps = 0
+        self._steps, self._phi = 0, 0.0
         self._init_index = 0
 
     @property
@@ -304,15 +334,19 @@ class BridgeLikeEnv(gym.Env):
         return self._renderer.render(self.data)
 
     def _obs(self) -> dict:
-        obs = {"state": proprio_state(self.controller), "objects": np.clip(self._scene.objects_vector(), -10, 10),
-               "instruction": self.instruction}
+        obs = {"state": proprio_state(self.controller), "objects": np.clip(self._scene.objects_vector(), -10, 10)}
+        if self.include_instruction:
+            obs["instruction"] = self.instruction
         if self.obs_mode == "image":
             obs["3rd_view"] = self._render()
         return obs
 
     def _info(self, status: dict) -> dict:
-        return {"is_success": status["success"], "checks": {k: status[k] for k in ("xy", "z", "contact")},
+        info = {"is_success": status["success"], "checks": {k: status[k] for k in ("xy", "z", "contact")},
                 "init_state": self._init_index, "task": self.task.name}
+        if self.reward_type == "dense":
+            info["potential"] = self._scene.potential(status)
+        return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -320,7 +354,9 @@ class BridgeLikeEnv(gym.Env):
         self._init_index = int(index)
         self._scene.set_state(self.init_states[self._init_index])
         self._steps = 0
-        return self._obs(), self._info(self._scene.status())
+        info = self._info(self._scene.status())
+        self._phi = info.get("potential", 0.0)
+        return self._obs(), info
 
     def step(self, action):
         a = check_delta_action(action, self._steps, self.max_steps)
@@ -328,8 +364,10 @@ class BridgeLikeEnv(gym.Env):
         self._steps += 1
         status = self._scene.status()
         truncated = self._steps >= self.max_steps
-        reward = float(truncated and status["success"])
-        return self._obs(), reward, False, bool(truncated), self._info(status)
+        reward, info = float(truncated and status["success"]), self._info(status)
+        if self.reward_type == "dense":
+            reward, self._phi = shaped_reward(reward, info["potential"], self._phi), info["potential"]
+        return self._obs(), reward, False, bool(truncated), info
 
     def render(self):
         if self.render_mode == "rgb_array":

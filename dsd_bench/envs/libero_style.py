@@ -11,13 +11,15 @@ import numpy as np
 from gymnasium import spaces
 
 from dsd_bench.actions.rotations import rpy_to_matrix
-from dsd_bench.envs.core.controller import DeltaEEFController, delta_eef_action_space, proprio_space, proprio_state
-from dsd_bench.envs.core.options import check_choice, check_delta_action, check_int
+from dsd_bench.envs.core.controller import delta_eef_action_space, proprio_space, proprio_state
+from dsd_bench.envs.core.options import check_bool, check_choice, check_delta_action, check_int
 from dsd_bench.envs.core.render import CameraRenderer
+from dsd_bench.envs.core.shaping import REWARD_TYPES, shaped_reward
+from dsd_bench.envs.libero_scene import _CONTROL_HZ, _FINGER_RATE, _SUBSTEPS, LiberoScene
 from dsd_bench.envs.libero_tasks import (FIXTURE_JOINTS, INIT_STATE_SEED, INSTRUCTION_CHARSET, MAX_OBJECTS,
                                          N_INIT_STATES, SUITE_MAX_STEPS, Placement, SpecError, TaskSpec, get_task,
                                          objects_dim, suite_tasks, suites)
-from dsd_bench.envs.manipulation import DRAWERS, Predicates, scene_xml
+from dsd_bench.envs.manipulation import DRAWERS
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, UnknownNameError
 
 import mujoco  # noqa: E402,I001
@@ -27,120 +29,12 @@ __all__ = ["LiberoStyleEnv", "init_states", "train_init_state", "INIT_SPLITS", "
            "N_INIT_STATES", "INIT_STATE_SEED", "MAX_OBJECTS", "objects_dim"]
 
 OBJECTS_DIM = MAX_OBJECTS * 7 + len(DRAWERS) + 1  # the v0 suites' (Long-v1: objects_dim("long") = 61)
-_CONTROL_HZ, _TIMESTEP = 20, 0.005
-_SUBSTEPS = round(1 / (_CONTROL_HZ * _TIMESTEP))
-_SETTLE_STEPS = 10
-_FINGER_KP = 800.0
-_FINGER_DAMPING = 10.0
-_FINGER_RATE = 0.008  # most a finger's servo target moves per control step (m): no tunnelling through walls
-_WORKSPACE = ((0.25, -0.45, 0.005), (0.85, 0.45, 0.6))
-
-
-# -- scene state --------------------------------------------------------------------------------
-class _Scene:
-    """Compiled model + data + controller + predicates of one task."""
-
-    def __init__(self, spec: TaskSpec, offscreen=(640, 480), fixture_joints=FIXTURE_JOINTS["spatial"]):
-        self.spec = spec
-        self.model = mujoco.MjModel.from_xml_string(scene_xml(spec.objects, spec.fixtures, regions=spec.regions,
-                                                              offscreen=offscreen, timestep=_TIMESTEP))
-        self.data = mujoco.MjData(self.model)
-        self.controller = DeltaEEFController(self.model, self.data, workspace=_WORKSPACE)
-        for a in self.controller.finger_act:  # a firmer squeeze than the core's default (no slip under gravity)
-            self.model.actuator_gainprm[a, 0] = _FINGER_KP
-            self.model.actuator_biasprm[a, 1] = -_FINGER_KP
-        for side in ("left", "right"):  # damped fingers: a firm squeeze without chatter
-            self.model.dof_damping[self.model.joint(f"finger_{side}").dofadr[0]] = _FINGER_DAMPING
-        self.predicates = Predicates(self.model, self.data, spec.objects)
-        m = self.model
-        self.obj_qpos = [m.joint(f"{o.name}_joint").qposadr[0] for o in spec.objects]
-        self.fixture_joints = []
-        for name in fixture_joints:
-            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
-            self.fixture_joints.append(m.jnt_qposadr[jid] if jid >= 0 else -1)
-
-    def objects_vector(self) -> np.ndarray:
-        out = np.zeros(MAX_OBJECTS * 7 + len(self.fixture_joints), np.float32)
-        q = self.data.qpos
-        for i, a in enumerate(self.obj_qpos):
-            out[7 * i:7 * i + 7] = q[a:a + 7]
-        for k, a in enumerate(self.fixture_joints):
-            if a >= 0:
-                out[7 * MAX_OBJECTS + k] = q[a]
-        return out
-
-    def _surface(self, on: str, placed: dict):
-        """(centre xy, surface z, rotation) of what an object is placed on."""
-        d = self.data
-        if on in placed:
-            o = self.spec.object(on)
-            pos = placed[on]
-            return pos[:2], pos[2] + o.height, np.eye(3)
-        sid = self.model.site(f"region_{on}").id
-        c, size = d.site_xpos[sid], self.model.site_size[sid]
-        if on in DRAWERS:  # the drawer's front half (outside the carcass when the drawer is open)
-            return np.array([c[0] - size[0] * 0.5, c[1]]), c[2] - size[2] + 0.01, np.eye(3)
-        return c[:2].copy(), c[2], np.eye(3)
-
-    def sample_state(self, rng: np.random.Generator) -> np.ndarray:
-        """Sample the placements, let the objects settle with the arm at home; returns qpos."""
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        self.controller.reset_to_home()
-        for name, v in self.spec.joints.items():
-            d.qpos[m.joint(name).qposadr[0]] = v
-        mujoco.mj_forward(m, d)
-        placed: dict[str, np.ndarray] = {}
-        radius = {o.name: float(np.hypot(o.size[0], o.half_width)) if o.kind == "box" else
-                  float(o.size[0] * (1.42 if o.kind in ("bowl", "basket") else 1.0)) for o in self.spec.objects}
-        for p in self.spec.placements:
-            for _ in range(100):
-                xy = np.asarray(p.xy, float) + rng.uniform(-p.jitter, p.jitter, 2)
-                yaw = p.heading + rng.uniform(-p.yaw, p.yaw)
-                z = 0.0
-                if p.on is not None:
-                    c, z, _ = self._surface(p.on, placed)
-                    xy = c + xy
-                    break
-                if all(np.linalg.norm(xy - placed[o][:2]) > radius[o] + radius[p.obj] + 0.005
-                       for o in placed if self._on_table(o)):
-                    break
-            else:  # pragma: no cover - the layouts leave room
-                raise OutOfRangeError(f"init state: no free spot for {p.obj!r} near {p.xy}")
-            placed[p.obj] = np.array([xy[0], xy[1], z + 0.001])
-            a = self.obj_qpos[self.spec.objects.index(self.spec.object(p.obj))]
-            d.qpos[a:a + 3] = placed[p.obj]
-            d.qpos[a + 3:a + 7] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
-            mujoco.mj_forward(m, d)
-        self._placements_on = {p.obj: p.on for p in self.spec.placements}
-        d.qvel[:] = 0
-        for _ in range(_SETTLE_STEPS):
-            self.controller.apply(np.zeros(3), np.eye(3), -1.0)
-            mujoco.mj_step(m, d, nstep=_SUBSTEPS)
-        return d.qpos.copy()
-
-    def _on_table(self, name):
-        return next(p.on for p in self.spec.placements if p.obj == name) is None
-
-    def set_state(self, qpos: np.ndarray) -> None:
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = qpos
-        self.controller.set_joints(qpos[self.controller.qpos_idx], gripper=-1.0)
-
-    def goal_status(self) -> list[bool]:
-        return [bool(self.predicates.evaluate(p)) for p in self.spec.goal]
-
-    def success(self) -> bool:
-        return all(self.goal_status())
-
-
 _SUITE_INDEX = {s: i for i, s in enumerate(SUITE_MAX_STEPS)}
 
 
 @functools.lru_cache(maxsize=8)
-def _generator(suite: str, task_id: int) -> _Scene:
-    return _Scene(get_task(suite, task_id), fixture_joints=FIXTURE_JOINTS[suite])
+def _generator(suite: str, task_id: int) -> LiberoScene:
+    return LiberoScene(get_task(suite, task_id), fixture_joints=FIXTURE_JOINTS[suite])
 
 
 INIT_SPLITS = ("eval", "train")
@@ -227,13 +121,31 @@ class LiberoStyleEnv(gym.Env):
       position (m) and orientation quaternion ``(w, x, y, z)``; then the top, middle and
       bottom drawer openings (m) and the stove knob angle (rad), and in Long-v1 the
       microwave door angle (rad) (0 when absent; :data:`~dsd_bench.envs.libero_tasks.FIXTURE_JOINTS`);
-    * ``"instruction"``: ``Text``, the task's instruction.
+    * ``"instruction"``: ``Text``, the task's instruction; absent with
+      ``instruction=False`` (for RL libraries without ``Text`` spaces, e.g.
+      Stable-Baselines3).
 
     ``obs_mode="state"`` renders nothing and creates no OpenGL context.
 
     ## Rewards
 
-    1.0 on the successful step, else 0.0.
+    ``reward_type="sparse"`` (the default): 1.0 on the successful step, else 0.0.
+    ``reward_type="dense"``: that plus potential-based shaping,
+    ``sparse + phi(s_t) - phi(s_{t-1})`` (:mod:`dsd_bench.envs.core.shaping`), with
+    ``phi`` in ``[0, 1]`` after the reset and each step (``info["potential"]``;
+    :meth:`~dsd_bench.envs.libero_scene.LiberoScene.potential`): the mean over the
+    goal predicates of
+
+    * ``On``/``In(a, b)``: ``(reach + 2 * place) / 3``, ``reach = 1 - tanh(10 |tcp - pos(a)|)``,
+      ``place = 1 - tanh(10 |pos(a) - target(b)|)`` (``pos`` an object's bottom centre;
+      ``target`` where it rests when the predicate holds:
+      :meth:`~dsd_bench.envs.libero_scene.LiberoScene.place_target`);
+    * ``Open(d)``: ``clip(opening / threshold, 0, 1)``, the threshold ``Open`` uses
+      (0.08 m; the microwave door 1.3 rad); ``Close(d)``: one minus that;
+    * ``TurnOn``: ``clip(knob angle / 0.5 rad, 0, 1)``;
+
+    and 1 for a predicate that holds (so ``phi = 1`` on success). The shaping sums to
+    ``phi(s_T) - phi(s_0)`` over an episode.
 
     ## Starting State
 
@@ -261,8 +173,9 @@ class LiberoStyleEnv(gym.Env):
     ## Arguments
 
     ``gym.make("DSD/LIBERO-Spatial-v0", task_id=0, obs_mode="image", cameras=("agentview",
-    "wrist"), width=128, height=128, max_steps=None, render_mode=None)``;
-    ``suite=`` is set by the id.
+    "wrist"), width=128, height=128, max_steps=None, render_mode=None, instruction=True,
+    reward_type="sparse")``; ``suite=`` is set by the id. ``instruction=False`` drops the
+    ``"instruction"`` observation; ``reward_type`` is ``"sparse"`` or ``"dense"`` (see *Rewards*).
 
     >>> import gymnasium as gym, numpy as np
     >>> import dsd_bench
@@ -291,16 +204,20 @@ class LiberoStyleEnv(gym.Env):
       ``"objects"`` (61 values). Spatial, Object and Goal stay v0 (unchanged).
     * Training initial states (``split="train"``) came later without a version bump: the
       evaluation states and every episode from them are unchanged.
+    * Added within v0/v1 for RL, default unchanged: ``instruction`` (default ``True``) and
+      ``reward_type`` (default ``"sparse"``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": _CONTROL_HZ}
 
     def __init__(self, suite: str = "spatial", task_id: int = 0, *, render_mode: str | None = None,
                  obs_mode: str = "image", cameras=("agentview", "wrist"), width: int = 128, height: int = 128,
-                 max_steps: int | None = None):
+                 max_steps: int | None = None, instruction: bool = True, reward_type: str = "sparse"):
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
+        self.include_instruction = check_bool(instruction, "instruction")
+        self.reward_type = check_choice(reward_type, "reward_type", REWARD_TYPES)
         self.suite = check_choice(suite, "suite", SUITE_MAX_STEPS)
         self.task_id = task_id
         self.spec_task = get_task(suite, task_id)
@@ -314,7 +231,7 @@ class LiberoStyleEnv(gym.Env):
         self.height = check_int(height, "height", minimum=1)
         self.max_steps = self.spec_task.max_steps if max_steps is None else check_int(max_steps, "max_steps", minimum=1)
         self.instruction = self.spec_task.instruction
-        self._scene = _Scene(self.spec_task, offscreen=(max(640, self.width), max(480, self.height)),
+        self._scene = LiberoScene(self.spec_task, offscreen=(max(640, self.width), max(480, self.height)),
                              fixture_joints=FIXTURE_JOINTS[self.suite])
         self.model, self.data = self._scene.model, self._scene.data
         self.controller = self._scene.controller
@@ -323,13 +240,14 @@ class LiberoStyleEnv(gym.Env):
         obs = {
             "state": proprio_space(),
             "objects": spaces.Box(-10.0, 10.0, (objects_dim(self.suite),), np.float32),
-            "instruction": spaces.Text(max_length=160, charset=INSTRUCTION_CHARSET),
         }
+        if self.include_instruction:
+            obs["instruction"] = spaces.Text(max_length=160, charset=INSTRUCTION_CHARSET)
         if self.obs_mode == "image":
             for c in self.cameras:
                 obs[c] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
         self.observation_space = spaces.Dict(obs)
-        self._steps = 0
+        self._steps, self._phi = 0, 0.0
         self._init_index, self._init_split = 0, "eval"
 
     @property
@@ -343,16 +261,20 @@ class LiberoStyleEnv(gym.Env):
         return self._renderers[cam].render(self.data)
 
     def _obs(self) -> dict:
-        obs = {"state": proprio_state(self.controller), "objects": np.clip(self._scene.objects_vector(), -10, 10),
-               "instruction": self.instruction}
+        obs = {"state": proprio_state(self.controller), "objects": np.clip(self._scene.objects_vector(), -10, 10)}
+        if self.include_instruction:
+            obs["instruction"] = self.instruction
         if self.obs_mode == "image":
             for c in self.cameras:
                 obs[c] = self._render(c)
         return obs
 
     def _info(self, goal: list) -> dict:
-        return {"is_success": all(goal), "init_state": self._init_index, "init_split": self._init_split,
+        info = {"is_success": all(goal), "init_state": self._init_index, "init_split": self._init_split,
                 "task": self.spec_task.name, "goal": goal}
+        if self.reward_type == "dense":
+            info["potential"] = self._scene.potential()
+        return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -374,7 +296,9 @@ class LiberoStyleEnv(gym.Env):
         self._init_index, self._init_split = int(index), split
         self._scene.set_state(_init_state(self.suite, self.task_id, self._init_index, split))
         self._steps = 0
-        return self._obs(), self._info(self._scene.goal_status())
+        info = self._info(self._scene.goal_status())
+        self._phi = info.get("potential", 0.0)
+        return self._obs(), info
 
     def step(self, action):
         a = check_delta_action(action, self._steps, self.max_steps)
@@ -388,7 +312,10 @@ class LiberoStyleEnv(gym.Env):
         goal = self._scene.goal_status()
         success = all(goal)
         truncated = bool(not success and self._steps >= self.max_steps)
-        return self._obs(), float(success), success, truncated, self._info(goal)
+        info, reward = self._info(goal), float(success)
+        if self.reward_type == "dense":
+            reward, self._phi = shaped_reward(reward, info["potential"], self._phi), info["potential"]
+        return self._obs(), reward, success, truncated, info
 
     def render(self):
         if self.render_mode == "rgb_array":

@@ -12,8 +12,9 @@ from gymnasium import spaces
 from dsd_bench.actions.rotations import matrix_to_rpy, rpy_to_matrix
 from dsd_bench.envs.core.arm import scene_xml  # importing dsd_bench.envs.core sets MUJOCO_GL first
 from dsd_bench.envs.core.controller import DeltaEEFController, rotation_error
-from dsd_bench.envs.core.options import check_choice, check_delta_action, check_int, check_positive
+from dsd_bench.envs.core.options import check_bool, check_choice, check_delta_action, check_int, check_positive
 from dsd_bench.envs.core.render import CameraRenderer, camera_intrinsics, project_points
+from dsd_bench.envs.core.shaping import REWARD_TYPES, closed_polyline_potential, shaped_reward
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
 import mujoco  # noqa: E402,I001  (after dsd_bench.envs.core)
@@ -140,7 +141,8 @@ class LightTrackEnv(gym.Env):
       the action's convention (the tcp frame is world-aligned at the home posture,
       gripper pointing down, so RPY stays near 0), finger opening (m, 0 .. 0.08);
     * ``"instruction"``: ``Text``, e.g. ``"trace the triangle with the light and return
-      to the start"``.
+      to the start"``; absent with ``instruction=False`` (for RL libraries without
+      ``Text`` spaces, e.g. Stable-Baselines3).
 
     ``obs_mode="state"`` drops the image and never creates an OpenGL context. With
     ``gymnasium.vector.AsyncVectorEnv`` pass ``shared_memory=False``: Gymnasium's shared
@@ -148,7 +150,15 @@ class LightTrackEnv(gym.Env):
 
     ## Rewards
 
-    1.0 on the step that ends the episode successfully, else 0.0. Score rollouts with
+    ``reward_type="sparse"`` (the default): 1.0 on the step that ends the episode
+    successfully, else 0.0. ``reward_type="dense"``: that plus potential-based shaping,
+    ``sparse + phi(s_t) - phi(s_{t-1})`` (:mod:`dsd_bench.envs.core.shaping`), with
+    ``phi = clip(1 - remaining / lap, 0, 1)`` after the reset and each step
+    (``info["potential"]``): ``remaining`` is the distance from the marker to its
+    current target (vertex ``waypoints_reached + 1``, the start once every vertex is
+    reached) plus the lengths of the sides after it along the closed path
+    :func:`shape_path`, ``lap`` that path's length (0 at the start, near 1 back there).
+    The shaping sums to ``phi(s_T) - phi(s_0)`` over an episode. Score rollouts with
     :mod:`dsd_bench.metrics.path`, not with the reward.
 
     ## Starting State
@@ -215,13 +225,14 @@ class LightTrackEnv(gym.Env):
     ``gym.make("DSD/LightTrack-v0", render_mode=None, task_id=0, obs_mode="image", shape="triangle",
     width=128, height=128, max_steps=400, start_jitter=0.01,
     return_radius=0.025, cover_tolerance=0.04, max_rotation=0.6, termination="coverage",
-    leave_distance=0.10)``. ``task_id`` exists so that every suite's env takes one; LightTrack
-    has a single task, ``0`` (anything else is an error). ``termination`` is one of :data:`TERMINATION_RULES`
-    (see *Episode End*); ``cover_tolerance`` applies to ``"coverage"``,
-    ``leave_distance`` (``> return_radius``) to ``"paper"``. The step limit is
+    leave_distance=0.10, instruction=True, reward_type="sparse")``. ``task_id`` exists so that every
+    suite's env takes one; LightTrack has a single task, ``0`` (anything else is an error).
+    ``termination`` is one of :data:`TERMINATION_RULES` (see *Episode End*); ``cover_tolerance``
+    applies to ``"coverage"``, ``leave_distance`` (``> return_radius``) to ``"paper"``. The step limit is
     the env's own (the registration sets no ``TimeLimit``) so that ``info`` can carry
     the whole path. ``render_mode="rgb_array"`` makes ``render()`` return the camera
-    image.
+    image. ``instruction=False`` drops the ``"instruction"`` observation;
+    ``reward_type`` is ``"sparse"`` or ``"dense"`` (see *Rewards*).
 
     >>> import gymnasium as gym, numpy as np
     >>> import dsd_bench
@@ -241,7 +252,8 @@ class LightTrackEnv(gym.Env):
       Later added within v0, default behaviour unchanged: the ``termination`` option
       (``"coverage"``, the original rule and default; ``"paper"``, the paper's
       return-from-below after 10 cm away) with ``leave_distance``, the
-      ``left_start`` / episode-end info keys, and ``task_id`` (``0`` only).
+      ``left_start`` / episode-end info keys, ``task_id`` (``0`` only), and for RL
+      ``instruction`` (default ``True``) and ``reward_type`` (default ``"sparse"``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": _CONTROL_HZ}
@@ -250,7 +262,8 @@ class LightTrackEnv(gym.Env):
                  shape: str = "triangle",
                  width: int = 128, height: int = 128, max_steps: int = 400,
                  start_jitter: float = 0.01, return_radius: float = 0.025, cover_tolerance: float = 0.04,
-                 max_rotation: float = 0.6, termination: str = "coverage", leave_distance: float = 0.10):
+                 max_rotation: float = 0.6, termination: str = "coverage", leave_distance: float = 0.10,
+                 instruction: bool = True, reward_type: str = "sparse"):
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
@@ -275,6 +288,8 @@ class LightTrackEnv(gym.Env):
             raise OutOfRangeError(f"leave_distance: expected a distance above return_radius ({self.return_radius} m), "
                                   f"received {leave_distance}")
         self.instruction = f"trace the {shape} with the light and return to the start"
+        self.include_instruction = check_bool(instruction, "instruction")
+        self.reward_type = check_choice(reward_type, "reward_type", REWARD_TYPES)
 
         self.model = mujoco.MjModel.from_xml_string(scene_xml(
             _SCENE, offscreen=(max(640, self.width), max(480, self.height)), timestep=_TIMESTEP, marker=True))
@@ -297,13 +312,14 @@ class LightTrackEnv(gym.Env):
         obs = {
             "state": spaces.Box(low=np.array([-2, -2, -2, -np.pi, -np.pi, -np.pi, 0], np.float32),
                                 high=np.array([2, 2, 2, np.pi, np.pi, np.pi, 0.08], np.float32), dtype=np.float32),
-            "instruction": spaces.Text(max_length=96, charset=INSTRUCTION_CHARSET),
         }
+        if self.include_instruction:
+            obs["instruction"] = spaces.Text(max_length=96, charset=INSTRUCTION_CHARSET)
         if self.obs_mode == "image":
             obs["image"] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
         self.observation_space = spaces.Dict(obs)
         self._steps = self._reached = 0
-        self._max_distance = 0.0
+        self._max_distance = self._phi = 0.0
         self._path = np.zeros((self.max_steps + 1, 3))
         self._pixels = np.zeros((self.max_steps + 1, 2))
         self._set_start(np.asarray(STARTS[shape], float))
@@ -312,6 +328,11 @@ class LightTrackEnv(gym.Env):
     def _set_start(self, start: np.ndarray) -> None:
         self.start = start
         self.vertices = shape_vertices(self.shape, start)
+        self._closed_path = shape_path(self.shape, start)
+
+    def _potential(self) -> float:
+        """The dense reward's ``phi``: the fraction of the lap done (see *Rewards*)."""
+        return closed_polyline_potential(self._path[self._steps], self._closed_path, self._reached + 1)
 
     def _render_image(self) -> np.ndarray:
         if self._renderer is None:
@@ -324,7 +345,7 @@ class LightTrackEnv(gym.Env):
         state[:3] = ctrl.tcp_pos
         state[3:6] = matrix_to_rpy(ctrl.tcp_rot)
         state[6] = min(max(ctrl.finger_opening, 0.0), 0.08)  # soft joint limits may overshoot by a hair
-        obs = {"state": state, "instruction": self.instruction}
+        obs = {"state": state, "instruction": self.instruction} if self.include_instruction else {"state": state}
         if self.obs_mode == "image":
             obs["image"] = self._render_image()
         return obs
@@ -377,7 +398,10 @@ class LightTrackEnv(gym.Env):
         self._max_distance = 0.0
         self._set_start(self.controller.tcp_pos.copy())
         self._record()
-        return self._obs(), self._info()
+        info = self._info()
+        if self.reward_type == "dense":
+            self._phi = info["potential"] = self._potential()
+        return self._obs(), info
 
     def step(self, action):
         a = check_delta_action(action, self._steps, self.max_steps)
@@ -405,7 +429,11 @@ class LightTrackEnv(gym.Env):
         terminated = bool(safety_stop or success)
         truncated = bool(not terminated and self._steps >= self.max_steps)
         info = self._info(safety_stop, success, rot_dev, done=terminated or truncated)
-        return self._obs(), float(success), terminated, truncated, info
+        reward = float(success)
+        if self.reward_type == "dense":
+            phi = info["potential"] = self._potential()
+            reward, self._phi = shaped_reward(reward, phi, self._phi), phi
+        return self._obs(), reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode == "rgb_array":

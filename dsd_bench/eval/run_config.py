@@ -25,7 +25,7 @@ from dsd_bench.eval.records import (RecordError, RunMismatchError, check_same_ru
                                     read_located_records, read_settings, run_identity, truncated_tail)
 
 __all__ = ["RunConfigError", "RUN_FILE", "EPISODES_FILE", "SUMMARY_FILE", "check_out_dir", "previous_records",
-           "drop_tail", "recorded_codec", "recorded_decoding", "git_commit"]
+           "drop_tail", "recorded_codec", "recorded_decoding", "git_commit", "check_tasks"]
 
 RUN_FILE, EPISODES_FILE, SUMMARY_FILE = "run.json", "episodes.jsonl", "summary.json"
 
@@ -47,6 +47,26 @@ def check_out_dir(out: Path) -> None:
     """Refuse an ``--out`` that exists and is not a directory."""
     if out.exists() and not out.is_dir():
         raise RunConfigError(f"--out {str(out)!r}: expected a directory (new or a run's), received an existing file")
+
+
+def check_tasks(suite, tasks) -> list[int]:
+    """The sorted task ids a run plays: every task of ``suite`` for ``None``, else ``tasks`` checked.
+
+    >>> from dsd_bench.eval.suites import get_suite
+    >>> check_tasks(get_suite("libero-spatial"), [3, 1]), len(check_tasks(get_suite("libero-spatial"), None))
+    ([1, 3], 10)
+    """
+    n = len(suite.tasks)
+    if tasks is None:
+        return list(range(n))
+    if isinstance(tasks, (str, bytes)) or not hasattr(tasks, "__iter__"):
+        raise RunConfigError(f"tasks: expected a list of task ids in 0..{n - 1}, received {tasks!r}")
+    out = list(tasks)
+    bad = [t for t in out if isinstance(t, bool) or not isinstance(t, int) or not 0 <= t < n]
+    if not out or bad or len(set(out)) != len(out):
+        raise RunConfigError(f"tasks: expected distinct task ids in 0..{n - 1} for suite {suite.name!r}, received "
+                             f"{tasks!r}")
+    return sorted(out)
 
 
 def _normalized(settings: dict) -> dict:

@@ -38,7 +38,7 @@ import numpy as np
 from dsd_bench.eval.policies import PolicyCallError, is_remote, load_policy
 from dsd_bench.eval.records import RecordWriter, episode_key, make_record, read_records, settings_hash
 from dsd_bench.eval.run_config import (EPISODES_FILE, RUN_FILE, SUMMARY_FILE, RunConfigError,  # noqa: F401
-                                       check_out_dir, drop_tail, git_commit, previous_records, recorded_codec,
+                                       check_out_dir, check_tasks, drop_tail, git_commit, previous_records, recorded_codec,
                                        recorded_decoding)
 from dsd_bench.eval.suites import get_suite
 from dsd_bench.eval.workers import EpisodeWorker, _termination, play_episode  # noqa: F401  (re-exported)
@@ -233,7 +233,8 @@ def _run_episodes(suite, pending, policy_spec, probe, codec, dataset, workers, e
 def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, workers: int = 1,
         out="runs/latest", resume: bool = False, codec=None, dataset: str | None = None,
         decode: str = "argmax", temperature: float = 1.0, progress: bool = True, command: str | None = None,
-        log=None, backend: str = "process", ray_address: str | None = None, shard=None, **env_overrides) -> dict:
+        log=None, backend: str = "process", ray_address: str | None = None, shard=None, tasks=None,
+        **env_overrides) -> dict:
     """Evaluate ``policy`` on every task of ``suite``; write ``episodes.jsonl`` and ``summary.json`` in ``out``.
 
     ``codec``: a fitted codec (or its name, which then needs a policy that provides a
@@ -258,7 +259,9 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     :mod:`dsd_bench.eval.ray_backend`; a local Ray started on demand, or the cluster at
     ``ray_address``); the records do not depend on it. ``shard``: ``"I/N"`` plays shard
     ``I`` of ``N`` of the episodes (:mod:`dsd_bench.eval.shards`; ``dsd-bench merge``
-    joins them). ``policy="ws://HOST:PORT"`` plays against a served policy
+    joins them). ``tasks``: the task ids to play (default every task of the suite), e.g. ``[3]`` for one
+    LIBERO-style task; the run records them (``run.json``'s ``"tasks"``, only when given, so that runs of the
+    whole suite keep their settings hash). ``policy="ws://HOST:PORT"`` plays against a served policy
     (:mod:`dsd_bench.eval.remote`), whose settings become the run's. Episodes whose
     policy could not be called are listed in ``failed.jsonl`` and the summary's
     ``failed_to_run`` (not recorded as episodes) and played on ``--resume``; after
@@ -311,7 +314,9 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     config = {"suite": suite_obj.name, "policy": policy, "codec": getattr(codec, "name", codec), "seed": seed,
               "episodes_per_task": n, "env_overrides": env_overrides, "dataset": dataset, "decode": decode,
               "temperature": temperature}
-    tasks = range(len(suite_obj.tasks))
+    tasks = check_tasks(suite_obj, tasks)
+    if tasks != list(range(len(suite_obj.tasks))):
+        config["tasks"] = tasks
     planned = [(t, e, s) for t in tasks for e, s in enumerate(episode_seeds(seed, t, n))]
     if shard is not None:
         total, planned = len(planned), shard_items(planned, *shard)

@@ -143,7 +143,9 @@ class LiberoRealEnv(gym.Env):
     * ``"state"``: ``Box((8,), float32)``, the end effector's position (m), its
       orientation as an axis-angle vector (rad) and the two finger joints (m), as
       openpi feeds LIBERO policies;
-    * ``"instruction"``: ``Text``, the task's instruction;
+    * ``"instruction"``: ``Text``, the task's instruction (absent with
+      ``instruction=False``, for RL libraries without ``Text`` spaces, e.g.
+      Stable-Baselines3);
     * ``"agentview"``, ``"wrist"`` (``obs_mode="image"``; ``cameras`` picks them):
       ``Box(0, 255, (height, width, 3), uint8)``, LIBERO's ``agentview`` and
       ``robot0_eye_in_hand`` renders turned by 180 degrees (upright, as OpenVLA and
@@ -154,7 +156,8 @@ class LiberoRealEnv(gym.Env):
 
     ## Rewards
 
-    LIBERO's: 1.0 on a step at which the task's goal holds, else 0.0.
+    LIBERO's: 1.0 on a step at which the task's goal holds, else 0.0 (no
+    ``reward_type`` option: LIBERO's own reward, unshaped).
 
     ## Starting State
 
@@ -186,7 +189,8 @@ class LiberoRealEnv(gym.Env):
 
     ``gym.make("DSD/LIBERO-Real-v0", suite="spatial", task_id=0, obs_mode="state",
     cameras=("agentview", "wrist"), width=128, height=128, max_steps=None,
-    settle_steps=10, upright=True)``.
+    settle_steps=10, upright=True, instruction=True)``. ``instruction=False`` drops the
+    ``"instruction"`` observation.
 
     The simulator is built on the first ``reset``: making the env (to read its
     spaces, as ``dsd-bench serve`` does) needs no LIBERO, and ``reset`` raises
@@ -200,14 +204,16 @@ class LiberoRealEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial release (libero 0.1.1, robosuite 1.4.0).
+    * v0: initial release (libero 0.1.1, robosuite 1.4.0). Added within v0 for RL, default
+      unchanged: ``instruction`` (default ``True``).
     """
 
     metadata = {"render_modes": [], "render_fps": 20}
 
     def __init__(self, suite: str = "spatial", task_id: int = 0, *, obs_mode: str = "state",
                  cameras=("agentview", "wrist"), width: int = 128, height: int = 128, max_steps: int | None = None,
-                 settle_steps: int = SETTLE_STEPS, upright: bool = True, render_mode: str | None = None):
+                 settle_steps: int = SETTLE_STEPS, upright: bool = True, render_mode: str | None = None,
+                 instruction: bool = True):
         if render_mode is not None:
             raise UnknownNameError(f"render_mode: expected None (images come as observations: obs_mode='image'), "
                                    f"received {render_mode!r}")
@@ -233,10 +239,15 @@ class LiberoRealEnv(gym.Env):
         if not isinstance(upright, (bool, np.bool_)):
             raise ArgumentTypeError(f"upright: expected True or False, received {upright!r}")
         self.upright = bool(upright)
+        if not isinstance(instruction, (bool, np.bool_)):
+            raise ArgumentTypeError(f"instruction: expected True or False, received {type(instruction).__name__} "
+                                    f"{instruction!r}")
+        self.include_instruction = bool(instruction)
         self.action_adapter = libero_adapter()
         self.action_space = spaces.Box(-1.0, 1.0, (7,), np.float32)
-        obs = {"state": spaces.Box(-10.0, 10.0, (8,), np.float32),
-               "instruction": spaces.Text(max_length=160, charset=_CHARSET)}
+        obs = {"state": spaces.Box(-10.0, 10.0, (8,), np.float32)}
+        if self.include_instruction:
+            obs["instruction"] = spaces.Text(max_length=160, charset=_CHARSET)
         if self.obs_mode == "image":
             for c in self.cameras:
                 obs[c] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
@@ -295,7 +306,7 @@ class LiberoRealEnv(gym.Env):
     def _obs(self, raw: dict) -> dict:
         state = np.concatenate([raw["robot0_eef_pos"], _quat_to_rotvec(raw["robot0_eef_quat"]),
                                 raw["robot0_gripper_qpos"]]).astype(np.float32)
-        obs = {"state": state, "instruction": self.instruction}
+        obs = {"state": state, "instruction": self.instruction} if self.include_instruction else {"state": state}
         if self.obs_mode == "image":
             for c in self.cameras:
                 img = raw[f"{CAMERAS[c]}_image"]

@@ -5,6 +5,7 @@
 * :mod:`~dsd_bench.envs.core.controller`: delta-EEF control (goal pose, DLS IK, servos);
 * :mod:`~dsd_bench.envs.core.render`: headless camera rendering and pinhole projection;
 * :mod:`~dsd_bench.envs.core.options`: argument checks shared by the env constructors;
+* :mod:`~dsd_bench.envs.core.shaping`: the potentials of the envs' ``reward_type="dense"`` (numpy only);
 * :mod:`~dsd_bench.envs.core.cabinet`, :mod:`~dsd_bench.envs.core.microwave`,
   :mod:`~dsd_bench.envs.core.caddy`: articulated and compartmented fixtures of the
   LIBERO-style scenes (MJCF builders and their geometry; no :mod:`mujoco` import).

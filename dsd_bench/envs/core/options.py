@@ -4,6 +4,8 @@
 64
 >>> check_choice("square", "shape", ("triangle", "square"))
 'square'
+>>> check_bool(False, "instruction")
+False
 >>> check_int(0, "width", minimum=1)
 Traceback (most recent call last):
 ...
@@ -16,7 +18,7 @@ import numbers
 
 from dsd_bench.errors import ArgumentTypeError, DSDBenchError, OutOfRangeError, UnknownNameError
 
-__all__ = ["EpisodeOverError", "check_int", "check_positive", "check_choice"]
+__all__ = ["EpisodeOverError", "check_int", "check_positive", "check_choice", "check_bool"]
 
 
 class EpisodeOverError(DSDBenchError, RuntimeError):
@@ -44,6 +46,14 @@ def check_choice(value, name: str, choices) -> str:
     if value not in choices:
         raise UnknownNameError(f"{name}: expected one of {list(choices)}, received {value!r}")
     return value
+
+
+def check_bool(value, name: str) -> bool:
+    import numpy as np
+
+    if not isinstance(value, (bool, np.bool_)):
+        raise ArgumentTypeError(f"{name}: expected True or False, received {type(value).__name__} {value!r}")
+    return bool(value)
 
 
 def init_state_option(options: dict | None, n_states: int, rng) -> int:

@@ -1,0 +1,158 @@
+"""An SB3 agent's checkpoint directory and the harness policy that plays it (format ``dsd-bench-sb3``).
+
+**Checkpoint directory** (written by :func:`write_agent_checkpoint`)::
+
+    config.json        {"format": "dsd-bench-sb3", "run": RLConfig as JSON, "seed", "num_timesteps"}, written last
+    model.zip          the agent, SB3's own format (``PPO.load`` / ``SAC.load``)
+    vecnormalize.pkl   SB3's running observation normalizer
+    codec.json         the fitted one-step codec (codec actions only)
+    replay_buffer.pkl  SAC's replay buffer (to resume training; the harness does not read it)
+
+``dsd-bench run --suite S --policy DIR`` plays it (the ``dsd_bench.checkpoint_formats``
+entry point ``dsd-bench-sb3`` is :func:`load_sb3_policy`): observations lose the
+instruction and are flattened and normalized as in training, the agent acts
+deterministically (the Gaussian's mean; each token's most likely value, recorded as
+decoding ``argmax``), and its action goes through the same wrappers as in training
+(:func:`~dsd_bench.baselines.rl_env.native_action_fn`) to a raw physical action.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from dsd_bench.errors import DSDBenchError
+
+__all__ = ["SB3_FORMAT", "SB3Policy", "load_sb3_policy", "write_agent_checkpoint", "read_agent_config",
+           "AgentCheckpointError"]
+
+SB3_FORMAT = "dsd-bench-sb3"
+CONFIG, MODEL, NORMALIZER, CODEC, BUFFER = "config.json", "model.zip", "vecnormalize.pkl", "codec.json", \
+    "replay_buffer.pkl"
+
+
+class AgentCheckpointError(DSDBenchError, ValueError):
+    """A directory that is not a complete ``dsd-bench-sb3`` checkpoint."""
+
+
+def require_sb3():
+    try:
+        import stable_baselines3
+    except ImportError as exc:  # pragma: no cover - the [rl] extra is installed in CI
+        raise ImportError("dsd-bench's RL baselines need Stable-Baselines3: pip install 'dsd-bench[rl]'") from exc
+    return stable_baselines3
+
+
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def _to_file(path: Path, save) -> None:
+    with open(path, "wb") as f:   # SB3 writes to a file object under the name given (a path gains a suffix)
+        save(f)
+
+
+def write_agent_checkpoint(out, model, normalizer, config: dict, codec=None) -> Path:
+    """Write ``model`` (an SB3 agent), its ``VecNormalize`` and ``config`` into the directory ``out``.
+
+    Every file is written under a temporary name and moved into place, ``config.json``
+    last: a directory with a ``config.json`` is complete.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / CONFIG).unlink(missing_ok=True)
+    _atomic_write(out / MODEL, lambda p: _to_file(p, model.save))
+    venv = normalizer.venv
+    normalizer.venv = None   # VecNormalize pickles without its env
+    try:
+        _atomic_write(out / NORMALIZER, lambda p: p.write_bytes(pickle.dumps(normalizer)))
+    finally:
+        normalizer.venv = venv
+    if codec is not None:
+        _atomic_write(out / CODEC, lambda p: p.write_text(json.dumps(codec.to_json())))
+    if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
+        _atomic_write(out / BUFFER, lambda p: _to_file(p, model.save_replay_buffer))
+    _atomic_write(out / CONFIG, lambda p: p.write_text(json.dumps({"format": SB3_FORMAT, **config}, indent=1)))
+    return out
+
+
+def read_agent_config(path) -> dict:
+    """``config.json`` of a complete checkpoint directory, else :class:`AgentCheckpointError`."""
+    path = Path(path)
+    try:
+        config = json.loads((path / CONFIG).read_text())
+    except (FileNotFoundError, json.JSONDecodeError) as exc:
+        raise AgentCheckpointError(f"checkpoint {str(path)!r}: expected a complete dsd-bench-sb3 checkpoint "
+                                   f"(config.json, written last), found none readable ({exc})") from None
+    if config.get("format") != SB3_FORMAT or not (path / MODEL).is_file() or not (path / NORMALIZER).is_file():
+        raise AgentCheckpointError(f"checkpoint {str(path)!r}: expected format {SB3_FORMAT!r} with {MODEL} and "
+                                   f"{NORMALIZER}, received format {config.get('format')!r}")
+    return config
+
+
+def load_normalizer(path):
+    with open(Path(path) / NORMALIZER, "rb") as f:
+        norm = pickle.load(f)
+    norm.training = False
+    return norm
+
+
+class SB3Policy:
+    """The harness protocol (``reset(task)``, ``act(observation)``) over an SB3 agent's checkpoint."""
+
+    outputs = "actions"
+
+    def __init__(self, path):
+        from dsd_bench.baselines.rl import RLConfig, algo_class
+        from dsd_bench.baselines.rl_env import CONTINUOUS_ACTIONS, make_rl_env, native_action_fn
+
+        require_sb3()
+        self.path = Path(path)
+        meta = read_agent_config(self.path)
+        self.config = RLConfig.from_json(meta["run"])
+        self.num_timesteps = int(meta.get("num_timesteps", 0))
+        self.name = f"sb3-{self.config.algo}-{self.config.action}"
+        codec = None
+        if self.config.action not in CONTINUOUS_ACTIONS:
+            from dsd_bench.codecs import codec_from_json
+
+            codec = codec_from_json(json.loads((self.path / CODEC).read_text()))
+            self.codec, self.decode, self.temperature = codec, "argmax", 1.0
+        env = make_rl_env(self.config.task, self.config.action, codec=codec)
+        self._space = env.env.observation_space   # the Dict before flattening
+        self._to_raw = native_action_fn(env)
+        env.close()
+        self.model = algo_class(self.config.algo).load(str(self.path / MODEL), device="cpu")
+        self.normalizer = load_normalizer(self.path)
+        self.env_overrides = self.config.task.env_overrides
+
+    def reset(self, task) -> None:
+        pass  # deterministic: nothing to seed
+
+    def act(self, observation) -> np.ndarray:
+        import gymnasium as gym
+
+        flat = gym.spaces.flatten(self._space, {k: observation[k] for k in self._space.spaces})
+        x = self.normalizer.normalize_obs(np.asarray(flat, np.float32)[None])
+        action, _ = self.model.predict(x, deterministic=True)
+        return self._to_raw(action[0])[None]
+
+
+def load_sb3_policy(path, decode: str | None = None, temperature: float | None = None, **kwargs) -> SB3Policy:
+    """The ``dsd-bench-sb3`` checkpoint format's loader (an entry point of ``dsd_bench.checkpoint_formats``).
+
+    The agent acts deterministically, so only the default decoding applies.
+    """
+    from dsd_bench.tokenizers.decoding import DecodingError
+
+    if decode not in (None, "argmax") or temperature not in (None, 1.0):
+        raise DecodingError(f"decode: an SB3 agent acts deterministically (the mode of its action "
+                            f"distribution); expected decode='argmax', temperature=1.0, received decode={decode!r}, "
+                            f"temperature={temperature!r}")
+    return SB3Policy(path)

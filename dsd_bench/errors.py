@@ -63,3 +63,7 @@ class OutOfRangeError(DSDBenchError, ValueError):
 
 class UsageError(DSDBenchError, ValueError):
     """A command-line argument that does not fit the others, or names a path of the wrong kind."""
+
+
+class DirectoryBusyError(DSDBenchError, RuntimeError):
+    """Another process is writing to the same output directory (it holds the directory's ``.lock``)."""

@@ -181,7 +181,17 @@ def _codec_for(cfg: RLConfig, latest: Path | None):
 
 
 def train_seed(cfg: RLConfig, seed: int, out, *, progress: bool = True) -> list[dict]:
-    """Train (or continue) seed ``seed`` of ``cfg`` in ``out/seed_{seed}``; returns its curve rows."""
+    """Train (or continue) seed ``seed`` of ``cfg`` in ``out/seed_{seed}``; returns its curve rows.
+
+    One process at a time per seed directory (a second one gets
+    :class:`~dsd_bench.errors.DirectoryBusyError`)."""
+    from dsd_bench._io import exclusive_directory
+
+    with exclusive_directory(Path(out) / f"seed_{seed}", "seed directory"):
+        return _train_seed(cfg, seed, out, progress=progress)
+
+
+def _train_seed(cfg: RLConfig, seed: int, out, *, progress: bool) -> list[dict]:
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
     from tqdm.auto import tqdm

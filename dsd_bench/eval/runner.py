@@ -276,7 +276,7 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     from tqdm.auto import tqdm
 
     from dsd_bench import __version__
-    from dsd_bench._io import write_json_atomic
+    from dsd_bench._io import exclusive_directory, write_json_atomic
     from dsd_bench.eval.summary import summary_document
 
     suite_obj = get_suite(suite)
@@ -332,56 +332,59 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
             **recorded_decoding(probe, decode, temperature)}
     if spec != policy:
         probe.close()   # a served policy's probe has told its settings; an idle connection would hold up batches
-    drop_tail(out, tail, log or (lambda msg: print(msg, file=sys.stderr)))
-    episodes_path, run_path = out / EPISODES_FILE, out / RUN_FILE
-    new_run = not run_path.exists()
-    write_json_atomic(run_path, config)
+    # one writer per run directory: a second `run` on the same --out (a stray process) would duplicate episodes
+    with exclusive_directory(out, "--out") as release_lock:
+        drop_tail(out, tail, log or (lambda msg: print(msg, file=sys.stderr)))
+        episodes_path, run_path = out / EPISODES_FILE, out / RUN_FILE
+        new_run = not run_path.exists()
+        write_json_atomic(run_path, config)
 
-    (out / FAILED_FILE).unlink(missing_ok=True)   # the episodes it listed are pending again
-    done = {episode_key(r) for r in existing}
-    pending = [p for p in planned if p not in done]
-    writer, failed = RecordWriter(episodes_path), []
-    try:
-        with tqdm(total=len(pending), desc=f"{suite_obj.name} / {policy}", unit="ep", disable=not progress) as bar:
-            if pending:
-                _run_episodes(suite_obj, pending, spec, probe, codec, dataset, workers, env_overrides, writer, bar,
-                              meta, backend, ray_address, failed)
-        if failed and not existing and writer.written == 0:
-            raise PolicyCallError(f"no episode could be played: all {len(failed)} failed to run (first: "
-                                  f"{failed[0]['error']})")
-    except BaseException:
-        if new_run and not existing and writer.written == 0:  # nothing recorded: leave no run behind either
+        (out / FAILED_FILE).unlink(missing_ok=True)   # the episodes it listed are pending again
+        done = {episode_key(r) for r in existing}
+        pending = [p for p in planned if p not in done]
+        writer, failed = RecordWriter(episodes_path), []
+        try:
+            with tqdm(total=len(pending), desc=f"{suite_obj.name} / {policy}", unit="ep", disable=not progress) as bar:
+                if pending:
+                    _run_episodes(suite_obj, pending, spec, probe, codec, dataset, workers, env_overrides, writer, bar,
+                                  meta, backend, ray_address, failed)
+            if failed and not existing and writer.written == 0:
+                raise PolicyCallError(f"no episode could be played: all {len(failed)} failed to run (first: "
+                                      f"{failed[0]['error']})")
+        except BaseException:
+            if new_run and not existing and writer.written == 0:  # nothing recorded: leave no run behind either
+                writer.close()
+                run_path.unlink(missing_ok=True)
+                release_lock()
+                if episodes_path.exists() and episodes_path.stat().st_size == 0:
+                    episodes_path.unlink()
+            raise
+        finally:
             writer.close()
-            run_path.unlink(missing_ok=True)
-            if episodes_path.exists() and episodes_path.stat().st_size == 0:
-                episodes_path.unlink()
-        raise
-    finally:
-        writer.close()
-        if hasattr(probe, "close"):
-            probe.close()
-        if failed and run_path.exists():
-            (out / FAILED_FILE).write_text("".join(json.dumps({**f, "settings_hash": meta["settings_hash"]}) + "\n"
-                                                   for f in failed))
+            if hasattr(probe, "close"):
+                probe.close()
+            if failed and run_path.exists():
+                (out / FAILED_FILE).write_text("".join(json.dumps({**f, "settings_hash": meta["settings_hash"]}) + "\n"
+                                                       for f in failed))
 
-    records = sorted(read_records(episodes_path, settings=config), key=episode_key)
-    env_spec = None
-    try:
-        import gymnasium as gym
-
-        env_spec = gym.spec(suite_obj.env_id).to_json()
-    except Exception:  # a spec with non-JSON kwargs still runs; the summary just lacks it
+        records = sorted(read_records(episodes_path, settings=config), key=episode_key)
         env_spec = None
-    codec_json = codec.to_json() if hasattr(codec, "to_json") else codec
-    summary = summary_document(records, {
-        "dsd_bench_version": __version__, "git_commit": git_commit(), "suite": suite_obj.name, "policy": policy,
-        "codec": meta["codec"], "decode": meta["decode"], "temperature": meta["temperature"], "codec_json": codec_json,
-        "seed": seed, "episodes_per_task": n,
-        "env_id": suite_obj.env_id, "env_spec": env_spec, "env_overrides": env_overrides,
-        "seeds": {str(t): episode_seeds(seed, t, n) for t in tasks}, "command": command,
-        "settings": config, "settings_hash": meta["settings_hash"], "failed_to_run": failed,
-        **({"shard": f"{shard[0]}/{shard[1]}"} if shard is not None else {}),
-        **({"policy_server": spec} if spec != policy else {}),
-    })
-    write_json_atomic(out / SUMMARY_FILE, summary)
-    return summary
+        try:
+            import gymnasium as gym
+
+            env_spec = gym.spec(suite_obj.env_id).to_json()
+        except Exception:  # a spec with non-JSON kwargs still runs; the summary just lacks it
+            env_spec = None
+        codec_json = codec.to_json() if hasattr(codec, "to_json") else codec
+        summary = summary_document(records, {
+            "dsd_bench_version": __version__, "git_commit": git_commit(), "suite": suite_obj.name, "policy": policy,
+            "codec": meta["codec"], "decode": meta["decode"], "temperature": meta["temperature"], "codec_json": codec_json,
+            "seed": seed, "episodes_per_task": n,
+            "env_id": suite_obj.env_id, "env_spec": env_spec, "env_overrides": env_overrides,
+            "seeds": {str(t): episode_seeds(seed, t, n) for t in tasks}, "command": command,
+            "settings": config, "settings_hash": meta["settings_hash"], "failed_to_run": failed,
+            **({"shard": f"{shard[0]}/{shard[1]}"} if shard is not None else {}),
+            **({"policy_server": spec} if spec != policy else {}),
+        })
+        write_json_atomic(out / SUMMARY_FILE, summary)
+        return summary

@@ -205,3 +205,12 @@ def test_cli_rl_smoke(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "seed 0: success 0.0 %" in out or "seed 0: success 100.0 %" in out
     assert [r["steps"] for r in read_curve(tmp_path / "seed_0" / "curve.csv")] == [0, 1024]
+
+
+def test_one_writer_per_seed_directory(tmp_path):
+    from dsd_bench._io import exclusive_directory
+    from dsd_bench.errors import DirectoryBusyError
+
+    with exclusive_directory(tmp_path / "seed_0", "seed directory"):
+        with pytest.raises(DirectoryBusyError, match="seed directory .*seed_0': another process is writing to it"):
+            rl_mod.train_seed(tiny(), 0, tmp_path, progress=False)

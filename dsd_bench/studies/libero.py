@@ -93,6 +93,33 @@ def _data_job(job: dict) -> dict:
     return info
 
 
+def _evaluated(run_dir: Path, n: int) -> bool:
+    """Whether the harness run in ``run_dir`` already holds its ``n`` episodes and its summary."""
+    episodes = run_dir / "episodes.jsonl"
+    if not (run_dir / "summary.json").exists() or not episodes.exists():
+        return False
+    with open(episodes) as f:
+        return sum(1 for line in f if line.strip()) >= n
+
+
+def _trained(checkpoint: Path) -> bool:
+    from dsd_bench.baselines.checkpoints import TRAINER_FILE
+
+    try:
+        return bool(json.loads((checkpoint / TRAINER_FILE).read_text()).get("finished"))
+    except (FileNotFoundError, json.JSONDecodeError):
+        return False
+
+
+def _keep_recorded_times(meta: dict, prior: dict | None) -> dict:
+    """A resumed job's times: those its first run recorded, for the parts this call found done (``None``)."""
+    if prior is None:
+        return meta
+    evals = {d: prior.get("eval_seconds", {}).get(d) if v is None else v for d, v in meta["eval_seconds"].items()}
+    job_train = prior.get("job_train_seconds") if meta["job_train_seconds"] is None else meta["job_train_seconds"]
+    return {**meta, "eval_seconds": evals, "job_train_seconds": job_train}
+
+
 def _policy_job(job: dict) -> dict:
     """Train one (suite, codec, seed) and evaluate it with every decoding (one process, one torch thread)."""
     from dsd_bench.baselines.config import TrainConfig
@@ -101,6 +128,7 @@ def _policy_job(job: dict) -> dict:
     from dsd_bench.eval.runner import run
 
     cfg = TrainConfig.from_dict(job["config"])
+    trained_before = _trained(Path(job["checkpoint"]))
     t0 = time.perf_counter()
     samples = load_libero_samples(job["data"], chunk_len=cfg.chunk_len, pad=cfg.pad)
     state = train(cfg, job["checkpoint"], demos=(samples, None), progress=False, log=lambda *a: None,
@@ -108,6 +136,9 @@ def _policy_job(job: dict) -> dict:
     t_train = time.perf_counter() - t0
     eval_seconds = {}
     for d in job["decodings"]:
+        if _evaluated(Path(job["runs"][d]), 10 * job["states"]):
+            eval_seconds[d] = None   # finished by an earlier call: the study keeps the time it recorded then
+            continue
         t1 = time.perf_counter()
         run(f"libero-{job['suite']}", job["checkpoint"], episodes=job["states"], seed=0, out=job["runs"][d],
             resume=True, progress=False, decode=d, **job["env_overrides"],
@@ -115,7 +146,8 @@ def _policy_job(job: dict) -> dict:
                     f"--episodes {job['states']} --decode {d}")
         eval_seconds[d] = round(time.perf_counter() - t1, 1)
     return {"suite": job["suite"], "codec": job["codec"], "seed": job["seed"],
-            "train_seconds": state.get("train_seconds"), "job_train_seconds": round(t_train, 1),
+            "train_seconds": state.get("train_seconds"),
+            "job_train_seconds": None if trained_before else round(t_train, 1),
             "eval_seconds": eval_seconds, "steps": state.get("step"), "stopped_early": state.get("stopped_early"),
             "best": state.get("best"), "val_token_acc": (state.get("metrics") or {}).get("val_token_acc")}
 
@@ -172,7 +204,12 @@ def run_libero_study(suites=SUITES, codecs=STUDY_CODECS, seeds=1, out="leaderboa
     records: dict = {}
     policies: list = []
 
+    prior = json.loads((out / "study.json").read_text()) if (out / "study.json").exists() else {}
+    prior_policies = {(p["suite"], p["codec"], p["seed"]): p for p in prior.get("policies", [])}
+    prior_wall = float(prior.get("wall_seconds") or 0.0)   # the study's time so far, over every call
+
     def finished(meta: dict) -> None:
+        meta = _keep_recorded_times(meta, prior_policies.get((meta["suite"], meta["codec"], meta["seed"])))
         policies.append(meta)
         job = next(j for j in todo if (j["suite"], j["codec"], j["seed"]) == (meta["suite"], meta["codec"],
                                                                              meta["seed"]))
@@ -190,7 +227,7 @@ def run_libero_study(suites=SUITES, codecs=STUDY_CODECS, seeds=1, out="leaderboa
                "env_overrides": dict(env_overrides or {}), "data": data,
                "policies": sorted(policies, key=lambda p: (p["seed"], suites.index(p["suite"]),
                                                            codecs.index(p["codec"]))),
-               "wall_seconds": round(time.perf_counter() - t_start, 1),
+               "wall_seconds": round(prior_wall + time.perf_counter() - t_start, 1),
                "setup": _setup(suites, codecs, decodings, seeds_list, demos, states, image, train_overrides),
                "table": libero_table(ordered)}
         out.mkdir(parents=True, exist_ok=True)
@@ -259,7 +296,7 @@ def render_markdown(doc: dict) -> str:
     from dsd_bench.studies.common import study_header
 
     lines = study_header("LIBERO-style representation study", doc)
-    lines += [f"Wall time: {doc['wall_seconds'] / 60:.1f} min on this machine.", ""]
+    lines += [f"Wall time: {doc['wall_seconds'] / 60:.1f} min on this machine (every call of the command together).", ""]
     lines += render_tables(doc["table"], [s for s in doc["suites"]])
     lines += ["## Policies", "", "| suite | codec | seed | steps (best) | train s | eval s | held-out token acc |",
               "|---|---|---|---|---|---|---|"]

@@ -188,3 +188,11 @@ def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
                              progress=False, train_overrides=tiny, env_overrides={"max_steps": 12},
                              log=lambda *a: None)
     assert again["table"] == doc["table"]
+    # the rerun found everything done: it keeps the times the first call recorded and adds its own wall time
+    key = lambda p: (p["suite"], p["codec"], p["seed"])   # noqa: E731
+    first = {key(p): p for p in doc["policies"]}
+    for p in again["policies"]:
+        assert p["eval_seconds"] == first[key(p)]["eval_seconds"] and None not in p["eval_seconds"].values()
+        assert p["job_train_seconds"] == first[key(p)]["job_train_seconds"]
+    assert again["wall_seconds"] >= doc["wall_seconds"]
+    assert "every call of the command together" in (out / "study.md").read_text()

@@ -1,6 +1,5 @@
 import copy
 import json
-import shutil
 from pathlib import Path
 
 import pytest
@@ -37,14 +36,6 @@ def _settings(policy="ref", codec="BIN", n=3):
     """A run's settings (run.json) as the harness writes them."""
     return {"suite": "lighttrack", "policy": policy, "codec": codec, "seed": 0, "episodes_per_task": n,
             "env_overrides": {}, "dataset": None, "decode": "argmax", "temperature": 1.0}
-
-
-@pytest.fixture
-def board(tmp_path):
-    d = tmp_path / "leaderboard"
-    (d / "submissions").mkdir(parents=True)
-    shutil.copy(REPO_BOARD / "schema.json", d / "schema.json")
-    return d
 
 
 @pytest.fixture

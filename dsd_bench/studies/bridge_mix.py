@@ -63,7 +63,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.studies.common import RAW_OF, paired_rows, pct, study_header, trial_key
+from dsd_bench.studies.common import RAW_OF, check_study_codecs, paired_rows, pct, study_header, trial_key
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
 __all__ = ["STUDY_CODECS", "STUDY_DECODINGS", "TRAININGS", "PAPER", "STUDY_MLP", "method_name", "decoded",
@@ -315,23 +315,13 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
     thread each on the CPU); ``workers`` harness sub-envs.
     """
     from dsd_bench._io import write_json_atomic
-    from dsd_bench.codecs import CODEC_NAMES, make_codec
     from dsd_bench.demos.mixture import OXE5
     from dsd_bench.envs.bridge_tasks import N_INIT_STATES
     from dsd_bench.eval.plots import bar_chart
     from dsd_bench.eval.records import read_records
     from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE, run
     from dsd_bench.eval.stats import wilson_interval
-    from dsd_bench.tokenizers.decoding import check_decoding
-
-    decodings = [check_decoding(d) for d in decodings]
-    if not decodings or len(set(decodings)) != len(decodings):
-        raise OutOfRangeError(f"decodings: expected distinct decoding names, received {list(decodings)}")
-    for c in codecs:
-        if c not in CODEC_NAMES:
-            raise UnknownNameError(f"codecs: expected names among {CODEC_NAMES}, received {c!r}")
-        for d in decodings:    # before any work: a decoding that does not apply to a codec fails now
-            check_decoding(d, make_codec(c))
+    decodings = check_study_codecs(codecs, decodings)   # before any work
     if not 0 < bridge_weight < 1:
         raise OutOfRangeError(f"bridge_weight: expected a fraction in (0, 1), received {bridge_weight!r}")
     if not 1 <= configs <= N_INIT_STATES:

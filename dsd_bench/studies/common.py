@@ -22,7 +22,7 @@ from statistics import NormalDist
 import numpy as np
 
 __all__ = ["RAW_OF", "trial_key", "matched", "paired_rows", "cluster_bootstrap", "min_detectable_difference",
-           "study_header", "fmt_ci", "pct"]
+           "study_header", "fmt_ci", "pct", "check_study_codecs"]
 
 RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST", "DSD-FSQ": "FSQ", "DSD-VQ": "VQ"}
 
@@ -136,6 +136,34 @@ def paired_rows(records: dict, pairs, metric: str = "success", *, n_boot: int = 
         for row, p in zip(rows, holm([r["p"] for r in rows])):
             row["p_holm"] = float(p)
     return rows
+
+
+def check_study_codecs(codecs, decodings) -> list[str]:
+    """The checked decodings, once every codec name is known and every decoding applies to every codec: a
+    study refuses a bad combination before any work (the errors name what was received).
+
+    >>> check_study_codecs(["BIN[minmax]", "DSD-BIN"], ["argmax", "median"])
+    ['argmax', 'median']
+    >>> check_study_codecs(["BIM"], ["argmax"])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    dsd_bench.errors.UnknownNameError: codecs: expected names among [...] (raw ones optionally with bounds, e.g. BIN[minmax]), received 'BIM'
+    """
+    from dsd_bench.codecs import CODEC_NAMES, is_codec_name, make_codec
+    from dsd_bench.errors import OutOfRangeError, UnknownNameError
+    from dsd_bench.tokenizers.decoding import check_decoding
+
+    decodings = [check_decoding(d) for d in decodings]
+    if not decodings or len(set(decodings)) != len(decodings):
+        raise OutOfRangeError(f"decodings: expected distinct decoding names, received {list(decodings)}")
+    for c in codecs:
+        if not is_codec_name(c):
+            raise UnknownNameError(f"codecs: expected names among {list(CODEC_NAMES)} (raw ones optionally with "
+                                   f"bounds, e.g. BIN[minmax]), received {c!r}")
+        codec = make_codec(c)
+        for d in decodings:
+            check_decoding(d, codec)
+    return decodings
 
 
 def study_header(title: str, doc: dict) -> list[str]:

@@ -49,6 +49,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
+from dsd_bench.studies.common import check_study_codecs
 from dsd_bench.studies.libero_tables import SUITE_COLUMNS, SUITES, label, libero_table, render_tables
 
 __all__ = ["STUDY_CODECS", "STUDY_DECODINGS", "STUDY_PRESET", "IMAGE_PRESET", "run_libero_study",
@@ -167,21 +168,15 @@ def run_libero_study(suites=SUITES, codecs=STUDY_CODECS, seeds=1, out="leaderboa
     from tqdm.auto import tqdm
 
     from dsd_bench._io import write_json_atomic
-    from dsd_bench.codecs import CODEC_NAMES, make_codec
     from dsd_bench.envs.libero_tasks import N_INIT_STATES
     from dsd_bench.eval.records import read_records
     from dsd_bench.eval.runner import EPISODES_FILE
-    from dsd_bench.tokenizers.decoding import check_decoding
 
-    suites, codecs, decodings = list(suites), list(codecs), [check_decoding(d) for d in decodings]
+    suites, codecs = list(suites), list(codecs)
     for s in suites:
         if s not in SUITES:
             raise UnknownNameError(f"suites: expected names among {list(SUITES)}, received {s!r}")
-    for c in codecs:
-        if c not in CODEC_NAMES:
-            raise UnknownNameError(f"codecs: expected names among {list(CODEC_NAMES)}, received {c!r}")
-        for d in decodings:    # before any work: a decoding that does not apply to a codec fails now
-            check_decoding(d, make_codec(c))
+    decodings = check_study_codecs(codecs, decodings)   # before any work
     if not 1 <= int(states) <= N_INIT_STATES:
         raise OutOfRangeError(f"states: expected 1..{N_INIT_STATES}, received {states!r}")
     if int(demos) < 1:

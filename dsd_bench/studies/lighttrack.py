@@ -48,7 +48,7 @@ import numpy as np
 
 from dsd_bench.errors import UnknownNameError
 from dsd_bench.eval.stats import holm
-from dsd_bench.studies.common import RAW_OF, fmt_ci, paired_rows, pct, study_header
+from dsd_bench.studies.common import RAW_OF, check_study_codecs, fmt_ci, paired_rows, pct, study_header
 
 __all__ = ["STUDY_METHODS", "STUDY_DECODINGS", "STUDY_PRESET", "parse_method", "baseline_of", "raw_counterpart",
            "raw_rivals", "comparisons", "study_table", "render_markdown", "run_study"]
@@ -239,15 +239,9 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
     from dsd_bench.baselines.samples import default_demos
     from dsd_bench.eval.records import read_records
     from dsd_bench.eval.runner import EPISODES_FILE
-    from dsd_bench.tokenizers.decoding import check_decoding
 
-    from dsd_bench.codecs import make_codec
-
-    methods, decodings = list(methods), list(decodings)
-    for m in methods:   # before any training: a decoding that does not apply to a codec fails now
-        codec = make_codec(parse_method(m)[0])
-        for d in decodings:
-            check_decoding(d, codec)
+    methods = list(methods)
+    decodings = check_study_codecs([parse_method(m)[0] for m in methods], decodings)   # before any training
     from dsd_bench.envs.light_track import TERMINATION_RULES
 
     if termination not in TERMINATION_RULES:

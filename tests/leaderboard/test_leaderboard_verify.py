@@ -24,14 +24,6 @@ ROOT = Path(__file__).resolve().parents[2]
 REPO_BOARD = ROOT / "leaderboard"
 
 
-@pytest.fixture
-def board(tmp_path):
-    d = tmp_path / "leaderboard"
-    (d / "submissions").mkdir(parents=True)
-    shutil.copy(REPO_BOARD / "schema.json", d / "schema.json")
-    return d
-
-
 def _submit(tmp_path, board, policy="scripted", name="tracker", episodes=2, max_steps=80, rebuild=None):
     """A real run of ``policy`` on LightTrack, submitted to ``board``; returns the submission's file."""
     out = tmp_path / "runs" / lb.slugify(name)

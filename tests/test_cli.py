@@ -211,6 +211,16 @@ def _cases(p):
         ("study", ["study", "bridge-mix", "--configs", "26", "--out", str(root / "st"), "--quiet"],
          r"configs: expected 1\.\.25, received 26"),
         ("study", ["study", "nosuch"], r"argument suite: invalid choice: 'nosuch'"),
+        ("rl", ["rl", "--suite", "lighttrack", "--algo", "sac", "--action", "BIN", "--out", str(root / "rl")],
+         r"action: SAC needs a continuous action space"),
+        ("rl", ["rl", "--suite", "libero-real-spatial", "--algo", "ppo", "--action", "raw", "--out", str(root / "rl")],
+         r"suite: 'libero-real-spatial' is the real LIBERO benchmark"),
+        ("rl", ["rl", "--suite", "lighttrack", "--algo", "ppo", "--action", "polar", "--out", str(root / "rl")],
+         r"action: expected 'raw', 'dsd' or a codec name"),
+        ("rl", ["rl", "--suite", "lighttrack", "--algo", "ppo", "--action", "raw", "--eval-every", "1000", "--out",
+                str(root / "rl")], r"eval_every: expected a multiple of PPO's n_steps \(1024\)"),
+        ("rl", ["rl", "--suite", "lighttrack", "--algo", "dqn", "--action", "raw", "--out", str(root / "rl")],
+         r"argument --algo: invalid choice: 'dqn'"),
     ]
 
 

@@ -16,8 +16,8 @@ the harness finds the loader for that format in a registry that the packages pro
 group, so the harness never imports the learned baselines itself:
 
 >>> register_checkpoint_format("my-format", lambda path, **kw: RandomPolicy())
->>> sorted(checkpoint_formats())[:2]
-['dsd-bench-vla', 'my-format']
+>>> sorted(checkpoint_formats())
+['dsd-bench-sb3', 'dsd-bench-vla', 'my-format']
 >>> _ = _LOADERS.pop("my-format")   # leave the registry as it was
 """
 

@@ -23,6 +23,15 @@ def write_json_atomic(path, data, indent: int | None = 2) -> None:
     os.replace(tmp, path)
 
 
+def write_atomic(path, write) -> None:
+    """Call ``write(tmp)`` on a temporary name beside ``path``, then move it onto ``path`` (``os.replace``):
+    an interrupted write never leaves a half-written file under the real name."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    write(tmp)
+    os.replace(tmp, path)
+
+
 def sha256_file(path) -> str:
     """Hex SHA-256 of a file's bytes."""
     h = hashlib.sha256()

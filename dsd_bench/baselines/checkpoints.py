@@ -30,9 +30,9 @@ entry, since a file cannot hold the hash of its own bytes); loading verifies the
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
+from dsd_bench._io import write_atomic
 from dsd_bench.baselines.vla import (CHECKPOINT_FORMAT, CHECKSUMS_KEY, CODEC_FILE, CONFIG_FILE, MODEL_FILE,
                                      STATS_FILE, config_sha256, require_torch, sha256_file)
 
@@ -42,20 +42,14 @@ __all__ = ["STATE_FILE", "TRAINER_FILE", "METRICS_FILE", "write_checkpoint", "wr
 STATE_FILE, TRAINER_FILE, METRICS_FILE = "training_state.safetensors", "trainer_state.json", "metrics.jsonl"
 
 
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    write(tmp)
-    os.replace(tmp, path)
-
-
 def write_json(path: Path, obj) -> None:
-    _atomic(path, lambda p: p.write_text(json.dumps(obj, indent=1)))
+    write_atomic(path, lambda p: p.write_text(json.dumps(obj, indent=1)))
 
 
 def save_tensors(path: Path, tensors: dict, metadata: dict | None = None) -> None:
     from safetensors.torch import save_file
 
-    _atomic(path, lambda p: save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(p),
+    write_atomic(path, lambda p: save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(p),
                                       metadata=metadata))
 
 
@@ -68,7 +62,7 @@ def write_checkpoint(out, model, codec, config_doc: dict, stats: dict, step: int
     out.mkdir(parents=True, exist_ok=True)
     save_tensors(out / MODEL_FILE, model.state_dict() if weights is None else weights,
                  {"format": CHECKPOINT_FORMAT, "step": str(step)})
-    _atomic(out / CODEC_FILE, lambda p: codec.to_json(p))
+    write_atomic(out / CODEC_FILE, lambda p: codec.to_json(p))
     write_json(out / STATS_FILE, stats)
     doc = json.loads(json.dumps({k: v for k, v in config_doc.items() if k != CHECKSUMS_KEY}))  # as it will read
     doc[CHECKSUMS_KEY] = {name: sha256_file(out / name) for name in (MODEL_FILE, CODEC_FILE, STATS_FILE)}
@@ -108,7 +102,7 @@ def truncate_metrics(path, step: int) -> None:
     """Drop the rows after ``step`` (a resume replays the validations after its last save)."""
     rows = [r for r in read_metrics(path) if r.get("step", 0) <= step]
     if Path(path).exists():
-        _atomic(Path(path), lambda p: p.write_text("".join(json.dumps(r) + "\n" for r in rows)))
+        write_atomic(Path(path), lambda p: p.write_text("".join(json.dumps(r) + "\n" for r in rows)))
 
 
 CURVE_COLUMNS = ("step", "lr", "train_loss", "val_loss", "val_token_acc")
@@ -129,7 +123,7 @@ def write_loss_curves(out) -> tuple[Path, Path] | None:
         lines.append(",".join(str(r.get(c, "")) for c in CURVE_COLUMNS) + "".join(f",{acc.get(g, '')}"
                                                                                  for g in groups))
     csv_path, png_path = out / "loss_curve.csv", out / "loss_curve.png"
-    _atomic(csv_path, lambda p: p.write_text("\n".join(lines) + "\n"))
+    write_atomic(csv_path, lambda p: p.write_text("\n".join(lines) + "\n"))
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -142,5 +136,5 @@ def write_loss_curves(out) -> tuple[Path, Path] | None:
     ax.set(xlabel="step", ylabel="weighted token loss", title=out.name)
     ax.legend()
     fig.tight_layout()
-    _atomic(png_path, lambda p: fig.savefig(p, dpi=100, format="png"))
+    write_atomic(png_path, lambda p: fig.savefig(p, dpi=100, format="png"))
     return csv_path, png_path

@@ -35,6 +35,7 @@ import shutil
 import time
 from pathlib import Path
 
+from dsd_bench._io import write_atomic
 from dsd_bench.baselines.rl_env import CONTINUOUS_ACTIONS, RLTask, check_action, fit_task_codec, make_rl_env
 from dsd_bench.baselines.rl_policy import (CODEC, MODEL, BUFFER, AgentCheckpointError, load_normalizer,
                                            read_agent_config, require_sb3, write_agent_checkpoint)
@@ -139,13 +140,18 @@ def read_curve(path) -> list[dict]:
         return [{k: (float(v) if v not in ("", None) else None) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
+def _csv_row(row: dict) -> dict:
+    return {k: ("" if row.get(k) is None else row[k]) for k in CURVE_FIELDS}
+
+
 def _write_curve(path: Path, rows: list[dict]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, CURVE_FIELDS)
-        w.writeheader()
-        w.writerows({k: ("" if r.get(k) is None else r[k]) for k in CURVE_FIELDS} for r in rows)
-    tmp.replace(path)
+    def write(tmp):
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, CURVE_FIELDS)
+            w.writeheader()
+            w.writerows(map(_csv_row, rows))
+
+    write_atomic(path, write)
 
 
 def _evaluate(cfg: RLConfig, ckpt: Path, out: Path) -> dict:
@@ -176,7 +182,7 @@ def _codec_for(cfg: RLConfig, latest: Path | None):
     if latest is not None:
         from dsd_bench.codecs import codec_from_json
 
-        return codec_from_json(json.loads((latest / CODEC).read_text()))
+        return codec_from_json(latest / CODEC)
     return fit_task_codec(cfg.action, cfg.task, episodes=cfg.codec_episodes, seed=0)
 
 
@@ -288,7 +294,7 @@ def run_rl(cfg: RLConfig, seeds: int, out, *, progress: bool = True) -> dict:
         w = csv.DictWriter(f, ("seed",) + CURVE_FIELDS)
         w.writeheader()
         for s, rows in curves.items():
-            w.writerows({"seed": s, **{k: ("" if r.get(k) is None else r[k]) for k in CURVE_FIELDS}} for r in rows)
+            w.writerows({"seed": s, **_csv_row(r)} for r in rows)
     plot_curves({f"{cfg.algo}/{cfg.action}": curves}, out / "curves.png",
                 title=f"{cfg.task.suite} task {cfg.task.task}")
     return {"curves": curves, "final": {s: rows[-1] for s, rows in curves.items()}}

@@ -18,13 +18,14 @@ decoding ``argmax``), and its action goes through the same wrappers as in traini
 
 from __future__ import annotations
 
+import functools
 import json
-import os
 import pickle
 from pathlib import Path
 
 import numpy as np
 
+from dsd_bench._io import write_atomic
 from dsd_bench.errors import DSDBenchError
 
 __all__ = ["SB3_FORMAT", "SB3Policy", "load_sb3_policy", "write_agent_checkpoint", "read_agent_config",
@@ -47,12 +48,6 @@ def require_sb3():
     return stable_baselines3
 
 
-def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    write(tmp)
-    os.replace(tmp, path)
-
-
 def _to_file(path: Path, save) -> None:
     with open(path, "wb") as f:   # SB3 writes to a file object under the name given (a path gains a suffix)
         save(f)
@@ -67,18 +62,18 @@ def write_agent_checkpoint(out, model, normalizer, config: dict, codec=None) -> 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / CONFIG).unlink(missing_ok=True)
-    _atomic_write(out / MODEL, lambda p: _to_file(p, model.save))
+    write_atomic(out / MODEL, lambda p: _to_file(p, model.save))
     venv = normalizer.venv
     normalizer.venv = None   # VecNormalize pickles without its env
     try:
-        _atomic_write(out / NORMALIZER, lambda p: p.write_bytes(pickle.dumps(normalizer)))
+        write_atomic(out / NORMALIZER, lambda p: p.write_bytes(pickle.dumps(normalizer)))
     finally:
         normalizer.venv = venv
     if codec is not None:
-        _atomic_write(out / CODEC, lambda p: p.write_text(json.dumps(codec.to_json())))
+        write_atomic(out / CODEC, codec.to_json)
     if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
-        _atomic_write(out / BUFFER, lambda p: _to_file(p, model.save_replay_buffer))
-    _atomic_write(out / CONFIG, lambda p: p.write_text(json.dumps({"format": SB3_FORMAT, **config}, indent=1)))
+        write_atomic(out / BUFFER, lambda p: _to_file(p, model.save_replay_buffer))
+    write_atomic(out / CONFIG, lambda p: p.write_text(json.dumps({"format": SB3_FORMAT, **config}, indent=1)))
     return out
 
 
@@ -109,6 +104,8 @@ class SB3Policy:
     outputs = "actions"
 
     def __init__(self, path):
+        import gymnasium as gym
+
         from dsd_bench.baselines.rl import RLConfig, algo_class
         from dsd_bench.baselines.rl_env import CONTINUOUS_ACTIONS, make_rl_env, native_action_fn
 
@@ -122,10 +119,11 @@ class SB3Policy:
         if self.config.action not in CONTINUOUS_ACTIONS:
             from dsd_bench.codecs import codec_from_json
 
-            codec = codec_from_json(json.loads((self.path / CODEC).read_text()))
+            codec = codec_from_json(self.path / CODEC)
             self.codec, self.decode, self.temperature = codec, "argmax", 1.0
         env = make_rl_env(self.config.task, self.config.action, codec=codec)
-        self._space = env.env.observation_space   # the Dict before flattening
+        self._flatten = functools.partial(gym.spaces.flatten, env.env.observation_space)  # the Dict, unflattened
+        self._keys = tuple(env.env.observation_space.spaces)
         self._to_raw = native_action_fn(env)
         env.close()
         self.model = algo_class(self.config.algo).load(str(self.path / MODEL), device="cpu")
@@ -136,9 +134,7 @@ class SB3Policy:
         pass  # deterministic: nothing to seed
 
     def act(self, observation) -> np.ndarray:
-        import gymnasium as gym
-
-        flat = gym.spaces.flatten(self._space, {k: observation[k] for k in self._space.spaces})
+        flat = self._flatten({k: observation[k] for k in self._keys})
         x = self.normalizer.normalize_obs(np.asarray(flat, np.float32)[None])
         action, _ = self.model.predict(x, deterministic=True)
         return self._to_raw(action[0])[None]

@@ -1,7 +1,10 @@
 """Offline diagnosis of the Bridge co-training study's checkpoints (teacher-forced on the bridge demos, no rollouts).
 
 Run from the repository root after the study:
-``python leaderboard/bridge_mix_study/diagnose.py > leaderboard/bridge_mix_study/diagnosis.txt``
+``python leaderboard/bridge_mix_study/diagnose.py > leaderboard/bridge_mix_study/diagnosis.txt``; for the protocol v2
+study, with both of its decodings:
+``python leaderboard/bridge_mix_study/diagnose.py leaderboard/bridge_mix_study_v2 argmax median
+> leaderboard/bridge_mix_study_v2/diagnosis.txt``
 
 1. codec round trip of the bridge demo chunks (encode -> decode with the bridge statistics of a codec fitted
    on bridge alone and of one fitted on the whole mixture);
@@ -24,6 +27,7 @@ from dsd_bench.codecs import make_codec
 
 torch.set_num_threads(1)
 ROOT = sys.argv[1] if len(sys.argv) > 1 else "leaderboard/bridge_mix_study"
+DECODINGS = sys.argv[2:] or ["argmax"]
 H, CHUNK = STUDY_POLICY["horizon"], STUDY_POLICY["chunk_len"]
 bridge, _ = load_mixture_samples(f"{ROOT}/data", ["bridge"], chunk_len=CHUNK)
 mix, factors = load_mixture_samples(f"{ROOT}/data", chunk_len=CHUNK)
@@ -52,27 +56,33 @@ for name in ("BIN", "DSD-BIN"):
         e = displacement_mm(rt, truth)
         print(f"   {name:8s} fitted on {fit:6s}: {e.mean():.2f} / {np.percentile(e, 95):.2f}")
 
+
+def report(method, seed, decoding, policy):
+    pred = np.concatenate([decode(policy.codec, policy.predict_tokens(obs[i:i + 512]))
+                           for i in range(0, len(obs), 512)])[:, :H]
+    e = displacement_mm(pred, truth)
+    pn, tn = (1000 * np.linalg.norm(x[..., :3], axis=-1) for x in (pred, truth))
+    ok = (tn > 1.0) & (pn > 1e-3)
+    cos = (pred[..., :3] * truth[..., :3]).sum(-1)[ok] * 1e6 / (pn[ok] * tn[ok])
+    ang = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+    grip = (np.sign(pred[..., 6]) == np.sign(truth[..., 6])).mean()
+    stall = (np.linalg.norm(pred[..., :3].sum(1), axis=-1) < 0.002) & moving
+    print(f"   {method:15s} {seed}     {decoding:6s}  {e.mean():6.2f} / {np.median(e):6.2f}      {np.abs(pn - tn).mean():5.2f}    "
+          f"{pn.mean():5.1f} / {tn.mean():4.1f}      {np.median(ang):5.2f} / {ang.mean():5.2f}           "
+          f"{grip:.3f}    {stall.sum() / moving.sum():.1%}")
+
+
 print("\n2. policies on the bridge demo observations (teacher-forced)")
-print("   method          seed  disp err mm mean/median  speed err  speed pred/demo  dir err deg median/mean"
+print("   method          seed  decode  disp err mm mean/median  speed err  speed pred/demo  dir err deg median/mean"
       "  gripper  stall")
 obs = [{"state": s[:7], "objects": s[7:], "instruction": w} for s, w in zip(bridge.states, bridge.instructions)]
 for method in ("BIN-bridge", "BIN-mix", "DSD-BIN-bridge", "DSD-BIN-mix"):
     for seed in range(3):
         path = f"{ROOT}/checkpoints/{method}/seed{seed}"
         try:
-            policy = load_checkpoint_policy(path)
+            policies = {d: load_checkpoint_policy(path, decode=d) for d in DECODINGS}
         except Exception as exc:  # a seed the study has not reached yet
             print(f"   {method:15s} {seed}     (no checkpoint: {type(exc).__name__})")
             continue
-        pred = np.concatenate([decode(policy.codec, policy.predict_tokens(obs[i:i + 512]))
-                               for i in range(0, len(obs), 512)])[:, :H]
-        e = displacement_mm(pred, truth)
-        pn, tn = (1000 * np.linalg.norm(x[..., :3], axis=-1) for x in (pred, truth))
-        ok = (tn > 1.0) & (pn > 1e-3)
-        cos = (pred[..., :3] * truth[..., :3]).sum(-1)[ok] * 1e6 / (pn[ok] * tn[ok])
-        ang = np.degrees(np.arccos(np.clip(cos, -1, 1)))
-        grip = (np.sign(pred[..., 6]) == np.sign(truth[..., 6])).mean()
-        stall = (np.linalg.norm(pred[..., :3].sum(1), axis=-1) < 0.002) & moving
-        print(f"   {method:15s} {seed}     {e.mean():6.2f} / {np.median(e):6.2f}      {np.abs(pn - tn).mean():5.2f}    "
-              f"{pn.mean():5.1f} / {tn.mean():4.1f}      {np.median(ang):5.2f} / {ang.mean():5.2f}           "
-              f"{grip:.3f}    {stall.sum() / moving.sum():.1%}")
+        for decoding, policy in policies.items():
+            report(method, seed, decoding, policy)

@@ -98,7 +98,8 @@ def _cmd_submit(args) -> int:
     elif args.rebuild_seed is not None or args.rebuild_commit is not None:
         raise UsageError("--rebuild-seed/--rebuild-commit: they describe --rebuild COMMAND, which was not given; "
                          "pass --rebuild with the command that trains the checkpoint")
-    path = submit(args.results, args.name, args.run_command, args.dir, force=args.force, rebuild=rebuild)
+    path = submit(args.results, args.name, args.run_command, args.dir, force=args.force, rebuild=rebuild,
+                  method=args.method)
     print(f"wrote {path}; now run `dsd-bench leaderboard build` and commit both")
     return 0
 
@@ -210,6 +211,9 @@ def add_parser(subparsers) -> None:
     s.add_argument("--name", required=True, help="display name of the entry")
     s.add_argument("--command", dest="run_command", default=None,
                    help="the exact command that produced the run (required unless the run recorded it)")
+    s.add_argument("--method", default=None,
+                   help="the method this run is one suite of: the libero-style table gives one row per method over "
+                        "the four LIBERO-style suites (default: the name)")
     s.add_argument("--force", action="store_true", help="overwrite an existing submission of that name")
     s.add_argument("--rebuild", default=None, metavar="COMMAND",
                    help="checkpoint policies: the command that trains the weights (e.g. the study command)")

@@ -158,13 +158,15 @@ def _outcomes(episodes: list) -> tuple[dict, dict]:
 
 
 def make_submission(summary_or_run_dir, name: str, command: str | None = None, date: str | None = None,
-                    leaderboard_dir=None, rebuild: dict | None = None) -> dict:
+                    leaderboard_dir=None, rebuild: dict | None = None, method: str | None = None) -> dict:
     """A validated submission from a run (its ``summary.json`` document, that file, or its directory).
 
     ``command``: the exact command that produced the run (default: the summary's
     ``command``, if it has one); ``date``: ``YYYY-MM-DD``, default today; ``rebuild``
     (checkpoint policies): ``{"command": ..., "seed": ..., "git_commit": ...}``, how to
-    train the weights again (``seed`` and ``git_commit`` optional).
+    train the weights again (``seed`` and ``git_commit`` optional); ``method``: the
+    method this run is one suite of, which the ``libero-style`` table groups by
+    (default: none, the name stands for it).
     """
     doc, settings_file = _load_summary(summary_or_run_dir)
     episodes = doc.get("episodes") or []
@@ -203,6 +205,7 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
     data = {
         "schema_version": SCHEMA_VERSION,
         "name": name,
+        **({"method": method} if method is not None else {}),
         "status": "reported",
         "policy": policy,
         "codec": codec,
@@ -229,10 +232,10 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
 
 
 def submit(results, name: str, command: str | None = None, leaderboard_dir=None, force: bool = False,
-           rebuild: dict | None = None) -> Path:
+           rebuild: dict | None = None, method: str | None = None) -> Path:
     """Write :func:`make_submission`'s result to ``submissions/<slug>.json``; refuse to overwrite unless ``force``."""
     board = Path(leaderboard_dir or DEFAULT_DIR)
-    data = make_submission(results, name, command, leaderboard_dir=board, rebuild=rebuild)
+    data = make_submission(results, name, command, leaderboard_dir=board, rebuild=rebuild, method=method)
     path = board / "submissions" / f"{slugify(name)}.json"
     if path.exists() and not force:
         raise SubmissionError(f"submission $.name: {path} already exists; choose another --name or pass --force")

@@ -8,7 +8,8 @@ the harness starts episode ``e`` of every task from fixed initial state ``e``.
 * A cell is the success rate over the suite's trials (pooled over training seeds)
   with its Wilson 95 % interval; *Average* is the mean of the four suites' rates, as
   the paper reports it.
-* A comparison ``DSD-X vs X`` (same decoding) is the paired difference over matched
+* A comparison ``DSD-X vs X`` (same decoding; also against ``X[bounds]`` rivals such
+  as ``BIN[minmax]`` when they are run) is the paired difference over matched
   trials, per suite and pooled over the suites (the pooled difference equals the
   mean of the per-suite differences when every suite has the same trials), with a
   paired bootstrap interval stratified by task, the exact McNemar p-value and the
@@ -66,14 +67,21 @@ def _pooled(records: dict, name: str) -> dict:
 
 
 def comparison_pairs(names) -> list[tuple[str, str]]:
-    """``(DSD method, its raw counterpart)`` for every method whose raw counterpart (same decoding) is present."""
+    """``(DSD method, raw rival)`` for every raw rival present with the same decoding: the DSD codec's raw
+    counterpart, then that codec with other bounds (``BIN[minmax]``) in the order given.
+
+    >>> comparison_pairs(["BIN [argmax]", "DSD-BIN [argmax]", "BIN[minmax] [argmax]", "DSD-BIN [median]"])
+    [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN [argmax]', 'BIN[minmax] [argmax]')]
+    """
     names = list(names)
     out = []
     for n in names:
         codec, decoding = _split(n)
         raw = RAW_OF.get(codec)
-        if raw is not None and label(raw, decoding) in names:
-            out.append((n, label(raw, decoding)))
+        if raw is None:
+            continue
+        rivals = [m for m in names if _split(m)[1] == decoding and _split(m)[0].startswith(raw + "[")]
+        out += [(n, m) for m in ([label(raw, decoding)] if label(raw, decoding) in names else []) + rivals]
     return out
 
 

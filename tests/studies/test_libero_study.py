@@ -79,6 +79,23 @@ def test_pairs_only_matching_trials_and_skips_a_missing_raw_counterpart():
     assert "### Spatial" in md and "| task 0 |" in md
 
 
+def test_a_raw_rival_with_other_bounds_is_compared_too_and_joins_the_holm_family():
+    from dsd_bench.eval.stats import holm
+
+    rec = {"spatial": {"BIN [argmax]": {0: _records([[1, 0, 1, 0]])}, "DSD-BIN [argmax]": {0: _records([[1, 1, 1, 0]])},
+                       "BIN[minmax] [argmax]": {0: _records([[1, 1, 1, 1]])},
+                       "BIN[minmax] [median]": {0: _records([[0, 0, 0, 0]])}}}
+    t = LT.libero_table(rec, n_boot=100)
+    rows = [(r["b"], r["a"], r["scope"], r["difference"]) for r in t["comparisons"]]
+    assert rows == [("DSD-BIN [argmax]", "BIN [argmax]", "spatial", 25.0),
+                    ("DSD-BIN [argmax]", "BIN[minmax] [argmax]", "spatial", -25.0),
+                    ("DSD-BIN [argmax]", "BIN [argmax]", "all", 25.0),
+                    ("DSD-BIN [argmax]", "BIN[minmax] [argmax]", "all", -25.0)]
+    np.testing.assert_allclose([r["p_holm"] for r in t["comparisons"]], holm([r["p"] for r in t["comparisons"]]))
+    md = "\n".join(LT.render_tables(t, ["spatial"]))
+    assert "| DSD-BIN [argmax] vs. BIN[minmax] [argmax] | Spatial | -25.0" in md
+
+
 def test_study_rejects_bad_arguments(tmp_path):
     from dsd_bench.studies.libero import run_libero_study
 

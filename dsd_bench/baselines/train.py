@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dsd_bench._threads import one_blas_thread
 from dsd_bench.baselines.checkpoints import (METRICS_FILE, STATE_FILE, TRAINER_FILE, load_optimizer, optimizer_tensors,
                                              save_tensors, truncate_metrics, write_checkpoint, write_json,
                                              write_loss_curves)
@@ -107,6 +108,7 @@ def _draw_probabilities(groups: dict, n: int, dataset_weights: dict | None) -> n
     return p / p.sum()
 
 
+@one_blas_thread
 def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print, stop_after: int | None = None,
           target: str | None = None, scale_factors: dict | None = None, state_keys=("state",),
           dataset_weights: dict | None = None) -> dict:

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dsd_bench._threads import one_blas_thread
 from dsd_bench.envs.core.options import check_choice, check_int
 from dsd_bench.errors import OutOfRangeError
 from dsd_bench.envs.libero_tasks import SUITE_ENV_IDS
@@ -94,6 +95,7 @@ def _buffer(i: int, d: LiberoDemo):
                          terminations=terms.tolist(), truncations=truncs.tolist(), infos=infos)
 
 
+@one_blas_thread
 def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks=None, image_size: int | None = None,
                             dataset_id: str | None = None, overwrite: bool = False, progress: bool = True,
                             split: str = "eval", successes_per_task: int | None = None) -> tuple[Path, int, int]:

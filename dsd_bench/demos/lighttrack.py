@@ -65,6 +65,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dsd_bench._threads import one_blas_thread
 from dsd_bench.experts.tracker import PROFILES, OperatorStyle, PathTracer
 from dsd_bench.envs.core.options import check_choice, check_int
 from dsd_bench.errors import ArgumentTypeError, DSDBenchError, ShapeError
@@ -158,6 +159,7 @@ def _make_env(shape: str, max_steps: int, image_size: int | None):
     return gym.make("DSD/LightTrack-v0", **kwargs)
 
 
+@one_blas_thread
 def generate_demos(shape: str = "triangle", n_speeds: int = 5, reps: int = 10, seed: int = 0, *,
                    max_steps: int = 400, image_size: int | None = None,
                    style: OperatorStyle | None = OperatorStyle(), speed_range=SPEED_RANGE,
@@ -287,6 +289,7 @@ def write_minari_dataset(demos: list[Demo], out, dataset_id: str, env, *, overwr
     return final
 
 
+@one_blas_thread
 def generate_lighttrack_dataset(out, n_speeds: int = 5, reps: int = 10, seed: int = 0, *,
                                 shape: str = "triangle", max_steps: int = 400,
                                 image_size: int | None = None, dataset_id: str | None = None,

@@ -51,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dsd_bench._threads import one_blas_thread
 from dsd_bench.errors import UnknownNameError
 
 __all__ = ["MixtureDataset", "OXE5", "MIXTURES", "get_dataset", "generate_mixture", "load_mixture_actions",
@@ -237,6 +238,7 @@ def _write_dataset(root: Path, spec: MixtureDataset, episodes: list, tried: int)
     return final
 
 
+@one_blas_thread
 def generate_mixture(out, mixture: str = "oxe5", episodes: int = 8, seed: int = 0, *, datasets=None,
                      overwrite: bool = False, progress: bool = False) -> dict:
     """Write every dataset of ``mixture`` (``episodes`` tries each, tasks round-robin) under ``out``.

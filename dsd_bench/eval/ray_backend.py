@@ -44,10 +44,10 @@ class _EpisodeActor:
     """The body of one Ray actor: an :class:`EpisodeWorker` with single-threaded BLAS (as every worker has)."""
 
     def __init__(self, suite, policy_spec, codec, dataset, decoding, env_overrides, threads: str):
-        from dsd_bench.eval.runner import _single_thread_blas
+        from dsd_bench._threads import single_thread_blas
 
         os.environ.setdefault("LP_NUM_THREADS", threads)
-        self._limiter = _single_thread_blas()
+        self._limiter = single_thread_blas()
         self._worker = EpisodeWorker(suite, policy_spec, codec, dataset, decoding, env_overrides)
 
     def play(self, item):

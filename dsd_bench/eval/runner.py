@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dsd_bench._threads import single_thread_blas
 from dsd_bench.eval.policies import PolicyCallError, is_remote, load_policy
 from dsd_bench.eval.records import RecordWriter, episode_key, make_record, read_records, settings_hash
 from dsd_bench.eval.run_config import (EPISODES_FILE, RUN_FILE, SUMMARY_FILE, RunConfigError,  # noqa: F401
@@ -90,7 +91,7 @@ def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, 
             # Mesa's software rasterizer spreads each frame over every core; with several workers
             # that oversubscribes the machine, so each worker's GL context gets its share of threads.
             os.environ.setdefault("LP_NUM_THREADS", threads)
-            _single_thread_blas()  # for the whole life of the worker
+            single_thread_blas()  # for the whole life of the worker
         return EpisodeWorkerEnv(suite.make_env(first_task, **env_overrides))
 
     fns = [make] * workers
@@ -98,18 +99,6 @@ def _make_vector_env(suite, first_task: int, workers: int, env_overrides: dict, 
         return gym.vector.SyncVectorEnv(fns)
     # forkserver: a fork of a threaded parent (tqdm, numba, BLAS threads) can deadlock its children.
     return gym.vector.AsyncVectorEnv(fns, context="forkserver", shared_memory=False)
-
-
-def _single_thread_blas():
-    """Limit BLAS to one thread; returns the limiter (a context manager) to undo it.
-
-    Episodes run with single-threaded BLAS in every configuration: the thread count
-    changes the float summation order of small solves (so results would depend on the
-    number of workers), and idle BLAS threads spin and steal the other workers' cores.
-    """
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _assign(pending, workers: int) -> list[deque]:
@@ -131,7 +120,7 @@ class _ProcessBackend:
                                      decoding)
         self.workers, self.queues = workers, _assign(pending, workers)
         self.parallel = hasattr(self.envs, "call_async")
-        self.limiter = None if self.parallel else _single_thread_blas()
+        self.limiter = None if self.parallel else single_thread_blas()
 
     def _dispatch(self):
         batch = [q.popleft() if q else None for q in self.queues]

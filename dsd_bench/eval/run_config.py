@@ -34,13 +34,21 @@ class RunConfigError(DSDBenchError, ValueError):
     """An output directory holds a different run, or results already exist without ``--resume``."""
 
 
-def git_commit() -> str | None:
-    """The checkout's ``HEAD`` commit, or ``None`` outside a git checkout."""
+def _head() -> str | None:
     try:
         return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
                               cwd=Path(__file__).resolve().parent, check=True).stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
         return None
+
+
+_HEAD_AT_LOAD = _head()
+
+
+def git_commit() -> str | None:
+    """The checkout's ``HEAD`` commit when this process loaded dsd-bench, i.e. the code it runs (``None``
+    outside a git checkout): a run that lasts while commits land still names the code that played it."""
+    return _HEAD_AT_LOAD
 
 
 def check_out_dir(out: Path) -> None:

@@ -444,3 +444,18 @@ def test_out_naming_an_existing_file_is_refused(tmp_path):
     with pytest.raises(RunConfigError, match=r"--out '.*file': expected a directory \(new or a run's\), received an "
                                              "existing file"):
         run("lighttrack", "random", episodes=1, out=tmp_path / "file", **FAST)
+
+
+def test_the_recorded_commit_is_the_code_loaded_not_a_later_head(monkeypatch):
+    import subprocess
+
+    from dsd_bench.eval import run_config
+
+    loaded = run_config.git_commit()
+    assert loaded is None or (len(loaded) == 40 and int(loaded, 16) >= 0)
+
+    def later_head(*args, **kwargs):
+        raise AssertionError("git_commit() asked git again; it must name the code this process loaded")
+
+    monkeypatch.setattr(subprocess, "run", later_head)
+    assert run_config.git_commit() == loaded

@@ -30,6 +30,7 @@ import numpy as np
 from dsd_bench.errors import LayoutError
 
 ROTATIONS = ("rpy", "rotvec", "none")
+_ROTATION_UNITS = {"rpy": "rad (roll, pitch, yaw: R = Rz Ry Rx)", "rotvec": "rad (rotation vector: axis x angle)"}
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,21 @@ class ActionLayout:
     def dsd_dim(self) -> int:
         """Length of the DSD action vector."""
         return sum(s.dsd_dim for s in self.specs)
+
+    @property
+    def units(self) -> str:
+        """The raw vector's units in words, per arm when the arms differ.
+
+        >>> ActionLayout().units
+        'm, rad (roll, pitch, yaw: R = Rz Ry Rx), gripper -1 open / +1 close'
+        >>> ActionLayout(2, rotation=("rotvec", "none"), gripper=(True, False)).units
+        'arm0: m, rad (rotation vector: axis x angle), gripper -1 open / +1 close; arm1: m'
+        """
+        parts = [", ".join(["m", *([_ROTATION_UNITS[s.rotation]] if s.has_rotation else []),
+                            *(["gripper -1 open / +1 close"] if s.gripper else [])]) for s in self.specs]
+        if len(set(parts)) == 1:
+            return parts[0]
+        return "; ".join(f"arm{i}: {p}" for i, p in enumerate(parts))
 
     def _names(self, attr: str) -> tuple[str, ...]:
         out = []

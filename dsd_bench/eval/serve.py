@@ -162,7 +162,7 @@ class PolicyServer:
                          "dataset": dataset},
             "action_layout": {"arms": layout.arms, "rotation": layout.rotation, "gripper": layout.gripper,
                               "dim": self.dim, "low": low, "high": high,
-                              "units": "m, rad (RPY, R = Rz Ry Rx), gripper -1 open / +1 close"},
+                              "units": layout.units},
             "chunk_len": chunk if isinstance(chunk, int) else None,
             "env_overrides": dict(getattr(self._proto, "env_overrides", {})),
             "batching": {"batched": self.batched, "max_batch": max_batch, "max_wait_ms": self.max_wait_ms},

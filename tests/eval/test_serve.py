@@ -82,6 +82,7 @@ def test_openpi_client_receives_the_metadata(server):
                                 "dataset": None}
     layout = meta["action_layout"]
     assert (layout["arms"], layout["rotation"], layout["gripper"], layout["dim"]) == (1, "rpy", True, 7)
+    assert layout["units"] == "m, rad (roll, pitch, yaw: R = Rz Ry Rx), gripper -1 open / +1 close"
     assert layout["low"] == [-0.05] * 3 + [-0.5] * 3 + [-1.0] and layout["high"][-1] == 1.0
     assert meta["batching"] == {"batched": False, "max_batch": 16, "max_wait_ms": 2.0}
     assert meta["default_task"]["seed"] == 0 and meta["tasks"] == list(meta["tasks"]) and meta["env_overrides"] == {}

@@ -9,8 +9,8 @@ rates, as in the paper, shown only when all four are there.
 
 >>> sub = lambda suite, k: {"suite": suite, "name": f"m ({suite})", "method": "m", "codec": "BIN",
 ...                         "decode": "argmax", "overall": {"n": 10, "successes": k}}
->>> [round(row["average"], 3) for row in method_rows([sub(s, k) for s, k in zip(LIBERO_STYLE_SUITES, (8, 6, 7, 3))])]
-[0.6]
+>>> [row["average"] for row in method_rows([sub(s, k) for s, k in zip(LIBERO_STYLE_SUITES, (8, 6, 7, 3))])]
+[60.0]
 >>> print(render_libero_style([sub("libero-spatial", 8)])[4])
 | 1 | m | BIN | argmax | 80.0 [49.0, 94.3] | - | - | - | - | 10 |
 """
@@ -34,8 +34,9 @@ def method_rows(submissions) -> list[dict]:
     """One dict per method with a submission on a LIBERO-style suite, best ``average`` first.
 
     Each has ``method``, ``codec``, ``decode`` (joined with ``/`` when its
-    submissions differ), ``cells`` (suite -> ``(rate, low, high, n)`` or ``None``),
-    ``average`` (mean of the four rates, ``None`` unless all four are present) and
+    submissions differ), ``cells`` (suite -> ``(rate, low, high, n)``, rates in
+    percent, or ``None``), ``average`` (mean of the four rates in percent, computed as
+    the study's tables compute it; ``None`` unless all four are present) and
     ``trials`` (episodes over all its suites).
     """
     counts: dict[str, dict[str, list[int]]] = {}
@@ -57,7 +58,7 @@ def method_rows(submissions) -> list[dict]:
             if suite in by_suite:
                 k, n = by_suite[suite]
                 low, high = wilson_interval(k, n)
-                cells[suite] = (k / n, float(low), float(high), n)
+                cells[suite] = (100.0 * k / n, 100.0 * float(low), 100.0 * float(high), n)
             else:
                 cells[suite] = None
         rates = [c[0] for c in cells.values() if c is not None]
@@ -81,9 +82,9 @@ def render_libero_style(submissions) -> list[str]:
     lines = ["## `libero-style`", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for rank, r in enumerate(rows, 1):
-        cells = ["-" if c is None else f"{100 * c[0]:.1f} [{100 * c[1]:.1f}, {100 * c[2]:.1f}]"
+        cells = ["-" if c is None else f"{c[0]:.1f} [{c[1]:.1f}, {c[2]:.1f}]"
                  for c in (r["cells"][s] for s in LIBERO_STYLE_SUITES)]
-        avg = "-" if r["average"] is None else f"{100 * r['average']:.1f}"
+        avg = "-" if r["average"] is None else f"{r['average']:.1f}"
         lines.append("| " + " | ".join(str(x) for x in (rank, r["method"], r["codec"], r["decode"], *cells, avg,
                                                           r["trials"])) + " |")
     lines += ["", "One row per method (a submission's `method`, else its name) over the four LIBERO-style suites, "

@@ -35,8 +35,8 @@ def test_cells_pool_a_methods_submissions_and_average_the_four_suites_like_brute
             mine = [s["overall"] for s in subs if s["method"] == row["method"] and s["suite"] == suite]
             k, n = sum(o["successes"] for o in mine), sum(o["n"] for o in mine)
             ci = binomtest(k, n).proportion_ci(method="wilson")
-            assert row["cells"][suite] == pytest.approx((k / n, ci.low, ci.high, n))
-            rates.append(k / n)
+            assert row["cells"][suite] == pytest.approx((100 * k / n, 100 * ci.low, 100 * ci.high, n))
+            rates.append(100 * k / n)
         assert row["average"] == pytest.approx(sum(rates) / 4)
         assert row["trials"] == sum(s["overall"]["n"] for s in subs
                                     if s["method"] == row["method"] and s["suite"] in LIBERO_STYLE_SUITES)
@@ -46,10 +46,21 @@ def test_cells_pool_a_methods_submissions_and_average_the_four_suites_like_brute
 def test_a_method_without_all_four_suites_has_no_average_and_ranks_after_the_complete_ones():
     subs = [_sub(s, "complete", 1, 10) for s in LIBERO_STYLE_SUITES] + [_sub("libero-goal", "partial", 10, 10)]
     rows = method_rows(subs)
-    assert [(r["method"], r["average"]) for r in rows] == [("complete", 0.1), ("partial", None)]
+    assert [(r["method"], r["average"]) for r in rows] == [("complete", 10.0), ("partial", None)]
     assert rows[1]["cells"]["libero-spatial"] is None and rows[1]["trials"] == 10
     line = render_libero_style(subs)[5]
     assert line == "| 2 | partial | BIN | argmax | - | - | 100.0 [72.2, 100.0] | - | - | 10 |"
+
+
+def test_the_average_is_rounded_as_the_studys_tables_round_it():
+    from dsd_bench.studies.libero_tables import libero_table
+
+    counts = (295, 432, 277, 77)   # 59.0, 86.4, 55.4 and 15.4 %: a mean of 54.05
+    subs = [_sub(s, "m", k, 500) for s, k in zip(LIBERO_STYLE_SUITES, counts)]
+    study = libero_table({s.removeprefix("libero-"): {"m": {0: [{"task_id": 0, "episode": e, "success": e < k}
+                                                                for e in range(500)]}}
+                          for s, k in zip(LIBERO_STYLE_SUITES, counts)}, n_boot=10)
+    assert f"{method_rows(subs)[0]['average']:.1f}" == f"{study['methods']['m']['average']:.1f}" == "54.1"
 
 
 def test_the_name_stands_for_a_missing_method_and_mixed_labels_are_joined():

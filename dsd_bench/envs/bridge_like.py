@@ -16,6 +16,7 @@ from dsd_bench.envs.core.controller import DeltaEEFController, delta_eef_action_
 from dsd_bench.envs.core.options import check_bool, check_choice, check_delta_action, check_int, init_state_option
 from dsd_bench.envs.core.render import CameraRenderer
 from dsd_bench.envs.core.shaping import REWARD_TYPES, reach_place_potential, shaped_reward
+from dsd_bench.envs.core.stability import instability_count
 from dsd_bench.envs.core.arm import arm_xml as franka_arm_xml
 from dsd_bench.envs.core.widowx import UR5, WIDOWX, arm_xml
 from dsd_bench.envs.libero_tasks import INSTRUCTION_CHARSET
@@ -255,7 +256,9 @@ class BridgeLikeEnv(gym.Env):
 
     ## Episode End
 
-    Never terminates; **truncates** after ``max_steps``. Success is judged at the final
+    **Truncates** after ``max_steps``; terminates, without success, only on a step at which
+    MuJoCo found the simulation unstable and reset its state (``info["sim_unstable"] =
+    True``, see :mod:`dsd_bench.envs.core.stability`). Success is judged at the final
     step as in SimplerEnv: the source's xy offset from the target within the target's
     half-extent + 3 mm on both axes, the source's centre above the target's and its
     bottom at most 2 cm above the target's top (6 cm for the eggplant); the carrot and
@@ -264,7 +267,8 @@ class BridgeLikeEnv(gym.Env):
 
     ## Info
 
-    ``is_success``, ``checks`` (``xy``, ``z``, ``contact``), ``init_state``, ``task``.
+    ``is_success``, ``checks`` (``xy``, ``z``, ``contact``), ``init_state``, ``task``,
+    ``sim_unstable``.
 
     ## Arguments
 
@@ -341,9 +345,10 @@ class BridgeLikeEnv(gym.Env):
             obs["3rd_view"] = self._render()
         return obs
 
-    def _info(self, status: dict) -> dict:
-        info = {"is_success": status["success"], "checks": {k: status[k] for k in ("xy", "z", "contact")},
-                "init_state": self._init_index, "task": self.task.name}
+    def _info(self, status: dict, unstable: bool = False) -> dict:
+        info = {"is_success": status["success"] and not unstable,
+                "checks": {k: status[k] for k in ("xy", "z", "contact")}, "init_state": self._init_index,
+                "task": self.task.name, "sim_unstable": unstable}
         if self.reward_type == "dense":
             info["potential"] = self._scene.potential(status)
         return info
@@ -354,6 +359,7 @@ class BridgeLikeEnv(gym.Env):
         self._init_index = int(index)
         self._scene.set_state(self.init_states[self._init_index])
         self._steps = 0
+        self._instabilities = instability_count(self._scene.data)
         info = self._info(self._scene.status())
         self._phi = info.get("potential", 0.0)
         return self._obs(), info
@@ -362,12 +368,13 @@ class BridgeLikeEnv(gym.Env):
         a = check_delta_action(action, self._steps, self.max_steps)
         self._scene.step(np.clip(a, self.action_space.low, self.action_space.high))
         self._steps += 1
+        unstable = instability_count(self._scene.data) > self._instabilities
         status = self._scene.status()
-        truncated = self._steps >= self.max_steps
-        reward, info = float(truncated and status["success"]), self._info(status)
+        truncated = self._steps >= self.max_steps and not unstable
+        reward, info = float(truncated and status["success"]), self._info(status, unstable)
         if self.reward_type == "dense":
             reward, self._phi = shaped_reward(reward, info["potential"], self._phi), info["potential"]
-        return self._obs(), reward, False, bool(truncated), info
+        return self._obs(), reward, unstable, bool(truncated), info
 
     def render(self):
         if self.render_mode == "rgb_array":

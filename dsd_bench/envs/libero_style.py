@@ -15,6 +15,7 @@ from dsd_bench.envs.core.controller import delta_eef_action_space, proprio_space
 from dsd_bench.envs.core.options import check_bool, check_choice, check_delta_action, check_int
 from dsd_bench.envs.core.render import CameraRenderer
 from dsd_bench.envs.core.shaping import REWARD_TYPES, shaped_reward
+from dsd_bench.envs.core.stability import instability_count
 from dsd_bench.envs.libero_scene import _CONTROL_HZ, _FINGER_RATE, _SUBSTEPS, LiberoScene
 from dsd_bench.envs.libero_tasks import (FIXTURE_JOINTS, INIT_STATE_SEED, INSTRUCTION_CHARSET, MAX_OBJECTS,
                                          N_INIT_STATES, SUITE_MAX_STEPS, Placement, SpecError, TaskSpec, get_task,
@@ -162,13 +163,15 @@ class LiberoStyleEnv(gym.Env):
 
     **Terminates** on the first step at which every goal predicate holds (LIBERO's rule;
     ``info["is_success"] = True``); **truncates** after ``max_steps`` (Spatial 220,
-    Object 280, Goal 300, Long 520).
+    Object 280, Goal 300, Long 520). Also **terminates**, without success, on a step at
+    which MuJoCo found the simulation unstable and reset its state
+    (``info["sim_unstable"] = True``, see :mod:`dsd_bench.envs.core.stability`).
 
     ## Info
 
     ``is_success``, ``init_state`` (the index), ``init_split`` (``"eval"``: the 50 fixed
     states; ``"train"``), ``goal`` (each predicate's truth value, in ``spec.goal`` order),
-    ``task`` (the task's name).
+    ``task`` (the task's name), ``sim_unstable``.
 
     ## Arguments
 
@@ -269,9 +272,9 @@ class LiberoStyleEnv(gym.Env):
                 obs[c] = self._render(c)
         return obs
 
-    def _info(self, goal: list) -> dict:
-        info = {"is_success": all(goal), "init_state": self._init_index, "init_split": self._init_split,
-                "task": self.spec_task.name, "goal": goal}
+    def _info(self, goal: list, unstable: bool = False) -> dict:
+        info = {"is_success": all(goal) and not unstable, "init_state": self._init_index,
+                "init_split": self._init_split, "task": self.spec_task.name, "goal": goal, "sim_unstable": unstable}
         if self.reward_type == "dense":
             info["potential"] = self._scene.potential()
         return info
@@ -296,6 +299,7 @@ class LiberoStyleEnv(gym.Env):
         self._init_index, self._init_split = int(index), split
         self._scene.set_state(_init_state(self.suite, self.task_id, self._init_index, split))
         self._steps = 0
+        self._instabilities = instability_count(self.data)
         info = self._info(self._scene.goal_status())
         self._phi = info.get("potential", 0.0)
         return self._obs(), info
@@ -309,13 +313,14 @@ class LiberoStyleEnv(gym.Env):
         self.data.ctrl[fingers] = before + np.clip(self.data.ctrl[fingers] - before, -_FINGER_RATE, _FINGER_RATE)
         mujoco.mj_step(self.model, self.data, nstep=_SUBSTEPS)
         self._steps += 1
+        unstable = instability_count(self.data) > self._instabilities
         goal = self._scene.goal_status()
-        success = all(goal)
-        truncated = bool(not success and self._steps >= self.max_steps)
-        info, reward = self._info(goal), float(success)
+        success = all(goal) and not unstable
+        truncated = bool(not success and not unstable and self._steps >= self.max_steps)
+        info, reward = self._info(goal, unstable), float(success)
         if self.reward_type == "dense":
             reward, self._phi = shaped_reward(reward, info["potential"], self._phi), info["potential"]
-        return self._obs(), reward, success, truncated, info
+        return self._obs(), reward, success or unstable, truncated, info
 
     def render(self):
         if self.render_mode == "rgb_array":

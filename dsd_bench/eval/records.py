@@ -48,7 +48,7 @@ __all__ = ["TERMINATIONS", "RECORD_FIELDS", "RecordError", "RunMismatchError", "
            "RecordWriter", "episode_key", "write_json_atomic", "settings_hash", "run_identity", "read_settings",
            "check_record", "check_same_run", "read_located_records", "truncated_tail", "drop_truncated_tail"]
 
-TERMINATIONS = ("success", "safety_stop", "terminated", "truncated")
+TERMINATIONS = ("success", "safety_stop", "terminated", "truncated", "sim_unstable")
 RECORD_FIELDS = ("suite", "task", "task_id", "episode", "seed", "success", "steps", "termination", "return",
                  "dtw", "score", "first_lap_dtw", "first_lap_score", "termination_rule", "path", "policy", "codec",
                  "decode", "temperature", "wall_time_s", "init_state", "settings_hash")

@@ -40,6 +40,8 @@ def _termination(terminated: bool, info: dict) -> tuple[bool, str]:
     if success:
         return True, "success"
     if terminated:
+        if info.get("sim_unstable"):
+            return False, "sim_unstable"
         return False, "safety_stop" if info.get("safety_stop") else "terminated"
     return False, "truncated"
 

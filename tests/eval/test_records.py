@@ -35,7 +35,7 @@ def test_a_json_line_that_is_not_an_object_is_named(tmp_path):
     ("seed", 1.5, "an integer >= 0"),
     ("task_id", True, "an integer >= 0"),
     ("success", 1, "true or false"),
-    ("termination", "exploded", r"one of \['success', 'safety_stop', 'terminated', 'truncated'\]"),
+    ("termination", "exploded", r"one of \['success', 'safety_stop', 'terminated', 'truncated', 'sim_unstable'\]"),
     ("steps", "9", "an integer >= 0 or null"),
     ("dtw", "0.1", "a finite number or null"),
     ("policy", 3, "a string or null"),

@@ -41,7 +41,7 @@ def test_summarize_blocks():
     assert (t0["task_id"], t0["task"], t0["n"], t0["successes"], t0["success_rate"]) == (0, "t0", 4, 2, 0.5)
     assert (t0["wilson_low"], t0["wilson_high"]) == pytest.approx(wilson_interval(2, 4))
     assert t0["mean_steps"] == 25.0
-    assert t0["terminations"] == {"success": 2, "safety_stop": 0, "terminated": 0, "truncated": 2}
+    assert t0["terminations"] == {"success": 2, "safety_stop": 0, "terminated": 0, "truncated": 2, "sim_unstable": 0}
     assert "dtw_mean" not in t0  # no path metric in this suite
     assert t1["n"] == 1
     o = s["overall"]

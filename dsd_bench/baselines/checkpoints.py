@@ -32,7 +32,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from dsd_bench._io import write_atomic
+from dsd_bench._io import write_atomic, write_json_atomic
 from dsd_bench.baselines.vla import (CHECKPOINT_FORMAT, CHECKSUMS_KEY, CODEC_FILE, CONFIG_FILE, MODEL_FILE,
                                      STATS_FILE, config_sha256, require_torch, sha256_file)
 
@@ -43,7 +43,7 @@ STATE_FILE, TRAINER_FILE, METRICS_FILE = "training_state.safetensors", "trainer_
 
 
 def write_json(path: Path, obj) -> None:
-    write_atomic(path, lambda p: p.write_text(json.dumps(obj, indent=1)))
+    write_json_atomic(path, obj, indent=1)
 
 
 def save_tensors(path: Path, tensors: dict, metadata: dict | None = None) -> None:

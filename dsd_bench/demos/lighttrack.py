@@ -289,7 +289,6 @@ def write_minari_dataset(demos: list[Demo], out, dataset_id: str, env, *, overwr
     return final
 
 
-@one_blas_thread
 def generate_lighttrack_dataset(out, n_speeds: int = 5, reps: int = 10, seed: int = 0, *,
                                 shape: str = "triangle", max_steps: int = 400,
                                 image_size: int | None = None, dataset_id: str | None = None,

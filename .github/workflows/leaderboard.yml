@@ -31,7 +31,7 @@ jobs:
       - name: Install dsd-bench (no torch)
         run: |
           python -m pip install --upgrade pip
-          python -m pip install -e ".[dev]"
+          python -m pip install -c requirements/lock-py311.txt -e ".[dev]"
       - name: Changed submissions
         id: changed
         run: |
@@ -52,7 +52,7 @@ jobs:
             case ",$extras," in
               *,torch,*) python -m pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu ;;
             esac
-            python -m pip install -e ".[dev,$extras]"
+            python -m pip install -c requirements/lock-py311.txt -e ".[dev,$extras]"
           fi
       - name: Validate submissions against the schema
         run: python -m pytest -q tests/test_leaderboard.py tests/leaderboard dsd_bench/leaderboard

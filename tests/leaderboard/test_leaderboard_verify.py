@@ -346,7 +346,7 @@ def test_checked_in_scripted_and_random_rows_are_reproduced_and_rerun_on_a_subse
 def test_the_leaderboard_workflow_verifies_changed_submissions_without_torch():
     steps = (ROOT / ".github" / "workflows" / "leaderboard.yml").read_text().split("- name: ")
     install = next(s for s in steps if s.startswith("Install dsd-bench"))
-    assert 'pip install -e ".[dev]"' in install and "install torch" not in install
+    assert 'pip install -c requirements/lock-py311.txt -e ".[dev]"' in install and "install torch" not in install
     torch = [s for s in steps if "install torch" in s]   # only when --print-extras asks for it
     assert len(torch) == 1 and "dsd-bench leaderboard verify --print-extras" in torch[0] and "*,torch,*)" in torch[0]
     rerun = next(s for s in steps if s.startswith("Re-run the changed submissions"))

@@ -1,0 +1,84 @@
+"""The install is reproducible: every dependency is bounded above, the locks satisfy pyproject.toml, and the
+README's install, `.ci/run` and `.ci/libero-smoke` go through the locks."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+
+import pytest
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
+from packaging.version import Version
+
+ROOT = Path(__file__).resolve().parents[1]
+PROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+MAIN_LOCK, LIBERO_LOCK = ROOT / "requirements" / "lock-py311.txt", ROOT / "requirements" / "lock-libero-py311.txt"
+
+
+def _requirements(extras=None) -> list[Requirement]:
+    """The project's own requirements: the runtime ones and those of ``extras`` (all extras for ``None``),
+    self-references (``dsd-bench[torch]``) left out."""
+    groups = PROJECT["optional-dependencies"]
+    reqs = [Requirement(r) for r in PROJECT["dependencies"]]
+    for name in groups if extras is None else extras:
+        reqs += [Requirement(r) for r in groups[name]]
+    return [r for r in reqs if canonicalize_name(r.name) != "dsd-bench"]
+
+
+def _pins(lock: Path) -> dict[str, Version]:
+    pins = {}
+    for line in lock.read_text().splitlines():
+        m = re.match(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([^\s;#]+)", line)
+        if m:
+            pins[canonicalize_name(m.group(1))] = Version(m.group(2))
+    return pins
+
+
+@pytest.mark.parametrize("req", _requirements(), ids=str)
+def test_every_dependency_is_bounded_above(req):
+    assert any(s.operator in ("<", "<=", "==", "~=") for s in req.specifier), (
+        f"{req}: no upper bound; a new major release can break a fresh install (as tokenizers 1.0.0 did)")
+
+
+def test_tokenizers_stays_below_1_whose_bindings_have_no_bpe_trainer():
+    (req,) = [r for r in _requirements([]) if r.name == "tokenizers"]
+    assert not req.specifier.contains("1.0.0") and req.specifier.contains("0.23.3")
+
+
+@pytest.mark.parametrize("lock, extras", [(MAIN_LOCK, ["torch", "dev", "sim", "rl", "serve", "ray"]),
+                                          (LIBERO_LOCK, ["torch", "libero", "serve", "ray"])],
+                         ids=["main", "libero"])
+def test_each_lock_pins_every_requirement_within_its_range(lock, extras):
+    pins = _pins(lock)
+    for req in _requirements(extras):
+        name = canonicalize_name(req.name)
+        assert name in pins, f"{lock.name} pins no {req.name} (re-run bash requirements/compile.sh)"
+        assert req.specifier.contains(pins[name], prereleases=True), f"{lock.name}: {name}=={pins[name]} outside {req}"
+    assert pins["tokenizers"] < Version("1") and pins["mujoco"] == Version("3.3.0") and pins["numpy"] < Version("2")
+
+
+def test_the_locks_keep_robosuite_15_and_14_apart():
+    assert _pins(MAIN_LOCK)["robosuite"] == Version("1.5.2") and "libero" not in _pins(MAIN_LOCK)
+    assert _pins(LIBERO_LOCK)["robosuite"] == Version("1.4.0") and _pins(LIBERO_LOCK)["libero"] == Version("0.1.1")
+
+
+def test_readme_and_ci_install_through_the_locks():
+    readme = (ROOT / "README.md").read_text()
+    command_1 = next(line for line in readme.splitlines() if line.startswith("pip install torch==2.13.0"))
+    assert 'pip install -c requirements/lock-py311.txt -e ".[all]"' in command_1
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert 'pip install -q -c requirements/lock-py311.txt -e ".[all]"' in ci
+    assert "python .ci/check-lock.py requirements/lock-py311.txt" in ci
+    smoke = (ROOT / ".ci" / "libero-smoke").read_text()
+    assert '-c requirements/lock-libero-py311.txt -e ".[libero,serve]"' in smoke
+    assert "-c requirements/lock-libero-py311.txt" in readme
+    assert "bash requirements/compile.sh" in MAIN_LOCK.read_text().splitlines()[1]
+
+
+def test_the_unlocked_check_runs_weekly_and_does_not_use_the_lock():
+    script = (ROOT / ".ci" / "latest-deps").read_text()
+    assert "lock-py311" not in script.split("\n# Usage")[1] and "pytest" in script
+    workflow = (ROOT / ".github" / "workflows" / "latest-deps.yml").read_text()
+    assert "schedule:" in workflow and "bash .ci/latest-deps" in workflow and "continue-on-error: true" in workflow

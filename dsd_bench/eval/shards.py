@@ -1,8 +1,9 @@
 """Shards of a run (``dsd-bench run --shard I/N``) and joining them (``dsd-bench merge``): the SLURM-array path.
 
-A run's **manifest** is its list of episodes ``(task_id, episode, seed)`` in task,
-then episode order (:func:`dsd_bench.eval.runner.episode_seeds`). Shard ``I`` of
-``N`` (``0 <= I < N``, as ``$SLURM_ARRAY_TASK_ID`` with ``--array=0-(N-1)``) plays
+A run's **manifest** is its list of episodes ``(task_id, episode, seed)`` over its
+tasks (every task of the suite, or those of ``run --tasks``), in task, then episode
+order (:func:`dsd_bench.eval.runner.episode_seeds`). Shard ``I`` of ``N``
+(``0 <= I < N``, as ``$SLURM_ARRAY_TASK_ID`` with ``--array=0-(N-1)``) plays
 manifest entries ``I, I + N, I + 2N, ...``: every episode lands in exactly one shard
 and the shards of a multi-task suite share its tasks evenly. A shard is an ordinary
 run directory (same ``run.json``, same settings hash); its summary says
@@ -84,7 +85,7 @@ def merge_runs(run_dirs, out, command: str | None = None) -> dict:
     """Join finished shards ``run_dirs`` into the run directory ``out``; return its summary (see the module doc)."""
     from dsd_bench._io import write_json_atomic
     from dsd_bench.eval.records import RecordWriter
-    from dsd_bench.eval.run_config import EPISODES_FILE, RUN_FILE, SUMMARY_FILE
+    from dsd_bench.eval.run_config import EPISODES_FILE, RUN_FILE, SUMMARY_FILE, check_tasks
     from dsd_bench.eval.runner import episode_seeds
     from dsd_bench.eval.suites import get_suite
     from dsd_bench.eval.summary import summary_document
@@ -121,8 +122,9 @@ def merge_runs(run_dirs, out, command: str | None = None) -> dict:
                                  "overlapping shards (each episode belongs to one --shard I/N)")
             owner[key] = d
     n = settings["episodes_per_task"]
-    manifest = [(t, e, s) for t in range(len(get_suite(settings["suite"]).tasks))
-                for e, s in enumerate(episode_seeds(settings["seed"], t, n))]
+    # the run's own tasks (``run --tasks``, recorded in run.json), else every task of its suite
+    tasks = check_tasks(get_suite(settings["suite"]), settings.get("tasks"))
+    manifest = [(t, e, s) for t in tasks for e, s in enumerate(episode_seeds(settings["seed"], t, n))]
     missing = [k for k in manifest if k not in owner]
     if missing:
         given = [s.get("shard") or "unsharded" for _, _, _, s in shards]

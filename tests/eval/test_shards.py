@@ -118,3 +118,16 @@ def test_the_merge_command(shards, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "overall: " in out and f"merged 3 runs (5 episodes): {tmp_path / 'm'}/episodes.jsonl" in out
     assert json.loads((tmp_path / "m/summary.json").read_text())["command"].startswith("dsd-bench ")
+
+
+def test_the_shards_of_a_run_of_some_tasks_merge_into_it(tmp_path):
+    """``run --tasks``: the manifest is the run's tasks (run.json's ``tasks``), not every task of the suite."""
+    kw = dict(episodes=2, tasks=[1, 3], **FAST)
+    whole = run("bridge", "random", out=tmp_path / "whole", **kw)
+    for i in range(2):
+        run("bridge", "random", out=tmp_path / f"s{i}", shard=f"{i}/2", **kw)
+    merged = merge_runs([tmp_path / "s0", tmp_path / "s1"], tmp_path / "m")
+    assert _strip(merged) == _strip(whole) and merged["overall"]["n"] == 4
+    assert json.loads((tmp_path / "m/run.json").read_text())["tasks"] == [1, 3]
+    with pytest.raises(MergeError, match=r"merge: 2 of the run's 4 episodes are in none of the shards"):
+        merge_runs([tmp_path / "s0"], tmp_path / "m0")

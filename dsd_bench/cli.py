@@ -78,7 +78,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
 
 def build_parser():
     from dsd_bench import __version__
-    from dsd_bench.cli_common import OneLineParser, add_debug_flag
+    from dsd_bench.cli_common import OneLineParser, add_debug_flag, int_arg
 
     parser = OneLineParser(prog="dsd-bench", description=__doc__.splitlines()[0])
 
@@ -86,7 +86,7 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     p = sub.add_parser("convert", help=cmd_convert.__doc__, description=cmd_convert.__doc__)
     p.add_argument("--n", type=int, default=8, help="number of demo actions to print (default 8)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random demo actions (default 0)")
+    p.add_argument("--seed", type=int_arg(0), default=0, help="seed of the random demo actions (default 0)")
     p.set_defaults(func=cmd_convert)
     for name in _COMMAND_MODULES:
         importlib.import_module(name).add_parser(sub)

@@ -22,6 +22,9 @@ demos are ``--demos DIR`` (a dataset directory written by ``dsd-bench demos``) o
 50 generated ones (5 speeds x 10 repetitions, ``--seed``) with ``--profile`` (default
 ``constant``). Prints the table and writes ``OUT/replay.md`` and ``OUT/replay.json``.
 
+Files of an earlier analysis in ``OUT`` are replaced, with a ``note:`` line on stderr
+before the analysis starts (the README runs two analyses into each default folder).
+
 >>> import argparse
 >>> parser = argparse.ArgumentParser(prog="dsd-bench")
 >>> add_parser(parser.add_subparsers(dest="command"))
@@ -70,6 +73,16 @@ def load_chunks(path, names=None) -> dict:
     return data
 
 
+def _notice_replaced(out, stem: str = "analysis") -> None:
+    """One line on stderr, before the analysis starts, when it will replace the files of an earlier one in ``out``."""
+    import sys
+
+    held = [name for name in (f"{stem}.md", f"{stem}.json") if (Path(out) / name).exists()]
+    if held:
+        print(f"note: {Path(out)} holds an earlier {' and '.join(held)}: this analysis replaces them (pass --out DIR "
+              "to keep them)", file=sys.stderr)
+
+
 def _write(out, text: str, payload: dict, stem: str = "analysis") -> None:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -88,6 +101,7 @@ def _cmd_mixture(args) -> int:
     from dsd_bench.metrics.representation import analyze, format_markdown, format_tokenizer_markdown
 
     actions = load_mixture_actions(args.mixture)
+    _notice_replaced(args.out)
     chunks = mixture_chunks(actions, args.chunk_len)
     names = list(chunks)
     lines = [f"# Representation diagnostics: mixture `{args.mixture}`\n",
@@ -144,6 +158,7 @@ def _cmd_replay(args) -> int:
     if args.suite is None:
         raise UsageError("--replay: expected --suite lighttrack (the suite whose demos are replayed)")
     demos, source = _replay_demos(args)
+    _notice_replaced(args.out, "replay")
     table = replay_ceiling(demos, args.codecs, chunk_len=args.chunk_len, horizon=args.horizon or 10,
                            progress=not args.quiet)
     st = table["settings"]
@@ -179,6 +194,7 @@ def cmd_analyze(args) -> int:
     if getattr(args, "mixture", None):
         return _cmd_mixture(args)
     data = load_chunks(args.data, args.datasets) if args.data else None
+    _notice_replaced(args.out)
     rows = analyze(args.codecs, data=data, chunk_len=args.chunk_len, n_chunks=args.n_chunks, seed=args.seed,
                    holdout=args.holdout)
     a, b = rows[0]["datasets"]
@@ -213,16 +229,9 @@ def _holdout(text: str) -> float:
     return value
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, received {value}")
-    return value
-
-
 def add_parser(subparsers) -> None:
     """Register the ``analyze`` sub-command."""
-    from dsd_bench.cli_common import out_dir_arg
+    from dsd_bench.cli_common import int_arg, out_dir_arg
     from dsd_bench.codecs import codec_name_arg
     from dsd_bench.experts.tracker import PROFILES
 
@@ -237,17 +246,18 @@ def add_parser(subparsers) -> None:
                    help="a mixture directory from `dsd-bench demos --mixture`: diagnostics for every dataset pair")
     p.add_argument("--datasets", nargs=2, default=None, metavar=("A", "B"),
                    help="which two arrays of --data to compare (default: the first two)")
-    p.add_argument("--chunk-len", type=int, default=20,
+    p.add_argument("--chunk-len", type=int_arg(1), default=20,
                    help="steps per chunk: synthetic, or with --replay the demo chunks (default 20)")
-    p.add_argument("--n-chunks", type=int, default=200, help="synthetic chunks per dataset (default 200)")
+    p.add_argument("--n-chunks", type=int_arg(1), default=200, help="synthetic chunks per dataset (default 200)")
     p.add_argument("--holdout", type=_holdout, default=0.2,
                    help="fraction of each dataset's chunks (the last ones) held out of fitting and measured on; 0 "
                         "measures on the fitted chunks (default 0.2)")
-    p.add_argument("--seed", type=int, default=0,
+    p.add_argument("--seed", type=int_arg(0), default=0,
                    help="seed of the synthetic data, or with --replay of the generated demos (default 0)")
     p.add_argument("--out", default=None, type=out_dir_arg,
                    help="folder for analysis.md and analysis.json (replay.md, replay.json) (default: analysis/codecs, "
-                        "analysis/mixture with --mixture, analysis/replay with --replay)")
+                        "analysis/mixture with --mixture, analysis/replay with --replay); an earlier analysis there is replaced, "
+                        "with a note")
     p.add_argument("--replay", action="store_true",
                    help="the codec ceiling: replay the suite's demos open-loop through each codec (and none)")
     p.add_argument("--suite", choices=("lighttrack",), default=None, help="with --replay: whose demos")
@@ -256,7 +266,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--profile", choices=PROFILES, default=None,
                    help="with --replay: speed profile of the generated demos (default constant), or the one "
                         "--demos must have")
-    p.add_argument("--horizon", type=_positive_int, default=None,
+    p.add_argument("--horizon", type=int_arg(1), default=None,
                    help="with --replay: decoded actions executed per chunk (default 10)")
     p.add_argument("--quiet", action="store_true", help="with --replay: no progress bar")
     p.set_defaults(func=cmd_analyze)

@@ -25,8 +25,6 @@ dataset id is then ``lighttrack-<shape>-corners-v0``); it is recorded in
 
 from __future__ import annotations
 
-import argparse
-
 SUITES = ("lighttrack", "libero-spatial", "libero-object", "libero-goal", "libero-long")
 
 
@@ -91,29 +89,22 @@ def cmd_demos(args) -> int:
     return 0
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, received {value}")
-    return value
-
-
 def add_parser(subparsers) -> None:
     """Register the ``demos`` sub-command."""
-    from dsd_bench.cli_common import out_dir_arg
+    from dsd_bench.cli_common import int_arg, out_dir_arg
     from dsd_bench.experts.tracker import PROFILES
 
     p = subparsers.add_parser("demos", help=cmd_demos.__doc__, description=cmd_demos.__doc__)
     p.add_argument("--suite", choices=SUITES, default="lighttrack", help="which suite's demos (default lighttrack)")
-    p.add_argument("--speeds", type=_positive_int, default=5,
+    p.add_argument("--speeds", type=int_arg(1), default=5,
                    help="number of speeds, evenly spaced over 5-15 mm/step (default 5)")
-    p.add_argument("--reps", type=_positive_int, default=10,
+    p.add_argument("--reps", type=int_arg(1), default=10,
                    help="repetitions per speed; for libero-*: initial states per task (default 10)")
     p.add_argument("--out", required=True, type=out_dir_arg, help="directory the dataset goes into (a local Minari data dir)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the env resets and operator variation (default 0)")
+    p.add_argument("--seed", type=int_arg(0), default=0, help="seed of the env resets and operator variation (default 0)")
     p.add_argument("--shape", choices=("triangle", "square"), default="triangle", help="path shape (default triangle)")
-    p.add_argument("--max-steps", type=_positive_int, default=400, help="episode step limit (default 400)")
-    p.add_argument("--image-size", type=_positive_int, default=None,
+    p.add_argument("--max-steps", type=int_arg(1), default=400, help="episode step limit (default 400)")
+    p.add_argument("--image-size", type=int_arg(1), default=None,
                    help="also store square camera images of this size (JPEG-encoded by Minari: lossy)")
     p.add_argument("--profile", choices=PROFILES, default=PROFILES[0],
                    help="lighttrack: the operator's speed profile, constant or corners (slow into the vertices) "
@@ -124,6 +115,6 @@ def add_parser(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--mixture", choices=("oxe5",), default=None,
                    help="write a heterogeneous multi-dataset mixture instead of one suite's demos")
-    p.add_argument("--episodes", type=_positive_int, default=8,
+    p.add_argument("--episodes", type=int_arg(1), default=8,
                    help="with --mixture: scripted episodes tried per dataset (default 8)")
     p.set_defaults(func=cmd_demos)

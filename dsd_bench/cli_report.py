@@ -170,7 +170,7 @@ def _usage(parser):
 
 
 def add_parser(subparsers) -> None:
-    from dsd_bench.cli_common import out_dir_arg
+    from dsd_bench.cli_common import int_arg, out_dir_arg
 
     p = subparsers.add_parser(
         "report", help="success rates (Wilson 95 %% CI) and LightTrack DTW/Score tables of finished runs",
@@ -197,7 +197,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("b", metavar="B", help=_RESULTS_HELP)
     p.add_argument("--out", default=None, type=out_dir_arg, help="output directory (default: A's directory)")
     p.add_argument("--n-boot", type=int, default=10000, help="bootstrap resamples (default 10000)")
-    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    p.add_argument("--seed", type=int_arg(0), default=0, help="bootstrap seed (default 0)")
     p.set_defaults(func=_cmd_compare)
 
     p = subparsers.add_parser("leaderboard", help="submit a run, rebuild or check leaderboard/",
@@ -217,7 +217,7 @@ def add_parser(subparsers) -> None:
     s.add_argument("--force", action="store_true", help="overwrite an existing submission of that name")
     s.add_argument("--rebuild", default=None, metavar="COMMAND",
                    help="checkpoint policies: the command that trains the weights (e.g. the study command)")
-    s.add_argument("--rebuild-seed", type=int, default=None, metavar="SEED",
+    s.add_argument("--rebuild-seed", type=int_arg(0), default=None, metavar="SEED",
                    help="the training seed of this checkpoint among those --rebuild trains")
     s.add_argument("--rebuild-commit", default=None, metavar="SHA", help="the git commit to run --rebuild at")
     s.set_defaults(func=_cmd_submit)

@@ -8,8 +8,11 @@ import sys
 
 
 def _cmd_run(args) -> int:
+    from dsd_bench.cli_common import restore_ctrl_c
     from dsd_bench.eval.runner import run
     from dsd_bench.eval.summary import format_overall
+
+    restore_ctrl_c()   # a run started in the background of a shell inherits an ignored SIGINT
 
     overrides = {}
     if args.max_steps is not None:
@@ -32,7 +35,7 @@ def _cmd_run(args) -> int:
 
 
 def add_parser(subparsers) -> None:
-    from dsd_bench.cli_common import out_dir_arg
+    from dsd_bench.cli_common import int_arg, out_dir_arg
     from dsd_bench.eval.policies import BUILTIN_POLICIES
     from dsd_bench.eval.suites import SUITES
     from dsd_bench.tokenizers.decoding import DECODINGS
@@ -42,7 +45,9 @@ def add_parser(subparsers) -> None:
         description="Evaluate POLICY on every task of SUITE. Episode seeds derive from --seed, so results do not "
                     "depend on --workers. Records are flushed per episode; --resume skips finished ones. Episodes "
                     "whose policy could not be called (a served policy's server gone) are listed in failed.jsonl, "
-                    "the command exits 1, and --resume plays them.")
+                    "the command exits 1, and --resume plays them; three in a row stop the run (a lost server is "
+                    "retried for 30 s in all) with one error line and exit 2, without summary.json: --resume "
+                    "continues it.")
     p.add_argument("--suite", required=True, help=f"suite name: one of {sorted(SUITES)}")
     p.add_argument("--policy", required=True,
                    help=f"one of {list(BUILTIN_POLICIES)}, a checkpoint directory, module:factory, or ws://HOST:PORT "
@@ -57,7 +62,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--episodes", type=int, default=None, help="episodes per task (default: the suite's)")
     p.add_argument("--tasks", type=int, nargs="+", default=None, metavar="ID",
                    help="play only these task ids (default: every task of the suite)")
-    p.add_argument("--seed", type=int, default=0, help="run seed; per-episode seeds derive from it (default 0)")
+    p.add_argument("--seed", type=int_arg(0), default=0, help="run seed; per-episode seeds derive from it (default 0)")
     p.add_argument("--workers", type=int, default=1,
                    help="parallel workers (process backend: AsyncVectorEnv sub-envs when > 1; ray: actors; default 1)")
     p.add_argument("--backend", default="process", choices=("process", "ray"),

@@ -86,7 +86,7 @@ def _lighttrack_methods():
 
 def add_parser(subparsers) -> None:
     """Register the ``study`` sub-command."""
-    from dsd_bench.cli_common import out_dir_arg
+    from dsd_bench.cli_common import int_arg, out_dir_arg
 
     p = subparsers.add_parser("study", help=cmd_study.__doc__, description=cmd_study.__doc__)
     p.add_argument("suite", choices=("lighttrack", "bridge-mix", "libero", "rl"), help="the study (rl: SB3 agents over "
@@ -117,7 +117,7 @@ def add_parser(subparsers) -> None:
                         "light CPU trunk with early stopping) or base (lighttrack always trains its STUDY_PRESET)")
     p.add_argument("--steps", type=int, default=None, help="override the preset's optimizer steps")
     p.add_argument("--episodes", type=int, default=None, help="lighttrack: evaluation rollouts per policy (default 30)")
-    p.add_argument("--eval-seed", type=int, default=0, help="lighttrack: harness run seed, shared by every policy (default 0)")
+    p.add_argument("--eval-seed", type=int_arg(0), default=0, help="lighttrack: harness run seed, shared by every policy (default 0)")
     p.add_argument("--demos", default=None, help="lighttrack: demo dataset directory with 64x64 images (default: generated "
                    "once into the cache)")
     p.add_argument("--workers", type=int, default=None, help="harness sub-envs (default: lighttrack 1, bridge-mix 2)")

@@ -56,7 +56,7 @@ def cmd_train(args) -> int:
 def add_parser(subparsers) -> None:
     """Register the ``train`` sub-command (flags from :class:`TrainConfig`'s field docstrings)."""
     from dsd_bench.baselines.config import PRESETS, TrainConfig, field_docs
-    from dsd_bench.cli_common import out_dir_arg
+    from dsd_bench.cli_common import int_arg, out_dir_arg
     from dsd_bench.codecs import codec_name_arg
 
     docs = field_docs(TrainConfig)
@@ -74,7 +74,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", required=True, type=out_dir_arg, help="checkpoint directory (resumed if it holds an unfinished run)")
     p.add_argument("--config", choices=sorted(PRESETS), default="small",
                    help="preset: small (CPU, 64x64 images + proprioception) or base (one GPU); default small")
-    p.add_argument("--seed", type=int, default=None, help=docs["seed"] + " (default 0)")
+    p.add_argument("--seed", type=int_arg(0), default=None, help=docs["seed"] + " (default 0)")
     p.add_argument("--obs", choices=("image", "state", "both"), default=None, help=docs["obs"] + " (default both)")
     defaults = TrainConfig()
     for f in fields(TrainConfig):

@@ -1,6 +1,9 @@
 import re
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -159,6 +162,8 @@ def _cases(p):
         ("analyze", ["analyze", "--data", "/nonexistent.npz"], r"/nonexistent\.npz: no such file or directory"),
         ("analyze", ["analyze", "--data", f], r"--data: expected a \.npz file of raw chunks"),
         ("analyze", ["analyze", "--codecs", "FOO"], r"argument --codecs: invalid codec name 'FOO'"),
+        ("analyze", ["analyze", "--n-chunks", "-5"], r"argument --n-chunks: expected an integer >= 1, received -5"),
+        ("analyze", ["analyze", "--chunk-len", "x"], r"argument --chunk-len: expected an integer >= 1, received 'x'"),
         ("analyze", ["analyze", "--out", f + "/sub"], r"argument --out: expected a directory .* an existing file"),
         ("run", ["run", "--suite", "nosuch", "--policy", "random"], r"suite: expected one of \[.*'lighttrack'.*\], "
                                                                    r"received 'nosuch'"),
@@ -181,9 +186,24 @@ def _cases(p):
         ("run", runargs + ["--shard", "2/2", "--out", str(root / "r")], r"--shard '2/2': expected I/N with integers "
                                                                         r"0 <= I < N"),
         ("run", runargs + ["--backend", "dask"], r"argument --backend: invalid choice: 'dask'"),
+        ("run", runargs + ["--seed", "-1", "--out", str(root / "r")], r"argument --seed: expected an integer >= 0, "
+                                                                       r"received -1"),
+        ("run", runargs + ["--shard", "-1/2", "--out", str(root / "r")], r"--shard '-1/2': expected I/N with integers "
+                                                                         r"0 <= I < N"),
+        ("run", ["run", "--suite", "lighttrack", "--policy", "os:getcwd", "--out", str(root / "r")],
+         r"policy 'os:getcwd': getcwd\(\) cannot be called as getcwd\(suite=\.\.\., codec=\.\.\.\) \(.*\); expected a "
+         r"factory\(suite=\.\.\., codec=\.\.\.\) that returns a policy"),
+        ("run", ["run", "--suite", "lighttrack", "--policy", "os:sep", "--out", str(root / "r")],
+         r"policy 'os:sep': sep is a str, not callable"),
+        *([("run", runargs + ["--out", "/proc/dsd-bench-x"], r"argument --out: cannot create directory "
+                                                            r"'/proc/dsd-bench-x': the OS refuses a new directory in "
+                                                            r"'/proc' \(.+\); expected a directory that exists")]
+          if sys.platform.startswith("linux") and Path("/proc/self").is_dir() else []),
         ("serve", ["serve", "--policy", "random", "--max-batch", "0"], r"max_batch: expected an integer >= 1, "
                                                                        r"received 0"),
         ("serve", ["serve", "--policy", "ws://127.0.0.1:1"], r"a served policy cannot be served again"),
+        ("serve", ["serve", "--policy", "random", "--port", "99999"], r"port: expected an integer in \[0, 65535\] "
+                                                                      r"\(0: a free one\), received 99999"),
         ("serve", ["serve", "--policy", "random", "--suite", "nosuch"], r"suite: expected one of"),
         ("merge", ["merge", str(root / "nowhere"), "--out", str(root / "m")],
          r"nowhere: expected a run directory written by `dsd-bench run`"),
@@ -323,3 +343,94 @@ def test_parser_errors_are_one_line(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert err == "error: argument --suite: expected one argument (see `dsd-bench run --help`)\n"
+
+
+# -- issue 28, item 4: a new user's pass -------------------------------------------------------------------------
+
+
+def test_help_shows_no_rst_markup():
+    """Help derived from docstrings: no ``literals`` nor :role:`targets` in any --help."""
+    import argparse
+
+    from dsd_bench.cli import build_parser
+
+    def walk(parser):
+        yield parser
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub in action.choices.values():
+                    yield from walk(sub)
+
+    for parser in walk(build_parser()):
+        text = parser.format_help()
+        assert not re.search(r"``|:[a-z]+:`", text), (parser.prog, text)
+    assert "The dsd-bench command line" in build_parser().format_help()
+
+
+def test_a_run_started_with_sigint_ignored_still_stops_on_ctrl_c(tmp_path):
+    """A shell's background job (``dsd-bench run ... &``) inherits an ignored SIGINT; kill -INT must stop it."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "dsd_bench.cli", "run", "--suite", "lighttrack", "--policy",
+                             "scripted", "--episodes", "500", "--max-steps", "50", "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        deadline = time.monotonic() + 120
+        while not ((out / "episodes.jsonl").is_file() and (out / "episodes.jsonl").stat().st_size):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert err.splitlines()[-1] == "interrupted; rerun with --resume to continue", err
+
+
+def test_a_factory_that_raises_a_type_error_itself_keeps_it(monkeypatch):
+    """Only a factory whose signature does not take (suite=, codec=) is refused in one line; a TypeError from
+    inside a factory of the right signature is the factory's own (a bug), with its traceback."""
+    import types
+
+    from dsd_bench.errors import ArgumentTypeError
+    from dsd_bench.eval.policies import load_policy
+    from dsd_bench.eval.suites import get_suite
+
+    def broken(suite, codec):
+        return len(3)
+
+    mod = types.ModuleType("dsd_cli_test_factories")
+    mod.broken, mod.positional_only = broken, lambda suite, /, codec: None
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    suite = get_suite("lighttrack")
+    with pytest.raises(TypeError, match=r"object of type 'int' has no len\(\)") as info:
+        load_policy("dsd_cli_test_factories:broken", suite)
+    assert not isinstance(info.value, ArgumentTypeError)
+    with pytest.raises(ArgumentTypeError, match=r"policy 'dsd_cli_test_factories:positional_only': "
+                                                r"positional_only\(suite, /, codec\) cannot be called as "
+                                                r"positional_only\(suite=\.\.\., codec=\.\.\.\)"):
+        load_policy("dsd_cli_test_factories:positional_only", suite)
+
+
+def test_analyze_says_when_it_replaces_an_earlier_analysis(tmp_path, capsys):
+    argv = ["analyze", "--codecs", "BIN", "--n-chunks", "20", "--chunk-len", "4", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    assert "note:" not in capsys.readouterr().err
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert err == (f"note: {tmp_path} holds an earlier analysis.md and analysis.json: this analysis replaces them "
+                   "(pass --out DIR to keep them)\n")
+
+
+def test_int_arg_bounds():
+    import argparse
+
+    from dsd_bench.cli_common import int_arg
+
+    assert int_arg(0)("0") == 0 and int_arg(0, 65535)("65535") == 65535
+    with pytest.raises(argparse.ArgumentTypeError, match=r"expected an integer in \[0, 65535\], received 65536"):
+        int_arg(0, 65535)("65536")
+    with pytest.raises(argparse.ArgumentTypeError, match=r"expected an integer >= 1, received '1.5'"):
+        int_arg(1)("1.5")

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.errors import DSDBenchError, UnknownNameError
+from dsd_bench.errors import ArgumentTypeError, DSDBenchError, UnknownNameError
 from dsd_bench.experts.protocol import TaskInfo
 
 __all__ = ["TaskInfo", "RandomPolicy", "load_policy", "BUILTIN_POLICIES", "register_checkpoint_format",
@@ -179,11 +179,26 @@ def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temp
             factory = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError) as exc:
             raise UnknownNameError(f"policy {spec!r}: cannot import {attr!r} from module {module!r} ({exc})") from exc
+        if not callable(factory):
+            raise ArgumentTypeError(f"policy {spec!r}: {attr} is a {type(factory).__name__}, not callable; expected "
+                                    "a factory(suite=..., codec=...) that returns a policy")
         if non_default and not _accepts_keywords(factory, non_default):
             raise DecodingError(f"decode: policy {spec!r}: {attr}() takes no {'/'.join(f'{k}=' for k in non_default)} "
                                 f"parameter, so {non_default} cannot be applied; expected a factory(suite=, codec=, "
                                 "decode=, temperature=) (or run with the default decoding)")
-        return factory(suite=suite.name, codec=codec, **non_default)
+        kwargs = {"suite": suite.name, "codec": codec, **non_default}
+        try:   # the signature is checked, not the call: a TypeError from inside the factory keeps its traceback
+            signature = inspect.signature(factory)
+        except (TypeError, ValueError):   # no signature to read (some builtins): called as it is
+            signature = None
+        if signature is not None:
+            try:
+                signature.bind(**kwargs)
+            except TypeError as exc:
+                raise ArgumentTypeError(f"policy {spec!r}: {attr}{signature} cannot be called as {attr}("
+                                        f"{', '.join(f'{k}=...' for k in kwargs)}) ({exc}); expected a "
+                                        "factory(suite=..., codec=...) that returns a policy") from None
+        return factory(**kwargs)
     raise UnknownNameError(f"policy: expected one of {list(BUILTIN_POLICIES)}, a checkpoint directory, or "
                            f"'module:factory', or 'ws://HOST:PORT' (a policy served by `dsd-bench serve`), "
                            f"received {spec!r}")

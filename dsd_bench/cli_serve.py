@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 import sys
 
 
@@ -20,6 +19,7 @@ def _is_loopback(host: str) -> bool:
 def _cmd_serve(args) -> int:
     import os
 
+    from dsd_bench.cli_common import debug_requested, restore_ctrl_c
     from dsd_bench.eval.remote import API_KEY_ENV
     from dsd_bench.eval.serve import PolicyServer
 
@@ -27,18 +27,23 @@ def _cmd_serve(args) -> int:
     server = PolicyServer(args.policy, args.suite, codec=args.codec, decode=args.decode, temperature=args.temperature,
                           host=args.host, port=args.port, api_key=key, max_batch=args.max_batch,
                           max_wait_ms=args.max_wait_ms, max_message_bytes=int(args.max_message_mb * 2 ** 20))
-    if key is None and not _is_loopback(args.host):
-        print(f"warning: serving on {args.host} without an API key: anyone who reaches this port can call the "
-              f"policy (set --api-key or ${API_KEY_ENV})", file=sys.stderr)
 
-    def ready(s):
+    def ready(s):   # the warning comes once the socket listens: a server that cannot listen only says why
+        if key is None and not _is_loopback(args.host):
+            print(f"warning: serving on {args.host} without an API key: anyone who reaches this port can call the "
+                  f"policy (set --api-key or ${API_KEY_ENV})", file=sys.stderr)
         batching = (f"batched (up to {s.max_batch} requests within {s.max_wait_ms:g} ms)" if s.batched
                     else "one request at a time per connection")
         print(f"serving {s.spec!r} ({s.metadata['policy_name']}, suite {s.suite.name}) at {s.url}, {batching}"
               f"{', API key required' if key else ''}; Ctrl-C stops", flush=True)
 
-    # a server started in the background of a shell inherits an ignored SIGINT: Ctrl-C (or kill -INT) must stop it
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    if debug_requested(args):   # a policy's traceback on a request that raised (else one line per request)
+        import logging
+
+        serve_log = logging.getLogger("dsd_bench.serve")
+        serve_log.setLevel(logging.DEBUG)
+        serve_log.addHandler(logging.StreamHandler())
+    restore_ctrl_c()   # a server started in the background of a shell inherits an ignored SIGINT
     server.serve_forever(on_ready=ready)
     return 0
 

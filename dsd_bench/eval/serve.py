@@ -20,7 +20,9 @@ directory, ``module:factory``) is served for one suite. The protocol:
 3. each reply is ``{"actions": float64 (k, D) raw actions, "server_timing":
    {"infer_ms", "batch_size"}}``, or, for a bad request or a policy that raised, a
    text frame ``"error: <type>: <message>"`` (openpi-client raises it as a
-   ``RuntimeError``); the connection stays up.
+   ``RuntimeError``); the connection stays up. A policy that raises something else
+   than a :class:`~dsd_bench.errors.DSDBenchError` is logged (logger
+   ``dsd_bench.serve``) as one error line, its traceback at ``DEBUG``.
 
 Arrays travel in openpi's msgpack-numpy format, decoded by
 :mod:`dsd_bench.eval.wire` (object, void and complex dtypes refused, nothing ever
@@ -117,6 +119,8 @@ class PolicyServer:
         if is_remote(policy):
             raise ServeError(f"--policy {policy!r}: a served policy cannot be served again; expected a policy that "
                              "runs here (scripted, random, a checkpoint directory or module:factory)")
+        if isinstance(port, bool) or not isinstance(port, (int, np.integer)) or not 0 <= port <= 65535:
+            raise ServeError(f"port: expected an integer in [0, 65535] (0: a free one), received {port!r}")
         for name, value, low in (("max_batch", max_batch, 1), ("max_message_bytes", max_message_bytes, 1024)):
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ServeError(f"{name}: expected an integer >= {low}, received {value!r}")
@@ -375,8 +379,9 @@ class PolicyServer:
         replies = []
         for result in out:
             if isinstance(result, BaseException):
-                if not isinstance(result, DSDBenchError):
-                    log.error("policy %r raised", self.spec, exc_info=result)
+                if not isinstance(result, DSDBenchError):   # one line; the traceback at DEBUG (serve --debug)
+                    log.error("policy %r raised on a request, answered %r", self.spec, _one_line(result))
+                    log.debug("the traceback of policy %r", self.spec, exc_info=result)
                 replies.append(_one_line(result))
             else:
                 replies.append(packb({"actions": result, "server_timing": timing}))

@@ -203,6 +203,8 @@ def test_an_api_key_is_required_when_set(policies_module, monkeypatch):
 
 @pytest.mark.parametrize("kwargs, err, match", [
     (dict(max_batch=0), ServeError, r"max_batch: expected an integer >= 1, received 0"),
+    (dict(port=99999), ServeError, r"port: expected an integer in \[0, 65535\] \(0: a free one\), received 99999"),
+    (dict(port=-1), ServeError, r"port: expected an integer in \[0, 65535\] \(0: a free one\), received -1"),
     (dict(max_wait_ms=-1), ServeError, r"max_wait_ms: expected a number of milliseconds in \[0, 10000\], received -1"),
     (dict(max_message_bytes=10), ServeError, r"max_message_bytes: expected an integer >= 1024, received 10"),
     (dict(api_key=" "), ServeError, r"api_key: expected a non-empty string or None"),
@@ -244,3 +246,43 @@ def test_the_serve_command_serves_until_ctrl_c():
     assert proc.returncode == 130
     assert err.splitlines()[0].startswith("warning: serving on 0.0.0.0 without an API key")
     assert err.splitlines()[-1] == "server stopped"
+
+
+def test_a_policy_that_raises_is_logged_in_one_line_and_answered_with_an_error(caplog):
+    """An empty request to the scripted expert (it needs a 'state'): one log line, no traceback; the client gets the
+    error as a text frame (openpi's protocol) and the connection stays up."""
+    import logging
+
+    srv = PolicyServer("scripted", "lighttrack", port=0).start()
+    try:
+        ws, _ = _raw(srv)
+        with caplog.at_level(logging.ERROR, logger="dsd_bench.serve"):
+            ws.send(packb({}))
+            reply = ws.recv()
+        assert reply == "error: KeyError: 'state'"
+        records = [r for r in caplog.records if r.name == "dsd_bench.serve"]
+        assert [r.getMessage() for r in records] == ["policy 'scripted' raised on a request, answered \"error: "
+                                                     "KeyError: 'state'\""]
+        assert records[0].exc_info is None
+        ws.send(packb({"state": np.zeros(7), "instruction": "go"}))
+        assert unpackb(ws.recv())["actions"].shape[1] == 7
+        ws.close()
+    finally:
+        srv.stop()
+
+
+def test_a_server_that_cannot_listen_says_only_why(capsys, monkeypatch):
+    """No warning about the missing API key first: the server never listened."""
+    import socket
+
+    from dsd_bench.cli import main
+
+    monkeypatch.delenv("DSD_BENCH_API_KEY", raising=False)
+    monkeypatch.delenv("DSD_BENCH_DEBUG", raising=False)
+    with socket.socket() as taken:
+        taken.bind(("0.0.0.0", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["serve", "--policy", "random", "--host", "0.0.0.0", "--port", str(port)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: --host 0.0.0.0 --port {port}: cannot listen there") and err.count("\n") == 1, err

@@ -15,11 +15,17 @@ address serving the same policy. A server that serves another suite, codec or
 decoding than the run asks for is refused (:class:`RemotePolicyError`), and so is a
 server that comes back after a lost connection serving another policy.
 
-Failures: connecting retries with backoff (:data:`RETRY_DELAYS`); a connection
-that cannot be made or is lost during a call raises
+Failures: connecting retries with backoff (:data:`RETRY_DELAYS`), within one
+budget per outage (:data:`RETRY_BUDGET_S`, 30 s): from the first failed attempt
+(or the call that lost the connection) until a connection is made again, every
+attempt, its timeout and the waits between attempts count against it, across
+calls; once it is spent, a call fails at once without trying. A connection that
+cannot be made or is lost during a call raises
 :class:`~dsd_bench.eval.policies.PolicyCallError` (the episode is replayed from
 its start on a new connection, then recorded as failed to run: see
-:mod:`dsd_bench.eval.workers`). An error reply of the server (the policy raised,
+:mod:`dsd_bench.eval.workers`). So a server that goes away for good stops a run
+about 30 s later: the harness stops after three episodes in a row fail to run
+(:data:`~dsd_bench.eval.runner.MAX_FAILED_IN_A_ROW`). An error reply of the server (the policy raised,
 the request was refused) raises :class:`RemotePolicyError` and stops the run, as
 the same error would in process. The API key is read from ``$DSD_BENCH_API_KEY``
 (never from the command line, which the summary records).
@@ -38,12 +44,16 @@ from dsd_bench.eval.extras import require
 from dsd_bench.eval.policies import PolicyCallError
 from dsd_bench.eval.wire import packb, unpackb
 
-__all__ = ["RemotePolicy", "RemotePolicyError", "API_KEY_ENV", "PROTOCOL", "RETRY_DELAYS", "CALL_TIMEOUT_S"]
+__all__ = ["RemotePolicy", "RemotePolicyError", "API_KEY_ENV", "PROTOCOL", "RETRY_DELAYS", "RETRY_BUDGET_S",
+           "CALL_TIMEOUT_S"]
 
 API_KEY_ENV = "DSD_BENCH_API_KEY"
 PROTOCOL = "dsd-bench-policy/1"
 RETRY_DELAYS = (0.5, 1.0, 2.0, 4.0, 8.0, 8.0)
-"""seconds to wait before each further connection attempt (23.5 s in all: a server restart)"""
+"""seconds to wait before each further connection attempt of a call (23.5 s in all: a server restart)"""
+RETRY_BUDGET_S = 30.0
+"""the longest an outage (a server lost, or not reached yet) is retried, over all calls, before calls fail at once"""
+_OPEN_TIMEOUT_S = 30.0
 CALL_TIMEOUT_S = 300.0
 """how long one call (or the metadata on connect) may take before the connection counts as lost"""
 _META_KEYS = ("protocol", "policy", "policy_name", "suite", "codec", "decode", "temperature", "settings",
@@ -63,18 +73,22 @@ class RemotePolicy:
 
     ``suite``, ``codec``, ``decode``, ``temperature``: what the run asks for, checked
     against the server's metadata (``None``: anything). ``api_key``: default
-    ``$DSD_BENCH_API_KEY``. Attributes ``name``, ``codec``, ``decode``,
+    ``$DSD_BENCH_API_KEY``. ``retry_delays``, ``retry_budget_s``: default
+    :data:`RETRY_DELAYS`, :data:`RETRY_BUDGET_S`. Attributes ``name``, ``codec``, ``decode``,
     ``temperature``, ``env_overrides`` and ``settings`` come from the metadata.
     """
 
     outputs = "actions"
 
     def __init__(self, url: str, suite=None, codec=None, decode: str | None = None, temperature: float | None = None,
-                 api_key: str | None = None, retry_delays=None):
+                 api_key: str | None = None, retry_delays=None, retry_budget_s: float | None = None):
         self.url = url
         self.api_key = os.environ.get(API_KEY_ENV) if api_key is None else api_key
         self.retry_delays = RETRY_DELAYS if retry_delays is None else tuple(retry_delays)
+        self.retry_budget_s = float(RETRY_BUDGET_S if retry_budget_s is None else retry_budget_s)
         self._conn, self._task, self._task_pending = None, None, False
+        self._outage_since = None   # time.monotonic() of the first failure since the last connection made
+        self._gave_up = False       # the outage's budget is spent: no further attempt
         meta = self.metadata = self._connect()
         self._check(getattr(suite, "name", suite), getattr(codec, "name", codec), decode, temperature)
         self.name, self.codec = str(meta["policy_name"]), meta["codec"]
@@ -88,12 +102,20 @@ class RemotePolicy:
         from websockets.exceptions import InvalidStatus, InvalidURI, WebSocketException
 
         headers = {"Authorization": f"Api-Key {self.api_key}"} if self.api_key else None
-        delays, last = (0.0, *self.retry_delays), None
-        for delay in delays:
+        if self._outage_since is None:
+            self._outage_since = time.monotonic()
+        deadline = self._outage_since + self.retry_budget_s
+        attempts, waited, last = 0, 0.0, None
+        for delay in (() if self._gave_up else (0.0, *self.retry_delays)):
+            if time.monotonic() + delay >= deadline:   # the outage's budget is spent: no further attempt
+                self._gave_up = True
+                break
             time.sleep(delay)
+            attempts, waited = attempts + 1, waited + delay
+            timeout = max(1.0, min(_OPEN_TIMEOUT_S, CALL_TIMEOUT_S, deadline - time.monotonic()))
             try:
                 conn = ws.connect(self.url, compression=None, max_size=None, additional_headers=headers,
-                                  open_timeout=min(CALL_TIMEOUT_S, 30), legacy=True)
+                                  open_timeout=timeout, legacy=True)
             except InvalidURI as exc:
                 raise RemotePolicyError(f"--policy {self.url!r}: not a websocket address ({exc}); expected "
                                         "ws://HOST:PORT") from None
@@ -110,7 +132,7 @@ class RemotePolicy:
                 last = exc
                 continue
             try:
-                meta = unpackb(conn.recv(timeout=CALL_TIMEOUT_S))
+                meta = unpackb(conn.recv(timeout=timeout))
             except (OSError, TimeoutError, WebSocketException) as exc:
                 conn.close()
                 last = exc
@@ -118,11 +140,13 @@ class RemotePolicy:
             except DSDBenchError:
                 conn.close()
                 raise
-            self._conn = conn
+            self._conn, self._outage_since = conn, None
             return self._checked_metadata(meta)
-        raise PolicyCallError(f"policy server {self.url}: cannot connect after {len(delays)} attempts over "
-                              f"{sum(delays):.1f} s (last: {type(last).__name__}: {last}); is `dsd-bench serve` "
-                              "running there?")
+        down, budget = time.monotonic() - self._outage_since, f"{self.retry_budget_s:g} s retry budget"
+        why = (f"cannot connect after {attempts} attempts over {waited:.1f} s (last: {type(last).__name__}: {last}); "
+               f"unreachable for {down:.1f} s ({budget})" if attempts else
+               f"unreachable for {down:.1f} s, past its {budget}: no further attempt")
+        raise PolicyCallError(f"policy server {self.url}: {why}; is `dsd-bench serve` running there?")
 
     def _checked_metadata(self, meta) -> dict:
         if not isinstance(meta, dict) or meta.get("protocol") != PROTOCOL or not all(k in meta for k in _META_KEYS):
@@ -184,6 +208,7 @@ class RemotePolicy:
             reply = self._conn.recv(timeout=CALL_TIMEOUT_S)
         except (OSError, TimeoutError, WebSocketException) as exc:
             self.close()
+            self._outage_since = time.monotonic()
             rcvd = getattr(exc, "rcvd", None) if isinstance(exc, ConnectionClosed) else None
             if rcvd is not None and rcvd.code == 1009:
                 raise RemotePolicyError(f"policy server {self.url} refused a request of {len(data)} bytes as too "

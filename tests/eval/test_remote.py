@@ -2,6 +2,7 @@
 
 import asyncio
 import json
+import re
 import sys
 import threading
 import time
@@ -198,3 +199,59 @@ def test_a_server_error_stops_the_run_like_the_same_error_in_process(tmp_path, m
         srv.stop()
     with pytest.raises(ShapeError, match=r"returned a chunk of shape \(2, 6\)"):
         run("lighttrack", SPEC, episodes=1, out=tmp_path / "local", **FAST)
+
+
+def test_a_lost_server_is_waited_for_once_within_the_retry_budget_then_the_run_stops(tmp_path, capsys,
+                                                                                      monkeypatch):
+    """The budget bounds the whole outage, not each call: 200 delays of 0.05 s per call would take 10 s per call
+    (50 s over the five calls of three failed episodes); a 1 s budget stops the run after one of them."""
+    from dsd_bench.cli import main
+
+    monkeypatch.setattr(remote, "RETRY_DELAYS", (0.05,) * 200)
+    monkeypatch.setattr(remote, "RETRY_BUDGET_S", 1.0)
+    seeds = episode_seeds(0, 0, 6)
+    srv = PolicyServer(SPEC, "lighttrack", port=0).start()
+    TRIGGER.update(seed=seeds[1], server=srv)
+    out = tmp_path / "run"
+    argv = ["run", "--suite", "lighttrack", "--policy", srv.url, "--episodes", "6", "--max-steps", "12", "--out",
+            str(out), "--quiet"]
+    monkeypatch.delenv("DSD_BENCH_DEBUG", raising=False)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: 3 episodes in a row failed to run (last: policy server "), err
+    assert "past its 1 s retry budget: no further attempt" in err and "1 episodes recorded in this call" in err
+    assert "rerun with --resume" in err and "Traceback" not in err
+    assert [r["seed"] for r in read_records(out / "episodes.jsonl")] == seeds[:1]
+    failed = [json.loads(line)["error"] for line in (out / "failed.jsonl").read_text().splitlines()]
+    assert len(failed) == 3 and re.search(r"cannot connect after \d+ attempts over .*\(1 s retry budget\)", failed[0])
+    assert all("no further attempt" in f for f in failed[1:]), failed
+    assert not (out / "summary.json").exists()   # the run stopped: --resume plays the rest and writes it
+    back = PolicyServer(SPEC, "lighttrack", port=srv.port).start()
+    try:
+        assert main(argv + ["--resume"]) == 0, capsys.readouterr().err
+    finally:
+        back.stop()
+    assert json.loads((out / "summary.json").read_text())["overall"]["n"] == 6
+
+
+def test_a_spent_retry_budget_makes_no_further_attempt_and_a_connection_made_renews_it(monkeypatch):
+    monkeypatch.setattr(remote, "RETRY_DELAYS", (0.05,) * 100)
+    srv = PolicyServer("scripted", "lighttrack", port=0).start()
+    policy = RemotePolicy(srv.url, retry_budget_s=0.5)
+    assert policy.retry_budget_s == 0.5 and policy._outage_since is None
+    policy.close()
+    policy._outage_since = time.monotonic()   # as act() marks a lost connection
+    policy._reconnect()   # within the budget: connected, and the next outage has a whole budget again
+    assert policy._conn is not None and policy._outage_since is None
+    policy.close()
+    srv.stop()
+    with pytest.raises(PolicyCallError, match=r"cannot connect after \d+ attempts over 0\.\d s .*\(0.5 s retry "
+                                              r"budget\)"):
+        policy._reconnect()
+    back = PolicyServer("scripted", "lighttrack", port=srv.port).start()
+    try:   # the budget is spent: the server is not tried again, even once it is back
+        with pytest.raises(PolicyCallError, match=r"unreachable for [\d.]+ s, past its 0.5 s retry budget: no "
+                                                  r"further attempt; is `dsd-bench serve` running there\?"):
+            policy.reset(None)
+    finally:
+        back.stop()

@@ -6,7 +6,8 @@ libero-{spatial,object,goal,long}`` over
 :func:`dsd_bench.demos.libero_style.generate_libero_dataset` (``--reps`` initial states
 per task, successful episodes kept). Writes
 ``OUT/<dataset-id>/`` (Minari HDF5 files, ``dataset_statistics.json``,
-``generation.json``) atomically, and prints the dataset's ``d_demo``. ``--mixture oxe5``
+``generation.json``) atomically, and prints the dataset's ``d_demo`` and its content hash
+(:mod:`dsd_bench.demos.content`: the same demos give the same SHA-256 on every machine). ``--mixture oxe5``
 writes the five-dataset heterogeneous mixture of :mod:`dsd_bench.demos.mixture`
 instead (``--episodes`` tries per dataset; ``OUT/<dataset>-v0/`` each, ``OUT/mixture.json``).
 
@@ -28,6 +29,17 @@ from __future__ import annotations
 SUITES = ("lighttrack", "libero-spatial", "libero-object", "libero-goal", "libero-long")
 
 
+def _print_content(path, indent: str = "") -> None:
+    """Print the dataset's content hash (:mod:`dsd_bench.demos.content`): the same demos give the same hash."""
+    from dsd_bench.demos.content import recorded_content
+
+    content = recorded_content(path)
+    if not content:
+        print(f"{indent}content sha256: not recorded (written before content hashes; regenerate with --overwrite)")
+        return
+    print(f"{indent}content sha256: {content['sha256']} (actions on a {content['action_grid']:g} grid)")
+
+
 def _cmd_libero(args) -> int:
     from dsd_bench.demos.libero_style import generate_libero_dataset
 
@@ -37,6 +49,7 @@ def _cmd_libero(args) -> int:
     print(f"dataset: {path}")
     print(f"episodes: {kept} successful of {tried} scripted ({args.reps} initial states per task)")
     print(f"statistics: {path / 'dataset_statistics.json'}")
+    _print_content(path)
     return 0
 
 
@@ -53,6 +66,7 @@ def _cmd_mixture(args) -> int:
         q01, q99 = stats["action"]["q01"], stats["action"]["q99"]
         print(f"  {name}: {kept}/{tried} episodes, {path.name}; stored dx q01..q99 {q01[0]:.4g}..{q99[0]:.4g}, "
               f"gripper {q01[6]:.3g}..{q99[6]:.3g}, scale_factor {stats['dsd_scale']['factor']}")
+        _print_content(path, "    ")
     return 0
 
 
@@ -83,6 +97,7 @@ def cmd_demos(args) -> int:
     print(f"episodes: {ds.total_episodes}, steps: {ds.total_steps}, speeds (mm/step at 20 Hz): "
           + ", ".join(f"{1000 * s:.2f}" for s in speeds))
     print(f"statistics: {path / 'dataset_statistics.json'}")
+    _print_content(path)
     if ds.total_episodes >= 2:
         d_demo = demo_distance(dataset_paths(ds, "pixels"))
         print(f"d_demo (camera image plane): {d_demo:.6f}  (paper, real robot: {PAPER_D_DEMO})")

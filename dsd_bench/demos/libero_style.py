@@ -12,8 +12,8 @@ the initial states are fixed and the policy is deterministic.
 encoded by Minari: lossy); ``actions`` (raw 7-D delta-EEF, float64 ``(T, 7)``);
 ``rewards``, ``terminations``, ``truncations``; ``infos`` ``task_id`` and
 ``init_state`` per step; ``dataset_statistics.json`` beside Minari's files (actions,
-with the state as ``proprio``); ``generation.json`` with the arguments and the env id
-(with its version). ``suite="long"`` runs ``DSD/LIBERO-Long-v1`` (LIBERO-10; ``objects``
+with the state as ``proprio``, and the content hash, :mod:`dsd_bench.demos.content`);
+``generation.json`` with the arguments, the env id (with its version) and the action grid. ``suite="long"`` runs ``DSD/LIBERO-Long-v1`` (LIBERO-10; ``objects``
 then has 61 values) and its default dataset id ends in ``-v1``.
 
 >>> import tempfile
@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench._threads import one_blas_thread
+from dsd_bench.demos.content import ACTION_GRID, quantize_action, record_content
 from dsd_bench.envs.core.options import check_choice, check_int
 from dsd_bench.errors import OutOfRangeError
 from dsd_bench.envs.libero_tasks import SUITE_ENV_IDS
@@ -58,9 +59,11 @@ class LiberoDemo:
     truncated: bool
 
 
-def rollout_libero(env, suite: str, task_id: int, init_state: int, split: str = "eval") -> LiberoDemo:
+def rollout_libero(env, suite: str, task_id: int, init_state: int, split: str = "eval", *,
+                   action_grid: float | None = None) -> LiberoDemo:
     """Run the scripted policy from ``init_state`` (of ``split``: the evaluation or training states) until the
-    episode ends."""
+    episode ends; with ``action_grid`` each action is snapped to it
+    (:func:`~dsd_bench.demos.content.quantize_action`) before it is executed."""
     from dsd_bench.experts.libero import ScriptedLiberoPolicy
     from dsd_bench.experts.protocol import TaskInfo
 
@@ -72,7 +75,7 @@ def rollout_libero(env, suite: str, task_id: int, init_state: int, split: str = 
     actions, rewards = [], []
     terminated = truncated = False
     while not (terminated or truncated):
-        a = policy.act(obs)[0]
+        a = quantize_action(policy.act(obs)[0], action_grid)
         obs, r, terminated, truncated, info = env.step(a)
         actions.append(a)
         rewards.append(r)
@@ -98,14 +101,17 @@ def _buffer(i: int, d: LiberoDemo):
 @one_blas_thread
 def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks=None, image_size: int | None = None,
                             dataset_id: str | None = None, overwrite: bool = False, progress: bool = True,
-                            split: str = "eval", successes_per_task: int | None = None) -> tuple[Path, int, int]:
+                            split: str = "eval", successes_per_task: int | None = None,
+                            action_grid: float | None = ACTION_GRID) -> tuple[Path, int, int]:
     """Scripted demos of ``suite`` (successful episodes only) under ``out``.
 
     ``split``: start from the evaluation initial states (``"eval"``: the 50 fixed ones,
     ``states_per_task`` of them) or from training states disjoint from them (``"train"``).
     ``successes_per_task``: instead of a fixed number of tries, try training states
     0, 1, 2, ... of each task until that many episodes succeed (at most twice as many
-    tries, plus 10). Returns ``(dataset directory, episodes kept, episodes tried)``.
+    tries, plus 10). ``action_grid``: the scripted actions are snapped to it before they are
+    executed (:mod:`dsd_bench.demos.content`). Returns ``(dataset directory, episodes kept,
+    episodes tried)``; the content hash is in the statistics' ``"content"`` block.
     """
     import gymnasium as gym
     import minari
@@ -143,7 +149,7 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
         for state in range(limit):
             if successes_per_task is not None and kept == successes_per_task:
                 break
-            d = rollout_libero(envs[task_id], suite, task_id, state, split)
+            d = rollout_libero(envs[task_id], suite, task_id, state, split, action_grid=action_grid)
             tried += 1
             if d.success:
                 demos.append(d)
@@ -172,7 +178,8 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
         (tmp / dataset_id / "generation.json").write_text(json.dumps(
             {"suite": suite, "env_id": _IDS[suite], "tasks": tasks, "states_per_task": states_per_task,
              "image_size": image_size, "split": split, "successes_per_task": successes_per_task,
-             "kept": len(demos), "tried": tried}, indent=1))
+             "kept": len(demos), "tried": tried, "action_grid": action_grid}, indent=1))
+        record_content(tmp / dataset_id, dataset_id)
         if final.exists():
             shutil.rmtree(final)
         final.parent.mkdir(parents=True, exist_ok=True)

@@ -26,7 +26,8 @@ non-constant profile names it (``lighttrack-triangle-corners-v0``).
   (uint8 ``(T + 1, s, s, 3)``, ``s >= 32``: Minari 0.5 decodes no smaller images) -
   Minari's HDF5 storage **JPEG-encodes** uint8 images, so stored images are lossy (a
   few grey levels); the state is lossless;
-* ``actions``: the raw 7-D delta-EEF actions (float64 ``(T, 7)``) as commanded;
+* ``actions``: the raw 7-D delta-EEF actions (float64 ``(T, 7)``) as commanded, on the
+  1e-9 grid of :mod:`dsd_bench.demos.content` (``action_grid`` in ``generation.json``);
 * ``rewards``, ``terminations``, ``truncations``;
 * ``infos``: ``marker_pos`` ``(T + 1, 3)`` (world, m), ``marker_pixel``
   ``(T + 1, 2)`` (``front`` camera ``(u, v)`` at the env's 128 x 128 default, or at
@@ -35,7 +36,8 @@ non-constant profile names it (``lighttrack-triangle-corners-v0``).
   (:class:`~dsd_bench.actions.DatasetStatistics`, OpenVLA schema plus DSD scales),
   with the state as ``proprio``, and the generation settings (profile included) under
   ``"generation"`` (a key :class:`~dsd_bench.actions.DatasetStatistics` ignores; it
-  travels into a trained checkpoint's copy of the file).
+  travels into a trained checkpoint's copy of the file), and the dataset's content hash
+  under ``"content"`` (:func:`~dsd_bench.demos.content.record_content`).
 
 Writing is atomic: everything goes to a temporary directory under ``out`` that is
 renamed into place at the end, so an interrupted run leaves no half-written dataset
@@ -66,6 +68,7 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench._threads import one_blas_thread
+from dsd_bench.demos.content import ACTION_GRID, quantize_action, record_content
 from dsd_bench.experts.tracker import PROFILES, OperatorStyle, PathTracer
 from dsd_bench.envs.core.options import check_choice, check_int
 from dsd_bench.errors import ArgumentTypeError, DSDBenchError, ShapeError
@@ -119,10 +122,13 @@ def demo_speeds(n_speeds: int, speed_range=SPEED_RANGE) -> np.ndarray:
     return np.linspace(lo, hi, n_speeds) if n_speeds > 1 else np.array([0.5 * (lo + hi)])
 
 
-def rollout(env, policy, seed: int | None = None, *, speed: float = float("nan"), repetition: int = 0) -> Demo:
+def rollout(env, policy, seed: int | None = None, *, speed: float = float("nan"), repetition: int = 0,
+            action_grid: float | None = None) -> Demo:
     """Run ``policy`` (a :class:`PathTracer`-like callable on the state) for one episode of ``env``.
 
     The demo's ``profile`` is the policy's ``profile`` attribute (``"constant"`` without one).
+    ``action_grid``: each action is snapped to it (:func:`~dsd_bench.demos.content.quantize_action`)
+    before the env executes it; ``None`` executes it as the policy returns it.
     """
     obs, info = env.reset(seed=seed)
     policy.reset(info["start"])
@@ -131,7 +137,7 @@ def rollout(env, policy, seed: int | None = None, *, speed: float = float("nan")
         images.append(obs["image"])
     terminated = truncated = False
     while not (terminated or truncated):
-        a = policy(obs["state"])
+        a = quantize_action(policy(obs["state"]), action_grid)
         obs, r, terminated, truncated, info = env.step(a)
         actions.append(a)
         rewards.append(r)
@@ -163,8 +169,12 @@ def _make_env(shape: str, max_steps: int, image_size: int | None):
 def generate_demos(shape: str = "triangle", n_speeds: int = 5, reps: int = 10, seed: int = 0, *,
                    max_steps: int = 400, image_size: int | None = None,
                    style: OperatorStyle | None = OperatorStyle(), speed_range=SPEED_RANGE,
-                   progress: bool = True, env=None, profile: str | None = None) -> list[Demo]:
+                   progress: bool = True, env=None, profile: str | None = None,
+                   action_grid: float | None = ACTION_GRID) -> list[Demo]:
     """``n_speeds * reps`` scripted demos, speed-major (all repetitions of the slowest first).
+
+    ``action_grid``: the tracer's actions are snapped to it before they are executed
+    (:data:`~dsd_bench.demos.content.ACTION_GRID`, see :mod:`dsd_bench.demos.content`).
 
     ``profile`` (:data:`PROFILES`) replaces ``style``'s speed profile; ``None`` keeps
     the style's own (``"constant"`` for the default style). A profile other than
@@ -198,7 +208,7 @@ def generate_demos(shape: str = "triangle", n_speeds: int = 5, reps: int = 10, s
                     env_seed = int(ss.generate_state(1)[0])
                     rng = np.random.default_rng(ss.spawn(1)[0])
                     tracer = PathTracer(offsets, float(speed), style=style, rng=rng if style else None)
-                    demos.append(rollout(env, tracer, env_seed, speed=float(speed), repetition=k))
+                    demos.append(rollout(env, tracer, env_seed, speed=float(speed), repetition=k, action_grid=action_grid))
                     bar.update(1)
     finally:
         if own_env:
@@ -280,6 +290,7 @@ def write_minari_dataset(demos: list[Demo], out, dataset_id: str, env, *, overwr
                                                                             **(statistics_extra or {})}})
         for name, text in (extra_files or {}).items():
             (tmp / dataset_id / name).write_text(text)
+        record_content(tmp / dataset_id, dataset_id)
         if final.exists():
             shutil.rmtree(final)
         final.parent.mkdir(parents=True, exist_ok=True)
@@ -305,7 +316,7 @@ def generate_lighttrack_dataset(out, n_speeds: int = 5, reps: int = 10, seed: in
     dataset_id = dataset_id or (f"lighttrack-{shape}-v0" if profile == "constant"
                                 else f"lighttrack-{shape}-{profile}-v0")
     settings = dict(n_speeds=n_speeds, reps=reps, seed=seed, shape=shape, max_steps=max_steps,
-                    image_size=image_size, profile=profile)
+                    image_size=image_size, profile=profile, action_grid=ACTION_GRID)
     final = Path(out) / dataset_id
     settings_file = final / _SETTINGS_FILE
     if final.exists() and not overwrite:

@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench._threads import one_blas_thread
+from dsd_bench.demos.content import ACTION_GRID, quantize_action, record_content
 from dsd_bench.errors import UnknownNameError
 
 __all__ = ["MixtureDataset", "OXE5", "MIXTURES", "get_dataset", "generate_mixture", "load_mixture_actions",
@@ -138,8 +139,12 @@ def _task(name: str):
     raise UnknownNameError(f"task: expected one of {[t.name for t in BRIDGE_TASKS + PUSH_TASKS]}, received {name!r}")
 
 
-def rollout_mixture(spec: MixtureDataset, task_name: str, rng: np.random.Generator, scenes: dict | None = None):
-    """One scripted episode of ``spec``: ``(observations dict, raw physical actions (T, 7), success, speed m/s)``."""
+def rollout_mixture(spec: MixtureDataset, task_name: str, rng: np.random.Generator, scenes: dict | None = None,
+                    action_grid: float | None = None):
+    """One scripted episode of ``spec``: ``(observations dict, raw physical actions (T, 7), success, speed m/s)``.
+
+    ``action_grid``: each action is snapped to it (:func:`~dsd_bench.demos.content.quantize_action`) before it is
+    executed."""
     from dsd_bench.experts.bridge import pick_place
     from dsd_bench.envs.bridge_like import _Scene
     from dsd_bench.envs.core.controller import delta_eef_action_space, proprio_state
@@ -163,7 +168,7 @@ def rollout_mixture(spec: MixtureDataset, task_name: str, rng: np.random.Generat
     frames, actions = [obs], []
     tail = max(2, round(0.4 * spec.control_hz))
     for _ in range(round(spec.episode_seconds * spec.control_hz)):
-        a = np.clip(plan.send({**obs}), space.low, space.high)
+        a = quantize_action(np.clip(plan.send({**obs}), space.low, space.high), action_grid)
         scene.step(a)
         obs = observe()
         frames.append(obs)
@@ -191,7 +196,7 @@ def _spaces(spec: MixtureDataset):
     return obs, act
 
 
-def _write_dataset(root: Path, spec: MixtureDataset, episodes: list, tried: int) -> Path:
+def _write_dataset(root: Path, spec: MixtureDataset, episodes: list, tried: int, action_grid) -> Path:
     import minari
     from minari.data_collector import EpisodeBuffer
 
@@ -229,7 +234,8 @@ def _write_dataset(root: Path, spec: MixtureDataset, episodes: list, tried: int)
         stats.to_json(tmp / did / STATISTICS_FILE)
         (tmp / did / "generation.json").write_text(json.dumps(
             {**asdict(spec), "kept": len(episodes), "tried": tried,
-             "tasks_kept": sorted({e[0] for e in episodes})}, indent=1))
+             "tasks_kept": sorted({e[0] for e in episodes}), "action_grid": action_grid}, indent=1))
+        record_content(tmp / did, spec.name)
         if final.exists():
             shutil.rmtree(final)
         (tmp / did).replace(final)
@@ -240,8 +246,11 @@ def _write_dataset(root: Path, spec: MixtureDataset, episodes: list, tried: int)
 
 @one_blas_thread
 def generate_mixture(out, mixture: str = "oxe5", episodes: int = 8, seed: int = 0, *, datasets=None,
-                     overwrite: bool = False, progress: bool = False) -> dict:
+                     overwrite: bool = False, progress: bool = False, action_grid: float | None = ACTION_GRID) -> dict:
     """Write every dataset of ``mixture`` (``episodes`` tries each, tasks round-robin) under ``out``.
+
+    ``action_grid``: the scripted actions (physical units) are snapped to it before they are executed and
+    stored (:mod:`dsd_bench.demos.content`); each dataset's statistics hold its content hash.
 
     Returns ``{dataset name: (path, kept, tried)}``; ``out/mixture.json`` lists them.
     """
@@ -268,14 +277,14 @@ def generate_mixture(out, mixture: str = "oxe5", episodes: int = 8, seed: int = 
         kept = []
         for i in range(episodes):
             task = spec.tasks[i % len(spec.tasks)]
-            obs, raw, ok, speed = rollout_mixture(spec, task, np.random.default_rng([seed, k, i]), scenes)
+            obs, raw, ok, speed = rollout_mixture(spec, task, np.random.default_rng([seed, k, i]), scenes, action_grid)
             if ok:
                 kept.append((task, obs, raw, speed))
         if progress:
             print(f"{spec.name}: {len(kept)}/{episodes} successful", flush=True)
         if not kept:
             raise DatasetExistsError(f"{spec.name}: no successful scripted episode out of {episodes}")
-        result[spec.name] = (_write_dataset(root, spec, kept, episodes), len(kept), episodes)
+        result[spec.name] = (_write_dataset(root, spec, kept, episodes, action_grid), len(kept), episodes)
     manifest = root / "mixture.json"
     listed = json.loads(manifest.read_text())["datasets"] if manifest.exists() else []
     names = [d.name for d in MIXTURES[mixture] if d.name in result or d.name in listed]

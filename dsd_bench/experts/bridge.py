@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench.experts.exact import norm
+
 __all__ = ["BridgeScriptedPolicy", "pick_place"]
 
 _SPEED = 0.04  # m per step at 5 Hz
@@ -58,7 +60,7 @@ def pick_place(task, speed: float = _SPEED, control_hz: float = 5.0, progress: d
         nonlocal obs
         s = np.asarray(obs["state"], float)
         e = np.asarray(target, float) - s[:3]
-        n = np.linalg.norm(e)
+        n = norm(e)
         a = np.zeros(7)
         a[:3] = e * min(1.0, speed / n) if n > 0 else 0.0
         a[3] = np.clip(-s[3], -0.3, 0.3)
@@ -71,7 +73,7 @@ def pick_place(task, speed: float = _SPEED, control_hz: float = 5.0, progress: d
     def move(target, g, yaw_goal, tol=0.006, max_steps=max(30, round(8 * control_hz))):
         for _ in range(max_steps):
             s = np.asarray(obs["state"], float)
-            if np.linalg.norm(np.asarray(target) - s[:3]) < tol and abs(_wrap(yaw_goal - s[5])) < 0.05:
+            if norm(np.asarray(target) - s[:3]) < tol and abs(_wrap(yaw_goal - s[5])) < 0.05:
                 return
             yield from act(target, g, yaw_goal)
 
@@ -105,7 +107,7 @@ def push(task, speed: float = _SPEED, control_hz: float = 5.0, progress: dict | 
     obs = yield None
     o = np.asarray(obs["objects"], float)
     src, tgt = o[:2], o[7:9]
-    d = (tgt - src) / max(np.linalg.norm(tgt - src), 1e-9)
+    d = (tgt - src) / max(norm(tgt - src), 1e-9)
     r_src = float(np.hypot(*task.source.size[:2]))
     r_tgt = float(task.target.size[0])
     behind = src - d * (r_src + 0.03)
@@ -116,7 +118,7 @@ def push(task, speed: float = _SPEED, control_hz: float = 5.0, progress: dict | 
         for _ in range(max_steps):
             s = np.asarray(obs["state"], float)
             e = np.asarray(target, float) - s[:3]
-            n = np.linalg.norm(e)
+            n = norm(e)
             if n < tol:
                 return
             a = np.zeros(7)

@@ -35,6 +35,7 @@ import numpy as np
 
 from dsd_bench.envs.manipulation import (CABINET_POS, HANDLE_OFFSET, HANDLE_Z, RACK_H, RACK_POS, STOVE_H, STOVE_POS,
                                          cabinet_height, drawer_front_x, drawer_z, knob_pos)
+from dsd_bench.experts.exact import norm
 
 __all__ = ["ScriptedLiberoPolicy", "LiberoSpatialScriptedPolicy", "LiberoObjectScriptedPolicy",
            "LiberoGoalScriptedPolicy", "LiberoLongScriptedPolicy", "PLANNERS", "plan", "grasp_height"]
@@ -66,7 +67,7 @@ class _View:
         """The point ``height`` up the object's own vertical axis from its bottom centre (tilts with it)."""
         i = self.index[name]
         q = np.asarray(self.obs["objects"][7 * i + 3:7 * i + 7], float)
-        w, x, y, z = q / max(np.linalg.norm(q), 1e-9)
+        w, x, y, z = q / max(norm(q), 1e-9)
         axis = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
         p = self.pos(name) + height * axis
         p[2] = max(p[2], 0.015)
@@ -117,7 +118,7 @@ def move_to(v: _View, target, g: float, tol: float = 0.005, speed: float = _SPEE
             return False
         goal = np.asarray(target(v) if callable(target) else target, float)
         e = goal - v.tcp
-        n = np.linalg.norm(e)
+        n = norm(e)
         if n < tol and abs(_wrap(v.yaw_goal - v.tcp_yaw)) < 0.03:
             return True
         yield _action(e * min(1.0, min(speed, 0.004 * (k + 1)) / n), g, v)
@@ -179,7 +180,7 @@ def pick(v: _View, name: str, attempts: int = 3, gz: float | None = None, turn: 
 def holding(v: _View, name: str, gz: float | None = None) -> bool:
     """Whether the observation shows ``name`` between the fingers (grasped ``gz`` up, default :func:`grasp_height`)."""
     gz = grasp_height(v.spec.object(name)) if gz is None else gz
-    return bool(np.linalg.norm(v.point(name, gz) - v.tcp) < 0.03 and v.opening > 0.01)
+    return bool(norm(v.point(name, gz) - v.tcp) < 0.03 and v.opening > 0.01)
 
 
 def place(v: _View, name: str, target, carry: float = 0.30, gz: float | None = None):
@@ -216,18 +217,18 @@ def push(v: _View, name: str, goal_xy, radius: float, tol: float = 0.012):
     def behind(v, depth):
         p = v.pos(name)[:2]
         d = goal_xy - p
-        d /= max(np.linalg.norm(d), 1e-9)
+        d /= max(norm(d), 1e-9)
         return p - d * (radius + 0.02) + d * depth
 
     yield from travel(v, lambda v: behind(v, 0.0), 0.12, 1.0)
     yield from move_to(v, lambda v: [*behind(v, 0.0), 0.012], 1.0, tol=0.006)
     for _ in range(120):
         p = v.pos(name)[:2]
-        if np.linalg.norm(goal_xy - p) < tol:
+        if norm(goal_xy - p) < tol:
             break
         tgt = np.array([*behind(v, 0.03), 0.012])
         e = tgt - v.tcp
-        yield _action(e * min(1.0, 0.012 / max(np.linalg.norm(e), 1e-9)), 1.0, v)
+        yield _action(e * min(1.0, 0.012 / max(norm(e), 1e-9)), 1.0, v)
     tcp = v.tcp
     yield from move_to(v, [tcp[0], tcp[1], 0.12], 1.0, tol=0.01)
 
@@ -301,7 +302,7 @@ def _in_target(spec, a, b):
         if "xy" not in choice:  # chosen once, when the object is about to be carried there
             centre = v.pos(b)[:2]
             near = [v.pos(o)[:2] for o in others if np.all(np.abs(v.pos(o)[:2] - centre) < tb.size[0])]
-            gaps = [min([np.linalg.norm(centre + d - p) for p in near], default=1.0) for d in offsets]
+            gaps = [min([norm(centre + d - p) for p in near], default=1.0) for d in offsets]
             choice["xy"] = offsets[int(np.argmax(gaps))]
         return v.pos(b)[:2] + choice["xy"], v.pos(b)[2] + tb.height + 0.015
 

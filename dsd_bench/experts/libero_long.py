@@ -53,6 +53,7 @@ from dsd_bench.envs.core.caddy import CADDY_BASE, CADDY_POS, back_slot_centre
 from dsd_bench.envs.core.cabinet import CABINETS, drawer_face, drawer_z
 from dsd_bench.envs.core.microwave import (MICROWAVE_DOOR_T, MICROWAVE_FLOOR, cavity_centre, door_direction,
                                            door_hinge_pos, door_outer_normal, front_normal, front_offset)
+from dsd_bench.experts.exact import matmul, norm
 from dsd_bench.envs.manipulation import REGIONS, STOVE_H, STOVE_POS, TURN_ON_THRESHOLD
 from dsd_bench.experts.libero import (_CARRY_SPEED, _action, _in_target, _on_target, _View, _wrap, grasp_height,
                                      move_to, pick, place, travel)
@@ -72,14 +73,14 @@ _CADDY = {"back": (None, np.pi / 2), "front": ((-0.03, 0.0), np.pi / 2), "left":
 def _tilted(direction) -> np.ndarray:
     """Hand orientation: fingers tilted by :data:`TILT` towards the world xy unit ``direction``, closing across it."""
     yaw = np.arctan2(direction[1], direction[0])  # +y -> Rx(TILT) Rz(-pi/2)
-    return rpy_to_matrix(np.array([0.0, 0.0, yaw - np.pi / 2])) @ rpy_to_matrix(np.array([TILT, 0.0, 0.0])) \
-        @ rpy_to_matrix(np.array([0.0, 0.0, -np.pi / 2]))
+    return matmul(matmul(rpy_to_matrix(np.array([0.0, 0.0, yaw - np.pi / 2])), rpy_to_matrix(np.array([TILT, 0.0, 0.0]))),
+                  rpy_to_matrix(np.array([0.0, 0.0, -np.pi / 2])))
 
 
 def _pose_action(v: _View, dp, g: float, rot) -> np.ndarray:
     a = _action(dp, g)
     cur = rpy_to_matrix(np.asarray(v.obs["state"][3:6], float))
-    a[3:6] = np.clip(matrix_to_rpy(rot @ cur.T), -0.12, 0.12)
+    a[3:6] = np.clip(matrix_to_rpy(matmul(rot, cur.T)), -0.12, 0.12)
     return a
 
 
@@ -88,9 +89,9 @@ def move_pose(v: _View, target, rot, g: float, tol: float = 0.005, speed: float 
     for k in range(max_steps):
         goal = np.asarray(target(v) if callable(target) else target, float)
         e = goal - v.tcp
-        n = np.linalg.norm(e)
+        n = norm(e)
         cur = rpy_to_matrix(np.asarray(v.obs["state"][3:6], float))
-        if n < tol and np.linalg.norm(matrix_to_rpy(rot @ cur.T)) < 0.03:
+        if n < tol and norm(matrix_to_rpy(matmul(rot, cur.T))) < 0.03:
             return True
         yield _pose_action(v, e * min(1.0, min(speed, 0.004 * (k + 1)) / max(n, 1e-9)), g, rot)
     return True
@@ -123,7 +124,7 @@ def into_microwave(v: _View, name: str, attempts: int = 3):
         for _ in range(8):
             yield _pose_action(v, np.zeros(3), 1.0, rot)
         yield from move_pose(v, [*v.tcp[:2], v.tcp[2] + 0.02], rot, 1.0, tol=0.006, speed=_CARRY_SPEED)
-        if v.pos(name)[2] > z0 + 0.01 and np.linalg.norm(grip(v) - v.tcp) < 0.03:
+        if v.pos(name)[2] > z0 + 0.01 and norm(grip(v) - v.tcp) < 0.03:
             break
         yield from move_pose(v, [*v.tcp[:2], 0.15], rot, -1.0, tol=0.01)
     else:
@@ -172,7 +173,7 @@ def close_door(v: _View, radius: float = 0.13):
         cmd = max(theta - 0.15, -0.06)
         v.yaw_goal = max(cmd, 0.0) + branch
         e = np.array([*at(cmd, press), 0.07]) - v.tcp
-        yield _action(e * min(1.0, 0.015 / max(np.linalg.norm(e), 1e-9)), 1.0, v)
+        yield _action(e * min(1.0, 0.015 / max(norm(e), 1e-9)), 1.0, v)
     away = at(0.0, 0.10)
     yield from move_to(v, [*away, 0.07], 1.0, tol=0.01)
     yield from move_to(v, [*away, 0.25], 1.0, tol=0.01)
@@ -197,7 +198,7 @@ def push_drawer_flush(v: _View, drawer: str, style):
         if _opening(v, drawer) <= 0.003:
             break
         e = np.array([*(face - normal * 0.01), z]) - v.tcp
-        yield _pose_action(v, e * min(1.0, 0.012 / max(np.linalg.norm(e), 1e-9)), 1.0, rot)
+        yield _pose_action(v, e * min(1.0, 0.012 / max(norm(e), 1e-9)), 1.0, rot)
     back = v.tcp[:2] + normal * 0.10
     yield from move_pose(v, [*back, z], rot, 1.0, tol=0.01, speed=0.015)
     yield from _untilt(v, 1.0)
@@ -230,7 +231,7 @@ def _pick_place_turned(v: _View, name: str, target, object_yaw=None, grasp_turn:
     if arrived is None:
         def arrived(v):
             xy, z = target(v)
-            return bool(np.linalg.norm(v.pos(name)[:2] - np.asarray(xy)) < 0.03 and v.pos(name)[2] < z)
+            return bool(norm(v.pos(name)[:2] - np.asarray(xy)) < 0.03 and v.pos(name)[2] < z)
     for _ in range(3):
         if not (yield from pick(v, name, gz=gz, turn=grasp_turn)):
             return

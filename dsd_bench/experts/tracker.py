@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dsd_bench.envs.core.options import check_choice, check_positive
+from dsd_bench.experts.exact import dot, norm
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, ShapeError
 
 __all__ = ["PROFILES", "CORNER_ANGLE", "OperatorStyle", "PathTracer", "corner_speed_factor", "path_corners"]
@@ -76,7 +77,7 @@ def path_corners(path, angle: float = CORNER_ANGLE) -> np.ndarray:
     """
     path = np.asarray(path, float)
     seg = np.diff(path, axis=0)
-    length = np.linalg.norm(seg, axis=1)
+    length = norm(seg)
     keep = length > 1e-9
     seg, length = seg[keep], length[keep]
     cum = np.concatenate([[0.0], np.cumsum(length)])
@@ -132,12 +133,12 @@ class PathTracer:
             raise ShapeError(f"path: expected shape (n >= 2, 3), received {path.shape}")
         if style is not None and rng is None:
             raise ArgumentTypeError("rng: expected a numpy.random.Generator with a style, received None")
-        keep = np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9  # drop repeated points
+        keep = norm(np.diff(path, axis=0)) > 1e-9  # drop repeated points
         if not keep.any():
             raise ShapeError(f"path: expected at least two distinct points, received {len(path)} equal ones")
         self.path = np.concatenate([path[:1], path[1:][keep]])
         seg = np.diff(self.path, axis=0)
-        self._seg_len = np.linalg.norm(seg, axis=1)
+        self._seg_len = norm(seg)
         self._seg_dir = seg / self._seg_len[:, None]
         self._cum = np.concatenate([[0.0], np.cumsum(self._seg_len)])
         self.length = float(self._cum[-1])
@@ -205,8 +206,8 @@ class PathTracer:
         best, best_s = np.inf, self.progress
         for j in (i, min(i + 1, len(self._seg_len) - 1)):
             rel = pos - self.start - self.path[j]
-            u = float(np.clip(rel @ self._seg_dir[j], 0.0, self._seg_len[j]))
-            d = float(np.linalg.norm(rel - u * self._seg_dir[j]))
+            u = float(np.clip(dot(rel, self._seg_dir[j]), 0.0, self._seg_len[j]))
+            d = float(norm(rel - u * self._seg_dir[j]))
             if d < best:
                 best, best_s = d, self._cum[j] + u
         return max(self.progress, best_s)
@@ -243,7 +244,7 @@ class PathTracer:
             self.command = min(self.command + v, self.progress + 2 * self.speed, self.length)
         target = self.point(self.command) + self._offset(self.command)
         delta = target - pos
-        n = np.linalg.norm(delta)
+        n = norm(delta)
         action[:3] = delta * (min(1.0, self.max_step / n) if n > 0 else 0.0)
         frac = self.command / self.length
         rpy_target = self._rot[:, 0] * np.sin(2 * np.pi * self._rot[:, 1] * frac + self._rot[:, 2]) * np.sin(

@@ -18,7 +18,10 @@ interrupted save never leaves a half-written file under its real name.
 written last, and of its own content (``"config.json"``:
 :func:`~dsd_bench.baselines.vla.config_sha256`, the canonical JSON without that
 entry, since a file cannot hold the hash of its own bytes); loading verifies them
-(:func:`~dsd_bench.baselines.vla.verify_checksums`).
+(:func:`~dsd_bench.baselines.vla.verify_checksums`). :func:`record_checksums` computes that
+entry; SB3 checkpoints (:mod:`~dsd_bench.baselines.rl_policy`) use it too. ``config.json``
+also records ``"environment"`` (:func:`~dsd_bench.provenance.environment`: the versions,
+platform, CPU and BLAS that wrote the checkpoint).
 
 >>> import tempfile, json
 >>> from pathlib import Path
@@ -35,15 +38,33 @@ from pathlib import Path
 from dsd_bench._io import write_atomic, write_json_atomic
 from dsd_bench.baselines.vla import (CHECKPOINT_FORMAT, CHECKSUMS_KEY, CODEC_FILE, CONFIG_FILE, MODEL_FILE,
                                      STATS_FILE, config_sha256, require_torch, sha256_file)
+from dsd_bench.provenance import environment
 
-__all__ = ["STATE_FILE", "TRAINER_FILE", "METRICS_FILE", "write_checkpoint", "write_json", "save_tensors",
-           "optimizer_tensors", "load_optimizer", "read_metrics", "truncate_metrics", "write_loss_curves"]
+__all__ = ["STATE_FILE", "TRAINER_FILE", "METRICS_FILE", "write_checkpoint", "write_json", "record_checksums",
+           "save_tensors", "optimizer_tensors", "load_optimizer", "read_metrics", "truncate_metrics",
+           "write_loss_curves"]
 
 STATE_FILE, TRAINER_FILE, METRICS_FILE = "training_state.safetensors", "trainer_state.json", "metrics.jsonl"
 
 
 def write_json(path: Path, obj) -> None:
     write_json_atomic(path, obj, indent=1)
+
+
+def record_checksums(out, doc: dict, names) -> dict:
+    """``doc`` (a checkpoint's ``config.json`` content, as it will read back) with ``"sha256"``: the SHA-256 of
+    each file ``names`` in ``out`` and of its own content (:func:`~dsd_bench.baselines.vla.config_sha256`).
+
+    >>> import tempfile
+    >>> d = Path(tempfile.mkdtemp()); _ = (d / "w.bin").write_bytes(b"w")
+    >>> sorted(record_checksums(d, {"format": "f"}, ["w.bin"])["sha256"])
+    ['config.json', 'w.bin']
+    """
+    out = Path(out)
+    doc = json.loads(json.dumps({k: v for k, v in doc.items() if k != CHECKSUMS_KEY}))
+    doc[CHECKSUMS_KEY] = {name: sha256_file(out / name) for name in names}
+    doc[CHECKSUMS_KEY][CONFIG_FILE] = config_sha256(doc)
+    return doc
 
 
 def save_tensors(path: Path, tensors: dict, metadata: dict | None = None) -> None:
@@ -64,9 +85,7 @@ def write_checkpoint(out, model, codec, config_doc: dict, stats: dict, step: int
                  {"format": CHECKPOINT_FORMAT, "step": str(step)})
     write_atomic(out / CODEC_FILE, lambda p: codec.to_json(p))
     write_json(out / STATS_FILE, stats)
-    doc = json.loads(json.dumps({k: v for k, v in config_doc.items() if k != CHECKSUMS_KEY}))  # as it will read
-    doc[CHECKSUMS_KEY] = {name: sha256_file(out / name) for name in (MODEL_FILE, CODEC_FILE, STATS_FILE)}
-    doc[CHECKSUMS_KEY][CONFIG_FILE] = config_sha256(doc)
+    doc = record_checksums(out, {**config_doc, "environment": environment()}, (MODEL_FILE, CODEC_FILE, STATS_FILE))
     write_json(out / CONFIG_FILE, doc)
     return out
 

@@ -17,7 +17,8 @@ never starts from). ``DIR`` then holds::
 
 A killed run resumes with the same command: finished seeds are skipped and an
 unfinished one continues from its last checkpoint (model, observation normalizer
-and, for SAC, replay buffer); an evaluation cut short resumes in its harness
+and, for SAC, replay buffer; their SHA-256 checked first:
+:func:`~dsd_bench.baselines.rl_policy.verify_agent_checkpoint`); an evaluation cut short resumes in its harness
 run. The continued seed is not bit-identical to an uninterrupted one (the env is
 reset and torch's random stream restarts at the checkpoint).
 
@@ -38,7 +39,8 @@ from pathlib import Path
 from dsd_bench._io import write_atomic
 from dsd_bench.baselines.rl_env import CONTINUOUS_ACTIONS, RLTask, check_action, fit_task_codec, make_rl_env
 from dsd_bench.baselines.rl_policy import (CODEC, MODEL, BUFFER, AgentCheckpointError, load_normalizer,
-                                           read_agent_config, require_sb3, write_agent_checkpoint)
+                                           read_agent_config, require_sb3, verify_agent_checkpoint,
+                                           write_agent_checkpoint)
 from dsd_bench.errors import ArgumentTypeError, DSDBenchError, UnknownNameError
 
 __all__ = ["RLConfig", "ALGOS", "AGENT_DEFAULTS", "algo_class", "train_seed", "run_rl", "CURVE_FIELDS",
@@ -207,6 +209,8 @@ def _train_seed(cfg: RLConfig, seed: int, out, *, progress: bool) -> list[dict]:
     curve_path = seed_dir / "curve.csv"
     ckpts = _checkpoints(seed_dir)
     latest = ckpts[-1][1] if ckpts else None
+    if latest is not None:
+        verify_agent_checkpoint(latest)   # its SHA-256, before its pickles are loaded
     codec = _codec_for(cfg, latest)
     monitor = Monitor(make_rl_env(cfg.task, cfg.action, codec=codec))
     seen = [0]   # training episodes finished before the last evaluation

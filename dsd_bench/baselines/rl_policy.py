@@ -2,7 +2,8 @@
 
 **Checkpoint directory** (written by :func:`write_agent_checkpoint`)::
 
-    config.json        {"format": "dsd-bench-sb3", "run": RLConfig as JSON, "seed", "num_timesteps"}, written last
+    config.json        {"format": "dsd-bench-sb3", "run": RLConfig as JSON, "seed", "num_timesteps",
+                        "environment", "sha256"}, written last
     model.zip          the agent, SB3's own format (``PPO.load`` / ``SAC.load``)
     vecnormalize.pkl   SB3's running observation normalizer
     codec.json         the fitted one-step codec (codec actions only)
@@ -14,6 +15,16 @@ instruction and are flattened and normalized as in training, the agent acts
 deterministically (the Gaussian's mean; each token's most likely value, recorded as
 decoding ``argmax``), and its action goes through the same wrappers as in training
 (:func:`~dsd_bench.baselines.rl_env.native_action_fn`) to a raw physical action.
+
+``config.json`` records the SHA-256 of every other file and of its own content under
+``"sha256"``, as the reference VLA's checkpoints do
+(:func:`~dsd_bench.baselines.checkpoints.record_checksums`), and the environment that wrote
+it (:func:`~dsd_bench.provenance.environment`). :func:`verify_agent_checkpoint` checks the
+hashes before anything is unpickled (by the harness and by a resumed training): a damaged,
+truncated or replaced file raises :class:`AgentCheckpointError` (a
+:class:`~dsd_bench.baselines.vla.CheckpointError`) naming it. A checkpoint written before
+SB3 checkpoints were hashed (no ``"sha256"``) still loads, with a warning that it is
+unverified: resuming its training, or training it again, writes a hashed one.
 """
 
 from __future__ import annotations
@@ -21,23 +32,29 @@ from __future__ import annotations
 import functools
 import json
 import pickle
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from dsd_bench._io import write_atomic
-from dsd_bench.errors import DSDBenchError
+from dsd_bench.baselines.checkpoints import record_checksums, write_json
+from dsd_bench.baselines.vla import CHECKSUMS_KEY, CheckpointError, verify_checksums
 
 __all__ = ["SB3_FORMAT", "SB3Policy", "load_sb3_policy", "write_agent_checkpoint", "read_agent_config",
-           "AgentCheckpointError"]
+           "AgentCheckpointError", "verify_agent_checkpoint", "UnverifiedCheckpointWarning"]
 
 SB3_FORMAT = "dsd-bench-sb3"
 CONFIG, MODEL, NORMALIZER, CODEC, BUFFER = "config.json", "model.zip", "vecnormalize.pkl", "codec.json", \
     "replay_buffer.pkl"
 
 
-class AgentCheckpointError(DSDBenchError, ValueError):
-    """A directory that is not a complete ``dsd-bench-sb3`` checkpoint."""
+class AgentCheckpointError(CheckpointError):
+    """A directory that is not a complete ``dsd-bench-sb3`` checkpoint, or holds a damaged file."""
+
+
+class UnverifiedCheckpointWarning(UserWarning):
+    """A checkpoint from before SB3 checkpoints recorded their SHA-256 is loaded without a check."""
 
 
 def require_sb3():
@@ -69,11 +86,17 @@ def write_agent_checkpoint(out, model, normalizer, config: dict, codec=None) -> 
         write_atomic(out / NORMALIZER, lambda p: p.write_bytes(pickle.dumps(normalizer)))
     finally:
         normalizer.venv = venv
+    names = [MODEL, NORMALIZER]
     if codec is not None:
         write_atomic(out / CODEC, codec.to_json)
+        names.append(CODEC)
     if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
         write_atomic(out / BUFFER, lambda p: _to_file(p, model.save_replay_buffer))
-    write_atomic(out / CONFIG, lambda p: p.write_text(json.dumps({"format": SB3_FORMAT, **config}, indent=1)))
+        names.append(BUFFER)
+    from dsd_bench.provenance import environment
+
+    write_json(out / CONFIG, record_checksums(out, {"format": SB3_FORMAT, **config, "environment": environment()},
+                                              names))
     return out
 
 
@@ -88,6 +111,24 @@ def read_agent_config(path) -> dict:
     if config.get("format") != SB3_FORMAT or not (path / MODEL).is_file() or not (path / NORMALIZER).is_file():
         raise AgentCheckpointError(f"checkpoint {str(path)!r}: expected format {SB3_FORMAT!r} with {MODEL} and "
                                    f"{NORMALIZER}, received format {config.get('format')!r}")
+    return config
+
+
+def verify_agent_checkpoint(path) -> dict:
+    """``config.json`` of a complete checkpoint whose files have the SHA-256 it records (checked before anything
+    is unpickled), else :class:`AgentCheckpointError` naming the file; one without hashes (older) gets an
+    :class:`UnverifiedCheckpointWarning`."""
+    path = Path(path)
+    config = read_agent_config(path)
+    if CHECKSUMS_KEY not in config:
+        warnings.warn(f"checkpoint {str(path)!r}: {CONFIG} records no SHA-256 of its files (written before dsd-bench "
+                      "hashed SB3 checkpoints), so a damaged file cannot be detected; loading it unverified (resume "
+                      "or rerun its training to write a hashed checkpoint)", UnverifiedCheckpointWarning, stacklevel=2)
+        return config
+    try:
+        verify_checksums(path, config)
+    except CheckpointError as exc:
+        raise AgentCheckpointError(str(exc)) from None
     return config
 
 
@@ -111,7 +152,7 @@ class SB3Policy:
 
         require_sb3()
         self.path = Path(path)
-        meta = read_agent_config(self.path)
+        meta = verify_agent_checkpoint(self.path)
         self.config = RLConfig.from_json(meta["run"])
         self.num_timesteps = int(meta.get("num_timesteps", 0))
         self.name = f"sb3-{self.config.algo}-{self.config.action}"

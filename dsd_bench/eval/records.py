@@ -16,7 +16,7 @@ marker path in the camera image plane (LightTrack) as a list of ``[u, v]`` pairs
 
 Records are self-describing: the harness writes ``settings_hash`` into each one, a
 hash of the run's settings (:func:`settings_hash` of what ``run.json`` holds: suite,
-policy, codec, seed, episodes per task, env overrides, dataset, decoding), so a
+env id, policy, codec, seed, episodes per task, env overrides, dataset, decoding), so a
 record read into another run is refused (:class:`RunMismatchError`; records from
 before the hash are matched by their ``suite`` and ``policy``). :func:`read_records`
 checks every line: a JSON object with ``task_id``, ``episode``, ``seed`` (integers
@@ -90,10 +90,15 @@ def episode_key(rec: dict) -> tuple:
 def settings_hash(settings: dict) -> str:
     """16 hex digits of the SHA-256 of a run's settings (``run.json``) as canonical JSON (sorted keys).
 
-    Settings from before decoding was a setting decoded by argmax at temperature 1.
+    Settings from before decoding was a setting decoded by argmax at temperature 1. ``env_id``
+    (a setting since issue 28) has no default: settings from before it keep their hash, and
+    :func:`~dsd_bench.eval.run_config.resumed_settings` resumes such runs without it. Versions
+    are not settings (they are in the run's ``environment.json``), so they never enter the hash.
 
     >>> settings_hash({"suite": "lighttrack", "policy": "random", "seed": 0})
     'e73473795154ff7d'
+    >>> settings_hash({"suite": "lighttrack", "env_id": "DSD/LightTrack-v0", "policy": "random", "seed": 0})
+    'cd3493baf8b03677'
     >>> settings_hash({"seed": 0, "policy": "random", "suite": "lighttrack", "decode": "argmax"})
     'e73473795154ff7d'
     """

@@ -1,9 +1,21 @@
 """The settings of a ``dsd-bench run`` and the checks that guard its output directory.
 
-A run directory holds ``run.json`` (the run's settings: suite, policy, codec, seed,
-episodes per task, env overrides, dataset, decoding, exactly as requested),
+A run directory holds ``run.json`` (the run's settings: suite, its gymnasium env id, policy,
+codec, seed, episodes per task, env overrides, dataset, decoding, exactly as requested),
 ``episodes.jsonl`` (one record per finished episode, each carrying the
-:func:`~dsd_bench.eval.records.settings_hash` of those settings) and ``summary.json``.
+:func:`~dsd_bench.eval.records.settings_hash` of those settings), ``environment.json`` (the
+versions, platform, CPU and BLAS the run started under, :func:`~dsd_bench.provenance.environment`)
+and ``summary.json`` (which holds the environment of the call that wrote it, and
+``environment_changes``, how it differs from ``environment.json``). Versions are not
+settings: they stay out of ``run.json`` and its hash, so a run may be resumed on a patched
+numpy; ``--resume`` prints one line per difference (:func:`record_environment`).
+
+**The env id as a setting** (since issue 28): ``run.json`` names ``env_id``, so a suite whose
+env changes version starts new runs under a new settings hash. Runs from before carry no
+``env_id``; :func:`resumed_settings` resumes them under their old settings (without
+``env_id``: :func:`~dsd_bench.eval.records.settings_hash` fills no default for it, so their
+records keep their hash), as long as the suite still makes the env their ``summary.json``
+names.
 Before anything is written, :func:`previous_records` checks what the directory
 already holds: with ``--resume`` the settings must equal ``run.json``'s, and every
 record must belong to this run (its settings hash, or for records from before the
@@ -17,38 +29,24 @@ then played again.
 from __future__ import annotations
 
 import json
-import subprocess
 from pathlib import Path
 
+from dsd_bench._io import write_json_atomic
 from dsd_bench.errors import DSDBenchError
 from dsd_bench.eval.records import (RecordError, RunMismatchError, check_same_run, drop_truncated_tail, episode_key,
-                                    read_located_records, read_settings, run_identity, truncated_tail)
+                                    read_located_records, read_settings, run_identity, settings_hash, truncated_tail)
+from dsd_bench.provenance import environment, environment_differences, git_commit  # noqa: F401  (re-exported)
 
 __all__ = ["RunConfigError", "RUN_FILE", "EPISODES_FILE", "SUMMARY_FILE", "check_out_dir", "previous_records",
-           "drop_tail", "recorded_codec", "recorded_decoding", "git_commit", "check_tasks"]
+           "drop_tail", "recorded_codec", "recorded_decoding", "git_commit", "check_tasks", "ENVIRONMENT_FILE",
+           "resumed_settings", "record_environment"]
 
-RUN_FILE, EPISODES_FILE, SUMMARY_FILE = "run.json", "episodes.jsonl", "summary.json"
+RUN_FILE, EPISODES_FILE, SUMMARY_FILE, ENVIRONMENT_FILE = "run.json", "episodes.jsonl", "summary.json", \
+    "environment.json"
 
 
 class RunConfigError(DSDBenchError, ValueError):
     """An output directory holds a different run, or results already exist without ``--resume``."""
-
-
-def _head() -> str | None:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                              cwd=Path(__file__).resolve().parent, check=True).stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-_HEAD_AT_LOAD = _head()
-
-
-def git_commit() -> str | None:
-    """The checkout's ``HEAD`` commit when this process loaded dsd-bench, i.e. the code it runs (``None``
-    outside a git checkout): a run that lasts while commits land still names the code that played it."""
-    return _HEAD_AT_LOAD
 
 
 def check_out_dir(out: Path) -> None:
@@ -80,6 +78,70 @@ def check_tasks(suite, tasks) -> list[int]:
 def _normalized(settings: dict) -> dict:
     # runs from before decoding was a setting decoded by argmax
     return json.loads(json.dumps({"decode": "argmax", "temperature": 1.0, **settings}))
+
+
+def _is_legacy(out: Path, config: dict) -> bool:
+    """Whether ``out`` holds a run from before the env id was a setting: its ``run.json`` lacks ``env_id``, or
+    (without ``run.json``) its records carry the hash of ``config`` without it."""
+    if (out / RUN_FILE).exists():
+        return "env_id" not in read_settings(out / RUN_FILE)
+    if not (out / EPISODES_FILE).exists():
+        return False
+    legacy = settings_hash({k: v for k, v in config.items() if k != "env_id"})
+    hashes = {r.get("settings_hash") for r in read_located_records(out / EPISODES_FILE, allow_truncated=True)[0]}
+    return legacy in hashes and settings_hash(config) not in hashes
+
+
+def _recorded_env_id(out: Path) -> str | None:
+    try:
+        env_id = json.loads((out / SUMMARY_FILE).read_text()).get("env_id")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return env_id if isinstance(env_id, str) else None
+
+
+def resumed_settings(out: Path, config: dict, resume: bool) -> dict:
+    """The settings a run goes on under: ``config`` (which names its ``env_id``), or, on ``--resume`` of a run
+    from before the env id was a setting, ``config`` without ``env_id``, so that its records keep their hash.
+
+    That migration holds only while the suite makes the env the run was played on (the ``env_id`` of its
+    ``summary.json``, where it has one); else :class:`RunConfigError`.
+
+    >>> import tempfile
+    >>> resumed_settings(Path(tempfile.mkdtemp()), {"suite": "s", "policy": "p", "env_id": "E-v0"}, True)
+    {'suite': 's', 'policy': 'p', 'env_id': 'E-v0'}
+    """
+    if not resume or "env_id" not in config or not _is_legacy(out, config):
+        return config
+    played = _recorded_env_id(out)
+    if played not in (None, config["env_id"]):
+        raise RunConfigError(f"{out / SUMMARY_FILE}: --resume of a run played on env {played!r}, but suite "
+                             f"{config.get('suite')!r} now makes {config['env_id']!r}; expected the same env: "
+                             "choose another --out")
+    return {k: v for k, v in config.items() if k != "env_id"}
+
+
+def record_environment(out: Path, resume: bool, log) -> list[str]:
+    """Write ``out/environment.json`` (this process's :func:`~dsd_bench.provenance.environment`) for a new run, or
+    one without it; on ``--resume`` keep the recorded one, ``log`` one line per difference and return them.
+
+    >>> import tempfile
+    >>> out = Path(tempfile.mkdtemp())
+    >>> record_environment(out, False, print), record_environment(out, True, print)
+    ([], [])
+    """
+    path = out / ENVIRONMENT_FILE
+    try:
+        recorded = json.loads(path.read_text()) if resume else None
+    except (OSError, ValueError):
+        recorded = None
+    if not isinstance(recorded, dict):
+        write_json_atomic(path, environment())
+        return []
+    changes = environment_differences(recorded)
+    for line in changes:
+        log(f"{path}: --resume under another environment: {line}")
+    return changes
 
 
 def previous_records(out: Path, config: dict, resume: bool, planned: set) -> tuple[list[dict], tuple | None]:

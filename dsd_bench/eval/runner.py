@@ -38,9 +38,10 @@ import numpy as np
 from dsd_bench._threads import single_thread_blas
 from dsd_bench.eval.policies import PolicyCallError, is_remote, load_policy
 from dsd_bench.eval.records import RecordWriter, episode_key, make_record, read_records, settings_hash
-from dsd_bench.eval.run_config import (EPISODES_FILE, RUN_FILE, SUMMARY_FILE, RunConfigError,  # noqa: F401
-                                       check_out_dir, check_tasks, drop_tail, git_commit, previous_records, recorded_codec,
-                                       recorded_decoding)
+from dsd_bench.eval.run_config import (ENVIRONMENT_FILE, EPISODES_FILE, RUN_FILE, SUMMARY_FILE,  # noqa: F401
+                                       RunConfigError, check_out_dir, check_tasks, drop_tail, environment, git_commit,
+                                       previous_records, record_environment, recorded_codec, recorded_decoding,
+                                       resumed_settings)
 from dsd_bench.eval.suites import get_suite
 from dsd_bench.eval.workers import EpisodeWorker, _termination, play_episode  # noqa: F401  (re-exported)
 
@@ -242,7 +243,9 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
     run those records belong to (:mod:`dsd_bench.eval.run_config`), drops a truncated
     last line (an episode cut short by a kill) and plays that episode again. The
     policy is built before ``run.json`` is written, and a run that fails before its
-    first episode is recorded removes the ``run.json`` it wrote.
+    first episode is recorded removes the ``run.json`` it wrote. The versions, platform and CPU go to
+    ``environment.json`` and the summary, never into the settings or their hash; ``--resume`` logs one line per
+    difference from the recorded ones (:func:`~dsd_bench.eval.run_config.record_environment`).
 
     ``backend``: ``"process"`` (sub-envs of a vector env) or ``"ray"`` (Ray actors,
     :mod:`dsd_bench.eval.ray_backend`; a local Ray started on demand, or the cluster at
@@ -300,7 +303,8 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
                                  f"received {dataset!r}")
         policy, codec, dataset, decode, temperature = (probe.settings[k] for k in ("policy", "codec", "dataset",
                                                                                     "decode", "temperature"))
-    config = {"suite": suite_obj.name, "policy": policy, "codec": getattr(codec, "name", codec), "seed": seed,
+    config = {"suite": suite_obj.name, "env_id": suite_obj.env_id, "policy": policy,
+              "codec": getattr(codec, "name", codec), "seed": seed,
               "episodes_per_task": n, "env_overrides": env_overrides, "dataset": dataset, "decode": decode,
               "temperature": temperature}
     tasks = check_tasks(suite_obj, tasks)
@@ -312,6 +316,7 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
         if not planned:
             raise RunConfigError(f"--shard {shard[0]}/{shard[1]}: the run has {total} episodes, so this shard has "
                                  f"none; expected at most {total} shards")
+    config = resumed_settings(out, config, resume)   # a run from before the env id was a setting keeps its hash
     existing, tail = previous_records(out, config, resume, set(planned))
     # the policy is built before anything is written: a run that cannot start leaves nothing behind
     if probe is None:
@@ -323,10 +328,12 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
         probe.close()   # a served policy's probe has told its settings; an idle connection would hold up batches
     # one writer per run directory: a second `run` on the same --out (a stray process) would duplicate episodes
     with exclusive_directory(out, "--out") as release_lock:
-        drop_tail(out, tail, log or (lambda msg: print(msg, file=sys.stderr)))
+        say = log or (lambda msg: print(msg, file=sys.stderr))
+        drop_tail(out, tail, say)
         episodes_path, run_path = out / EPISODES_FILE, out / RUN_FILE
         new_run = not run_path.exists()
         write_json_atomic(run_path, config)
+        env_changes = record_environment(out, resume, say)   # versions are recorded beside the settings, not hashed
 
         (out / FAILED_FILE).unlink(missing_ok=True)   # the episodes it listed are pending again
         done = {episode_key(r) for r in existing}
@@ -344,6 +351,7 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
             if new_run and not existing and writer.written == 0:  # nothing recorded: leave no run behind either
                 writer.close()
                 run_path.unlink(missing_ok=True)
+                (out / ENVIRONMENT_FILE).unlink(missing_ok=True)
                 release_lock()
                 if episodes_path.exists() and episodes_path.stat().st_size == 0:
                     episodes_path.unlink()
@@ -372,6 +380,7 @@ def run(suite: str, policy: str, *, episodes: int | None = None, seed: int = 0, 
             "env_id": suite_obj.env_id, "env_spec": env_spec, "env_overrides": env_overrides,
             "seeds": {str(t): episode_seeds(seed, t, n) for t in tasks}, "command": command,
             "settings": config, "settings_hash": meta["settings_hash"], "failed_to_run": failed,
+            "environment": environment(), "environment_changes": env_changes,
             **({"shard": f"{shard[0]}/{shard[1]}"} if shard is not None else {}),
             **({"policy_server": spec} if spec != policy else {}),
         })

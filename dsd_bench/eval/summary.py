@@ -10,6 +10,10 @@ and the same for the first lap of each episode (``first_lap_dtw_mean``/``_best``
 ``_std``, ``first_lap_score_mean``/``_best`` over ``n_first_lap_dtw`` episodes;
 ``None`` for records written before episodes carried it).
 
+A run's summary also holds ``environment`` (:func:`~dsd_bench.provenance.environment`:
+versions, platform, CPU, BLAS of the call that wrote it) and ``environment_changes`` (how
+that differs from the run's ``environment.json``, one line each; empty when it does not).
+
 :func:`read_summary` reads a ``summary.json`` back: a JSON object whose episodes are
 valid records (:func:`~dsd_bench.eval.records.check_record`) of the run the summary
 describes (its ``settings_hash``, ``suite`` and ``policy``), else a
@@ -205,8 +209,10 @@ def read_summary(source, *, check_run: bool = True) -> dict:
     t = doc.get("temperature")
     if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t)):
         raise bad("temperature", "a finite number or null")
-    if doc.get("settings") is not None and not isinstance(doc["settings"], dict):
-        raise bad("settings", "a JSON object (the run's run.json) or null")
+    for key, expected in (("settings", "a JSON object (the run's run.json) or null"),
+                          ("environment", "a JSON object (dsd_bench.provenance.environment()) or null")):
+        if doc.get(key) is not None and not isinstance(doc[key], dict):
+            raise bad(key, expected)
     episodes = doc.get("episodes")
     if episodes is not None and not isinstance(episodes, list):
         raise bad("episodes", "a list of episode records")

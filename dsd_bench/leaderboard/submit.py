@@ -5,7 +5,9 @@ it), recomputes the per-task and overall blocks from the episode records, and
 records where the numbers came from (``provenance``): the run's settings (what
 ``dsd-bench leaderboard verify`` re-runs), the sum of its episodes' wall times, and
 for a checkpoint policy the SHA-256 of the files it loads (:func:`checkpoint_files`)
-and the command that rebuilds them. A new submission is ``reported``; ``verify
+and the command that rebuilds them, and the environment the run's summary records
+(``provenance.environment``: versions, platform, CPU, BLAS; absent for runs from before
+it was recorded). A new submission is ``reported``; ``verify
 --record`` makes it ``reproduced``.
 
 >>> import tempfile, pathlib
@@ -221,6 +223,7 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
             "settings": settings,
             "wall_time_s": None if None in walls else round(float(sum(walls)), 3),
             "checkpoint": checkpoint_block(policy, rebuild) if policy_kind(policy) == "checkpoint" else None,
+            **({"environment": doc["environment"]} if doc.get("environment") is not None else {}),
         },
         "n_episodes": len(episodes),
         "seeds": seeds,

@@ -20,6 +20,11 @@ a subset that fits is re-run instead). :func:`record_verification` writes the re
 into the submission: ``reproduced`` with its ``verification`` after a full match,
 ``reported`` after a mismatch.
 
+A mismatch's message ends with the versions (and platform, CPU, BLAS) that differ from
+those the submission records (``provenance.environment``, :mod:`dsd_bench.provenance`),
+also in :attr:`VerifyResult.environment_differences`; a submission whose settings name
+an ``env_id`` that its suite no longer makes is not re-run.
+
 >>> r = VerifyResult("x.json", "tracker", "reported", "mismatch", "task 0 episode 3 ...", 10, 10)
 >>> r.failed, r.full
 (True, True)
@@ -43,8 +48,8 @@ __all__ = ["VerifyResult", "verify_submission", "episode_differences", "record_v
 
 FORMAT_EXTRAS = {"dsd-bench-vla": "torch"}
 """the pip extra of dsd-bench that loading each checkpoint format needs"""
-_SETTINGS = ("suite", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset", "decode",
-             "temperature")
+_SETTINGS = ("suite", "env_id", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset",
+             "decode", "temperature")
 _OUTCOMES = ("matched", "mismatch", "not run")
 
 
@@ -66,6 +71,7 @@ class VerifyResult:
     episodes: int | None
     per_task: int
     timed_out: bool = False
+    environment_differences: list | None = None
 
     @property
     def full(self) -> bool:
@@ -108,6 +114,9 @@ def _cannot_run(sub: dict) -> tuple[str | None, bool]:
     unknown = sorted(set(sub["provenance"]["settings"]) - set(_SETTINGS))
     if unknown:
         return f"its settings hold {unknown}, which this dsd-bench cannot re-run (it knows {list(_SETTINGS)})", False
+    moved = _env_id_moved(sub["provenance"]["settings"])
+    if moved is not None:
+        return moved, False
     if kind == "served":
         return f"{policy} is a served policy; its weights are the server's, not the submission's", False
     if kind == "factory":
@@ -140,6 +149,38 @@ def _cannot_run(sub: dict) -> tuple[str | None, bool]:
                     f"has SHA-256 {got[:16]}..., the submission records {want[:16]}...")
             return f"the checkpoint {policy} is not the submitted one: {name} {what}", True
     return None, False
+
+
+def _env_id_moved(settings: dict) -> str | None:
+    """Why a submission played on another env than its suite makes now cannot be re-run, or ``None``."""
+    from dsd_bench.errors import DSDBenchError
+    from dsd_bench.eval.suites import get_suite
+
+    try:
+        now = get_suite(settings["suite"]).env_id
+    except DSDBenchError:
+        return None
+    if settings.get("env_id") in (None, now):
+        return None
+    return (f"it was played on env {settings['env_id']!r}, but suite {settings['suite']!r} now makes {now!r}: a "
+            "re-run would play another env")
+
+
+def environment_note(sub: dict) -> tuple[str, list]:
+    """``(text, lines)``: what differs between the environment a submission records and this one.
+
+    >>> environment_note({"provenance": {}})
+    ('; the submission records no environment to compare', [])
+    """
+    from dsd_bench.provenance import environment_differences
+
+    recorded = sub["provenance"].get("environment")
+    if recorded is None:
+        return "; the submission records no environment to compare", []
+    lines = environment_differences(recorded)
+    if not lines:
+        return "; the same versions as the submission records", []
+    return f"; {len(lines)} differ from the submission's: " + "; ".join(lines), lines
 
 
 def _probe(sub: dict) -> str | None:
@@ -239,8 +280,11 @@ def verify_submission(submission, *, episodes: int | None = None, time_limit: fl
     total = k * len(sub["seeds"])
     subset = f"{k} of {n} episodes per task" + (f" (what fits {time_limit:g} s)" if timed_out else "")
     if diffs:
-        return result("mismatch", f"{len(diffs)} of {total} re-run episodes differ ({subset}); first: {diffs[0]}",
-                      k, timed_out)
+        note, lines = environment_note(sub)
+        mismatch = result("mismatch", f"{len(diffs)} of {total} re-run episodes differ ({subset}); first: {diffs[0]}"
+                                      f"{note}", k, timed_out)
+        mismatch.environment_differences = lines
+        return mismatch
     what = "success and DTW to 1e-6" if any("dtw" in o for o in sub["episodes"].values()) else "success"
     return result("matched", f"all {total} re-run episodes match ({subset}; {what})", k, timed_out)
 

@@ -65,6 +65,7 @@ import numpy as np
 
 from dsd_bench.studies.common import RAW_OF, check_study_codecs, paired_rows, pct, study_header, trial_key
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
+from dsd_bench.provenance import environment
 
 __all__ = ["STUDY_CODECS", "STUDY_DECODINGS", "TRAININGS", "PAPER", "STUDY_MLP", "method_name", "decoded",
            "comparisons", "bridge_mix_table", "study_tables", "render_markdown", "run_bridge_mix_study",
@@ -344,7 +345,8 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
 
     def write() -> dict:
         tables = study_tables(records)
-        doc = {"format": "dsd-bench-bridge-mix-study", "version": 2, "command": command, "codecs": list(codecs),
+        doc = {"format": "dsd-bench-bridge-mix-study", "version": 2, "command": command,
+               "environment": environment(), "codecs": list(codecs),
                "methods": methods, "decodings": decodings, "seeds": seeds_list, "config": config, "configs": configs,
                "bridge_weight": bridge_weight, "episodes_per_dataset": episodes_per_dataset, "data_seed": data_seed,
                "data": data_info, "train_config": {k: v for k, v in base.to_dict().items() if k not in ("codec", "seed")},

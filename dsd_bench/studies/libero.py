@@ -49,6 +49,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
+from dsd_bench.provenance import environment
 from dsd_bench.studies.common import check_study_codecs
 from dsd_bench.studies.libero_tables import SUITE_COLUMNS, SUITES, label, libero_table, render_tables
 
@@ -215,7 +216,8 @@ def run_libero_study(suites=SUITES, codecs=STUDY_CODECS, seeds=1, out="leaderboa
     def write() -> dict:
         ordered = {s: {label(c, d): records[s][label(c, d)] for c in codecs for d in decodings
                        if label(c, d) in records.get(s, {})} for s in suites if s in records}
-        doc = {"format": "dsd-bench-libero-study", "version": 1, "command": command, "suites": suites,
+        doc = {"format": "dsd-bench-libero-study", "version": 1, "command": command,
+               "environment": environment(), "suites": suites,
                "codecs": codecs, "decodings": decodings, "seeds": seeds_list, "demos_per_task": demos,
                "states": states, "image": image, "reduction": reduction, "notes": notes,
                "train_preset": {**STUDY_PRESET, **(IMAGE_PRESET if image else {}), **(train_overrides or {})},

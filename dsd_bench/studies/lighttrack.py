@@ -48,6 +48,7 @@ import numpy as np
 
 from dsd_bench.errors import UnknownNameError
 from dsd_bench.eval.stats import holm
+from dsd_bench.provenance import environment
 from dsd_bench.studies.common import RAW_OF, check_study_codecs, fmt_ci, paired_rows, pct, study_header
 
 __all__ = ["STUDY_METHODS", "STUDY_DECODINGS", "STUDY_PRESET", "parse_method", "baseline_of", "raw_counterpart",
@@ -274,7 +275,8 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
                 Path(job["runs"][d]) / EPISODES_FILE)
 
     def write() -> dict:
-        doc = {"format": "dsd-bench-lighttrack-study", "version": 2, "command": command, "methods": methods,
+        doc = {"format": "dsd-bench-lighttrack-study", "version": 2, "command": command,
+               "environment": environment(), "methods": methods,
                "decodings": decodings, "seeds": seeds_list, "episodes": episodes, "eval_seed": eval_seed,
                "termination": termination,
                "train_preset": {**STUDY_PRESET, **(train_overrides or {})}, "reduction": reduction,

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench.errors import UnknownNameError
+from dsd_bench.provenance import environment
 from dsd_bench.studies.common import RAW_OF
 
 __all__ = ["STUDY_CODECS", "run_study", "summarize_policy", "study_table", "rollout_deltas", "render_markdown"]
@@ -295,7 +296,8 @@ def _records_by(policies) -> dict:
 def _document(codecs, seeds_list, episodes, eval_seed, config, base, command, reduction, notes, d_demo,
               per_policy, policies) -> dict:
     done = sorted({p["seed"] for p in policies})
-    return {"format": "dsd-bench-lighttrack-study", "version": 1, "command": command, "codecs": list(codecs),
+    return {"format": "dsd-bench-lighttrack-study", "version": 1, "command": command,
+            "environment": environment(), "codecs": list(codecs),
            "seeds": seeds_list, "seeds_finished": done, "episodes": episodes, "eval_seed": eval_seed,
            "config": config, "train_config": base.to_dict(), "d_demo": d_demo,
            "reduction": reduction, "notes": notes,

@@ -34,6 +34,7 @@ import numpy as np
 
 from dsd_bench.baselines.rl import RLConfig, read_curve, check_settings
 from dsd_bench.baselines.rl_env import RLTask
+from dsd_bench.provenance import environment
 from dsd_bench.studies.common import paired_rows, study_header
 
 __all__ = ["STUDY_TASKS", "STUDY_METHODS", "STUDY_BUDGETS", "run_rl_study", "method_table", "render_markdown",
@@ -154,7 +155,8 @@ def run_rl_study(seeds: int = 3, out="leaderboard/rl_study", *, tasks=STUDY_TASK
                     log(f"[{time.strftime('%H:%M:%S')}] {i}/{len(pending)} done: {task_label(cfg.task)} "
                         f"{cfg.algo}/{cfg.action} seed {s} ({secs:.0f} s)")
     wall = time.perf_counter() - t0
-    doc = {"format": "dsd-bench-rl-study", "version": 1, "command": command, "reduction": reduction,
+    doc = {"format": "dsd-bench-rl-study", "version": 1, "command": command,
+           "environment": environment(), "reduction": reduction,
            "seeds": list(range(seeds)), "methods": [_name(m) for m in methods],
            "configs": {f"{task_label(t)}/{_name(m)}": c.to_json() for t, m, c in configs},
            "tasks": {}, "setup": _setup(configs, seeds, eval_episodes)}

@@ -79,7 +79,8 @@ def test_an_honest_submission_reproduces_and_a_flipped_success_is_named(tmp_path
     seed = sub["seeds"]["0"][1]
     assert (bad.outcome, bad.failed) == ("mismatch", True)
     assert bad.message == (f"1 of 2 re-run episodes differ (2 of 2 episodes per task); first: task 0 episode 1 "
-                           f"(seed {seed}): success true in the re-run, false in the submission")
+                           f"(seed {seed}): success true in the re-run, false in the submission; the same "
+                           "versions as the submission records")
     assert bad.line().startswith(f"{tmp_path / 'forged.json'}: MISMATCH: 1 of 2")
 
 
@@ -104,7 +105,8 @@ def test_dtw_must_match_to_1e_6(tmp_path, board):
     result = verify_submission(far, leaderboard_dir=board)
     assert result.outcome == "mismatch"
     assert f"first: task 0 episode 0 (seed {sub['seeds']['0'][0]}): DTW " in result.message
-    assert result.message.endswith("in the submission (|difference| 4e-06 > 1e-6)")
+    assert result.message.endswith("in the submission (|difference| 4e-06 > 1e-6); the same versions as the "
+                                   "submission records")
 
 
 def test_a_subset_replays_the_first_episodes_of_each_task(tmp_path, board):
@@ -351,3 +353,50 @@ def test_the_leaderboard_workflow_verifies_changed_submissions_without_torch():
     assert len(torch) == 1 and "dsd-bench leaderboard verify --print-extras" in torch[0] and "*,torch,*)" in torch[0]
     rerun = next(s for s in steps if s.startswith("Re-run the changed submissions"))
     assert "dsd-bench leaderboard verify --time-limit 480 ${{ steps.changed.outputs.files }}" in rerun
+
+
+# ----------------------------------------------------------------------------- the recorded environment
+
+
+def test_a_submission_records_its_runs_environment_and_env_id(tmp_path, board):
+    sub = _load(_submit(tmp_path, board))
+    summary = _load(tmp_path / "runs" / "tracker" / "summary.json")
+    assert sub["provenance"]["environment"] == summary["environment"]
+    assert sub["provenance"]["settings"]["env_id"] == "DSD/LightTrack-v0"
+
+
+def test_a_mismatch_names_the_versions_that_differ(tmp_path, board):
+    sub = _flip_success(_load(_submit(tmp_path, board)))
+    env = sub["provenance"]["environment"]
+    numpy_now = env["packages"]["numpy"]
+    env["packages"]["numpy"], env["cpu"] = "1.0.0", "Other CPU"
+    bad = verify_submission(validate_submission(sub, board), leaderboard_dir=board)
+    assert bad.outcome == "mismatch"
+    assert bad.environment_differences[0] == f"numpy 1.0.0 (recorded) != {numpy_now} (now)"
+    assert bad.message.endswith(f"; 2 differ from the submission's: numpy 1.0.0 (recorded) != {numpy_now} (now); "
+                                f"CPU Other CPU (recorded) != {bad.environment_differences[1].split(' != ')[1]}")
+
+
+def test_a_submission_without_an_environment_is_valid_and_says_so(tmp_path, board):
+    sub = _flip_success(_load(_submit(tmp_path, board)))
+    del sub["provenance"]["environment"]
+    bad = verify_submission(validate_submission(sub, board), leaderboard_dir=board)
+    assert bad.message.endswith("; the submission records no environment to compare")
+    assert bad.environment_differences == []
+
+
+def test_a_submission_played_on_an_env_its_suite_no_longer_makes_is_not_run(tmp_path, board):
+    sub = _load(_submit(tmp_path, board))
+    sub["provenance"]["settings"]["env_id"] = "DSD/LightTrack-v9"
+    sub["settings_hash"] = settings_hash(sub["provenance"]["settings"])
+    result = verify_submission(sub, leaderboard_dir=board)
+    assert (result.outcome, result.message) == ("not run", "it was played on env 'DSD/LightTrack-v9', but suite "
+                                                "'lighttrack' now makes 'DSD/LightTrack-v0': a re-run would play "
+                                                "another env")
+
+
+def test_the_committed_submissions_stay_valid_without_an_environment():
+    for path in sorted((REPO_BOARD / "submissions").glob("*.json")):
+        data = _load(path)
+        assert "environment" not in data["provenance"]
+        validate_submission(data, REPO_BOARD)

@@ -83,6 +83,7 @@ def test_run_study_skips_trained_checkpoints_and_finished_evaluations(tmp_path, 
     assert len(calls["run"]) == 4 and all(seed == 0 for _, seed in calls["run"])   # matched evaluation seeds
     assert doc["table"]["delta"]["DSD-BIN"]["score_mean"]["value"] == 0.0
     assert {p.name for p in tmp_path.iterdir()} >= {"study.md", "study.json", "paths.png"}
+    assert json.loads((tmp_path / "study.json").read_text())["environment"]["packages"]["numpy"]
     S.run_study(["BIN", "DSD-BIN"], 2, tmp_path, **kw)
     assert len(calls["run"]) == 4                       # finished evaluations are not rerun
 

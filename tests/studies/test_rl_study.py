@@ -50,6 +50,8 @@ def test_rl_study_at_toy_size(tmp_path):
     t = doc["tasks"]["lighttrack-0"]
     assert t["methods"]["ppo/dsd"]["success"]["n"] == 4 and t["comparisons"][0]["return"]["n_pairs"] == 4
     assert json.loads((tmp_path / "study.json").read_text())["tasks"] == json.loads(json.dumps(doc["tasks"]))
+    env = json.loads((tmp_path / "study.json").read_text())["environment"]
+    assert env["packages"]["numpy"] and env["packages"]["stable_baselines3"] and env["packages"]["torch"]
     md = (tmp_path / "study.md").read_text()
     assert md == render_markdown(doc) and "| ppo/dsd vs ppo/raw |" in md
     assert (tmp_path / "curves_lighttrack-0.png").exists()

@@ -11,7 +11,11 @@ run directory (same ``run.json``, same settings hash); its summary says
 
 :func:`merge_runs` joins finished shards into one run directory whose
 ``run.json``, ``episodes.jsonl`` and ``summary.json`` are those of the unsharded run
-(the summary's ``command`` is the merge's, and ``merged_from`` lists the shards). It
+(the summary's ``command`` is the merge's, and ``merged_from`` lists the shards, each
+with its own ``environment``: shards may run on other machines). The merged
+``environment`` is the first shard's, and ``environment_changes`` has a line
+``"SHARD_DIR: numpy A (recorded) != B (now)"`` for each version in which a later
+shard (``now``) differs from the first (``recorded``). It
 refuses, with a :class:`MergeError` naming the directories, shards of different
 settings or code (any summary field but the per-shard ones), an episode recorded
 in two shards, a shard with episodes that failed to run or an unfinished one, and
@@ -35,7 +39,7 @@ from dsd_bench.eval.records import RecordError, episode_key
 
 __all__ = ["MergeError", "parse_shard", "shard_items", "merge_runs", "PER_SHARD_KEYS"]
 
-PER_SHARD_KEYS = ("command", "shard", "failed_to_run", "policy_server")
+PER_SHARD_KEYS = ("command", "shard", "failed_to_run", "policy_server", "environment", "environment_changes")
 """summary fields that may differ between the shards of one run (the rest must be equal)"""
 _WRITTEN = ("schema_version", "episodes", "tasks", "overall", "merged_from")
 
@@ -89,6 +93,7 @@ def merge_runs(run_dirs, out, command: str | None = None) -> dict:
     from dsd_bench.eval.runner import episode_seeds
     from dsd_bench.eval.suites import get_suite
     from dsd_bench.eval.summary import summary_document
+    from dsd_bench.provenance import environment_differences
 
     dirs = [Path(d) for d in run_dirs]
     out = Path(out)
@@ -137,9 +142,13 @@ def merge_runs(run_dirs, out, command: str | None = None) -> dict:
     with RecordWriter(out / EPISODES_FILE) as writer:
         for rec in records:
             writer.write(rec)
+    first_env = first.get("environment")
     summary = summary_document(records, {
-        **meta, "command": command, "failed_to_run": [],
-        "merged_from": [{"run": str(d), "shard": s.get("shard"), "command": s.get("command")}
-                        for d, _, _, s in shards]})
+        **meta, "command": command, "failed_to_run": [], "environment": first_env,
+        # shards may run on other machines: each keeps its own environment, and the merge lists how they differ
+        "environment_changes": [f"{d}: {line}" for d, _, _, s in shards[1:]
+                                for line in environment_differences(first_env, s.get("environment") or first_env)],
+        "merged_from": [{"run": str(d), "shard": s.get("shard"), "command": s.get("command"),
+                         "environment": s.get("environment")} for d, _, _, s in shards]})
     write_json_atomic(out / SUMMARY_FILE, summary)
     return summary

@@ -131,3 +131,18 @@ def test_the_shards_of_a_run_of_some_tasks_merge_into_it(tmp_path):
     assert json.loads((tmp_path / "m/run.json").read_text())["tasks"] == [1, 3]
     with pytest.raises(MergeError, match=r"merge: 2 of the run's 4 episodes are in none of the shards"):
         merge_runs([tmp_path / "s0"], tmp_path / "m0")
+
+
+def test_shards_from_other_machines_merge_and_keep_each_environment(shards, tmp_path):
+    for i in range(3):
+        shutil.copytree(shards / f"s{i}", tmp_path / f"s{i}")
+    summary = json.loads((tmp_path / "s1/summary.json").read_text())
+    env = summary["environment"]
+    summary["environment"] = {**env, "cpu": "Other CPU", "packages": {**env["packages"], "numpy": "1.26.0"}}
+    (tmp_path / "s1/summary.json").write_text(json.dumps(summary))
+    merged = merge_runs([tmp_path / f"s{i}" for i in range(3)], tmp_path / "m")
+    assert merged["environment"] == env
+    assert [m["environment"]["cpu"] for m in merged["merged_from"]] == [env["cpu"], "Other CPU", env["cpu"]]
+    assert merged["environment_changes"] == [f"{tmp_path / 's1'}: numpy {env['packages']['numpy']} (recorded) != "
+                                             f"1.26.0 (now)", f"{tmp_path / 's1'}: CPU {env['cpu']} (recorded) != "
+                                             "Other CPU (now)"]

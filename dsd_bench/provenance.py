@@ -5,7 +5,8 @@
     {"python": "3.11.9", "platform": "Linux-...", "cpu": "AMD EPYC ...",
      "packages": {"numpy": "1.26.4", "mujoco": "3.3.0", "gymnasium": "1.0.0", "tokenizers": "0.20.3",
                   "torch": "2.5.1", ...},
-     "blas": [{"library": "openblas", "version": "0.3.23.dev", "threads": 2, "threading_layer": "pthreads"}],
+     "blas": [{"library": "openblas", "version": "0.3.23.dev", "architecture": "Haswell", "threads": 2,
+              "threading_layer": "pthreads"}],
      "dsd_bench": {"version": "0.1.0", "git_commit": "0123abc..."}}
 
 ``packages`` always names :data:`ALWAYS` (``None``: not installed); the heavy optional
@@ -116,15 +117,17 @@ def package_versions() -> dict:
 
 
 def blas_libraries() -> list[dict]:
-    """The BLAS libraries this process has loaded (``threadpoolctl``): library, version, threads, threading layer.
+    """The BLAS libraries this process has loaded (``threadpoolctl``): library, version, kernel architecture (the
+    CPU-specific code path OpenBLAS picked, e.g. ``"Haswell"``), threads, threading layer.
 
-    >>> all({"library", "version", "threads"} <= set(b) for b in blas_libraries())
+    >>> all({"library", "version", "architecture", "threads"} <= set(b) for b in blas_libraries())
     True
     """
     from threadpoolctl import threadpool_info
 
-    return [{"library": i.get("internal_api"), "version": i.get("version"), "threads": i.get("num_threads"),
-             "threading_layer": i.get("threading_layer")} for i in threadpool_info() if i.get("user_api") == "blas"]
+    return [{"library": i.get("internal_api"), "version": i.get("version"), "architecture": i.get("architecture"),
+             "threads": i.get("num_threads"), "threading_layer": i.get("threading_layer")}
+            for i in threadpool_info() if i.get("user_api") == "blas"]
 
 
 def environment() -> dict:
@@ -138,7 +141,8 @@ def environment() -> dict:
 
 def _blas_text(env: dict) -> str:
     libs = env.get("blas") or []
-    return ", ".join(f"{b.get('library')} {b.get('version')}" for b in libs) or "none"
+    return ", ".join(" ".join(str(b[k]) for k in ("library", "version", "architecture") if b.get(k))
+                     for b in libs) or "none"
 
 
 def _comparable(env: dict) -> dict:

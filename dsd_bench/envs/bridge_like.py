@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from dsd_bench import _exact
 from dsd_bench.actions.rotations import rpy_to_matrix
 from dsd_bench.envs.bridge_tasks import (BRIDGE_TASKS, CONTROL_HZ, INIT_STATE_SEED, N_INIT_STATES, XY_TOLERANCE,
                                          BridgeTask)
@@ -88,7 +89,7 @@ def success_status(task: BridgeTask, src_pos, tgt_pos, src_contacts) -> dict:
     s, g = np.asarray(src_pos, float), np.asarray(tgt_pos, float)
     if task.kind == "push":  # a "push" task (the mixture's): the source, still on the table, touches the target
         reach = np.hypot(*_half_extent(task.source)) + _half_extent(task.target)[0] + 0.015
-        xy, z = bool(np.linalg.norm(s[:2] - g[:2]) <= reach), bool(s[2] < 0.005)
+        xy, z = bool(_exact.norm(s[:2] - g[:2]) <= reach), bool(s[2] < 0.005)
         return {"xy": xy, "z": z, "contact": True, "success": xy and z}
     xy = bool(np.all(np.abs(s[:2] - g[:2]) <= _half_extent(task.target) + XY_TOLERANCE))
     src_c, tgt_c = s[2] + task.source.height / 2, g[2] + task.target.height / 2
@@ -158,7 +159,7 @@ class _Scene:
         for _ in range(200):
             src = np.array([rng.uniform(*_SOURCE_BOX[0]) + self.dx, side * rng.uniform(*_SOURCE_BOX[1])])
             tgt = np.array([rng.uniform(*_TARGET_BOX[0]) + self.dx, -side * rng.uniform(*_TARGET_BOX[1])])
-            if np.linalg.norm(src - tgt) > r_src + r_tgt + 0.02:
+            if _exact.norm(src - tgt) > r_src + r_tgt + 0.02:
                 break
         yaw = rng.uniform(-self.task.source_yaw, self.task.source_yaw)
         d.qpos[self.src_qpos:self.src_qpos + 7] = [*src, 0.001, np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]

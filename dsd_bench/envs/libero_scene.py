@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench import _exact
 from dsd_bench.envs.core.controller import DeltaEEFController
 from dsd_bench.envs.core.shaping import fraction_potential, reach_place_potential
 from dsd_bench.envs.libero_tasks import FIXTURE_JOINTS, MAX_OBJECTS, TaskSpec
@@ -103,7 +104,7 @@ class LiberoScene:
                     c, z, _ = self._surface(p.on, placed)
                     xy = c + xy
                     break
-                if all(np.linalg.norm(xy - placed[o][:2]) > radius[o] + radius[p.obj] + 0.005
+                if all(_exact.norm(xy - placed[o][:2]) > radius[o] + radius[p.obj] + 0.005
                        for o in placed if self._on_table(o)):
                     break
             else:  # pragma: no cover - the layouts leave room
@@ -165,7 +166,7 @@ class LiberoScene:
             if kind == "On":
                 return body.xpos + rot[:, 2] * spec.height
             offset, half = spec.inner_box()
-            return body.xpos + rot @ offset - rot[:, 2] * half[2]
+            return body.xpos + _exact.matmul(rot, offset) - rot[:, 2] * half[2]
         site = d.site(f"region_{b}")
         if kind == "On":
             return site.xpos.copy()

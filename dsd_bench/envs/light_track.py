@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from dsd_bench import _exact
 from dsd_bench.actions.rotations import matrix_to_rpy, rpy_to_matrix
 from dsd_bench.envs.core.arm import scene_xml  # importing dsd_bench.envs.core sets MUJOCO_GL first
 from dsd_bench.envs.core.controller import DeltaEEFController, rotation_error
@@ -301,7 +302,7 @@ class LightTrackEnv(gym.Env):
         self._cam_pos = self.data.cam_xpos[self._cam].copy()
         self._cam_rot = self.data.cam_xmat[self._cam].reshape(3, 3).copy()
         # the shape's plane faces the camera: in-plane motion maps to pixels at one scale, f / depth
-        depth = -float(((STARTS[shape] - self._cam_pos) @ self._cam_rot)[2])
+        depth = -float(_exact.dot(STARTS[shape] - self._cam_pos, self._cam_rot[:, 2]))
         self.pixels_per_metre = float(self.camera_matrix[1, 1]) / depth
         self._q_start = self.controller.solve_ik(STARTS[shape], np.eye(3))
         self._renderer = None
@@ -371,7 +372,7 @@ class LightTrackEnv(gym.Env):
         info = {
             "marker_pos": pos.copy(), "marker_pixel": self._pixels[self._steps].copy(), "start": self.start.copy(),
             "waypoints_reached": self._reached, "path_covered": self._reached == len(self.vertices) - 1,
-            "distance_to_start": float(np.linalg.norm(pos - self.start)),
+            "distance_to_start": float(_exact.norm(pos - self.start)),
             "left_start": self._max_distance >= self.leave_distance,
             "rotation_deviation": rot_dev, "safety_stop": safety_stop, "is_success": success,
         }
@@ -414,17 +415,17 @@ class LightTrackEnv(gym.Env):
         pos = self._path[self._steps]
 
         if self._reached < len(self.vertices) - 1:
-            if np.linalg.norm(pos - self.vertices[self._reached + 1]) < self.cover_tolerance:
+            if _exact.norm(pos - self.vertices[self._reached + 1]) < self.cover_tolerance:
                 self._reached += 1
         covered = self._reached == len(self.vertices) - 1
-        self._max_distance = max(self._max_distance, float(np.linalg.norm(pos - self.start)))
-        rot_dev = float(np.linalg.norm(rotation_error(ctrl.tcp_rot, self._rot0)))
+        self._max_distance = max(self._max_distance, float(_exact.norm(pos - self.start)))
+        rot_dev = float(_exact.norm(rotation_error(ctrl.tcp_rot, self._rot0)))
         safety_stop = rot_dev > self.max_rotation
         if self.termination == "paper":
             back = bool(paper_return(pos, self.start, self._max_distance, return_radius=self.return_radius,
                                      leave_distance=self.leave_distance))
         else:
-            back = bool(covered and pos[2] < self.start[2] and np.linalg.norm(pos - self.start) < self.return_radius)
+            back = bool(covered and pos[2] < self.start[2] and _exact.norm(pos - self.start) < self.return_radius)
         success = not safety_stop and back
         terminated = bool(safety_stop or success)
         truncated = bool(not terminated and self._steps >= self.max_steps)

@@ -65,6 +65,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dsd_bench import _exact
 from dsd_bench.envs.core.arm import scene_xml as arm_scene_xml
 from dsd_bench.envs.core.caddy import caddy_xml
 from dsd_bench.envs.core.cabinet import (CABINETS, DRAWERS, FIX_CONTACT, WOODEN, cabinet_height, cabinet_xml,
@@ -303,7 +304,7 @@ def scene_xml(objects, fixtures=(), *, regions=None, offscreen=(640, 480), times
 
 
 def _box_contains(point, center, rot, half, dims=3) -> bool:
-    local = rot.T @ (np.asarray(point) - center)
+    local = _exact.matmul(rot.T, np.asarray(point) - center)
     return bool(np.all(np.abs(local[:dims]) <= half[:dims]))
 
 
@@ -365,7 +366,7 @@ class Predicates:
         pa = self.pos(a)
         if self._check(b) == "object":
             pb = self.pos(b)  # the cheap tests first; the contact scan last
-            return bool(pa[2] > pb[2] and np.linalg.norm(pa[:2] - pb[:2]) < ON_XY_TOLERANCE and self.touching(a, b))
+            return bool(pa[2] > pb[2] and _exact.norm(pa[:2] - pb[:2]) < ON_XY_TOLERANCE and self.touching(a, b))
         center, rot, half = self._region(b)
         owner = self._owner[b]
         if not (pa[2] >= center[2] - 0.01 and _box_contains(pa, center, rot, half, dims=2)):
@@ -378,7 +379,7 @@ class Predicates:
         if self._check(b) == "object":
             offset, half = self.objects[b].inner_box()
             rot = self.data.xmat[self._body[b]].reshape(3, 3)
-            center = self.pos(b) + rot @ offset
+            center = self.pos(b) + _exact.matmul(rot, offset)
             return bool(_box_contains(pa, center, rot, half) and self.touching(a, b))
         center, rot, half = self._region(b)
         owner = self._owner[b]

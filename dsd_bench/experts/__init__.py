@@ -10,8 +10,9 @@ used by the demo generators (:mod:`dsd_bench.demos`), the harness (``dsd-bench r
 * :mod:`~dsd_bench.experts.lighttrack`: :class:`LightTrackScriptedPolicy` for ``DSD/LightTrack-v0``;
 * :mod:`~dsd_bench.experts.libero`: primitive-based policies for the LIBERO-style suites;
 * :mod:`~dsd_bench.experts.bridge`: pick-and-place for the Bridge-like suite;
-* :mod:`~dsd_bench.experts.exact`: BLAS-free ``norm``/``dot``/``matmul`` for the experts' action
-  path (the same actions for the same observations on every CPU).
+
+Their action path is BLAS-free (:mod:`dsd_bench._exact`: ``norm``/``dot``/``matmul`` in a fixed
+order), so the same observations give the same actions on every CPU.
 """
 
 from dsd_bench.experts.protocol import TaskInfo

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dsd_bench.experts.exact import norm
+from dsd_bench._exact import norm
 
 __all__ = ["BridgeScriptedPolicy", "pick_place"]
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from dsd_bench.envs.manipulation import (CABINET_POS, HANDLE_OFFSET, HANDLE_Z, RACK_H, RACK_POS, STOVE_H, STOVE_POS,
                                          cabinet_height, drawer_front_x, drawer_z, knob_pos)
-from dsd_bench.experts.exact import norm
+from dsd_bench._exact import norm
 
 __all__ = ["ScriptedLiberoPolicy", "LiberoSpatialScriptedPolicy", "LiberoObjectScriptedPolicy",
            "LiberoGoalScriptedPolicy", "LiberoLongScriptedPolicy", "PLANNERS", "plan", "grasp_height"]

@@ -53,7 +53,7 @@ from dsd_bench.envs.core.caddy import CADDY_BASE, CADDY_POS, back_slot_centre
 from dsd_bench.envs.core.cabinet import CABINETS, drawer_face, drawer_z
 from dsd_bench.envs.core.microwave import (MICROWAVE_DOOR_T, MICROWAVE_FLOOR, cavity_centre, door_direction,
                                            door_hinge_pos, door_outer_normal, front_normal, front_offset)
-from dsd_bench.experts.exact import matmul, norm
+from dsd_bench._exact import matmul, norm
 from dsd_bench.envs.manipulation import REGIONS, STOVE_H, STOVE_POS, TURN_ON_THRESHOLD
 from dsd_bench.experts.libero import (_CARRY_SPEED, _action, _in_target, _on_target, _View, _wrap, grasp_height,
                                      move_to, pick, place, travel)

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dsd_bench.envs.core.options import check_choice, check_positive
-from dsd_bench.experts.exact import dot, norm
+from dsd_bench._exact import dot, norm
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, ShapeError
 
 __all__ = ["PROFILES", "CORNER_ANGLE", "OperatorStyle", "PathTracer", "corner_speed_factor", "path_corners"]

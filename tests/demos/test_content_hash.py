@@ -20,13 +20,14 @@ from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, ShapeError
 
 #: SHA-256 of the small demo sets of :func:`_generate`, committed from one machine (``MADE_WITH``).
 COMMITTED = {
-    "lighttrack": "650292811d523a4516cf0ad46d22543f290270a411047b916270bedee1325662",
-    "libero-spatial": "4b4d0be7e7190867d5f9b46ddc8ec02b6b30e939f32f06a433abc1c664c6760a",
-    "bridge": "a3579b5ea09c735e4ec78cec051ca9cf038ab803dcf58ea101b480b0befe2601",
+    "lighttrack": "cdfbb368191511a4be09761c993b0bc18423bfb262ca0d8fd82b789294b173ec",
+    "libero-spatial": "c84c8716f400e31b50b3fcf80bc816e3bcbbf6813cacc01abc874d6c70da58bc",
+    "bridge": "e1fe80837da3f7607a4126728f7514f9733da2e20d5209d0169a4bbb71a5e684",
 }
 #: Where the committed hashes came from (the ``made_with`` of their datasets' ``content`` record).
-MADE_WITH = ('{"numpy": "1.26.4", "mujoco": "3.3.0", "blas": [{"internal_api": "openblas", "version": "0.3.23.dev", '
-             '"architecture": "Cooperlake"}]} (AMD EPYC, AVX-512)')
+MADE_WITH = ('{"numpy": "1.26.4", "mujoco": "3.3.0", "blas": [{"internal_api": "openblas", "version": "0.3.30", '
+             '"architecture": "SkylakeX"}, {"internal_api": "openblas", "version": "0.3.23.dev", "architecture": '
+             '"Cooperlake"}]} (AMD EPYC, AVX-512; numba 0.68.1; the env step BLAS-free, issue 28)')
 
 INVESTIGATE = """\
 The content hash is a SHA-256 over the demos' actions, (non-image) observations, rewards,
@@ -34,13 +35,15 @@ termination flags and generation settings; a different hash means this machine's
 demos are not the committed machine's, bit for bit (a successful demo there can fail here).
 To investigate: compare `made_with` (numpy, MuJoCo, BLAS and its kernel `architecture`)
 in the two datasets' dataset_statistics.json "content" block with MADE_WITH above; run
-tests/experts/test_blas_independence.py (are the experts BLAS-free?); the env's own
-delta-EEF controller (dsd_bench/envs/core/controller.py: damped least-squares IK with
-`@` and np.linalg.solve) still runs through BLAS, so another BLAS kernel (another CPU
-family: OPENBLAS_CORETYPE=Haswell vs SkylakeX/Cooperlake) moves the physics by ~1e-18
-and the demos with it; locate the first differing step with np.flatnonzero on the two
-datasets' actions. If the change is intended (the experts, the envs or the pins changed),
-commit the new hashes printed below."""
+tests/experts/test_blas_independence.py (are the experts BLAS-free?) and
+test_demos_are_the_same_on_another_machine here (is the env step: its delta-EEF controller,
+dsd_bench/envs/core/_ik_kernels.py, its checks and rewards, dsd_bench/_exact.py?). Anything
+that goes through BLAS (`@`, np.dot, np.linalg.norm of a vector, np.linalg.solve) moves the
+physics by ~1e-18 under another BLAS kernel and the demos with it; so can another libm
+(glibc picks FMA variants of sin/cos/exp per CPU) or another MuJoCo/numpy/numba build.
+Locate the first differing step with np.flatnonzero on the two datasets' actions. If the
+change is intended (the experts, the envs or the pins changed), commit the new hashes
+printed below."""
 
 
 def _generate(out):
@@ -80,12 +83,22 @@ print(json.dumps({k: recorded_content(p)["sha256"] for k, p in _generate(Path(sy
 """
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="the env's delta-EEF controller (dsd_bench/envs/core/controller.py: "
-                   "`j @ j.T`, np.linalg.solve, `@` in rotation_error, np.linalg.norm) runs through BLAS, whose "
-                   "kernel moves the physics by ~1e-18; with a BLAS-free controller all three kernels gave the same "
-                   "demos (issue 28 item 5). Remove this mark when the controller is BLAS-free.")
-def test_demos_are_the_same_under_another_blas_kernel(generated, tmp_path):
-    env = {**os.environ, "OPENBLAS_CORETYPE": "Prescott", "MINARI_DATASETS_PATH": str(tmp_path / "minari")}
+#: Other machines, as far as one machine can play them: another OpenBLAS kernel (Prescott: no FMA, SSE3;
+#: Haswell: AVX2 + FMA), numba's kernels compiled for another CPU, numpy's SIMD loops without AVX-512.
+OTHER_MACHINES = {
+    "prescott-blas-generic-numba": {"OPENBLAS_CORETYPE": "Prescott", "NUMBA_CPU_NAME": "generic"},
+    "haswell-blas": {"OPENBLAS_CORETYPE": "Haswell"},
+    "avx2-machine": {"OPENBLAS_CORETYPE": "Haswell", "NUMBA_CPU_NAME": "haswell",
+                     "NPY_DISABLE_CPU_FEATURES": "AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL"},
+}
+
+
+@pytest.mark.parametrize("machine", list(OTHER_MACHINES))
+def test_demos_are_the_same_on_another_machine(generated, tmp_path, machine):
+    """The env step (its delta-EEF controller: numba kernels) and the experts are BLAS-free (issue 28 item 5)."""
+    env = {**os.environ, **OTHER_MACHINES[machine], "MINARI_DATASETS_PATH": str(tmp_path / "minari")}
+    if "NUMBA_CPU_NAME" in env:  # numba caches per CPU name; a fresh cache compiles for the named one
+        env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba")
     done = subprocess.run([sys.executable, "-c", _OTHER_KERNEL, str(Path(__file__).parent), str(tmp_path)], env=env,
                           check=True, capture_output=True, text=True)
     other = json.loads(done.stdout.strip().splitlines()[-1])

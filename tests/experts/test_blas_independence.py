@@ -3,7 +3,7 @@
 Each expert runs one episode here; the recorded observations are then fed, in order,
 to a fresh expert in a subprocess that forces another OpenBLAS kernel
 (``OPENBLAS_CORETYPE``: Prescott has no fused multiply-add, Haswell has AVX2 and FMA),
-and the actions must be the same bits. Before :mod:`dsd_bench.experts.exact`, the
+and the actions must be the same bits. Before :mod:`dsd_bench._exact`, the
 experts' ``numpy.linalg.norm`` and ``@`` went through BLAS and differed in the last bit.
 """
 
@@ -111,4 +111,4 @@ def test_every_expert_acts_the_same_bits_under_another_blas_kernel(recorded, ker
         assert not len(differ), (f"{case}: under the {kernel} BLAS kernel the expert's action differs from this "
                                  f"machine's first at step {differ[0]} of {len(expected)} (max |diff| "
                                  f"{np.abs(replay[case] - expected).max():.3g}): something in its action path goes "
-                                 "through BLAS (np.linalg.norm of a vector, np.dot, @); use dsd_bench.experts.exact")
+                                 "through BLAS (np.linalg.norm of a vector, np.dot, @); use dsd_bench._exact")

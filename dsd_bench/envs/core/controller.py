@@ -33,6 +33,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from dsd_bench import _exact
 from dsd_bench.envs.core.arm import FINGER_RANGE, HOME_QPOS, JOINT_RANGES
 
 __all__ = ["DeltaEEFController", "rotation_error", "MAX_DPOS", "MAX_DROT", "delta_eef_action_space",
@@ -70,12 +71,21 @@ def proprio_state(controller: "DeltaEEFController") -> np.ndarray:
 
 
 def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector ``log(target @ current.T)`` of two 3x3 matrices."""
+    """World-frame rotation vector ``log(target @ current.T)`` of two 3x3 matrices (BLAS-free).
+
+    >>> rotation_error(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), np.eye(3)).round(12) + 0.0
+    array([0.        , 0.        , 1.57079633])
+    """
+    return _log(_exact.matmul(target, np.asarray(current, float).T))
+
+
+def _log(rot: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Rotation vector of the 3x3 rotation ``rot`` (MuJoCo's quaternion route), into ``out``."""
     quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, (target @ current.T).ravel())
-    err = np.empty(3)
-    mujoco.mju_quat2Vel(err, quat, 1.0)
-    return err
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot).ravel())
+    out = np.empty(3) if out is None else out
+    mujoco.mju_quat2Vel(out, quat, 1.0)
+    return out
 
 
 class DeltaEEFController:
@@ -107,6 +117,9 @@ class DeltaEEFController:
         self.nullspace_gain = float(nullspace_gain)
         self.home = (HOME_QPOS if arm is None else np.asarray(arm.home, float)).copy()
         self._jac = np.zeros((6, model.nv))
+        from dsd_bench.envs.core import _ik_kernels  # lazy: numba imports (and loads its cache) on first use
+
+        self._kernels = _ik_kernels
         self.goal_pos = np.zeros(3)
         self.goal_rot = np.eye(3)
 
@@ -152,47 +165,35 @@ class DeltaEEFController:
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             err = np.concatenate([pos - self.tcp_pos, rotation_error(rot, self.tcp_rot)])
-            if np.linalg.norm(err) < tol:
+            if _exact.norm(err) < tol:
                 return d.qpos[self.qpos_idx].copy()
             d.qpos[self.qpos_idx] = np.clip(d.qpos[self.qpos_idx] + self._dls(err, 1e-4, 0.0), *self.joint_ranges.T)
         raise ValueError(f"solve_ik: pose pos={pos.tolist()} not reached in {iters} iterations "
-                         f"(residual {np.linalg.norm(err):.2e}, expected < {tol:.0e})")
+                         f"(residual {_exact.norm(err):.2e}, expected < {tol:.0e})")
 
     # -- control --------------------------------------------------------------------
     def _dls(self, err: np.ndarray, damping2: float | None = None, gain: float | None = None) -> np.ndarray:
-        damping2 = self.damping2 if damping2 is None else damping2
-        gain = self.nullspace_gain if gain is None else gain
-        jac = self._jac
-        mujoco.mj_jacSite(self.model, self.data, jac[:3], jac[3:], self.site)
-        j = jac[:, self.dof_idx]
-        jjt = j @ j.T
-        jjt[np.diag_indices(6)] += damping2
-        dq = j.T @ np.linalg.solve(jjt, err)
-        q = self.data.qpos[self.qpos_idx]
-        # null-space pull towards the home posture: (I - J^+ J) k (q_home - q)
-        if gain:
-            pull = gain * (self.home - q)
-            jjt[np.diag_indices(6)] += 1e-8 - damping2  # an (almost) exact projection
-            dq += pull - j.T @ np.linalg.solve(jjt, j @ pull)
-        return dq
+        """Joint step of one damped least-squares IK step at the current kinematics (step 3 above)."""
+        mujoco.mj_jacSite(self.model, self.data, self._jac[:3], self._jac[3:], self.site)
+        return self._kernels.dls(self._jac, self.dof_idx, self.data.qpos, self.qpos_idx, err,
+                                 self.damping2 if damping2 is None else float(damping2),
+                                 self.nullspace_gain if gain is None else float(gain), self.home)
 
     def _set_gripper(self, g: float) -> None:
         lo, hi = self.finger_range
-        opening = hi - (np.clip(g, -1.0, 1.0) + 1.0) * 0.5 * (hi - lo)
+        opening = hi - (min(max(float(g), -1.0), 1.0) + 1.0) * 0.5 * (hi - lo)
         self.data.ctrl[self.finger_act] = opening
 
     def apply(self, dpos: np.ndarray, drot: np.ndarray, gripper: float) -> None:
         """Integrate one raw delta (``dpos`` m, ``drot`` 3x3 world rotation) into the goal
         and set the servo targets; the caller then steps the physics."""
-        tcp = self.tcp_pos
-        goal = np.clip(self.goal_pos + dpos, self.workspace[0], self.workspace[1])
-        lead = goal - tcp
-        dist = np.linalg.norm(lead)
-        if dist > self.max_lead:
-            goal = tcp + lead * (self.max_lead / dist)
-        self.goal_pos = goal
-        self.goal_rot = drot @ self.goal_rot
-        err = np.concatenate([goal - tcp, rotation_error(self.goal_rot, self.tcp_rot)])
-        q_target = self.data.qpos[self.qpos_idx] + self._dls(err)
-        self.data.ctrl[self.arm_act] = np.clip(q_target, *self.joint_ranges.T)
+        err = np.empty(6)
+        self.goal_pos, self.goal_rot, rel, err[:3] = self._kernels.goal_update(
+            self.goal_pos, np.asarray(dpos, float), self.workspace[0], self.workspace[1], self.tcp_pos,
+            self.max_lead, np.ascontiguousarray(drot, float), self.goal_rot, self.tcp_rot)
+        _log(rel, err[3:])
+        d = self.data
+        mujoco.mj_jacSite(self.model, d, self._jac[:3], self._jac[3:], self.site)
+        self._kernels.servo_targets(self._jac, self.dof_idx, d.qpos, self.qpos_idx, err, self.damping2,
+                                    self.nullspace_gain, self.home, self.joint_ranges, d.ctrl, self.arm_act)
         self._set_gripper(gripper)

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench._exact import dot, matmul
 from dsd_bench.envs.core.cabinet import FIX_CONTACT
 
 __all__ = ["MICROWAVE_POS", "MICROWAVE_YAW", "MICROWAVE_H", "MICROWAVE_FLOOR", "MICROWAVE_DOOR_WIDTH",
@@ -51,17 +52,17 @@ _ROT = np.array([[np.cos(MICROWAVE_YAW), -np.sin(MICROWAVE_YAW)], [np.sin(MICROW
 
 
 def _world(local_xy) -> np.ndarray:
-    return MICROWAVE_POS + _ROT @ np.asarray(local_xy, float)
+    return MICROWAVE_POS + matmul(_ROT, local_xy)
 
 
 def front_normal() -> np.ndarray:
     """The front's outward unit normal (world xy): the way out of the cavity."""
-    return _ROT @ np.array([-1.0, 0.0])
+    return matmul(_ROT, [-1.0, 0.0])
 
 
 def front_offset(xy) -> float:
     """How far the world point ``xy`` lies inside the front plane (m; negative: in front of the oven)."""
-    return float(-(np.asarray(xy, float) - _world([-_HX, 0.0])) @ front_normal())
+    return float(-dot(np.asarray(xy, float) - _world([-_HX, 0.0]), front_normal()))
 
 
 def door_hinge_pos() -> np.ndarray:
@@ -71,12 +72,12 @@ def door_hinge_pos() -> np.ndarray:
 
 def door_direction(angle: float) -> np.ndarray:
     """World unit vector from the hinge along the door at hinge ``angle`` (rad)."""
-    return _ROT @ np.array([-np.sin(angle), np.cos(angle)])
+    return matmul(_ROT, [-np.sin(angle), np.cos(angle)])
 
 
 def door_outer_normal(angle: float) -> np.ndarray:
     """World unit normal of the door's outer face (the face a closing push presses) at ``angle``."""
-    return _ROT @ np.array([-np.cos(angle), -np.sin(angle)])
+    return matmul(_ROT, [-np.cos(angle), -np.sin(angle)])
 
 
 def cavity_centre() -> np.ndarray:

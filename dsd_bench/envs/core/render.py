@@ -33,6 +33,7 @@ import weakref
 import mujoco
 import numpy as np
 
+from dsd_bench import _exact
 __all__ = ["CameraRenderer", "camera_intrinsics", "project_points"]
 
 _OFF_FLAGS = ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_FOG", "mjRND_HAZE")
@@ -49,7 +50,8 @@ def camera_intrinsics(model: mujoco.MjModel, camera_id: int, width: int, height:
 
 def project_points(points, cam_pos, cam_rot, intrinsics) -> np.ndarray:
     """``(..., 3)`` world points -> ``(..., 2)`` pixel ``(u, v)`` (MuJoCo cameras look along -z, y up)."""
-    pc = (np.asarray(points, float) - cam_pos) @ cam_rot  # world -> camera frame
+    rel = np.asarray(points, float) - cam_pos
+    pc = _exact.dot(rel[..., None, :], np.asarray(cam_rot, float).T)  # world -> camera frame, rel @ cam_rot
     depth = -pc[..., 2]
     u = intrinsics[0, 0] * pc[..., 0] / depth + intrinsics[0, 2]
     v = intrinsics[1, 2] - intrinsics[1, 1] * pc[..., 1] / depth

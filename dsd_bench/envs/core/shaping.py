@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench import _exact
 from dsd_bench.errors import ShapeError
 
 __all__ = ["REWARD_TYPES", "DISTANCE_SCALE", "shaped_reward", "distance_potential", "reach_place_potential",
@@ -43,7 +44,7 @@ def distance_potential(a, b, scale: float = DISTANCE_SCALE) -> float:
     >>> distance_potential([0, 0, 0], [0, 0, 0]), round(distance_potential([0, 0, 0], [0.1, 0, 0]), 4)
     (1.0, 0.2384)
     """
-    return float(1.0 - np.tanh(scale * np.linalg.norm(np.asarray(a, float) - np.asarray(b, float))))
+    return float(1.0 - np.tanh(scale * _exact.norm(np.asarray(a, float) - np.asarray(b, float))))
 
 
 def reach_place_potential(tcp, obj, target, scale: float = DISTANCE_SCALE) -> float:
@@ -88,5 +89,5 @@ def closed_polyline_potential(pos, path, target: int) -> float:
         raise ShapeError(f"closed_polyline_potential: expected an (n + 1, d) path with n >= 2 and a target in "
                          f"1..{len(path) - 1}, received shape {path.shape} and target {target!r}")
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    remaining = float(np.linalg.norm(np.asarray(pos, float) - path[target])) + float(seg[target:].sum())
+    remaining = float(_exact.norm(np.asarray(pos, float) - path[target])) + float(seg[target:].sum())
     return float(np.clip(1.0 - remaining / float(seg.sum()), 0.0, 1.0))

@@ -1,4 +1,4 @@
-"""BLAS-free vector arithmetic for the scripted experts' action path.
+"""BLAS-free vector arithmetic for the env step and the scripted experts' action path (internal).
 
 ``numpy.linalg.norm`` of a vector, ``numpy.dot`` and the ``@`` operator hand float64
 work to BLAS (``ddot``, ``dgemv``, ``dgemm``), whose kernel is picked per CPU at
@@ -11,7 +11,10 @@ amplifies one such bit until a demo fails on one machine and succeeds on the nex
 The functions here compute the same quantities from element-wise products and sums
 in a fixed order (``numpy``'s element-wise multiply and add round every operation
 and never fuse them), so an expert built on them gives bit-identical actions for
-bit-identical observations on every machine. They take ``(..., D)`` arrays.
+bit-identical observations on every machine, and the envs' success checks and
+rewards (:mod:`dsd_bench.envs`) the same values for the same states. They take
+``(..., D)`` arrays. The delta-EEF controller's per-step IK has its own compiled
+kernels in the same spirit (:mod:`dsd_bench.envs.core._ik_kernels`).
 
 >>> import numpy as np
 >>> float(norm([3.0, 4.0])), float(dot([1.0, 2.0], [3.0, 4.0]))
@@ -28,6 +31,8 @@ from dsd_bench.errors import ShapeError
 
 __all__ = ["dot", "norm", "matmul"]
 
+_SMALL = 64  # up to this many products, :func:`dot` sums Python floats (IEEE doubles, the same operations)
+
 
 def dot(a, b) -> np.ndarray:
     """``sum(a * b)`` over the last axis, summed left to right (a float for two vectors).
@@ -39,10 +44,20 @@ def dot(a, b) -> np.ndarray:
     if a.shape[-1:] != b.shape[-1:]:
         raise ShapeError(f"dot: expected arrays with the same last dimension, received shapes {a.shape} and {b.shape}")
     p = a * b
+    if p.ndim <= 2 and p.size <= _SMALL:  # a few vectors: the same roundings on Python floats, less overhead
+        sums = [_sum(row) for row in p.tolist()] if p.ndim == 2 else _sum(p.tolist())
+        return np.array(sums)[()]
     acc = p[..., 0]
     for i in range(1, p.shape[-1]):
         acc = acc + p[..., i]
     return acc[()]
+
+
+def _sum(values: list) -> float:
+    acc = values[0]
+    for v in values[1:]:
+        acc = acc + v
+    return acc
 
 
 def norm(x) -> np.ndarray:

@@ -12,7 +12,7 @@ The pin fixes the thread count, not the BLAS *kernel*, which OpenBLAS picks per 
 (``threadpoolctl``'s ``architecture``: Cooperlake, SkylakeX, Haswell, Zen, ...): the
 kernels fuse multiply-adds or not and sum in other orders, so the same product differs
 in its last bit from one CPU family to another. The scripted experts therefore keep
-BLAS out of their action path (:mod:`dsd_bench.experts.exact`), the demo generators
+BLAS out of their action path (:mod:`dsd_bench._exact`), the demo generators
 snap the commanded actions to a 1e-9 grid and record each dataset's content hash
 (:mod:`dsd_bench.demos.content`). The env's delta-EEF controller still solves its IK
 through BLAS (``dsd_bench/envs/core/controller.py``), so demos can still differ

@@ -42,7 +42,7 @@ import sys
 from pathlib import Path
 
 __all__ = ["ALWAYS", "WHEN_IMPORTED", "environment", "environment_differences", "cpu_model", "git_commit",
-           "package_versions", "blas_libraries"]
+           "package_versions", "blas_libraries", "source_fingerprint"]
 
 ALWAYS = {"numpy": "numpy", "mujoco": "mujoco", "gymnasium": "gymnasium", "tokenizers": "tokenizers"}
 """module name -> distribution name of the packages always recorded"""
@@ -177,3 +177,23 @@ def environment_differences(recorded, now: dict | None = None) -> list[str]:
     return [f"{label} {old.get(label)} (recorded) != {new.get(label)} (now)"
             for label in dict.fromkeys([*old, *new]) if old.get(label) != new.get(label)
             and (label not in WHEN_IMPORTED or (label in old and label in new))]
+
+
+def source_fingerprint(*parts: str) -> str:
+    """16 hex digits of the SHA-256 of dsd-bench's own source files under ``parts`` (paths relative to the
+    package, files or folders; their ``.py`` files in sorted order, with their names), plus the MuJoCo version:
+    the key of data generated from that code, so that a cache never outlives the code that made it.
+
+    >>> a = source_fingerprint("envs", "experts")
+    >>> len(a), a == source_fingerprint("experts", "envs"), a == source_fingerprint("envs")
+    (16, True, False)
+    """
+    import hashlib
+
+    root = Path(__file__).resolve().parent
+    files = sorted({f for part in parts for f in ([root / part] if (root / part).is_file()
+                                                  else (root / part).rglob("*.py"))})
+    digest = hashlib.sha256(f"mujoco {_installed('mujoco')}\n".encode())
+    for f in files:
+        digest.update(f"{f.relative_to(root).as_posix()}\n".encode() + f.read_bytes())
+    return digest.hexdigest()[:16]

@@ -72,3 +72,18 @@ def test_a_recorded_environment_that_is_not_a_dict_is_refused():
         environment_differences([1, 2])
     with pytest.raises(ArgumentTypeError, match="now: expected an environment dict .* received str"):
         environment_differences({}, "now")
+
+
+def test_the_source_fingerprint_follows_every_byte_of_the_named_code(monkeypatch):
+    from pathlib import Path
+
+    from dsd_bench.eval.suites import REFERENCE_SOURCES, LightTrackScorer
+    from dsd_bench.provenance import source_fingerprint
+
+    before = source_fingerprint(*REFERENCE_SOURCES)
+    assert LightTrackScorer()._key["code"] == before   # the LightTrack reference's cache key
+    read = Path.read_bytes
+    monkeypatch.setattr(Path, "read_bytes",
+                        lambda self: read(self) + (b" " if self.name == "controller.py" else b""))
+    assert source_fingerprint(*REFERENCE_SOURCES) != before
+    assert source_fingerprint("eval") == source_fingerprint("eval")   # controller.py is not in eval/

@@ -74,11 +74,16 @@ class Suite:
         return None if self.scorer is None else _import(self.scorer)(**self.task_kwargs[task_id])
 
 
+#: the package's folders and modules whose code makes the LightTrack reference (its cache key)
+REFERENCE_SOURCES = ("actions", "envs", "experts", "demos", "metrics", "_exact.py")
+
+
 class LightTrackScorer:
     """DTW and Score of an executed image-plane path against the demos' mean path, in full and for the first lap.
 
     The reference and ``d_demo`` come from 50 scripted demos (5 speeds x 10
-    repetitions, seed 0), generated once and cached in :func:`cache_dir`, with the
+    repetitions, seed 0), generated once and cached in :func:`cache_dir` (keyed by the source
+    of the code that makes them, :data:`REFERENCE_SOURCES`), with the
     reference's lap length in pixels (:attr:`lap_length_px`: the reference path's
     arc length, which is in units of the demos' bounding-box span, times the demos'
     mean span in pixels) and the demos' :attr:`pixels_per_metre`.
@@ -96,9 +101,13 @@ class LightTrackScorer:
 
     def __init__(self, shape: str = "triangle", n_speeds: int = 5, reps: int = 10, seed: int = 0):
         from dsd_bench import __version__
+        from dsd_bench.provenance import source_fingerprint
 
         self.shape = shape
-        self._key = dict(shape=shape, n_speeds=n_speeds, reps=reps, seed=seed, version=__version__)
+        # the cache is keyed by the code that generates the reference, not only the version: a cache written by
+        # an earlier checkout of the same version (another controller, another demo grid) is never read
+        self._key = dict(shape=shape, n_speeds=n_speeds, reps=reps, seed=seed, version=__version__,
+                         code=source_fingerprint(*REFERENCE_SOURCES))
         self._reference = None
         self._d_demo = self._lap_length_px = self._pixels_per_metre = None
 
@@ -107,7 +116,8 @@ class LightTrackScorer:
         from dsd_bench.metrics.path import demo_distance, reference_path
 
         k = self._key
-        path = cache_dir() / f"lighttrack-reference-{k['shape']}-{k['n_speeds']}x{k['reps']}-s{k['seed']}-v{k['version']}.json"
+        path = cache_dir() / (f"lighttrack-reference-{k['shape']}-{k['n_speeds']}x{k['reps']}-s{k['seed']}-v{k['version']}"
+                              f"-{k['code']}.json")
         data = json.loads(path.read_text()) if path.exists() else {}
         if not all(key in data for key in self._CACHE_KEYS):  # absent, or written before the lap length was kept
             import gymnasium as gym

@@ -1,5 +1,7 @@
 """The reference VLA served: requests of several connections batched, records equal to the in-process run."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -18,25 +20,12 @@ FAST = dict(max_steps=10, progress=False)
 
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
-    """A tiny state-only checkpoint (chunks of 4, 2 executed per call), trained for 6 steps."""
-    from dsd_bench.baselines import config as C
-    from dsd_bench.baselines import samples as S
-    from dsd_bench.baselines import train as T
+    """A tiny state-only DSD-BIN checkpoint (chunks of 4, 2 executed per call), trained for 6 steps: the golden
+    runs' committed one (tests/golden/cases.py), copied."""
+    import shutil
 
-    rng = np.random.default_rng(0)
-    eps = []
-    for e in range(3):
-        a = np.zeros((10, 7))
-        a[:, :3] = 0.005 * (1 + e) * np.array([0.0, np.cos(e), -np.sin(e)])
-        a[:, 6] = -1.0
-        st = np.zeros((11, 7), np.float32)
-        st[:, :3] = np.concatenate([np.zeros((1, 3)), np.cumsum(a[:, :3], 0)]) + [0.45, 0.0, 0.45]
-        eps.append((a + rng.normal(0, 1e-4, a.shape), st, INSTR, None))
-    cfg = C.TrainConfig(chunk_len=4, horizon=2, obs="state", d_model=16, n_layers=1, n_heads=2, ff_mult=2,
-                        batch_size=8, steps=6, warmup_steps=2, val_every=3, save_every=3, val_samples=16, threads=1)
-    out = tmp_path_factory.mktemp("vla")
-    T.train(cfg, out, demos=(S.samples_from_episodes(eps, 4, need_images=False), None), progress=False,
-            log=lambda *a: None)
+    out = tmp_path_factory.mktemp("vla") / "dsd-bin"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "golden" / "checkpoints" / "dsd-bin", out)
     return str(out)
 
 

@@ -1,42 +1,104 @@
-"""Benchmark suites the harness knows: env id, tasks, scripted policy and per-episode scoring.
+"""Benchmark suites as objects, and the registry that names them (entry-point group ``dsd_bench.suites``).
+
+A :class:`Suite` names everything the harness, ``dsd-bench demos``, ``train`` and ``rl`` need of a suite: its env
+id and tasks, its scripted expert, its demo generator (:class:`DemoSource`), its scorer, its fixed initial
+states and its action layout. Its callables are import strings (``"module:attr"``), or the objects themselves,
+loaded on first use: describing a suite imports no env, no expert and nothing of ``dsd_bench.baselines``.
+
+Suites are registered by name (:func:`register_suite` in process; a package declares
+``[project.entry-points."dsd_bench.suites"] NAME = "module:SUITE"``); the built-ins are declared the same way in
+dsd-bench's own ``pyproject.toml`` (and registered in process when dsd-bench runs from a source checkout
+without installed metadata). :func:`get_suite` finds one; :data:`SUITES` is a read-only mapping over all.
 
 >>> from dsd_bench.eval.suites import get_suite, SUITES
 >>> suite = get_suite("lighttrack")
 >>> suite.env_id, suite.tasks
 ('DSD/LightTrack-v0', ('trace the triangle with the light and return to the start',))
+>>> suite.n_tasks, get_suite("libero-goal").n_tasks, "bridge" in SUITES, suite.layout.raw_dim
+(1, 10, True, 7)
 """
 
 from __future__ import annotations
 
+import argparse
 import importlib
-import json
-import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
+from importlib.metadata import entry_points
 
-import numpy as np
+from dsd_bench.actions.layout import ActionLayout
+from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, UnknownNameError, UsageError
+from dsd_bench.eval.lighttrack_scorer import REFERENCE_SOURCES, LightTrackScorer, cache_dir
+from dsd_bench.registry import Registry
 
-from dsd_bench.errors import UnknownNameError
+__all__ = ["Suite", "DemoSource", "SUITES", "SUITE_GROUP", "BUILTIN_SUITES", "get_suite", "register_suite",
+           "suite_names", "suite_origins", "suite_name_arg", "cache_dir", "LightTrackScorer", "REFERENCE_SOURCES"]
 
-__all__ = ["Suite", "SUITES", "get_suite", "cache_dir", "LightTrackScorer"]
-
-
-def cache_dir() -> Path:
-    """Where generated reference data is cached: ``$DSD_BENCH_CACHE`` or ``~/.cache/dsd-bench``."""
-    return Path(os.environ.get("DSD_BENCH_CACHE", Path.home() / ".cache" / "dsd-bench"))
+SUITE_GROUP = "dsd_bench.suites"
 
 
-def _import(ref: str):
-    module, _, attr = ref.partition(":")
+def load_ref(ref):
+    """``ref`` itself if it is not a string, else the object a ``"module:attr"`` import string names."""
+    if not isinstance(ref, str):
+        return ref
+    module, sep, attr = ref.partition(":")
+    if not sep or not module or not attr:
+        raise ArgumentTypeError(f"import string: expected 'module:attr', received {ref!r}")
     return getattr(importlib.import_module(module), attr)
+
+
+def _check_ref(value, name: str, optional: bool = False) -> None:
+    if (value is None and optional) or callable(value) or (isinstance(value, str) and ":" in value):
+        return
+    raise ArgumentTypeError(f"{name}: expected a 'module:attr' import string or a callable"
+                            f"{' or None' if optional else ''}, received {value!r}")
+
+
+@dataclass(frozen=True)
+class DemoSource:
+    """How a suite's demos are made and read.
+
+    ``generate(out, *, episodes, seed, image_size, progress, **options)`` writes a dataset under ``out`` and
+    returns its directory (the same request again returns it as it is; see :mod:`dsd_bench.demos.suite_demos`);
+    ``episodes`` (demos per task) defaults to :attr:`episodes`. ``format`` says how a trainer reads the directory:
+    ``"lighttrack"`` (a LightTrack Minari dataset), ``"libero-style"`` (Minari observations ``state``, ``objects``,
+    ``instruction``) or ``"mixture"`` (a ``mixture.json`` directory of several datasets: :attr:`datasets` are
+    trained on, :attr:`target`'s statistics decode at evaluation). ``images``: whether it can store camera images.
+    """
+
+    generate: object
+    format: str
+    episodes: int = 50
+    options: dict = field(default_factory=dict)
+    images: bool = False
+    datasets: tuple | None = None
+    target: str | None = None
+
+    def __post_init__(self):
+        _check_ref(self.generate, "generate")
+        if self.format not in FORMATS:
+            raise UnknownNameError(f"format: expected one of {list(FORMATS)}, received {self.format!r}")
+        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or self.episodes < 1:
+            raise OutOfRangeError(f"episodes: expected a positive integer, received {self.episodes!r}")
+
+
+#: How a trainer reads a :class:`DemoSource`'s directory.
+FORMATS = ("lighttrack", "libero-style", "mixture")
 
 
 @dataclass(frozen=True)
 class Suite:
     """One suite: ``tasks[task_id]`` is a task's instruction; ``task_kwargs[task_id]`` its env kwargs.
 
-    ``env_kwargs`` apply to every task; policies that need other observations
-    (images) override them through their ``env_overrides`` attribute.
+    ``env_kwargs`` apply to every task; policies that need other observations (images) override them through
+    their ``env_overrides`` attribute. ``scripted`` is the scripted expert (a class or factory taking no
+    argument, :class:`~dsd_bench.experts.protocol.ScriptedPolicy`-like), ``scorer`` (optional) is called with a
+    task's kwargs and scores an episode from its final ``info``. ``env_entry_point`` (``"module:Class"``, for an
+    env that ``import dsd_bench`` does not register) is registered with Gymnasium by :meth:`make_env` when its
+    id is unknown, in this process or a worker's. ``layout`` is the env's raw action convention;
+    ``train_split``: the env's reset accepts ``options={"init_state": i, "split": "train"}`` (training states
+    apart from the evaluation ones: ``dsd-bench rl`` trains from them); ``rl``: whether ``dsd-bench rl`` can
+    train on it (an env with a ``reward_type`` option).
     """
 
     name: str
@@ -44,12 +106,54 @@ class Suite:
     tasks: tuple[str, ...]
     task_kwargs: tuple[dict, ...]
     default_episodes: int
-    scripted: str
-    scorer: str | None = None
+    scripted: object
+    scorer: object = None
     env_kwargs: dict = field(default_factory=dict)
     init_states: int = 0
     """> 0: episode ``e`` resets with ``options={"init_state": e % init_states}`` (fixed configurations, as in
     SimplerEnv); 0: the env draws its initial state from the episode seed"""
+    demos: DemoSource | None = None
+    layout: ActionLayout = ActionLayout()
+    env_entry_point: str | None = None
+    train_split: bool = False
+    rl: bool = True
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name or self.name != self.name.strip():
+            raise ArgumentTypeError(f"name: expected a non-empty string without surrounding spaces, received "
+                                    f"{self.name!r}")
+        if not isinstance(self.env_id, str) or not self.env_id:
+            raise ArgumentTypeError(f"suite {self.name!r}: env_id: expected a Gymnasium env id, received "
+                                    f"{self.env_id!r}")
+        tasks, kwargs = tuple(self.tasks), tuple(self.task_kwargs)
+        if not tasks or not all(isinstance(t, str) for t in tasks):
+            raise ArgumentTypeError(f"suite {self.name!r}: tasks: expected a non-empty sequence of instructions, "
+                                    f"received {self.tasks!r}")
+        if len(kwargs) != len(tasks) or not all(isinstance(k, dict) for k in kwargs):
+            raise ArgumentTypeError(f"suite {self.name!r}: task_kwargs: expected one dict per task ({len(tasks)}), "
+                                    f"received {self.task_kwargs!r}")
+        for attr, low in (("default_episodes", 1), ("init_states", 0)):
+            v = getattr(self, attr)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise OutOfRangeError(f"suite {self.name!r}: {attr}: expected an integer >= {low}, received {v!r}")
+        _check_ref(self.scripted, f"suite {self.name!r}: scripted")
+        _check_ref(self.scorer, f"suite {self.name!r}: scorer", optional=True)
+        for attr, kind in (("demos", DemoSource), ("layout", ActionLayout)):
+            v = getattr(self, attr)
+            if not isinstance(v, kind) and not (attr == "demos" and v is None):
+                raise ArgumentTypeError(f"suite {self.name!r}: {attr}: expected a {kind.__name__}, received "
+                                        f"{type(v).__name__}")
+        object.__setattr__(self, "tasks", tasks)
+        object.__setattr__(self, "task_kwargs", kwargs)
+
+    @property
+    def n_tasks(self) -> int:
+        return len(self.tasks)
+
+    @property
+    def env_ids(self) -> tuple[str, ...]:
+        """The Gymnasium ids this suite's tasks run in (one today: :attr:`env_id`)."""
+        return (self.env_id,)
 
     def reset_options(self, episode: int) -> dict | None:
         return {"init_state": episode % self.init_states} if self.init_states else None
@@ -60,6 +164,8 @@ class Suite:
         import dsd_bench  # noqa: F401  (registers the env ids)
 
         self.check_task(task_id)
+        if self.env_entry_point is not None and self.env_id not in gym.registry:
+            gym.register(id=self.env_id, entry_point=self.env_entry_point)
         return gym.make(self.env_id, **{**self.env_kwargs, **self.task_kwargs[task_id], **overrides})
 
     def check_task(self, task_id: int) -> None:
@@ -68,202 +174,134 @@ class Suite:
                                    f"received {task_id}")
 
     def make_scripted_policy(self):
-        return _import(self.scripted)()
+        return load_ref(self.scripted)()
 
     def make_scorer(self, task_id: int):
-        return None if self.scorer is None else _import(self.scorer)(**self.task_kwargs[task_id])
+        return None if self.scorer is None else load_ref(self.scorer)(**self.task_kwargs[task_id])
 
+    def _demo_source(self) -> DemoSource:
+        if self.demos is None:
+            raise UsageError(f"suite {self.name!r} has no demo generator; expected one of the suites with demos: "
+                             f"{[n for n in suite_names() if get_suite(n).demos is not None]}")
+        return self.demos
 
-#: the package's folders and modules whose code makes the LightTrack reference (its cache key)
-REFERENCE_SOURCES = ("actions", "envs", "experts", "demos", "metrics", "_exact.py")
+    def make_demos(self, out, *, episodes: int | None = None, seed: int = 0, image_size: int | None = None,
+                   progress: bool = True):
+        """Generate (or find generated) this suite's demos under ``out``; returns the dataset directory."""
+        src = self._demo_source()
+        if image_size is not None and not src.images:
+            raise UsageError(f"image_size {image_size}: the demos of suite {self.name!r} store no images; expected "
+                             "None (state observations)")
+        return load_ref(src.generate)(out, episodes=src.episodes if episodes is None else episodes, seed=seed,
+                                      image_size=image_size, progress=progress, **src.options)
 
-
-class LightTrackScorer:
-    """DTW and Score of an executed image-plane path against the demos' mean path, in full and for the first lap.
-
-    The reference and ``d_demo`` come from 50 scripted demos (5 speeds x 10
-    repetitions, seed 0), generated once and cached in :func:`cache_dir` (keyed by the source
-    of the code that makes them, :data:`REFERENCE_SOURCES`), with the
-    reference's lap length in pixels (:attr:`lap_length_px`: the reference path's
-    arc length, which is in units of the demos' bounding-box span, times the demos'
-    mean span in pixels) and the demos' :attr:`pixels_per_metre`.
-
-    The *first lap* of an episode (:func:`~dsd_bench.metrics.path.first_lap`) is its
-    image-plane path cut at the marker's first return to the start by the paper's
-    rule (the env's ``termination="paper"`` test: within ``return_radius`` of the
-    start, below it, after having been ``leave_distance`` away; radii converted to
-    pixels with the episode's ``pixels_per_metre``), or at one reference lap of arc
-    length, whichever comes first; ``first_lap_dtw`` is its
-    :func:`~dsd_bench.metrics.path.path_distance` to the same reference.
-    """
-
-    _CACHE_KEYS = ("reference", "d_demo", "lap_length_px", "pixels_per_metre")
-
-    def __init__(self, shape: str = "triangle", n_speeds: int = 5, reps: int = 10, seed: int = 0):
-        from dsd_bench import __version__
+    def cached_demos(self, *, episodes: int | None = None, seed: int = 0, image_size: int | None = None,
+                     progress: bool = True):
+        """:meth:`make_demos` into :func:`cache_dir` ``/demos/<name>-<state|image size>[-n<episodes>-s<seed>]-<code>``,
+        keyed by the fingerprint of the code that makes them (:data:`REFERENCE_SOURCES`)."""
         from dsd_bench.provenance import source_fingerprint
 
-        self.shape = shape
-        # the cache is keyed by the code that generates the reference, not only the version: a cache written by
-        # an earlier checkout of the same version (another controller, another demo grid) is never read
-        self._key = dict(shape=shape, n_speeds=n_speeds, reps=reps, seed=seed, version=__version__,
-                         code=source_fingerprint(*REFERENCE_SOURCES))
-        self._reference = None
-        self._d_demo = self._lap_length_px = self._pixels_per_metre = None
-
-    def _load(self) -> None:
-        from dsd_bench._io import write_json_atomic
-        from dsd_bench.metrics.path import demo_distance, reference_path
-
-        k = self._key
-        path = cache_dir() / (f"lighttrack-reference-{k['shape']}-{k['n_speeds']}x{k['reps']}-s{k['seed']}-v{k['version']}"
-                              f"-{k['code']}.json")
-        data = json.loads(path.read_text()) if path.exists() else {}
-        if not all(key in data for key in self._CACHE_KEYS):  # absent, or written before the lap length was kept
-            import gymnasium as gym
-
-            from dsd_bench.demos.lighttrack import generate_demos
-
-            env = gym.make("DSD/LightTrack-v0", shape=k["shape"], obs_mode="state")  # as generate_demos makes it
-            try:
-                demos = generate_demos(k["shape"], k["n_speeds"], k["reps"], k["seed"], progress=False, env=env)
-                ppm = env.unwrapped.pixels_per_metre
-            finally:
-                env.close()
-            pixels = [d.marker_pixel for d in demos]
-            reference = reference_path(pixels)
-            span = float(np.mean([np.ptp(p, axis=0).max() for p in pixels]))
-            lap = float(np.sqrt((np.diff(reference, axis=0) ** 2).sum(axis=1)).sum()) * span
-            data = {**k, "reference": reference.tolist(), "d_demo": float(demo_distance(pixels)),
-                    "demo_success": float(np.mean([d.success for d in demos])), "lap_length_px": lap,
-                    "pixels_per_metre": float(ppm)}
-            write_json_atomic(path, data)
-        self._reference = np.asarray(data["reference"])
-        self._d_demo = float(data["d_demo"])
-        self._lap_length_px = float(data["lap_length_px"])
-        self._pixels_per_metre = float(data["pixels_per_metre"])
-
-    @property
-    def reference(self) -> np.ndarray:
-        """The demos' mean path, normalized (``(256, 2)``); generated and cached on first use, as the others."""
-        if self._reference is None:
-            self._load()
-        return self._reference
-
-    @property
-    def d_demo(self) -> float:
-        """The demos' own spread ``d_demo`` (:func:`~dsd_bench.metrics.path.demo_distance`)."""
-        self.reference
-        return self._d_demo
-
-    @property
-    def lap_length_px(self) -> float:
-        """One reference lap of arc length in pixels of the demos' images (128 x 128)."""
-        self.reference
-        return self._lap_length_px
-
-    @property
-    def pixels_per_metre(self) -> float:
-        """The demos' image scale (``LightTrackEnv.pixels_per_metre`` at 128 x 128)."""
-        self.reference
-        return self._pixels_per_metre
-
-    def first_lap(self, info: dict) -> np.ndarray:
-        """The first lap of the episode whose final step's ``info`` this is, in its image's pixels."""
-        from dsd_bench.metrics.path import first_lap
-
-        ppm = float(info.get("pixels_per_metre", self.pixels_per_metre))
-        return first_lap(np.asarray(info["marker_path_pixels"], float),
-                         start_radius=float(info.get("return_radius", 0.025)) * ppm,
-                         lap_length=self.lap_length_px * ppm / self.pixels_per_metre,
-                         leave_radius=float(info.get("leave_distance", 0.10)) * ppm,
-                         down=(0.0, 1.0))  # image rows grow downwards: "below the start" is v > v_start
-
-    def _distance(self, pixels) -> float | None:
-        from dsd_bench.metrics.path import path_distance
-
-        try:
-            d = float(path_distance(pixels, self.reference))
-        except ValueError:  # a path with < 2 distinct points (the arm never moved) has no shape
-            return None
-        return d if np.isfinite(d) else None
-
-    def __call__(self, info: dict) -> dict:
-        """``{"dtw", "score", "first_lap_dtw", "first_lap_score", "termination_rule", "path"}`` from the final
-        step's ``info`` (``marker_path_pixels``; ``pixels_per_metre``, ``return_radius``, ``leave_distance`` and
-        ``termination_rule`` as the env reports them, defaults where absent). A DTW that is undefined (a path
-        without two distinct points) is ``None`` and scores 0."""
-        from dsd_bench.metrics.path import score
-
-        pixels = np.asarray(info["marker_path_pixels"], float)
-        d = self._distance(pixels)
-        d_lap = self._distance(self.first_lap(info))
-        return {"dtw": d, "score": 0.0 if d is None else float(score(d, self.d_demo)),
-                "first_lap_dtw": d_lap, "first_lap_score": 0.0 if d_lap is None else float(score(d_lap, self.d_demo)),
-                "termination_rule": info.get("termination_rule"), "path": np.round(pixels, 3).tolist()}
+        src = self._demo_source()
+        tag = "state" if image_size is None else str(image_size)
+        if (episodes is not None and episodes != src.episodes) or seed:
+            tag += f"-n{src.episodes if episodes is None else episodes}-s{seed}"
+        folder = cache_dir() / "demos" / f"{self.name}-{tag}-{source_fingerprint(*REFERENCE_SOURCES)}"
+        return self.make_demos(folder, episodes=episodes, seed=seed, image_size=image_size, progress=progress)
 
 
-_LIGHTTRACK_TASK = "trace the triangle with the light and return to the start"
-
-SUITES: dict[str, Suite] = {
-    "lighttrack": Suite(
-        name="lighttrack", env_id="DSD/LightTrack-v0", tasks=(_LIGHTTRACK_TASK,),
-        task_kwargs=({"shape": "triangle"},), default_episodes=10,
-        scripted="dsd_bench.experts.lighttrack:LightTrackScriptedPolicy",
-        scorer="dsd_bench.eval.suites:LightTrackScorer",
-        env_kwargs={"obs_mode": "state"}),  # image policies ask for images through their env_overrides
-}
+def _check_suite(name: str, obj) -> None:
+    if not isinstance(obj, Suite):
+        raise ArgumentTypeError(f"suite {name!r}: expected a dsd_bench.eval.suites.Suite, received "
+                                f"{type(obj).__name__}")
+    if obj.name != name:
+        raise ArgumentTypeError(f"suite {name!r}: expected a Suite named {name!r}, received one named {obj.name!r}")
 
 
-def _libero_suites() -> dict[str, Suite]:
-    """``libero-{spatial,object,goal,long}``: 10 tasks each (DSD/LIBERO-{Spatial,Object,Goal}-v0 and
-    DSD/LIBERO-Long-v1, LIBERO-10); episode ``e`` of a task starts from its fixed initial state ``e % 50``, as
-    LIBERO's evaluation walks its 50 initial states in order."""
-    from dsd_bench.envs.libero_tasks import N_INIT_STATES, SUITE_ENV_IDS, suites  # plain data, no mujoco
+_REGISTRY = Registry(SUITE_GROUP, "suite", check=_check_suite)
 
-    return {f"libero-{name}": Suite(
-        name=f"libero-{name}", env_id=SUITE_ENV_IDS[name], tasks=tasks,
-        task_kwargs=tuple({"task_id": i} for i in range(len(tasks))), default_episodes=50,
-        scripted=f"dsd_bench.experts.libero:Libero{name.capitalize()}ScriptedPolicy",
-        env_kwargs={"obs_mode": "state"}, init_states=N_INIT_STATES) for name, tasks in suites().items()}
-
-
-SUITES.update(_libero_suites())
+#: The built-in suites and the objects their entry points name (dsd-bench's pyproject.toml declares the same).
+BUILTIN_SUITES: dict[str, str] = {
+    name: f"dsd_bench.eval.builtin_suites:{attr}" for name, attr in (
+        ("lighttrack", "LIGHTTRACK"), ("libero-spatial", "LIBERO_SPATIAL"), ("libero-object", "LIBERO_OBJECT"),
+        ("libero-goal", "LIBERO_GOAL"), ("libero-long", "LIBERO_LONG"), ("bridge", "BRIDGE"), ("oxe5", "OXE5"),
+        ("libero-real-spatial", "LIBERO_REAL_SPATIAL"), ("libero-real-object", "LIBERO_REAL_OBJECT"),
+        ("libero-real-goal", "LIBERO_REAL_GOAL"), ("libero-real-10", "LIBERO_REAL_10"),
+        ("libero-real-90", "LIBERO_REAL_90"))}
+_source_checkout_done = False
 
 
-def _bridge_suite() -> Suite:
-    """``bridge``: DSD/Bridge-v0's 4 SimplerEnv-like tasks; episode ``e`` starts in configuration ``e % 25``."""
-    from dsd_bench.envs.bridge_tasks import BRIDGE_TASKS, N_INIT_STATES  # plain data, no mujoco
-
-    return Suite(name="bridge", env_id="DSD/Bridge-v0", tasks=tuple(t.instruction for t in BRIDGE_TASKS),
-                 task_kwargs=tuple({"task_id": i} for i in range(len(BRIDGE_TASKS))),
-                 default_episodes=N_INIT_STATES, init_states=N_INIT_STATES,
-                 scripted="dsd_bench.experts.bridge:BridgeScriptedPolicy", env_kwargs={"obs_mode": "state"})
-
-
-SUITES["bridge"] = _bridge_suite()
-
-
-def _libero_real_suites() -> dict[str, Suite]:
-    """``libero-real-{spatial,object,goal,10,90}``: the real LIBERO benchmark (``dsd-bench[libero]``, in its own
-    environment) through DSD/LIBERO-Real-v0; episode ``e`` of a task starts from its official initial state
-    ``e % 50``; no scripted expert (``--policy scripted`` is refused)."""
-    from dsd_bench.envs.libero_real_tasks import N_INIT_STATES, REAL_TASKS, real_instructions  # plain data
-
-    return {f"libero-real-{name}": Suite(
-        name=f"libero-real-{name}", env_id="DSD/LIBERO-Real-v0", tasks=real_instructions(name),
-        task_kwargs=tuple({"task_id": i} for i in range(len(tasks))), default_episodes=N_INIT_STATES,
-        scripted="dsd_bench.wrappers.libero_real:no_scripted_expert",
-        scorer="dsd_bench.wrappers.libero_real:LiberoRealScorer", env_kwargs={"suite": name, "obs_mode": "state"},
-        init_states=N_INIT_STATES) for name, tasks in REAL_TASKS.items()}
+def _registry() -> Registry:
+    """The suite registry; built-ins that no installed metadata declares (a source checkout) are registered in
+    process, once."""
+    global _source_checkout_done
+    if not _source_checkout_done:
+        _source_checkout_done = True
+        declared = {ep.name for ep in entry_points(group=SUITE_GROUP)}
+        for name, ref in BUILTIN_SUITES.items():
+            if name not in declared:
+                _REGISTRY.register(name, load_ref(ref), replace=True)
+    return _REGISTRY
 
 
-SUITES.update(_libero_real_suites())
+def register_suite(name: str, suite: Suite, *, replace: bool = False) -> None:
+    """Register ``suite`` as ``name`` (its :attr:`Suite.name`) in this process."""
+    _registry().register(name, suite, replace=replace)
+
+
+def suite_names() -> list[str]:
+    """Every registered suite name, sorted (entry points are not loaded)."""
+    return _registry().names()
+
+
+def suite_origins() -> dict[str, str]:
+    """``{name: where it came from}`` (a distribution and version, or ``registered in process``)."""
+    return _registry().origins()
 
 
 def get_suite(name: str) -> Suite:
     """The suite called ``name`` (case-insensitive), or an error listing the known ones."""
-    key = name.lower()
-    if key not in SUITES:
-        raise UnknownNameError(f"suite: expected one of {sorted(SUITES)}, received {name!r}")
-    return SUITES[key]
+    reg = _registry()
+    if not isinstance(name, str):
+        raise ArgumentTypeError(f"suite: expected a suite name (str), received {type(name).__name__} {name!r}")
+    key = name if name in reg else name.lower()
+    if key not in reg:
+        raise UnknownNameError(f"suite: expected one of {reg.names()}, received {name!r}")
+    return reg.get(key)
+
+
+def suite_name_arg(text: str) -> str:
+    """argparse ``type=`` for a suite name: the registered name, or a usage error naming the known suites.
+
+    >>> suite_name_arg("LightTrack")
+    'lighttrack'
+    >>> suite_name_arg("nope")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: unknown suite 'nope': expected one of [...'lighttrack'...]
+    """
+    try:
+        return get_suite(text).name
+    except UnknownNameError:
+        raise argparse.ArgumentTypeError(f"unknown suite {text!r}: expected one of {suite_names()}") from None
+
+
+class _Suites(Mapping):
+    """Read-only ``{name: Suite}`` over the registry (entry points load on first access of their name)."""
+
+    def __getitem__(self, name: str) -> Suite:
+        if name not in _registry():
+            raise KeyError(name)
+        return _registry().get(name)
+
+    def __contains__(self, name) -> bool:
+        return name in _registry()
+
+    def __iter__(self):
+        return iter(suite_names())
+
+    def __len__(self) -> int:
+        return len(suite_names())
+
+
+#: Every registered suite by name (read-only; :func:`register_suite` adds one).
+SUITES: Mapping[str, Suite] = _Suites()

@@ -73,6 +73,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "dsd_bench.cli_train",
     "dsd_bench.cli_study",
     "dsd_bench.cli_rl",
+    "dsd_bench.cli_registry",
 )
 
 

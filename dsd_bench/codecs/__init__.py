@@ -15,6 +15,16 @@ VQ         raw             percentile                                  learned, 
 DSD-VQ     DSD             scale                                       learned, residual VQ
 =========  ==============  ==========================================  =====================
 
+**Plugin tokenizers.** Every tokenizer registered as ``NAME``
+(:func:`~dsd_bench.tokenizers.register_tokenizer` or the ``dsd_bench.tokenizers``
+entry-point group; :mod:`dsd_bench.tokenizers.registry`) gives the codecs ``NAME``
+(raw, percentile bounds, ``NAME[minmax]`` ...) and ``DSD-NAME`` (DSD, scale
+normalizer, fixed direction bounds), like the built-ins above, which are registered
+the same way; :func:`codec_names` lists them all. The codec drives a plugin through
+:class:`~dsd_bench.codecs.families.GenericFamily` (its extra keyword options go to
+the tokenizer's factory and into the codec JSON); its ``ordinal`` flag decides
+whether ``median``/``expectation`` decodings apply.
+
 **Learned codecs** (FSQ, VQ; :mod:`dsd_bench.tokenizers.learned`): an MLP encoder
 and decoder trained with torch by :meth:`Codec.fit` (per-dataset statistics as for
 the others, the networks on every dataset's normalized chunks, deterministic for
@@ -30,7 +40,8 @@ DSD chunk with normalized scales and directions as they are, and decodes like
 the other DSD codecs (below).
 
 **Modules.** :mod:`~dsd_bench.codecs.names` (the names, their bounds options and their parsing),
-:mod:`~dsd_bench.codecs.codec` (the :class:`Codec` class); this module builds and loads codecs
+:mod:`~dsd_bench.codecs.codec` (the :class:`Codec` class), :mod:`~dsd_bench.codecs.families` (what depends
+on the tokenizer family: one object per family, which the codec delegates to); this module builds and loads codecs
 (:func:`make_codec`, :func:`codec_from_json`) and re-exports the rest.
 
 **Normalization.** Raw codecs use OpenVLA's ``BOUNDS_Q99`` (by default; see
@@ -136,24 +147,25 @@ import os
 
 from dsd_bench.actions import ActionLayout, PercentileNormalizer, ScaleNormalizer
 from dsd_bench.codecs.codec import FORMAT, LEARNED_DEFAULTS, Codec
-from dsd_bench.codecs.names import (CODEC_NAMES, NAMED_BOUNDS, canonical_codec_name, codec_name_arg, is_codec_name,
-                                    parse_codec_name)
+from dsd_bench.codecs.names import (CODEC_NAMES, NAMED_BOUNDS, canonical_codec_name, codec_name_arg, codec_names,
+                                    is_codec_name, parse_codec_name)
 from dsd_bench.errors import StatisticsError, UnknownNameError
 from dsd_bench.tokenizers import tokenizer_from_dict
 
 __all__ = ["CODEC_NAMES", "NAMED_BOUNDS", "LEARNED_DEFAULTS", "Codec", "make_codec", "codec_from_json",
-           "parse_codec_name",
+           "codec_names", "parse_codec_name",
            "is_codec_name", "canonical_codec_name", "codec_name_arg"]
 
 
 def make_codec(name: str, chunk_len: int = 20, layout: ActionLayout | None = None, **options) -> Codec:
-    """Build an unfitted codec by name (one of :data:`CODEC_NAMES`); 7-D single-arm actions by default.
+    """Build an unfitted codec by name (one of :func:`codec_names`); 7-D single-arm actions by default.
 
     ``name`` may carry raw bounds, ``"BIN[minmax]"`` (see :func:`parse_codec_name`).
     ``options``: ``shared``, ``n_bins`` (all), ``bounds`` (raw: a pair
     ``(q_lo, q_hi)`` or a key of :data:`NAMED_BOUNDS`), ``n_ctrl``, ``degree``
     (BEAST), ``scale``, ``vocab_size`` (FAST), and the learned codecs' options
-    (FSQ, VQ; see *Learned codecs*).
+    (FSQ, VQ; see *Learned codecs*); a plugin tokenizer's codec passes the options
+    other than ``shared``, ``bounds`` and ``n_bins`` to the tokenizer's factory.
 
     >>> from dsd_bench.actions import ActionLayout
     >>> make_codec("BIN", chunk_len=5, layout=ActionLayout(rotation="none")).tokens_per_chunk

@@ -11,21 +11,16 @@ import numpy as np
 from dsd_bench.actions import ActionLayout, DatasetStatistics, PercentileNormalizer, ScaleNormalizer
 from dsd_bench.actions.dsd import MIN_DIRECTION_NORM, dsd_to_raw, raw_to_dsd
 from dsd_bench.actions.normalizers import BOUNDS_Q99
-from dsd_bench.codecs.names import bounds_label, parse_bounds, parse_codec_name
+from dsd_bench.codecs.families import LEARNED_DEFAULTS, LEARNED_FAMILIES, family_for
+from dsd_bench.codecs.names import bounds_label, parse_bounds, parse_codec_name, tokenizer_of
 from dsd_bench.errors import (ArgumentTypeError, DecodeError, LayoutError, NotFittedError, StatisticsError,
                               TokenError, UnknownNameError)
-from dsd_bench.tokenizers import BSplineTokenizer, FASTTokenizer, FSQTokenizer, ResidualVQTokenizer, UniformBinTokenizer
 from dsd_bench.tokenizers.base import check_chunk
 
 __all__ = ["Codec", "LEARNED_FAMILIES", "LEARNED_DEFAULTS"]
 
 FORMAT = "dsd-bench-codec"  # the "format" field of the codec JSON
 SHARED = "*shared*"  # the normalizers key of the statistics all datasets share
-_COMMON = {"n_latent": 8, "hidden": 256, "steps": 1500, "batch_size": 256, "lr": 3e-3, "seed": 0, "split": None}
-#: The options of the learned codecs and their defaults (``split``: None means True for DSD, False for raw).
-LEARNED_DEFAULTS = {"FSQ": {**_COMMON, "levels": [8, 5, 5, 5]},
-                    "VQ": {**_COMMON, "n_latent": 2, "codebook_size": 256, "n_codebooks": 4, "code_dim": 16}}
-LEARNED_FAMILIES = tuple(LEARNED_DEFAULTS)
 
 
 class Codec:
@@ -36,6 +31,10 @@ class Codec:
     ``learned`` (FSQ, VQ only) takes the options of :data:`LEARNED_DEFAULTS`.
     ``bounds`` (raw codecs; ``None`` for DSD ones) is ``(q_lo, q_hi)``, and
     ``name`` shows it (``"BIN[minmax]"``); ``base_name`` is the name without it.
+    ``family`` is the tokenizer's registered name (``"BIN"`` for ``DSD-BIN``), and
+    ``codec_family`` the :class:`~dsd_bench.codecs.families.CodecFamily` the codec
+    delegates its tokenizer-specific steps to; a plugin tokenizer's codec passes
+    the remaining keyword options to the tokenizer's factory (see there).
     """
 
     def __init__(self, name: str, chunk_len: int = 20, layout: ActionLayout | None = None, *,
@@ -46,7 +45,8 @@ class Codec:
             raise LayoutError(f"layout: expected an ActionLayout or None, received {type(layout).__name__}")
         self.base_name = base
         self.representation = "dsd" if base.startswith("DSD-") else "raw"
-        self.family = base.split("-")[-1]
+        self.family = tokenizer_of(base)
+        self.codec_family = family_for(self.family)
         self.bounds = None
         if self.representation == "dsd" and bounds is not None:
             raise ArgumentTypeError(f"bounds: {base} normalizes only its scale channels (between 0 and the shared "
@@ -69,67 +69,13 @@ class Codec:
         # Channels whose tokens carry the direction of motion (DSD: n_pos/n_ori; raw: translation + rotation).
         self.direction_index = lay.dsd_direction_index if is_dsd else np.setdiff1d(
             np.arange(self.dim), self.gripper_index)
-        self.options: dict = {}
-        if self.family == "BEAST":
-            n_ctrl = min(10, self.chunk_len) if n_ctrl is None else int(n_ctrl)
-            degree = min(4, n_ctrl - 1) if degree is None else int(degree)
-            self.options = {"n_ctrl": n_ctrl, "degree": degree}
-            fixed = {int(i): (-1.0, 1.0) for i in self.direction_index} if is_dsd else {}
-            self.tokenizer = BSplineTokenizer(n_ctrl, degree, self.chunk_len, self.n_bins,
-                                              gripper_dims=self.gripper_index.tolist(), fixed_bounds=fixed)
-        elif self.family == "FAST":
-            self.options = {"scale": float(scale), "vocab_size": int(vocab_size)}
-            self.tokenizer = FASTTokenizer(scale, vocab_size, self.chunk_len, self.dim)
-        elif self.family in LEARNED_FAMILIES:
-            self.tokenizer = self._learned_tokenizer(learned)
-        else:
-            self.tokenizer = self._bin_tokenizer(np.full(len(self.gripper_index), -1.0),
-                                                 np.full(len(self.gripper_index), 1.0))
-        if learned and self.family not in LEARNED_FAMILIES:
-            raise ArgumentTypeError(f"{base}: options {sorted(learned)} apply only to the learned codecs "
-                                    f"{', '.join(LEARNED_FAMILIES)} and their DSD variants")
+        params = {"n_ctrl": n_ctrl, "degree": degree, "scale": scale, "vocab_size": vocab_size}
+        self.tokenizer, self.options = self.codec_family.build(self, params, learned)
         self.normalizers: dict[str, object] = {}
         self.datasets: list[str] = []
         self.fitted = False
 
     # --- construction helpers -----------------------------------------------------------------
-    def _learned_tokenizer(self, learned: dict):
-        """FSQ / VQ: one channel group, or (``split``, DSD only) the scales and gripper apart from the directions,
-        each with half of the ``n_latent`` latent vectors (the directions get the odd one)."""
-        defaults = LEARNED_DEFAULTS[self.family]
-        unknown = sorted(set(learned) - set(defaults))
-        if unknown:
-            raise ArgumentTypeError(f"{self.base_name}: unknown options {unknown}; expected some of {sorted(defaults)}")
-        opts = {**defaults, **learned}
-        split = (self.representation == "dsd") if opts["split"] is None else opts["split"]
-        if not isinstance(split, bool) or (split and self.representation == "raw"):
-            raise ArgumentTypeError(f"split: expected True or False (True only for DSD codecs, whose scales and "
-                                    f"directions it separates), received {opts['split']!r} for {self.base_name}")
-        opts["split"] = split
-        if "levels" in opts:
-            opts["levels"] = list(opts["levels"]) if isinstance(opts["levels"], (list, tuple)) else opts["levels"]
-        self.options = opts
-        kw = {k: v for k, v in opts.items() if k != "split"}
-        if split:
-            n = kw["n_latent"]
-            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-                raise ArgumentTypeError(f"n_latent: a split {self.base_name} gives half of its latent vectors to the "
-                                        f"scales and half to the directions; expected an integer >= 2, received {n!r}")
-            lay = self.layout
-            magnitude = sorted(np.concatenate([lay.dsd_scale_index, lay.dsd_gripper_index]).tolist())
-            kw["groups"] = [magnitude, self.direction_index.tolist()]
-            kw["n_latent"] = [int(n) // 2, int(n) - int(n) // 2]
-        cls = FSQTokenizer if self.family == "FSQ" else ResidualVQTokenizer
-        return cls(self.chunk_len, self.dim, **kw)
-
-    def _bin_tokenizer(self, g_min: np.ndarray, g_max: np.ndarray) -> UniformBinTokenizer:
-        low, high = np.full(self.dim, -1.0), np.full(self.dim, 1.0)
-        same = g_max - g_min <= 0
-        g_min, g_max = np.where(same, g_min - 1, g_min), np.where(same, g_max + 1, g_max)
-        half = (g_max - g_min) / (self.n_bins - 1) / 2 if self.n_bins > 1 else (g_max - g_min) / 2
-        low[self.gripper_index], high[self.gripper_index] = g_min - half, g_max + half
-        return UniformBinTokenizer(self.n_bins, low, high, self.chunk_len, self.dim)
-
     def _normalizer_from_stats(self, stats: DatasetStatistics):
         stats.check_dim(self.layout.raw_dim, f"this codec's raw actions ({self.layout!r})")
         if self.representation == "raw":
@@ -178,11 +124,7 @@ class Codec:
         self.fitted = True
         normalized = np.concatenate([self._normalize(a, name).reshape(-1, self.chunk_len, self.dim)
                                      for name, a in chunks.items()])
-        if self.family == "BIN":
-            grip = normalized[..., self.gripper_index]
-            self.tokenizer = self._bin_tokenizer(grip.min(axis=(0, 1)), grip.max(axis=(0, 1)))
-        else:
-            self.tokenizer.fit(normalized)
+        self.tokenizer = self.codec_family.fit(self, normalized)
         return self
 
     def add_dataset(self, stats: DatasetStatistics) -> "Codec":
@@ -245,10 +187,7 @@ class Codec:
     @property
     def token_channels(self) -> np.ndarray | None:
         """Channel of each token position ``(L,)`` (None for FAST, FSQ and VQ, whose tokens mix channels and steps)."""
-        if self.family == "FAST" or self.family in LEARNED_FAMILIES:
-            return None
-        steps = self.chunk_len if self.family == "BIN" else self.options["n_ctrl"]
-        return np.tile(np.arange(self.dim), steps)
+        return self.codec_family.token_channels(self)
 
     @property
     def direction_token_mask(self) -> np.ndarray:
@@ -258,14 +197,7 @@ class Codec:
         (direction and magnitude are entangled there); FAST and the unsplit learned
         codecs: every position; split DSD-FSQ / DSD-VQ: the direction group's tokens.
         """
-        channels = self.token_channels
-        if self.family in LEARNED_FAMILIES and self.options["split"]:
-            mask = np.zeros(self.tokens_per_chunk, bool)
-            mask[self.tokenizer.group_token_slices()[1]] = True
-            return mask
-        if channels is None:
-            return np.ones(self.tokens_per_chunk, bool)
-        return np.isin(channels, self.direction_index)
+        return self.codec_family.direction_token_mask(self)
 
     def normalize(self, raw_chunk, dataset=None) -> np.ndarray:
         """Raw chunks ``(..., T, raw_dim)`` -> the normalized chunks ``(..., T, D)`` the tokenizer sees."""
@@ -283,10 +215,7 @@ class Codec:
         zero-norm decoded directions, with a warning, instead of raising.
         """
         norm, name = self._resolve(dataset)
-        if self.family == "FAST":
-            y = self.tokenizer.decode(tokens, strict=strict)
-        else:
-            y = self.tokenizer.decode(tokens)
+        y = self.codec_family.decode(self, tokens, strict)
         if self.representation == "raw":
             return norm.denormalize(y)
         y = np.array(y, dtype=np.float64)
@@ -341,21 +270,19 @@ class Codec:
         if not (0 <= tau <= 1) or not (0 <= w_min <= 1):
             raise TokenError(f"tau, w_min: expected fractions in [0, 1], received tau={tau!r}, w_min={w_min!r}")
         x = check_chunk(raw_chunk, self.chunk_len, self.layout.raw_dim, "raw_chunk")
-        lead = x.shape[:-2]
-        if self.representation == "raw" or self.family == "FAST" or self.family in LEARNED_FAMILIES:
+        if self.representation == "raw":
             self._need_fit()
-            return np.ones(lead + (self.tokens_per_chunk,))
+            return np.ones(x.shape[:-2] + (self.tokens_per_chunk,))
+        return self.codec_family.loss_weights(self, x, tau, w_min, dataset)
+
+    def _step_weights(self, x: np.ndarray, tau: float, w_min: float, dataset) -> np.ndarray:
+        """DSD: per-step, per-channel weights ``(..., T, D)``: ``w_min`` on the directions of small motions."""
         y = self._normalize(x, dataset)
         steps = np.ones(y.shape)
         for s, dirs in self._direction_groups():
             small = (y[..., s] + 1) / 2 < tau
             steps[..., dirs] = np.where(small, w_min, 1.0)[..., None]
-        if self.family == "BEAST":
-            dirs = self.direction_index
-            ctrl = np.ones(lead + (self.options["n_ctrl"], self.dim))
-            ctrl[..., dirs] = np.matmul(self.tokenizer.control_point_weights(), steps[..., dirs])
-            steps = ctrl
-        return steps.reshape(lead + (-1,))
+        return steps
 
     # --- serialization ---------------------------------------------------------------------------
     def to_dict(self) -> dict:

@@ -1,11 +1,16 @@
-"""Codec names: the ten base names, the raw-bounds options a name may carry, and their parsing.
+"""Codec names: one raw and one DSD name per registered tokenizer, the raw-bounds options a name may carry,
+and their parsing.
 
-A name is a base name (:data:`CODEC_NAMES`), optionally followed by raw bounds in
-brackets: ``BIN``, ``BIN[minmax]``, ``BIN[q999]``, ``BIN[q0.05-0.95]`` (see
-:mod:`dsd_bench.codecs`). DSD codecs take no bounds.
+Every tokenizer registered as ``NAME`` (:mod:`dsd_bench.tokenizers.registry`: the built-ins BIN, BEAST, FAST,
+FSQ, VQ and any plugin) gives the base names ``NAME`` and ``DSD-NAME`` (:func:`codec_names`;
+:data:`CODEC_NAMES` holds the built-ins' ten). A name is a base name, optionally followed by raw bounds in
+brackets: ``BIN``, ``BIN[minmax]``, ``BIN[q999]``, ``BIN[q0.05-0.95]`` (see :mod:`dsd_bench.codecs`). DSD codecs
+take no bounds.
 
 >>> canonical_codec_name("BIN[q0.01-0.99]"), canonical_codec_name("FAST[q0.001-0.999]")
 ('BIN', 'FAST[q999]')
+>>> codec_names()[:4]
+['BIN', 'DSD-BIN', 'BEAST', 'DSD-BEAST']
 """
 
 from __future__ import annotations
@@ -16,16 +21,36 @@ import numpy as np
 
 from dsd_bench.actions.normalizers import BOUNDS_Q99, check_bounds
 from dsd_bench.errors import DSDBenchError, UnknownNameError
+from dsd_bench.tokenizers.registry import BUILTIN_TOKENIZERS, tokenizer_names
 
-__all__ = ["CODEC_NAMES", "NAMED_BOUNDS", "parse_bounds", "bounds_label", "parse_codec_name", "is_codec_name",
-           "canonical_codec_name", "codec_name_arg"]
+__all__ = ["CODEC_NAMES", "NAMED_BOUNDS", "codec_names", "tokenizer_of", "parse_bounds", "bounds_label",
+           "parse_codec_name", "is_codec_name", "canonical_codec_name", "codec_name_arg"]
 
-CODEC_NAMES = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST", "FAST", "DSD-FAST", "FSQ", "DSD-FSQ", "VQ", "DSD-VQ")
+DSD_PREFIX = "DSD-"
+#: The built-in tokenizers' codec names (the ten that ship); :func:`codec_names` adds the registered plugins'.
+CODEC_NAMES = tuple(n for t in BUILTIN_TOKENIZERS for n in (t, DSD_PREFIX + t))
 NAMED_BOUNDS = {"q99": BOUNDS_Q99, "q999": (0.001, 0.999), "minmax": (0.0, 1.0)}
-# how a codec name is spelled, for error messages
-NAME_SYNTAX = (f"one of {', '.join(CODEC_NAMES)}, raw ones optionally with bounds in brackets: NAME[minmax], "
-               "NAME[q99], NAME[q999] or NAME[q<q_lo>-<q_hi>], e.g. BIN[minmax], FAST[q0.05-0.95] "
-               "(DSD codecs take no bounds)")
+
+
+def codec_names() -> list[str]:
+    """Every codec base name: ``NAME`` and ``DSD-NAME`` per registered tokenizer, the built-ins first."""
+    return [n for t in tokenizer_names() for n in (t, DSD_PREFIX + t)]
+
+
+def tokenizer_of(base: str) -> str:
+    """The tokenizer name of a codec base name: ``"DSD-BIN"`` -> ``"BIN"``.
+
+    >>> tokenizer_of("DSD-FAST"), tokenizer_of("VQ")
+    ('FAST', 'VQ')
+    """
+    return base[len(DSD_PREFIX):] if base.startswith(DSD_PREFIX) else base
+
+
+def name_syntax() -> str:
+    """How a codec name is spelled, for error messages."""
+    return (f"one of {', '.join(codec_names())}, raw ones optionally with bounds in brackets: NAME[minmax], "
+            "NAME[q99], NAME[q999] or NAME[q<q_lo>-<q_hi>], e.g. BIN[minmax], FAST[q0.05-0.95] "
+            "(DSD codecs take no bounds)")
 
 
 def parse_bounds(spec) -> tuple[float, float]:
@@ -61,7 +86,7 @@ def bounds_label(bounds: tuple[float, float]) -> str:
 
 
 def parse_codec_name(name: str) -> tuple[str, dict]:
-    """Split a codec name into its base name (one of :data:`CODEC_NAMES`) and the options it names.
+    """Split a codec name into its base name (one of :func:`codec_names`) and the options it names.
 
     Raises :class:`~dsd_bench.errors.UnknownNameError` for an unknown name or
     option (and bounds on a DSD codec), :class:`~dsd_bench.errors.OutOfRangeError`
@@ -76,12 +101,13 @@ def parse_codec_name(name: str) -> tuple[str, dict]:
         raise UnknownNameError(f"codec name: expected a string such as 'BIN' or 'BIN[minmax]', "
                                f"received {type(name).__name__}")
     base, sep, option = name.partition("[")
-    if base not in CODEC_NAMES or (sep and not option.endswith("]")):
-        raise UnknownNameError(f"codec name: expected one of {CODEC_NAMES}, raw ones optionally with bounds "
+    names = codec_names()
+    if base not in names or (sep and not option.endswith("]")):
+        raise UnknownNameError(f"codec name: expected one of {tuple(names)}, raw ones optionally with bounds "
                                f"such as 'BIN[minmax]', received {name!r}")
     if not sep:
         return base, {}
-    if base.startswith("DSD-"):
+    if base.startswith(DSD_PREFIX):
         raise UnknownNameError(f"codec name: DSD codecs take no bounds (see dsd_bench.codecs); expected "
                                f"{base!r}, received {name!r}")
     return base, {"bounds": parse_bounds(option[:-1])}
@@ -130,6 +156,6 @@ def codec_name_arg(text: str) -> str:
     try:
         return canonical_codec_name(text)
     except DSDBenchError as exc:
-        known_base = isinstance(text, str) and text.partition("[")[0] in CODEC_NAMES
+        known_base = isinstance(text, str) and text.partition("[")[0] in codec_names()
         why = f" ({exc})" if known_base else ""
-        raise argparse.ArgumentTypeError(f"invalid codec name {text!r}{why}: expected {NAME_SYNTAX}") from None
+        raise argparse.ArgumentTypeError(f"invalid codec name {text!r}{why}: expected {name_syntax()}") from None

@@ -19,6 +19,9 @@ How a policy's per-position distributions become tokens (``argmax``, ``median``,
 (:func:`decode_tokens`, :func:`check_decoding`); ``median`` and ``expectation``
 need ordinal ids (``tokenizer.ordinal``: True for BIN and BEAST, False for FAST, FSQ and VQ).
 
+Tokenizers are registered by name (:mod:`~dsd_bench.tokenizers.registry`: :func:`register_tokenizer`, the
+``dsd_bench.tokenizers`` entry-point group); a tokenizer ``NAME`` gives the codecs ``NAME`` and ``DSD-NAME``.
+
 >>> import numpy as np
 >>> from dsd_bench.tokenizers import UniformBinTokenizer, tokenizer_from_dict
 >>> tok = UniformBinTokenizer(chunk_len=2, dim=1)
@@ -31,9 +34,11 @@ from dsd_bench.tokenizers.bspline import BSplineTokenizer
 from dsd_bench.tokenizers.decoding import DECODINGS, DecodingError, check_decoding, decode_tokens, is_ordinal
 from dsd_bench.tokenizers.fast import FASTTokenizer
 from dsd_bench.tokenizers.fsq import FSQTokenizer
+from dsd_bench.tokenizers.registry import get_tokenizer, register_tokenizer, tokenizer_names, tokenizer_origins
 from dsd_bench.tokenizers.rvq import ResidualVQTokenizer
 from dsd_bench.tokenizers.uniform import UniformBinTokenizer
 
 __all__ = ["ChunkTokenizer", "UniformBinTokenizer", "BSplineTokenizer", "FASTTokenizer", "FSQTokenizer",
            "ResidualVQTokenizer", "tokenizer_from_dict",
-           "DECODINGS", "DecodingError", "check_decoding", "decode_tokens", "is_ordinal"]
+           "DECODINGS", "DecodingError", "check_decoding", "decode_tokens", "is_ordinal",
+           "register_tokenizer", "get_tokenizer", "tokenizer_names", "tokenizer_origins"]

@@ -33,9 +33,11 @@ from typing import ClassVar
 import numpy as np
 
 from dsd_bench.actions._checks import as_float_array, check_finite
-from dsd_bench.errors import NotFittedError, ShapeError, TokenError, UnknownNameError
+from dsd_bench.errors import ArgumentTypeError, NotFittedError, ShapeError, TokenError, UnknownNameError
+from dsd_bench.registry import RegistryError
 
-__all__ = ["ChunkTokenizer", "quantize", "bin_centers", "check_chunk", "check_tokens", "tokenizer_from_dict"]
+__all__ = ["ChunkTokenizer", "quantize", "bin_centers", "check_chunk", "check_tokens", "tokenizer_from_dict",
+           "registered_type"]
 
 TOKEN_DTYPE = np.int64
 _REGISTRY: dict[str, type] = {}
@@ -114,6 +116,10 @@ class ChunkTokenizer:
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         if cls.type_name:
+            other = _REGISTRY.get(cls.type_name)
+            if other is not None and _qualname(other) != _qualname(cls):   # a re-import of the same class is fine
+                raise RegistryError(f"{_qualname(cls)}: type_name {cls.type_name!r} is taken by {_qualname(other)}; "
+                                    f"expected a type_name other than {sorted(_REGISTRY)}")
             _REGISTRY[cls.type_name] = cls
 
     @property
@@ -131,6 +137,21 @@ class ChunkTokenizer:
 
     def fit(self, chunks) -> "ChunkTokenizer":
         raise NotImplementedError  # pragma: no cover
+
+    def token_channels(self, chunk_len: int | None = None, dim: int | None = None) -> np.ndarray | None:
+        """Optional: the channel of each token position ``(L,)``, or None where tokens mix channels (default).
+
+        A codec over a plugin tokenizer reads it for ``token_channels`` and ``direction_token_mask``.
+        """
+        return None
+
+    def token_steps(self, chunk_len: int | None = None, dim: int | None = None) -> np.ndarray | None:
+        """Optional: the chunk step of each token position ``(L,)``, or None where tokens mix steps (default).
+
+        With :meth:`token_channels`, a DSD codec over a plugin tokenizer down-weights the direction tokens of
+        small motions in ``loss_weights``; without, every token weighs 1.
+        """
+        return None
 
     def to_dict(self) -> dict:
         raise NotImplementedError  # pragma: no cover
@@ -154,6 +175,24 @@ class ChunkTokenizer:
             got = d.get("type") if isinstance(d, dict) else type(d).__name__
             raise UnknownNameError(f"{cls.__name__}.from_dict: expected type {cls.type_name!r}, "
                                    f"received {got!r}")
+
+
+def _qualname(cls: type) -> str:
+    return f"{cls.__module__}.{cls.__qualname__}"
+
+
+def registered_type(cls: type, what: str) -> type:
+    """``cls`` if :func:`tokenizer_from_dict` rebuilds it (its ``type_name`` is set and names it); raises otherwise.
+
+    >>> from dsd_bench.tokenizers import UniformBinTokenizer
+    >>> registered_type(UniformBinTokenizer, "BIN").type_name
+    'uniform_bins'
+    """
+    if not cls.type_name or _REGISTRY.get(cls.type_name) is not cls:
+        raise ArgumentTypeError(f"{what}: expected a ChunkTokenizer subclass with its own type_name (the \"type\" "
+                                f"of its to_dict, which codec JSON rebuilds it from), received {_qualname(cls)} "
+                                f"with type_name {cls.type_name!r}")
+    return cls
 
 
 def tokenizer_from_dict(d: dict) -> ChunkTokenizer:

@@ -13,8 +13,8 @@ from dsd_bench.actions.dsd import MIN_DIRECTION_NORM, dsd_to_raw, raw_to_dsd
 from dsd_bench.actions.normalizers import BOUNDS_Q99
 from dsd_bench.codecs.families import LEARNED_DEFAULTS, LEARNED_FAMILIES, family_for
 from dsd_bench.codecs.names import bounds_label, parse_bounds, parse_codec_name, tokenizer_of
-from dsd_bench.errors import (ArgumentTypeError, DecodeError, LayoutError, NotFittedError, StatisticsError,
-                              TokenError, UnknownNameError)
+from dsd_bench.errors import (ArgumentTypeError, DecodeError, LayoutError, NotFittedError, ShapeError,
+                              StatisticsError, TokenError, UnknownNameError)
 from dsd_bench.tokenizers.base import check_chunk
 
 __all__ = ["Codec", "LEARNED_FAMILIES", "LEARNED_DEFAULTS"]
@@ -198,6 +198,24 @@ class Codec:
         codecs: every position; split DSD-FSQ / DSD-VQ: the direction group's tokens.
         """
         return self.codec_family.direction_token_mask(self)
+
+    def steps_to_tokens(self, step_values) -> np.ndarray:
+        """Per-step values ``(..., T)`` (e.g. 1 for a chunk's real steps, 0 for padding) -> per-token ``(..., L)``.
+
+        BIN: each token gets its step's value; BEAST: each control point the
+        basis-weighted mean over the steps it shapes; FAST, FSQ, VQ (tokens mix
+        steps): all ones; a plugin: its step's value if the tokenizer defines
+        ``token_steps``, else all ones.
+
+        >>> from dsd_bench.codecs import make_codec
+        >>> make_codec("BIN", chunk_len=2).steps_to_tokens(np.array([1.0, 0.0])).reshape(2, 7)[:, 0]
+        array([1., 0.])
+        """
+        v = np.asarray(step_values, np.float64)
+        if v.ndim < 1 or v.shape[-1] != self.chunk_len:
+            raise ShapeError(f"step_values: expected (..., {self.chunk_len}) one value per chunk step, received "
+                             f"shape {v.shape}")
+        return self.codec_family.steps_to_tokens(self, v)
 
     def normalize(self, raw_chunk, dataset=None) -> np.ndarray:
         """Raw chunks ``(..., T, raw_dim)`` -> the normalized chunks ``(..., T, D)`` the tokenizer sees."""

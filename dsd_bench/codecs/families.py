@@ -79,6 +79,10 @@ class CodecFamily:
         codec._need_fit()
         return np.ones(x.shape[:-2] + (codec.tokens_per_chunk,))
 
+    def steps_to_tokens(self, codec, v: np.ndarray) -> np.ndarray:
+        """Per-step values ``(..., T)`` (e.g. which steps of a chunk are real) -> per-token ``(..., L)``."""
+        return np.ones(v.shape[:-1] + (codec.tokens_per_chunk,))
+
 
 class BinFamily(CodecFamily):
     """BIN: time-major uniform bins; the gripper's range is fitted (first and last bin centres on its extremes)."""
@@ -109,6 +113,9 @@ class BinFamily(CodecFamily):
         steps = codec._step_weights(x, tau, w_min, dataset)
         return steps.reshape(x.shape[:-2] + (-1,))
 
+    def steps_to_tokens(self, codec, v):
+        return np.repeat(v, codec.dim, axis=-1)
+
 
 class BeastFamily(CodecFamily):
     """BEAST: B-spline control points, control-point-major; DSD directions get the fixed bounds ``[-1, 1]``."""
@@ -131,6 +138,10 @@ class BeastFamily(CodecFamily):
         ctrl = np.ones(x.shape[:-2] + (codec.options["n_ctrl"], codec.dim))
         ctrl[..., dirs] = np.matmul(codec.tokenizer.control_point_weights(), steps[..., dirs])
         return ctrl.reshape(x.shape[:-2] + (-1,))
+
+    def steps_to_tokens(self, codec, v):
+        """Each control point gets the basis-weighted mean of the steps it shapes."""
+        return np.repeat(np.matmul(v, codec.tokenizer.control_point_weights().T), codec.dim, axis=-1)
 
 
 class FastFamily(CodecFamily):
@@ -231,6 +242,10 @@ class GenericFamily(CodecFamily):
         if channels is None or steps_of is None:
             return super().loss_weights(codec, x, tau, w_min, dataset)
         return codec._step_weights(x, tau, w_min, dataset)[..., steps_of, channels]
+
+    def steps_to_tokens(self, codec, v):
+        steps_of = _positions(codec, codec.tokenizer.token_steps(codec.chunk_len, codec.dim), "token_steps")
+        return super().steps_to_tokens(codec, v) if steps_of is None else v[..., steps_of]
 
 
 def _positions(codec, index, what: str) -> np.ndarray | None:

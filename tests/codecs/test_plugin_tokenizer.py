@@ -17,7 +17,7 @@ import dsd_bench  # noqa: F401  (registers the env ids)
 from dsd_bench.cli import main
 from dsd_bench.codecs import CODEC_NAMES, codec_from_json, codec_name_arg, codec_names, is_codec_name, make_codec
 from dsd_bench.codecs.families import GenericFamily
-from dsd_bench.errors import ArgumentTypeError, UnknownNameError
+from dsd_bench.errors import ArgumentTypeError, ShapeError, UnknownNameError
 from dsd_bench.registry import IN_PROCESS, RegistryError
 from dsd_bench.tokenizers import ChunkTokenizer, get_tokenizer, register_tokenizer, tokenizer_names
 from dsd_bench.tokenizers.base import registered_type
@@ -284,3 +284,21 @@ def test_codec_errors_of_a_plugin_name_the_tokenizer(mulaw):
                                                r"received 'DSD-MULAW\[minmax\]'"):
         make_codec("DSD-MULAW[minmax]")
     assert get_tokenizer("MULAW") is mulaw.MuLawTokenizer
+
+
+@pytest.mark.parametrize("name", CODEC_NAMES)
+def test_steps_to_tokens_is_what_training_masks_padded_steps_with(name):
+    from dsd_bench.baselines.samples import step_validity, token_validity
+
+    codec = make_codec(name, chunk_len=T)
+    valid = step_validity(6, T)
+    np.testing.assert_array_equal(codec.steps_to_tokens(valid), token_validity(codec, valid))
+
+
+def test_a_plugin_maps_steps_to_its_tokens(mulaw):
+    codec = make_codec("DSD-MULAW", chunk_len=T)
+    v = np.array([[1.0, 1.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(codec.steps_to_tokens(v), np.repeat(v, 9, axis=-1))
+    with pytest.raises(ShapeError, match=r"step_values: expected \(\.\.\., 4\) one value per chunk step, received "
+                                         r"shape \(1, 3\)"):
+        codec.steps_to_tokens(v[:, :3])

@@ -1,10 +1,11 @@
 """``dsd-bench demos``: generate scripted demonstrations as a Minari dataset.
 
-For ``--suite lighttrack`` (speed-varied) thin over
-:func:`dsd_bench.demos.lighttrack.generate_lighttrack_dataset`; for ``--suite
+``--suite`` is any registered suite with a demo generator (``dsd-bench suites``). For ``--suite lighttrack``
+(speed-varied) thin over :func:`dsd_bench.demos.lighttrack.generate_lighttrack_dataset`; for ``--suite
 libero-{spatial,object,goal,long}`` over
 :func:`dsd_bench.demos.libero_style.generate_libero_dataset` (``--reps`` initial states
-per task, successful episodes kept). Writes
+per task, successful episodes kept); for any other suite (``bridge``, ``oxe5``, a plugin's) over its own
+generator (:meth:`dsd_bench.eval.suites.Suite.make_demos`, ``--episodes`` demos per task). Writes
 ``OUT/<dataset-id>/`` (Minari HDF5 files, ``dataset_statistics.json``,
 ``generation.json``) atomically, and prints the dataset's ``d_demo`` and its content hash
 (:mod:`dsd_bench.demos.content`: the same demos give the same SHA-256 on every machine). ``--mixture oxe5``
@@ -26,7 +27,9 @@ dataset id is then ``lighttrack-<shape>-corners-v0``); it is recorded in
 
 from __future__ import annotations
 
-SUITES = ("lighttrack", "libero-spatial", "libero-object", "libero-goal", "libero-long")
+#: suites whose demos have flags of their own (--speeds, --reps, --shape, --profile); the others take --episodes
+OWN_FLAGS = ("lighttrack", "libero-spatial", "libero-object", "libero-goal", "libero-long")
+MIXTURE_EPISODES = 8
 
 
 def _print_content(path, indent: str = "") -> None:
@@ -53,12 +56,27 @@ def _cmd_libero(args) -> int:
     return 0
 
 
+def _cmd_suite(args) -> int:
+    from dsd_bench.eval.suites import get_suite
+
+    path = get_suite(args.suite).make_demos(args.out, episodes=args.episodes, seed=args.seed,
+                                            image_size=args.image_size, overwrite=args.overwrite,
+                                            progress=not args.quiet)
+    print(f"dataset: {path}")
+    parts = [p.parent for p in sorted(path.glob("*/dataset_statistics.json"))] if (path / "mixture.json").exists() \
+        else [path]
+    for part in parts:
+        _print_content(part, "" if part == path else f"{part.name}: ")
+    return 0
+
+
 def _cmd_mixture(args) -> int:
     import json
 
     from dsd_bench.demos.mixture import generate_mixture
 
-    result = generate_mixture(args.out, args.mixture, episodes=args.episodes, seed=args.seed,
+    episodes = MIXTURE_EPISODES if args.episodes is None else args.episodes
+    result = generate_mixture(args.out, args.mixture, episodes=episodes, seed=args.seed,
                               overwrite=args.overwrite, progress=False)
     print(f"mixture {args.mixture}: {args.out}/mixture.json")
     for name, (path, kept, tried) in result.items():
@@ -80,6 +98,8 @@ def cmd_demos(args) -> int:
                          "tracker's speed profile)")
     if getattr(args, "mixture", None):
         return _cmd_mixture(args)
+    if args.suite not in OWN_FLAGS:
+        return _cmd_suite(args)
     if args.suite.startswith("libero-"):
         return _cmd_libero(args)
     from dsd_bench.demos.lighttrack import (dataset_paths, demo_speeds, generate_lighttrack_dataset,
@@ -107,10 +127,12 @@ def cmd_demos(args) -> int:
 def add_parser(subparsers) -> None:
     """Register the ``demos`` sub-command."""
     from dsd_bench.cli_common import int_arg, out_dir_arg
+    from dsd_bench.eval.suites import suite_name_arg, suite_names
     from dsd_bench.experts.tracker import PROFILES
 
     p = subparsers.add_parser("demos", help=cmd_demos.__doc__, description=cmd_demos.__doc__)
-    p.add_argument("--suite", choices=SUITES, default="lighttrack", help="which suite's demos (default lighttrack)")
+    p.add_argument("--suite", type=suite_name_arg, default="lighttrack", metavar="SUITE",
+                   help=f"which suite's demos: one with a demo generator among {suite_names()} (default lighttrack)")
     p.add_argument("--speeds", type=int_arg(1), default=5,
                    help="number of speeds, evenly spaced over 5-15 mm/step (default 5)")
     p.add_argument("--reps", type=int_arg(1), default=10,
@@ -130,6 +152,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--mixture", choices=("oxe5",), default=None,
                    help="write a heterogeneous multi-dataset mixture instead of one suite's demos")
-    p.add_argument("--episodes", type=int_arg(1), default=8,
-                   help="with --mixture: scripted episodes tried per dataset (default 8)")
+    p.add_argument("--episodes", type=int_arg(1), default=None,
+                   help=f"with --mixture: scripted episodes tried per dataset (default {MIXTURE_EPISODES}); for a "
+                        f"suite other than {', '.join(OWN_FLAGS)}: demos per task (default the suite's)")
     p.set_defaults(func=cmd_demos)

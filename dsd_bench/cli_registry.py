@@ -16,7 +16,7 @@ import json
 from dataclasses import dataclass
 from typing import Callable
 
-__all__ = ["Listing", "LISTINGS", "codec_rows", "add_parser"]
+__all__ = ["Listing", "LISTINGS", "codec_rows", "suite_rows", "add_parser"]
 
 
 @dataclass(frozen=True)
@@ -54,9 +54,28 @@ def codec_rows() -> list[tuple[str, str, str, str]]:
     return rows
 
 
+def suite_rows() -> list[tuple[str, str, str, str, str]]:
+    """One row per registered suite: its name, env ids, task count, demo format (``-``: none) and origin; a suite
+    whose entry point cannot be loaded is listed with the reason."""
+    from dsd_bench.errors import DSDBenchError
+    from dsd_bench.eval.suites import get_suite, suite_origins
+
+    rows = []
+    for name, origin in suite_origins().items():
+        try:
+            s = get_suite(name)
+        except DSDBenchError as exc:
+            rows.append((name, f"cannot be loaded: {exc}", "", "", origin))
+        else:
+            rows.append((name, ", ".join(s.env_ids), str(s.n_tasks), s.demos.format if s.demos else "-", origin))
+    return rows
+
+
 LISTINGS: tuple[Listing, ...] = (
     Listing("codecs", "list the registered tokenizers, the codec names each gives and where each came from",
             ("tokenizer", "codecs", "decodings", "from"), codec_rows),
+    Listing("suites", "list the registered suites, their env ids, task counts, demos and where each came from",
+            ("suite", "env ids", "tasks", "demos", "from"), suite_rows),
 )
 
 

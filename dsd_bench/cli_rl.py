@@ -39,10 +39,12 @@ def cmd_rl(args) -> int:
 def add_parser(subparsers) -> None:
     """Register the ``rl`` sub-command."""
     from dsd_bench.cli_common import out_dir_arg
+    from dsd_bench.eval.suites import suite_name_arg, suite_names
 
     p = subparsers.add_parser("rl", help=cmd_rl.__doc__, description=cmd_rl.__doc__)
-    p.add_argument("--suite", required=True, help="harness suite: lighttrack, libero-spatial, libero-object, "
-                   "libero-goal, libero-long or bridge")
+    p.add_argument("--suite", required=True, type=suite_name_arg, metavar="SUITE",
+                   help=f"harness suite: one of {suite_names()} whose env has a dense reward (not libero-real-*; "
+                        "`dsd-bench suites` lists them)")
     p.add_argument("--task", type=int, default=0, help="task id within the suite (default 0)")
     p.add_argument("--algo", required=True, choices=("ppo", "sac"), help="the SB3 algorithm")
     p.add_argument("--action", required=True, metavar="raw|dsd|CODEC",

@@ -13,8 +13,9 @@ flattened to one ``Box`` and one of three action representations:
   (:class:`~dsd_bench.wrappers.TokenizedActionWrapper`), the codec fitted on the
   task's scripted demonstrations (:func:`fit_task_codec`).
 
-LIBERO-style tasks train from the suite's *training* initial states
-(:class:`TrainInitStates`), never from the 50 evaluation states the harness plays.
+Suites whose env has training initial states (``Suite.train_split``: the LIBERO-style ones) train from them
+(:class:`TrainInitStates`), never from the 50 evaluation states the harness plays. Any registered suite with
+``Suite.rl`` (an env with a ``reward_type`` option) can be trained on.
 
 >>> env = make_rl_env(RLTask("lighttrack"), "dsd")
 >>> env.action_space.shape, env.observation_space.shape
@@ -47,8 +48,9 @@ N_TRAIN_STATES = 50
 
 @dataclasses.dataclass(frozen=True)
 class RLTask:
-    """One task of a harness suite, as an RL agent sees it: ``suite`` (``lighttrack``, ``libero-*``,
-    ``bridge``), ``task`` (its id), the ``reward_type`` and an optional episode step limit ``max_steps``."""
+    """One task of a harness suite, as an RL agent sees it: ``suite`` (a registered suite with ``rl``: lighttrack,
+    libero-*, bridge, oxe5, a plugin's), ``task`` (its id), the ``reward_type`` and an optional episode step limit
+    ``max_steps``."""
 
     suite: str
     task: int = 0
@@ -56,13 +58,13 @@ class RLTask:
     max_steps: int | None = None
 
     def __post_init__(self):
-        from dsd_bench.eval.suites import get_suite
+        from dsd_bench.eval.suites import get_suite, suite_names
 
         suite = get_suite(self.suite)
-        if suite.name.startswith("libero-real"):
-            raise UnknownNameError(f"suite: {suite.name!r} is the real LIBERO benchmark (its own environment, "
-                                   "LIBERO's own sparse reward); expected lighttrack, libero-{spatial,object,goal,"
-                                   "long} or bridge")
+        if not suite.rl:
+            raise UnknownNameError(f"suite: {suite.name!r} is not an RL suite (its Suite.rl is False: no env with a "
+                                   f"dense reward_type here); expected one of "
+                                   f"{[n for n in suite_names() if get_suite(n).rl]}")
         if isinstance(self.task, bool) or not isinstance(self.task, numbers.Integral):
             raise ArgumentTypeError(f"task: expected an integer task id, received {self.task!r}")
         suite.check_task(int(self.task))
@@ -127,7 +129,7 @@ def _task_chunks(task: RLTask, episodes: int, seed: int) -> np.ndarray:
     try:
         for e in range(episodes):
             info = task_info(suite, (task.task, e, seed + e), env.action_space)
-            options = {"init_state": e, "split": "train"} if task.suite.startswith("libero-") else info.options
+            options = {"init_state": e, "split": "train"} if suite.train_split else info.options
             policy.reset(dataclasses.replace(info, options=options))
             obs, _ = env.reset(seed=seed + e, options=options)
             done = False
@@ -161,9 +163,11 @@ def make_rl_env(task: RLTask, action: str, codec=None) -> gym.Env:
 
     from dsd_bench.wrappers import DSDActionWrapper, TokenizedActionWrapper
 
+    from dsd_bench.eval.suites import get_suite
+
     action = check_action(action)
     env = task.make_base_env()
-    if task.suite.startswith("libero-"):
+    if get_suite(task.suite).train_split:
         env = TrainInitStates(env)
     if action in CONTINUOUS_ACTIONS:
         env = DSDActionWrapper(env) if action == "dsd" else env

@@ -149,15 +149,11 @@ def samples_from_episodes(episodes, chunk_len: int, need_images: bool, pad: str 
 def default_demos(image_size: int | None = 64, progress: bool = True) -> Path:
     """The 50 speed-varied LightTrack demos (5 x 10, seed 0) cached under :func:`~dsd_bench.eval.suites.cache_dir`,
     with ``image_size`` images (None: state only); generated on first use, and again when the code that makes
-    them changes (the folder is keyed by :data:`~dsd_bench.eval.suites.REFERENCE_SOURCES`' fingerprint)."""
-    from dsd_bench.demos.lighttrack import generate_lighttrack_dataset
-    from dsd_bench.eval.suites import REFERENCE_SOURCES, cache_dir
-    from dsd_bench.provenance import source_fingerprint
+    them changes (:meth:`~dsd_bench.eval.suites.Suite.cached_demos` of ``lighttrack``: the folder is keyed by
+    :data:`~dsd_bench.eval.suites.REFERENCE_SOURCES`' fingerprint)."""
+    from dsd_bench.eval.suites import get_suite
 
-    tag = "state" if image_size is None else str(image_size)
-    folder = cache_dir() / "demos" / f"lighttrack-{tag}-{source_fingerprint(*REFERENCE_SOURCES)}"
-    return generate_lighttrack_dataset(folder, image_size=image_size,
-                                       progress=progress)
+    return get_suite("lighttrack").cached_demos(image_size=image_size, progress=progress)
 
 
 def load_samples(path, cfg: TrainConfig) -> tuple[Samples, dict]:

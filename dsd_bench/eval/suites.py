@@ -58,8 +58,9 @@ def _check_ref(value, name: str, optional: bool = False) -> None:
 class DemoSource:
     """How a suite's demos are made and read.
 
-    ``generate(out, *, episodes, seed, image_size, progress, **options)`` writes a dataset under ``out`` and
-    returns its directory (the same request again returns it as it is; see :mod:`dsd_bench.demos.suite_demos`);
+    ``generate(out, *, episodes, seed, image_size, overwrite, progress, **options)`` writes a dataset under ``out``
+    and returns its directory (the same request again returns it as it is; a dataset of another request there is
+    replaced only with ``overwrite``; see :mod:`dsd_bench.demos.suite_demos`);
     ``episodes`` (demos per task) defaults to :attr:`episodes`. ``format`` says how a trainer reads the directory:
     ``"lighttrack"`` (a LightTrack Minari dataset), ``"libero-style"`` (Minari observations ``state``, ``objects``,
     ``instruction``) or ``"mixture"`` (a ``mixture.json`` directory of several datasets: :attr:`datasets` are
@@ -179,21 +180,22 @@ class Suite:
     def make_scorer(self, task_id: int):
         return None if self.scorer is None else load_ref(self.scorer)(**self.task_kwargs[task_id])
 
-    def _demo_source(self) -> DemoSource:
+    def demo_source(self) -> DemoSource:
+        """:attr:`demos`, or an error naming the suites that have a demo generator."""
         if self.demos is None:
             raise UsageError(f"suite {self.name!r} has no demo generator; expected one of the suites with demos: "
                              f"{[n for n in suite_names() if get_suite(n).demos is not None]}")
         return self.demos
 
     def make_demos(self, out, *, episodes: int | None = None, seed: int = 0, image_size: int | None = None,
-                   progress: bool = True):
+                   overwrite: bool = False, progress: bool = True):
         """Generate (or find generated) this suite's demos under ``out``; returns the dataset directory."""
-        src = self._demo_source()
+        src = self.demo_source()
         if image_size is not None and not src.images:
             raise UsageError(f"image_size {image_size}: the demos of suite {self.name!r} store no images; expected "
                              "None (state observations)")
         return load_ref(src.generate)(out, episodes=src.episodes if episodes is None else episodes, seed=seed,
-                                      image_size=image_size, progress=progress, **src.options)
+                                      image_size=image_size, overwrite=overwrite, progress=progress, **src.options)
 
     def cached_demos(self, *, episodes: int | None = None, seed: int = 0, image_size: int | None = None,
                      progress: bool = True):
@@ -201,12 +203,13 @@ class Suite:
         keyed by the fingerprint of the code that makes them (:data:`REFERENCE_SOURCES`)."""
         from dsd_bench.provenance import source_fingerprint
 
-        src = self._demo_source()
+        src = self.demo_source()
         tag = "state" if image_size is None else str(image_size)
         if (episodes is not None and episodes != src.episodes) or seed:
             tag += f"-n{src.episodes if episodes is None else episodes}-s{seed}"
         folder = cache_dir() / "demos" / f"{self.name}-{tag}-{source_fingerprint(*REFERENCE_SOURCES)}"
-        return self.make_demos(folder, episodes=episodes, seed=seed, image_size=image_size, progress=progress)
+        return self.make_demos(folder, episodes=episodes, seed=seed, image_size=image_size, overwrite=True,
+                               progress=progress)
 
 
 def _check_suite(name: str, obj) -> None:

@@ -43,7 +43,8 @@ def test_config_errors():
 
 
 def test_task_errors():
-    with pytest.raises(UnknownNameError, match="is the real LIBERO benchmark"):
+    with pytest.raises(UnknownNameError, match=r"suite: 'libero-real-spatial' is not an RL suite \(its Suite.rl is "
+                                               r"False.*\); expected one of \[.*'lighttrack'.*\]"):
         RLTask("libero-real-spatial")
     with pytest.raises(UnknownNameError, match="task_id: expected 0..9 for suite 'libero-goal', received 12"):
         RLTask("libero-goal", 12)

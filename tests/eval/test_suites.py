@@ -230,9 +230,10 @@ def test_a_suite_with_callables_and_its_demos(tmp_path):
                demos=DemoSource(generate, "lighttrack", episodes=3, options={"extra": 1}))
     assert s.make_scripted_policy() == {} and s.make_scorer(0) == ("scored", {"k": 1})
     assert s.make_demos(tmp_path) == tmp_path / "d"
-    assert calls == [{"episodes": 3, "seed": 0, "image_size": None, "progress": True, "extra": 1}]
+    assert calls == [{"episodes": 3, "seed": 0, "image_size": None, "overwrite": False, "progress": True,
+                      "extra": 1}]
     path = s.cached_demos(episodes=2, seed=1, progress=False)
-    assert path.parent.name.startswith("s-state-n2-s1-") and calls[-1]["episodes"] == 2
+    assert path.parent.name.startswith("s-state-n2-s1-") and calls[-1]["episodes"] == 2 and calls[-1]["overwrite"]
     assert s.cached_demos(progress=False).parent.name == f"s-state-{source_fingerprint(*suites.REFERENCE_SOURCES)}"
     with pytest.raises(UnknownNameError, match=r"task_id: expected 0..0 for suite 's', received 1"):
         s.make_env(1)

@@ -21,6 +21,7 @@ dsd_bench.errors.UnknownNameError: example 'triple': expected one of ['double'] 
 
 from __future__ import annotations
 
+import sys
 from importlib.metadata import entry_points
 
 from dsd_bench.errors import ArgumentTypeError, DSDBenchError, UnknownNameError
@@ -45,6 +46,7 @@ class Registry:
         self.group, self.kind, self._check = group, kind, check
         self._registered: dict[str, object] = {}
         self._loaded: dict[str, object] = {}
+        self._scan: tuple | None = None
 
     def register(self, name: str, obj, *, replace: bool = False) -> None:
         """Register ``obj`` as ``name`` in this process (``replace=True`` to overwrite an earlier registration)."""
@@ -63,6 +65,18 @@ class Registry:
         self._registered.pop(name, None)
 
     def _entry_points(self) -> dict:
+        # scanning the installed distributions costs milliseconds; they change only when sys.path does (or a
+        # package is installed into it: Registry.refresh())
+        key = tuple(sys.path)
+        if self._scan is None or self._scan[0] != key:
+            self._scan = (key, self._scan_entry_points())
+        return self._scan[1]
+
+    def refresh(self) -> None:
+        """Forget the cached entry points (after installing a plugin into a running process)."""
+        self._scan = None
+
+    def _scan_entry_points(self) -> dict:
         found: dict = {}
         for ep in entry_points(group=self.group):
             if ep.name in found and found[ep.name].value != ep.value:

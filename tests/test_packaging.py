@@ -82,3 +82,19 @@ def test_the_unlocked_check_runs_weekly_and_does_not_use_the_lock():
     assert "lock-py311" not in script.split("\n# Usage")[1] and "pytest" in script
     workflow = (ROOT / ".github" / "workflows" / "latest-deps.yml").read_text()
     assert "schedule:" in workflow and "bash .ci/latest-deps" in workflow and "continue-on-error: true" in workflow
+
+
+def test_check_lock_compares_pep440_versions_and_names_a_mismatch(tmp_path):
+    import subprocess
+    import sys
+    from importlib.metadata import version
+
+    numpy = version("numpy")
+    good = tmp_path / "good.txt"
+    good.write_text(f"numpy=={numpy}.0\n    # via x\nnot-installed-anywhere==1.0\n")   # 1.26.4.0 is 1.26.4
+    done = subprocess.run([sys.executable, ROOT / ".ci" / "check-lock.py", good], capture_output=True, text=True)
+    assert done.returncode == 0 and "1 installed distributions match" in done.stdout, done.stderr
+    bad = tmp_path / "bad.txt"
+    bad.write_text("numpy==0.0.1\n")
+    done = subprocess.run([sys.executable, ROOT / ".ci" / "check-lock.py", bad], capture_output=True, text=True)
+    assert done.returncode == 1 and f"installed versions differ from {bad}: numpy {numpy} (lock: 0.0.1)" in done.stderr

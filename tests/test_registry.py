@@ -89,3 +89,15 @@ def test_two_distributions_declaring_one_name_are_refused(plugin):
     with pytest.raises(RegistryError, match=r"thing 'same' is declared twice in the 'dsd_bench.test_registry.twice' "
                                             r"entry-point group: 'fake_plugin_mod:\w+' and 'fake_plugin_mod:\w+'"):
         reg.names()
+
+
+def test_entry_points_are_scanned_once_until_sys_path_changes_or_refresh(plugin):
+    reg = Registry(f"{GROUP}.later", "thing")
+    assert reg.names() == []
+    info = plugin / "fake_plugin_later-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fake-plugin-later\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[{GROUP}.later]\nlate = fake_plugin_mod:OTHER\n")
+    assert reg.names() == []   # installed into a path already scanned: cached
+    reg.refresh()
+    assert reg.names() == ["late"] and reg.get("late") == "another"

@@ -238,6 +238,7 @@ def _cases(p):
         ("rl", ["rl", "--suite", "nosuch", "--algo", "ppo", "--action", "raw", "--out", str(root / "rl")],
          r"argument --suite: unknown suite 'nosuch': expected one of \["),
         ("suites", ["suites", "--bogus"], r"unrecognized arguments: --bogus"),
+        ("codecs", ["codecs", "--bogus"], r"unrecognized arguments: --bogus"),
         ("rl", ["rl", "--suite", "lighttrack", "--algo", "ppo", "--action", "polar", "--out", str(root / "rl")],
          r"action: expected 'raw', 'dsd' or a codec name"),
         ("rl", ["rl", "--suite", "lighttrack", "--algo", "ppo", "--action", "raw", "--eval-every", "1000", "--out",

@@ -7,7 +7,9 @@ per pair of methods (paired bootstrap stratified as asked, exact McNemar when th
 metric is a success flag, Holm over the family), and :func:`min_detectable_difference`
 states what the study's own sample size can resolve.
 
->>> import numpy as np
+>>> from collections.abc import Mapping
+
+import numpy as np
 >>> recs = {m: {0: [{"task_id": 0, "episode": e, "success": s} for e, s in enumerate(v)]}
 ...         for m, v in {"A": [0, 0, 1, 1], "B": [1, 1, 1, 1]}.items()}
 >>> row = paired_rows(recs, [("B", "A")], metric="success", n_boot=200)[0]
@@ -17,6 +19,7 @@ states what the study's own sample size can resolve.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from statistics import NormalDist
 
 import numpy as np
@@ -24,7 +27,36 @@ import numpy as np
 __all__ = ["RAW_OF", "trial_key", "matched", "paired_rows", "cluster_bootstrap", "min_detectable_difference",
            "study_header", "fmt_ci", "pct", "check_study_codecs"]
 
-RAW_OF = {"DSD-BIN": "BIN", "DSD-BEAST": "BEAST", "DSD-FAST": "FAST", "DSD-FSQ": "FSQ", "DSD-VQ": "VQ"}
+
+
+class _RawOf(Mapping):
+    """``DSD-NAME -> NAME`` for every registered tokenizer (a plugin's too): the raw rival of each DSD codec.
+
+    >>> RAW_OF["DSD-BIN"], RAW_OF.get("BIN"), "DSD-VQ" in RAW_OF
+    ('BIN', None, True)
+    """
+
+    def _names(self) -> list[str]:
+        from dsd_bench.codecs.names import DSD_PREFIX
+        from dsd_bench.tokenizers import tokenizer_names
+
+        return [DSD_PREFIX + t for t in tokenizer_names()]
+
+    def __getitem__(self, codec: str) -> str:
+        from dsd_bench.codecs.names import tokenizer_of
+
+        if codec not in self._names():
+            raise KeyError(codec)
+        return tokenizer_of(codec)
+
+    def __iter__(self):
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+
+RAW_OF = _RawOf()
 
 
 def trial_key(record) -> tuple:
@@ -149,7 +181,7 @@ def check_study_codecs(codecs, decodings) -> list[str]:
     ...
     dsd_bench.errors.UnknownNameError: codecs: expected names among [...] (raw ones optionally with bounds, e.g. BIN[minmax]), received 'BIM'
     """
-    from dsd_bench.codecs import CODEC_NAMES, is_codec_name, make_codec
+    from dsd_bench.codecs import codec_names, is_codec_name, make_codec
     from dsd_bench.errors import OutOfRangeError, UnknownNameError
     from dsd_bench.tokenizers.decoding import check_decoding
 
@@ -158,7 +190,7 @@ def check_study_codecs(codecs, decodings) -> list[str]:
         raise OutOfRangeError(f"decodings: expected distinct decoding names, received {list(decodings)}")
     for c in codecs:
         if not is_codec_name(c):
-            raise UnknownNameError(f"codecs: expected names among {list(CODEC_NAMES)} (raw ones optionally with "
+            raise UnknownNameError(f"codecs: expected names among {codec_names()} (raw ones optionally with "
                                    f"bounds, e.g. BIN[minmax]), received {c!r}")
         codec = make_codec(c)
         for d in decodings:

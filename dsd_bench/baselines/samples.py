@@ -75,7 +75,8 @@ def step_validity(n_steps: int, chunk_len: int) -> np.ndarray:
 
 
 def token_validity(codec, valid) -> np.ndarray:
-    """Per-token loss factors ``(..., L)`` in [0, 1] from per-step validity ``(..., T)`` of a chunk.
+    """Per-token loss factors ``(..., L)`` in [0, 1] from per-step validity ``(..., T)`` of a chunk
+    (:meth:`Codec.steps_to_tokens <dsd_bench.codecs.Codec.steps_to_tokens>`, so a plugin tokenizer's too).
 
     A token gets the validity of the steps it encodes: BIN tokens are per step
     (time-major), so a padded step's tokens get 0; a BEAST control point gets
@@ -86,11 +87,7 @@ def token_validity(codec, valid) -> np.ndarray:
     v = np.asarray(valid, np.float64)
     if v.shape[-1] != codec.chunk_len:
         raise ShapeError(f"valid: expected (..., {codec.chunk_len}) step flags, received shape {v.shape}")
-    if codec.token_channels is None:
-        return np.ones(v.shape[:-1] + (codec.tokens_per_chunk,))
-    if codec.family == "BEAST":
-        v = np.matmul(v, codec.tokenizer.control_point_weights().T)   # (..., n_ctrl)
-    return np.repeat(v, codec.dim, axis=-1)
+    return codec.steps_to_tokens(v)
 
 
 @dataclass

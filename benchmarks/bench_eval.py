@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from dsd_bench.eval.records import episode_key, read_records
-from dsd_bench.eval.runner import run
+from dsd_bench.eval.runner import Execution, RunConfig, run
 from dsd_bench.eval.suites import get_suite
 
 
@@ -29,7 +29,8 @@ def _comparable(out: Path) -> list[dict]:
 
 def timed_run(suite, policy, episodes, workers, out, backend="process", **env) -> float:
     t0 = time.perf_counter()
-    run(suite, policy, episodes=episodes, workers=workers, out=out, progress=False, backend=backend, **env)
+    run(RunConfig(suite, policy, episodes=episodes, env_options=env), out,
+        execution=Execution(workers=workers, progress=False, backend=backend))
     return time.perf_counter() - t0
 
 

@@ -7,21 +7,34 @@ import shlex
 import sys
 
 
+def config_from_args(args):
+    """The :class:`~dsd_bench.eval.config.RunConfig` of parsed ``dsd-bench run`` arguments (env options from their
+    flags, :data:`~dsd_bench.eval.config.ENV_OPTION_FLAGS`)."""
+    from dsd_bench.eval.config import ENV_OPTION_FLAGS, RunConfig
+
+    env_options = {name: getattr(args, name) for name in ENV_OPTION_FLAGS if getattr(args, name) is not None}
+    return RunConfig(args.suite, args.policy, codec=args.codec, decode=args.decode, temperature=args.temperature,
+                     seed=args.seed, episodes=args.episodes, tasks=args.tasks, env_options=env_options,
+                     shard=args.shard)
+
+
+def execution_from_args(args, argv=None):
+    """The :class:`~dsd_bench.eval.config.Execution` of parsed ``dsd-bench run`` arguments; its command is
+    ``argv`` (default: this process's) as a shell line."""
+    from dsd_bench.eval.config import Execution
+
+    argv = sys.argv[1:] if argv is None else argv
+    return Execution(workers=args.workers, backend=args.backend, ray_address=args.ray_address,
+                     progress=not args.quiet, command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in argv]))
+
+
 def _cmd_run(args) -> int:
     from dsd_bench.cli_common import restore_ctrl_c
     from dsd_bench.eval.runner import run
     from dsd_bench.eval.summary import format_overall
 
     restore_ctrl_c()   # a run started in the background of a shell inherits an ignored SIGINT
-
-    overrides = {}
-    if args.max_steps is not None:
-        overrides["max_steps"] = args.max_steps
-    codec = args.codec
-    summary = run(args.suite, args.policy, episodes=args.episodes, seed=args.seed, workers=args.workers,
-                  out=args.out, resume=args.resume, codec=codec, decode=args.decode, temperature=args.temperature,
-                  progress=not args.quiet, backend=args.backend, ray_address=args.ray_address, shard=args.shard,
-                  tasks=args.tasks, command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]), **overrides)
+    summary = run(config_from_args(args), args.out, resume=args.resume, execution=execution_from_args(args))
     print(format_overall(summary))
     print(f"results: {args.out}/episodes.jsonl, {args.out}/summary.json")
     if args.json:

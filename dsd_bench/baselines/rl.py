@@ -159,10 +159,11 @@ def _write_curve(path: Path, rows: list[dict]) -> None:
 def _evaluate(cfg: RLConfig, ckpt: Path, out: Path) -> dict:
     """Play ``ckpt`` on the task's evaluation episodes through the harness; the curve row's metrics."""
     from dsd_bench.eval.records import read_records
-    from dsd_bench.eval.runner import run
+    from dsd_bench.eval.runner import Execution, RunConfig, run
 
-    summary = run(cfg.task.suite, str(ckpt), episodes=cfg.eval_episodes, seed=cfg.eval_seed, out=out, resume=True,
-                  tasks=[cfg.task.task], progress=False, workers=1, log=lambda msg: None)
+    config = RunConfig(cfg.task.suite, str(ckpt), episodes=cfg.eval_episodes, seed=cfg.eval_seed,
+                       tasks=[cfg.task.task])
+    summary = run(config, out, resume=True, execution=Execution(progress=False, log=lambda msg: None))
     o = summary["overall"]
     returns = [r["return"] for r in read_records(out / "episodes.jsonl")]
     return {"success_rate": o["success_rate"], "wilson_low": o["wilson_low"], "wilson_high": o["wilson_high"],

@@ -11,36 +11,46 @@ call cannot be made at all (a lost connection) raises :class:`PolicyCallError`: 
 harness then records the episode as failed to run, not as a failure of the policy.
 
 A checkpoint directory names its format in ``config.json`` (``{"format": NAME, ...}``);
-the harness finds the loader for that format in a registry that the packages providing it fill, through
+the harness finds the loader for that format in :data:`CHECKPOINT_FORMATS` (a
+:class:`~dsd_bench.registry.Registry`) that the packages providing it fill, through
 :func:`register_checkpoint_format` or the ``dsd_bench.checkpoint_formats`` entry-point
 group, so the harness never imports the learned baselines itself:
 
 >>> register_checkpoint_format("my-format", lambda path, **kw: RandomPolicy())
 >>> sorted(checkpoint_formats())
 ['dsd-bench-sb3', 'dsd-bench-vla', 'my-format']
->>> _ = _LOADERS.pop("my-format")   # leave the registry as it was
+>>> CHECKPOINT_FORMATS.unregister("my-format")   # leave the registry as it was
 """
 
 from __future__ import annotations
 
 import importlib
 import json
-from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
 
 from dsd_bench.errors import ArgumentTypeError, DSDBenchError, UnknownNameError
 from dsd_bench.experts.protocol import TaskInfo
+from dsd_bench.registry import Registry
 
 __all__ = ["TaskInfo", "RandomPolicy", "load_policy", "BUILTIN_POLICIES", "register_checkpoint_format",
            "checkpoint_formats", "load_checkpoint", "CheckpointFormatError", "CHECKPOINT_FORMATS_GROUP",
-           "PolicyCallError", "is_remote"]
+           "PolicyCallError", "is_remote", "CHECKPOINT_FORMATS"]
 
 BUILTIN_POLICIES = ("scripted", "random")
 REMOTE_SCHEMES = ("ws://", "wss://")
 CHECKPOINT_FORMATS_GROUP = "dsd_bench.checkpoint_formats"
-_LOADERS: dict = {}
+
+
+def _check_loader(name: str, loader) -> None:
+    if not callable(loader):
+        raise ArgumentTypeError(f"checkpoint format {name!r}: expected a callable loader, received "
+                                f"{type(loader).__name__}")
+
+
+CHECKPOINT_FORMATS = Registry(CHECKPOINT_FORMATS_GROUP, "checkpoint format", check=_check_loader)
+"""format name -> ``loader(DIR, **kw)``: registered in process, or an entry point loaded on first use"""
 
 
 class CheckpointFormatError(DSDBenchError, ValueError):
@@ -61,15 +71,13 @@ def register_checkpoint_format(name: str, loader) -> None:
     """Make ``--policy DIR`` load checkpoints whose ``config.json`` says ``"format": name`` with ``loader(DIR, **kw)``."""
     if not isinstance(name, str) or not name:
         raise UnknownNameError(f"checkpoint format: expected a non-empty name, received {name!r}")
-    if not callable(loader):
-        raise TypeError(f"checkpoint format {name!r}: expected a callable loader, received {type(loader).__name__}")
-    _LOADERS[name] = loader
+    CHECKPOINT_FORMATS.register(name, loader, replace=True)   # a later registration wins, as it always has
 
 
 def checkpoint_formats() -> dict:
-    """Every known format: registered loaders and ``dsd_bench.checkpoint_formats`` entry points (not yet loaded)."""
-    found = {ep.name: ep for ep in entry_points(group=CHECKPOINT_FORMATS_GROUP)}
-    return {**found, **_LOADERS}
+    """Every known format, ``{name: where it came from}``: registered loaders and ``dsd_bench.checkpoint_formats``
+    entry points (not loaded: :meth:`Registry.origins <dsd_bench.registry.Registry.origins>`)."""
+    return CHECKPOINT_FORMATS.origins()
 
 
 def load_checkpoint(path, **kwargs):
@@ -83,14 +91,10 @@ def load_checkpoint(path, **kwargs):
                                     "found none (train one with `dsd-bench train`)") from None
     except (json.JSONDecodeError, AttributeError, UnicodeDecodeError) as exc:
         raise CheckpointFormatError(f"checkpoint {str(path)!r}: config.json is not a JSON object ({exc})") from exc
-    loaders = checkpoint_formats()
-    if fmt not in loaders:
+    if fmt not in CHECKPOINT_FORMATS:
         raise CheckpointFormatError(f"checkpoint {str(path)!r}: format {fmt!r} is unknown; expected one of "
-                                    f"{sorted(loaders)} (is the package that writes it installed?)")
-    loader = loaders[fmt]
-    if not callable(loader):   # an entry point
-        loader = loader.load()
-    return loader(path, **kwargs)
+                                    f"{CHECKPOINT_FORMATS.names()} (is the package that writes it installed?)")
+    return CHECKPOINT_FORMATS.get(fmt)(path, **kwargs)
 
 
 class RandomPolicy:

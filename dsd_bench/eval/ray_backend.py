@@ -40,7 +40,7 @@ from collections import deque
 
 from dsd_bench.errors import DSDBenchError
 from dsd_bench.eval.extras import require
-from dsd_bench.eval.workers import EpisodeWorker
+from dsd_bench.eval.workers import EpisodeSpec, EpisodeWorker
 
 __all__ = ["RayBackend", "RayWorkerError", "RayWorkersLostError", "MAX_WORKER_DEATHS", "QUEUED_PER_ACTOR",
            "POLL_S", "WORKER_START_TIMEOUT_S"]
@@ -67,12 +67,12 @@ class RayWorkersLostError(RayWorkerError):
 class _EpisodeActor:
     """The body of one Ray actor: an :class:`EpisodeWorker` with single-threaded BLAS (as every worker has)."""
 
-    def __init__(self, suite, policy_spec, codec, dataset, decoding, env_overrides, threads: str):
+    def __init__(self, spec: EpisodeSpec, threads: str):
         from dsd_bench._threads import single_thread_blas
 
         os.environ.setdefault("LP_NUM_THREADS", threads)
         self._limiter = single_thread_blas()
-        self._worker = EpisodeWorker(suite, policy_spec, codec, dataset, decoding, env_overrides)
+        self._worker = EpisodeWorker(spec)
 
     def node(self) -> str:
         """The id of the node this actor runs on (its answer also says that the actor has started)."""
@@ -103,10 +103,10 @@ def _one_line(exc) -> str:
 
 
 class RayBackend:
-    """``(item, result)`` pairs of episodes played by Ray actors (the interface of the ``process`` backend)."""
+    """``(item, result)`` pairs of the ``pending`` episodes of ``spec`` played by ``workers`` Ray actors (the
+    interface of the ``process`` backend)."""
 
-    def __init__(self, suite, pending, workers, env_overrides, policy_spec, codec, dataset, decoding,
-                 address: str | None = None):
+    def __init__(self, spec: EpisodeSpec, pending, workers: int, address: str | None = None):
         self.ray = ray = require("ray", "ray", "--backend ray")
         from ray import exceptions as rex
 
@@ -121,7 +121,7 @@ class RayBackend:
                      **kwargs)
         threads = str(max(1, (os.cpu_count() or 1) // workers))
         self._actor_cls = ray.remote(num_cpus=1, max_restarts=0)(_EpisodeActor)
-        self._args = (suite, policy_spec, codec, dataset, decoding, env_overrides, threads)
+        self._args = (spec, threads)
         self.queue = deque(pending)
         self.inflight: dict = {}   # ref -> (actor, item)
         self.deaths: dict = {}     # item -> times it killed its actor

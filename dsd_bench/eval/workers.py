@@ -2,7 +2,7 @@
 
 Every backend of :func:`dsd_bench.eval.runner.run` (``process``: the sub-envs of a
 Gymnasium vector env; ``ray``: Ray actors) runs one :class:`EpisodeWorker` per
-worker. A worker holds its own policy (built by
+worker, built from the run's one :class:`EpisodeSpec`. A worker holds its own policy (built by
 :func:`~dsd_bench.eval.policies.load_policy` on first use) and one env per task it
 has seen, and plays whole episodes given as ``(task_id, episode, seed)``; its result
 is what a record needs, or ``{"error": exc}`` (an input error, raised again by the
@@ -13,7 +13,7 @@ cannot be reached). Such an episode is played again from its start once
 the harness records it apart (``failed.jsonl``), to be played on ``--resume``.
 
 >>> from dsd_bench.eval.suites import get_suite
->>> worker = EpisodeWorker(get_suite("lighttrack"), "scripted", env_overrides={"max_steps": 3})
+>>> worker = EpisodeWorker(EpisodeSpec(get_suite("lighttrack"), "scripted", env_options={"max_steps": 3}))
 >>> result = worker.play((0, 0, 7))
 >>> result["steps"], result["terminated"], sorted(worker.play((5, 0, 7))["error"].args[0].split(":")[:1])
 (3, False, ['task_id'])
@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from dsd_bench.errors import DSDBenchError, ShapeError
 from dsd_bench.eval.policies import PolicyCallError, TaskInfo, load_policy
 
-__all__ = ["play_episode", "EpisodeWorker", "EPISODE_ATTEMPTS", "check_chunk", "task_info"]
+__all__ = ["play_episode", "EpisodeWorker", "EpisodeSpec", "EPISODE_ATTEMPTS", "check_chunk", "task_info"]
 
 EPISODE_ATTEMPTS = 2
 
@@ -100,24 +101,48 @@ def task_info(suite, item, space) -> TaskInfo:
                     suite.reset_options(episode))
 
 
-class EpisodeWorker:
-    """Plays whole episodes with its own policy and one env per task (see the module docstring).
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """What every worker of a run needs to play its episodes: the same for all of them, sent once per worker."""
 
-    ``envs``: envs already made, by task id (the vector env's own sub-env). ``decoding``:
-    ``{"decode", "temperature"}`` for :func:`~dsd_bench.eval.policies.load_policy`.
+    suite: object
+    """the :class:`~dsd_bench.eval.suites.Suite` (its envs, tasks and reset options)"""
+    policy: str
+    """the ``--policy`` to build with :func:`~dsd_bench.eval.policies.load_policy` (``ws://...`` for a served one)"""
+    codec: object = None
+    """the codec (or its name) that decodes a token policy's tokens"""
+    dataset: str | None = None
+    """the dataset whose statistics the codec decodes with"""
+    decode: str = "argmax"
+    """the requested decoding, passed to :func:`~dsd_bench.eval.policies.load_policy`"""
+    temperature: float = 1.0
+    """the requested temperature, passed to :func:`~dsd_bench.eval.policies.load_policy`"""
+    env_options: dict = field(default_factory=dict)
+    """``gym.make`` keywords of every env: the run's on top of the policy's own ``env_overrides``"""
+
+    def make_env(self, task_id: int):
+        """The env of task ``task_id`` with :attr:`env_options`."""
+        return self.suite.make_env(task_id, **self.env_options)
+
+    def load_policy(self):
+        """A new policy of this run (each worker holds its own)."""
+        return load_policy(self.policy, self.suite, self.codec, decode=self.decode, temperature=self.temperature)
+
+
+class EpisodeWorker:
+    """Plays whole episodes of ``spec`` with its own policy and one env per task (see the module docstring).
+
+    ``envs``: envs already made, by task id (the vector env's own sub-env).
     """
 
-    def __init__(self, suite, policy_spec: str, codec=None, dataset=None, decoding: dict | None = None,
-                 env_overrides: dict | None = None, envs: dict | None = None):
-        self.suite, self.policy_spec, self.codec, self.dataset = suite, policy_spec, codec, dataset
-        self.decoding = dict(decoding or {})
-        self.env_overrides = dict(env_overrides or {})
+    def __init__(self, spec: EpisodeSpec, envs: dict | None = None):
+        self.spec = spec
         self._envs = dict(envs or {})
         self._policy = None
 
     def env(self, task_id: int):
         if task_id not in self._envs:
-            self._envs[task_id] = self.suite.make_env(task_id, **self.env_overrides)
+            self._envs[task_id] = self.spec.make_env(task_id)
         return self._envs[task_id]
 
     def play(self, item) -> dict:
@@ -125,12 +150,13 @@ class EpisodeWorker:
         last = None
         try:
             env = self.env(item[0])
-            task = task_info(self.suite, item, env.action_space)
+            task = task_info(self.spec.suite, item, env.action_space)
             for _ in range(EPISODE_ATTEMPTS):
                 try:
                     if self._policy is None:
-                        self._policy = load_policy(self.policy_spec, self.suite, self.codec, **self.decoding)
-                    return play_episode(env, self._policy, task, self.codec, self.dataset, label=self.policy_spec)
+                        self._policy = self.spec.load_policy()
+                    return play_episode(env, self._policy, task, self.spec.codec, self.spec.dataset,
+                                        label=self.spec.policy)
                 except PolicyCallError as exc:
                     last = exc
             return {"failed_to_run": str(last)}

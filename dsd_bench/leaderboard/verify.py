@@ -1,6 +1,7 @@
 """Re-running a submission here and comparing it episode by episode: ``dsd-bench leaderboard verify``.
 
-:func:`verify_submission` re-runs a submission's ``provenance.settings`` through the
+:func:`verify_submission` re-runs a submission's ``provenance.settings`` (its ``run.json``, read by
+:meth:`RunConfig.from_dict <dsd_bench.eval.config.RunConfig.from_dict>`) through the
 harness (:func:`dsd_bench.eval.runner.run`, in a temporary directory) and compares
 every episode with the submitted one: the seed, the success and, where the suite has
 one, the DTW to :data:`~dsd_bench.leaderboard.schema.DTW_TOLERANCE`. Episode ``e`` of
@@ -32,6 +33,7 @@ an ``env_id`` that its suite no longer makes is not re-run.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import importlib.util
 import json
@@ -186,13 +188,11 @@ def environment_note(sub: dict) -> tuple[str, list]:
 def _probe(sub: dict) -> str | None:
     """Build a factory or checkpoint policy once: why it cannot be built here, or ``None``."""
     from dsd_bench.errors import DSDBenchError
-    from dsd_bench.eval.policies import load_policy
-    from dsd_bench.eval.suites import get_suite
+    from dsd_bench.eval.config import RunConfig
 
     s = sub["provenance"]["settings"]
     try:
-        load_policy(s["policy"], get_suite(s["suite"]), s.get("codec"), decode=s.get("decode", "argmax"),
-                    temperature=s.get("temperature", 1.0))
+        RunConfig.from_dict(s).load_policy()
     except (DSDBenchError, ImportError) as exc:
         return f"cannot build policy {s['policy']!r} here ({type(exc).__name__}: {exc})"
     return None
@@ -269,13 +269,12 @@ def verify_submission(submission, *, episodes: int | None = None, time_limit: fl
         why = _probe(sub)
         if why is not None:
             return result("not run", why)
+    from dsd_bench.eval.config import Execution, RunConfig
     from dsd_bench.eval.runner import run
 
+    config = dataclasses.replace(RunConfig.from_dict(settings), episodes=k)
     with tempfile.TemporaryDirectory(prefix="dsd-bench-verify-") as tmp:
-        summary = run(settings["suite"], settings["policy"], episodes=k, seed=settings["seed"], workers=workers,
-                      out=Path(tmp) / "run", codec=settings.get("codec"), dataset=settings.get("dataset"),
-                      decode=settings.get("decode", "argmax"), temperature=settings.get("temperature", 1.0),
-                      progress=progress, log=log, **(settings.get("env_overrides") or {}))
+        summary = run(config, Path(tmp) / "run", execution=Execution(workers=workers, progress=progress, log=log))
     diffs = episode_differences(sub, summary["episodes"], k)
     total = k * len(sub["seeds"])
     subset = f"{k} of {n} episodes per task" + (f" (what fits {time_limit:g} s)" if timed_out else "")

@@ -320,7 +320,7 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
     from dsd_bench.envs.bridge_tasks import N_INIT_STATES
     from dsd_bench.eval.plots import bar_chart
     from dsd_bench.eval.records import read_records
-    from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE, run
+    from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE, Execution, RunConfig, run
     from dsd_bench.eval.stats import wilson_interval
     decodings = check_study_codecs(codecs, decodings)   # before any work
     if not 0 < bridge_weight < 1:
@@ -383,10 +383,9 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
             run_dir = out / "runs" / job["method"] / decoding / f"seed{seed}"
             done = read_records(run_dir / EPISODES_FILE) if (run_dir / EPISODES_FILE).exists() else []
             if not ((run_dir / SUMMARY_FILE).exists() and len(done) >= configs * len(TASK_COLUMNS)):
-                run("bridge", job["out"], episodes=configs, seed=0, workers=workers, out=run_dir, resume=True,
-                    decode=decoding, progress=progress,
-                    command=f"dsd-bench run --suite bridge --policy {job['out']} --episodes {configs} --seed 0 "
-                            f"--decode {decoding}")
+                run(RunConfig("bridge", job["out"], episodes=configs, seed=0, decode=decoding), run_dir, resume=True,
+                    execution=Execution(workers=workers, progress=progress, command=f"dsd-bench run --suite bridge "
+                                        f"--policy {job['out']} --episodes {configs} --seed 0 --decode {decoding}"))
             recs = read_records(run_dir / EPISODES_FILE)
             records[decoding].setdefault(job["method"], {})[seed] = recs
             rate = float(np.mean([bool(r["success"]) for r in recs]))

@@ -127,7 +127,7 @@ def _policy_job(job: dict) -> dict:
     from dsd_bench.baselines.config import TrainConfig
     from dsd_bench.baselines.libero_samples import STATE_KEYS, load_libero_samples
     from dsd_bench.baselines.train import train
-    from dsd_bench.eval.runner import run
+    from dsd_bench.eval.runner import Execution, RunConfig, run
 
     cfg = TrainConfig.from_dict(job["config"])
     trained_before = _trained(Path(job["checkpoint"]))
@@ -142,10 +142,10 @@ def _policy_job(job: dict) -> dict:
             eval_seconds[d] = None   # finished by an earlier call: the study keeps the time it recorded then
             continue
         t1 = time.perf_counter()
-        run(f"libero-{job['suite']}", job["checkpoint"], episodes=job["states"], seed=0, out=job["runs"][d],
-            resume=True, progress=False, decode=d, **job["env_overrides"],
-            command=f"dsd-bench run --suite libero-{job['suite']} --policy {shlex.quote(job['checkpoint'])} "
-                    f"--episodes {job['states']} --decode {d}")
+        run(RunConfig(f"libero-{job['suite']}", job["checkpoint"], episodes=job["states"], seed=0, decode=d,
+                      env_options=job["env_overrides"]), job["runs"][d], resume=True,
+            execution=Execution(progress=False, command=f"dsd-bench run --suite libero-{job['suite']} --policy "
+                                f"{shlex.quote(job['checkpoint'])} --episodes {job['states']} --decode {d}"))
         eval_seconds[d] = round(time.perf_counter() - t1, 1)
     return {"suite": job["suite"], "codec": job["codec"], "seed": job["seed"],
             "train_seconds": state.get("train_seconds"),

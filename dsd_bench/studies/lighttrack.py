@@ -213,15 +213,16 @@ def _job(job: dict) -> dict:
     """Train one (method, seed) and evaluate it with every decoding (one process, one torch thread)."""
     from dsd_bench.baselines.config import TrainConfig
     from dsd_bench.baselines.train import train
-    from dsd_bench.eval.runner import run
+    from dsd_bench.eval.runner import Execution, RunConfig, run
 
     state = train(TrainConfig.from_dict(job["config"]), job["checkpoint"], demos=job["demos"], progress=False,
                   log=lambda *a: None)
     for d in job["decodings"]:
-        run("lighttrack", job["checkpoint"], episodes=job["episodes"], seed=job["eval_seed"], out=job["runs"][d],
-            resume=True, progress=False, decode=d, termination=job["termination"],
-            command=f"dsd-bench run --suite lighttrack --policy {shlex.quote(job['checkpoint'])} --episodes "
-                    f"{job['episodes']} --seed {job['eval_seed']} --decode {d} (termination={job['termination']})")
+        run(RunConfig("lighttrack", job["checkpoint"], episodes=job["episodes"], seed=job["eval_seed"], decode=d,
+                      env_options={"termination": job["termination"]}), job["runs"][d], resume=True,
+            execution=Execution(progress=False, command=f"dsd-bench run --suite lighttrack --policy "
+                                f"{shlex.quote(job['checkpoint'])} --episodes {job['episodes']} --seed "
+                                f"{job['eval_seed']} --decode {d} (termination={job['termination']})"))
     return {"method": job["method"], "seed": job["seed"], "train_seconds": state.get("train_seconds"),
             "stopped_early": state.get("stopped_early"), "best": state.get("best"),
             "val_token_acc_by_group": (state.get("metrics") or {}).get("val_token_acc_by_group")}

@@ -231,7 +231,7 @@ def run_study(codecs=STUDY_CODECS, seeds: int = 3, out="leaderboard/lighttrack_s
     from dsd_bench.codecs import CODEC_NAMES
     from dsd_bench.eval.plots import plot_paths
     from dsd_bench.eval.records import read_records
-    from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE, run
+    from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE, Execution, RunConfig, run
     from dsd_bench.eval.suites import get_suite
 
     for c in codecs:
@@ -269,10 +269,10 @@ def run_study(codecs=STUDY_CODECS, seeds: int = 3, out="leaderboard/lighttrack_s
             summary_file = run_dir / SUMMARY_FILE
             records = read_records(run_dir / EPISODES_FILE) if (run_dir / EPISODES_FILE).exists() else []
             if not (summary_file.exists() and len(records) >= episodes):
-                run("lighttrack", str(ck), episodes=episodes, seed=eval_seed, workers=workers, out=run_dir,
-                    resume=True, progress=progress,
-                    command=f"dsd-bench run --suite lighttrack --policy {shlex.quote(str(ck))} "
-                            f"--episodes {episodes} --seed {eval_seed}")
+                run(RunConfig("lighttrack", str(ck), episodes=episodes, seed=eval_seed), run_dir, resume=True,
+                    execution=Execution(workers=workers, progress=progress, command=f"dsd-bench run --suite "
+                                        f"lighttrack --policy {shlex.quote(str(ck))} --episodes {episodes} "
+                                        f"--seed {eval_seed}"))
                 records = read_records(run_dir / EPISODES_FILE)
             s = summarize_policy(records)
             log(f"[{time.strftime('%H:%M:%S')}] evaluated {codec} seed {seed}: DTW avg "

@@ -7,10 +7,12 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
+from dsd_bench.eval.config import Execution, RunConfig  # noqa: E402
 from dsd_bench.eval.records import episode_key, read_records  # noqa: E402
 from dsd_bench.eval.runner import RunConfigError, episode_seeds, run  # noqa: E402
 
-FAST = dict(max_steps=12, progress=False)
+STEPS = {"max_steps": 12}
+QUIET = Execution(progress=False)
 KILL_SEED = episode_seeds(0, 0, 4)[1]
 HELPER = textwrap.dedent(f"""
     import os
@@ -66,8 +68,10 @@ def comparable(out):
 
 
 def test_ray_records_equal_process_records(ray_session, tmp_path):
-    process = run("lighttrack", "scripted", episodes=4, out=tmp_path / "process", **FAST)
-    on_ray = run("lighttrack", "scripted", episodes=4, workers=2, out=tmp_path / "ray", backend="ray", **FAST)
+    process = run(RunConfig("lighttrack", "scripted", episodes=4, env_options=STEPS), tmp_path / "process",
+                  execution=QUIET)
+    on_ray = run(RunConfig("lighttrack", "scripted", episodes=4, env_options=STEPS), tmp_path / "ray",
+                 execution=Execution(progress=False, workers=2, backend="ray"))
     assert comparable(tmp_path / "ray") == comparable(tmp_path / "process") and len(comparable(tmp_path / "ray")) == 4
     assert on_ray["overall"] == process["overall"]
     assert ray.is_initialized()   # a Ray the caller started is left running
@@ -77,9 +81,10 @@ def test_a_ray_worker_killed_mid_episode_loses_and_duplicates_nothing(ray_sessio
     spec = "ray_kill_helper:make"
     marker = ray_session / "killed"
     marker.touch()   # the reference run (in this process) must not exit
-    run("lighttrack", spec, episodes=4, out=tmp_path / "reference", **FAST)
+    run(RunConfig("lighttrack", spec, episodes=4, env_options=STEPS), tmp_path / "reference", execution=QUIET)
     marker.unlink()
-    run("lighttrack", spec, episodes=4, workers=2, out=tmp_path / "ray", backend="ray", **FAST)
+    run(RunConfig("lighttrack", spec, episodes=4, env_options=STEPS), tmp_path / "ray",
+        execution=Execution(progress=False, workers=2, backend="ray"))
     assert marker.exists()   # one actor did die in episode seed KILL_SEED
     records = read_records(tmp_path / "ray/episodes.jsonl")
     assert len(records) == 4 and len({episode_key(r) for r in records}) == 4
@@ -94,15 +99,18 @@ def test_an_episode_that_always_kills_its_worker_stops_the_run(ray_session, tmp_
     with pytest.raises(ray_backend.RayWorkerError, match=rf"episode \(task_id, episode, seed\) = \(0, 1, {KILL_SEED}\) "
                                                          r"killed its Ray worker 1 times \(last: .*\); rerun with "
                                                          r"--resume"):
-        run("lighttrack", "ray_kill_helper:make", episodes=2, workers=1, out=tmp_path, backend="ray", **FAST)
+        run(RunConfig("lighttrack", "ray_kill_helper:make", episodes=2, env_options=STEPS), tmp_path,
+            execution=Execution(progress=False, workers=1, backend="ray"))
 
 
 def test_backend_arguments_are_checked(tmp_path):
     with pytest.raises(RunConfigError, match=r"backend: expected one of \['process', 'ray'\] \(ray_address only with "
                                              r"'ray'\), received backend='dask'"):
-        run("lighttrack", "random", episodes=1, out=tmp_path, backend="dask", **FAST)
+        run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path,
+            execution=Execution(progress=False, backend="dask"))
     with pytest.raises(RunConfigError, match=r"received backend='process', ray_address='auto'"):
-        run("lighttrack", "random", episodes=1, out=tmp_path, ray_address="auto", **FAST)
+        run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path,
+            execution=Execution(progress=False, ray_address="auto"))
 
 
 def test_a_missing_ray_names_the_extra(monkeypatch):
@@ -122,4 +130,4 @@ def test_a_missing_ray_names_the_extra(monkeypatch):
     monkeypatch.delitem(__import__("sys").modules, "ray")
     with pytest.raises(MissingExtraError, match=r"--backend ray needs the 'ray' package, which is not installed: "
                                                 r"pip install 'dsd-bench\[ray\]'"):
-        RayBackend(None, [], 1, {}, "random", None, None, {})
+        RayBackend(None, [], 1)

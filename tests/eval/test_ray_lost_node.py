@@ -19,12 +19,14 @@ ray = pytest.importorskip("ray")
 from ray.cluster_utils import Cluster  # noqa: E402
 
 from dsd_bench.eval import ray_backend  # noqa: E402
+from dsd_bench.eval.config import Execution, RunConfig  # noqa: E402
 from dsd_bench.eval.records import episode_key, read_records  # noqa: E402
 from dsd_bench.eval.runner import run  # noqa: E402
 
 EPISODES, K = 6, 2
 DEADLINE_S = 120
-FAST = dict(max_steps=12, progress=False)
+STEPS = {"max_steps": 12}
+QUIET = Execution(progress=False)
 SPEC = "ray_slow_helper:make"
 HELPER = textwrap.dedent("""
     import time
@@ -85,7 +87,7 @@ def add_node(cluster):
 def reference(tmp_path_factory):
     """The same episodes played in this process (the ``process`` backend)."""
     out = tmp_path_factory.mktemp("reference")
-    run("lighttrack", SPEC, episodes=EPISODES, out=out, **FAST)
+    run(RunConfig("lighttrack", SPEC, episodes=EPISODES, env_options=STEPS), out, execution=QUIET)
     return comparable(out)
 
 
@@ -151,7 +153,8 @@ def test_a_lost_node_s_episodes_are_played_again_on_a_live_worker(cluster, add_n
                                                                   tmp_path):
     nodes = [add_node(), add_node()]
     with RemoveAfter(cluster, nodes[0], tmp_path / "episodes.jsonl", K) as remover:
-        run("lighttrack", SPEC, episodes=EPISODES, workers=2, out=tmp_path, backend="ray", **FAST)
+        run(RunConfig("lighttrack", SPEC, episodes=EPISODES, env_options=STEPS), tmp_path,
+            execution=Execution(progress=False, workers=2, backend="ray"))
     assert remover.at is not None and remover.at < EPISODES   # the node was removed mid-run
     (backend,) = backends
     assert list(backend.lost_nodes) == [nodes[0].node_id]

@@ -15,6 +15,7 @@ pytest.importorskip("websockets")
 pytest.importorskip("msgpack")
 
 from dsd_bench.eval import remote  # noqa: E402
+from dsd_bench.eval.config import Execution, RunConfig  # noqa: E402
 from dsd_bench.eval.policies import PolicyCallError  # noqa: E402
 from dsd_bench.eval.records import episode_key, read_records  # noqa: E402
 from dsd_bench.eval.remote import RemotePolicy, RemotePolicyError  # noqa: E402
@@ -22,7 +23,8 @@ from dsd_bench.eval.runner import RunConfigError, episode_seeds, run  # noqa: E4
 from dsd_bench.eval.serve import PolicyServer  # noqa: E402
 from dsd_bench.experts.lighttrack import LightTrackScriptedPolicy  # noqa: E402
 
-FAST = dict(max_steps=12, progress=False)
+STEPS = {"max_steps": 12}
+QUIET = Execution(progress=False)
 SPEC = "dsd_remote_test_policies:stopper"
 TRIGGER: dict = {}   # {"seed": s, "server": srv}: the server stops while it plays the episode of seed s
 
@@ -60,10 +62,11 @@ def comparable(out):
 def test_a_served_run_records_what_the_in_process_run_records(tmp_path):
     srv = PolicyServer("scripted", "lighttrack", port=0).start()
     try:
-        served = run("lighttrack", srv.url, episodes=3, out=tmp_path / "served", **FAST)
+        served = run(RunConfig("lighttrack", srv.url, episodes=3, env_options=STEPS), tmp_path / "served",
+                     execution=QUIET)
     finally:
         srv.stop()
-    local = run("lighttrack", "scripted", episodes=3, out=tmp_path / "local", **FAST)
+    local = run(RunConfig("lighttrack", "scripted", episodes=3, env_options=STEPS), tmp_path / "local", execution=QUIET)
     assert comparable(tmp_path / "served") == comparable(tmp_path / "local")
     assert (tmp_path / "served/run.json").read_text() == (tmp_path / "local/run.json").read_text()
     assert served["policy"] == "scripted" and served["policy_server"] == srv.url and "policy_server" not in local
@@ -73,14 +76,16 @@ def test_a_served_run_records_what_the_in_process_run_records(tmp_path):
     (tmp_path / "local/episodes.jsonl").write_text("\n".join(lines[:2]) + "\n")
     other = PolicyServer("scripted", "lighttrack", port=0).start()
     try:
-        run("lighttrack", other.url, episodes=3, out=tmp_path / "local", resume=True, **FAST)
+        run(RunConfig("lighttrack", other.url, episodes=3, env_options=STEPS), tmp_path / "local", resume=True,
+            execution=QUIET)
     finally:
         other.stop()
     assert comparable(tmp_path / "served") == comparable(tmp_path / "local")
     random_srv = PolicyServer("random", "lighttrack", port=0).start()
     try:
         with pytest.raises(RunConfigError, match=r"--resume with different settings \['policy'\]"):
-            run("lighttrack", random_srv.url, episodes=3, out=tmp_path / "local", resume=True, **FAST)
+            run(RunConfig("lighttrack", random_srv.url, episodes=3, env_options=STEPS), tmp_path / "local", resume=True,
+                execution=QUIET)
     finally:
         random_srv.stop()
 
@@ -111,7 +116,7 @@ def test_a_lost_server_fails_episodes_to_run_and_resume_plays_them(tmp_path, cap
         back.stop()
     assert not (out / "failed.jsonl").exists()
     assert json.loads((out / "summary.json").read_text())["failed_to_run"] == []
-    run("lighttrack", SPEC, episodes=3, out=tmp_path / "local", **FAST)
+    run(RunConfig("lighttrack", SPEC, episodes=3, env_options=STEPS), tmp_path / "local", execution=QUIET)
     assert comparable(out) == comparable(tmp_path / "local")
 
 
@@ -121,7 +126,7 @@ def test_a_server_that_stays_away_stops_the_run_after_three_episodes(tmp_path):
     with pytest.raises(PolicyCallError, match=r"3 episodes in a row failed to run \(last: policy server .* cannot "
                                               r"connect after 3 attempts.*\); 0 episodes recorded in this call; "
                                               r"rerun with --resume"):
-        run("lighttrack", srv.url, episodes=5, out=tmp_path, **FAST)
+        run(RunConfig("lighttrack", srv.url, episodes=5, env_options=STEPS), tmp_path, execution=QUIET)
     assert list(tmp_path.iterdir()) == []   # nothing was recorded: nothing is left
 
 
@@ -131,21 +136,24 @@ def test_an_unreachable_or_wrong_server_is_refused_before_anything_is_written(tm
     try:
         with pytest.raises(RemotePolicyError, match=r"serves 'scripted' on suite 'lighttrack'; the run is on 'bridge' "
                                                     r"\(start the server with --suite bridge\)"):
-            run("bridge", url, episodes=1, out=tmp_path / "a", **FAST)
+            run(RunConfig("bridge", url, episodes=1, env_options=STEPS), tmp_path / "a", execution=QUIET)
         with pytest.raises(RemotePolicyError, match=r"serves 'scripted' with codec None; the run asks for --codec "
                                                     r"'BIN'"):
-            run("lighttrack", url, episodes=1, out=tmp_path / "b", codec="BIN", **FAST)
+            run(RunConfig("lighttrack", url, episodes=1, codec="BIN", env_options=STEPS), tmp_path / "b",
+                execution=QUIET)
         with pytest.raises(RemotePolicyError, match=r"with decode='argmax'; the run asks for decode='median'"):
-            run("lighttrack", url, episodes=1, out=tmp_path / "c", decode="median", **FAST)
+            run(RunConfig("lighttrack", url, episodes=1, decode="median", env_options=STEPS), tmp_path / "c",
+                execution=QUIET)
         with pytest.raises(RemotePolicyError, match=r"with temperature=1.0; the run asks for temperature=0.5"):
             RemotePolicy(url, temperature=0.5)
         with pytest.raises(RunConfigError, match=r"dataset: the policy server .* decodes with None, received 'oxe'"):
-            run("lighttrack", url, episodes=1, out=tmp_path / "d", dataset="oxe", **FAST)
+            run(RunConfig("lighttrack", url, episodes=1, dataset="oxe", env_options=STEPS), tmp_path / "d",
+                execution=QUIET)
     finally:
         srv.stop()
     with pytest.raises(PolicyCallError, match=r"policy server ws://127.0.0.1:\d+: cannot connect after 3 attempts "
                                               r"over 0.0 s \(last: .*\); is `dsd-bench serve` running there\?"):
-        run("lighttrack", url, episodes=1, out=tmp_path / "e", **FAST)
+        run(RunConfig("lighttrack", url, episodes=1, env_options=STEPS), tmp_path / "e", execution=QUIET)
     with pytest.raises(RemotePolicyError, match=r"--policy 'ws://': not a websocket address"):
         RemotePolicy("ws://")
     assert list(tmp_path.iterdir()) == []
@@ -194,11 +202,11 @@ def test_a_server_error_stops_the_run_like_the_same_error_in_process(tmp_path, m
     try:
         with pytest.raises(RemotePolicyError, match=r"answered: error: ShapeError: policy 'dsd_remote_test_policies:"
                                                     r"stopper': act\(\) returned a chunk of shape \(2, 6\)"):
-            run("lighttrack", srv.url, episodes=1, out=tmp_path / "served", **FAST)
+            run(RunConfig("lighttrack", srv.url, episodes=1, env_options=STEPS), tmp_path / "served", execution=QUIET)
     finally:
         srv.stop()
     with pytest.raises(ShapeError, match=r"returned a chunk of shape \(2, 6\)"):
-        run("lighttrack", SPEC, episodes=1, out=tmp_path / "local", **FAST)
+        run(RunConfig("lighttrack", SPEC, episodes=1, env_options=STEPS), tmp_path / "local", execution=QUIET)
 
 
 def test_a_lost_server_is_waited_for_once_within_the_retry_budget_then_the_run_stops(tmp_path, capsys,

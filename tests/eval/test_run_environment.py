@@ -6,11 +6,13 @@ import json
 
 import pytest
 
+from dsd_bench.eval.config import Execution, RunConfig
 from dsd_bench.eval.records import read_records, settings_hash
 from dsd_bench.eval.run_config import RunConfigError, record_environment, resumed_settings
 from dsd_bench.eval.runner import run
 
-FAST = dict(max_steps=12, progress=False)
+STEPS = {"max_steps": 12}
+QUIET = Execution(progress=False)
 
 
 def old_hash(settings: dict) -> str:
@@ -21,7 +23,7 @@ def old_hash(settings: dict) -> str:
 
 
 def test_a_run_records_its_env_id_and_environment_outside_the_hash(tmp_path):
-    summary = run("lighttrack", "random", episodes=1, out=tmp_path, **FAST)
+    summary = run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     settings = json.loads((tmp_path / "run.json").read_text())
     assert settings["env_id"] == "DSD/LightTrack-v0" and "environment" not in settings
     env = json.loads((tmp_path / "environment.json").read_text())
@@ -30,7 +32,7 @@ def test_a_run_records_its_env_id_and_environment_outside_the_hash(tmp_path):
 
 
 def test_resume_on_other_versions_is_allowed_and_says_what_differs(tmp_path):
-    run("lighttrack", "random", episodes=2, out=tmp_path, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=2, env_options=STEPS), tmp_path, execution=QUIET)
     first = (tmp_path / "episodes.jsonl").read_text().splitlines()[0]
     (tmp_path / "episodes.jsonl").write_text(first + "\n")   # the second episode is played on the new numpy
     env = json.loads((tmp_path / "environment.json").read_text())
@@ -38,7 +40,8 @@ def test_resume_on_other_versions_is_allowed_and_says_what_differs(tmp_path):
     env["packages"]["numpy"], env["cpu"] = "1.0.0", "Other CPU"
     (tmp_path / "environment.json").write_text(json.dumps(env))
     said = []
-    summary = run("lighttrack", "random", episodes=2, out=tmp_path, resume=True, log=said.append, **FAST)
+    summary = run(RunConfig("lighttrack", "random", episodes=2, env_options=STEPS), tmp_path, resume=True,
+                  execution=Execution(progress=False, log=said.append))
     assert said == [f"{tmp_path / 'environment.json'}: --resume under another environment: numpy 1.0.0 (recorded) "
                     f"!= {numpy_now} (now)",
                     f"{tmp_path / 'environment.json'}: --resume under another environment: CPU Other CPU (recorded) "
@@ -48,18 +51,18 @@ def test_resume_on_other_versions_is_allowed_and_says_what_differs(tmp_path):
 
 
 def test_resume_prints_the_differences_on_stderr_by_default(tmp_path, capsys):
-    run("lighttrack", "random", episodes=1, out=tmp_path, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     env = json.loads((tmp_path / "environment.json").read_text())
     (tmp_path / "environment.json").write_text(json.dumps({**env, "python": "3.0.0"}))
     capsys.readouterr()
-    run("lighttrack", "random", episodes=1, out=tmp_path, resume=True, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path, resume=True, execution=QUIET)
     assert capsys.readouterr().err.strip().endswith(f"python 3.0.0 (recorded) != {env['python']} (now)")
 
 
 def _old_style_run(out, n_recorded: int):
     """A run directory as dsd-bench wrote it before the env id was a setting: run.json without env_id, records
     and summary with the old hash, no environment.json."""
-    run("lighttrack", "random", episodes=3, out=out, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=3, env_options=STEPS), out, execution=QUIET)
     settings = json.loads((out / "run.json").read_text())
     del settings["env_id"]
     h = old_hash(settings)
@@ -77,7 +80,8 @@ def _old_style_run(out, n_recorded: int):
 def test_an_old_run_without_env_id_resumes_under_its_old_hash(tmp_path):
     settings, h = _old_style_run(tmp_path, 1)
     assert settings_hash(settings) == h   # the hash of settings without env_id did not change
-    summary = run("lighttrack", "random", episodes=3, out=tmp_path, resume=True, **FAST)
+    summary = run(RunConfig("lighttrack", "random", episodes=3, env_options=STEPS), tmp_path, resume=True,
+                  execution=QUIET)
     records = read_records(tmp_path / "episodes.jsonl", settings=settings)
     assert len(records) == 3 and {r["settings_hash"] for r in records} == {h}
     assert json.loads((tmp_path / "run.json").read_text()) == settings and summary["settings_hash"] == h
@@ -87,7 +91,8 @@ def test_an_old_run_without_env_id_resumes_under_its_old_hash(tmp_path):
 def test_an_old_run_without_run_json_resumes_by_its_records_hash(tmp_path):
     _, h = _old_style_run(tmp_path, 2)
     (tmp_path / "run.json").unlink()
-    summary = run("lighttrack", "random", episodes=3, out=tmp_path, resume=True, **FAST)
+    summary = run(RunConfig("lighttrack", "random", episodes=3, env_options=STEPS), tmp_path, resume=True,
+                  execution=QUIET)
     assert summary["overall"]["n"] == 3 and {r["settings_hash"] for r in summary["episodes"]} == {h}
 
 
@@ -97,7 +102,7 @@ def test_an_old_run_played_on_another_env_is_not_resumed(tmp_path):
     (tmp_path / "summary.json").write_text(json.dumps({**summary, "env_id": "DSD/LightTrack-v9"}))
     with pytest.raises(RunConfigError, match=r"summary.json: --resume of a run played on env 'DSD/LightTrack-v9', "
                                              r"but suite 'lighttrack' now makes 'DSD/LightTrack-v0'"):
-        run("lighttrack", "random", episodes=3, out=tmp_path, resume=True, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=3, env_options=STEPS), tmp_path, resume=True, execution=QUIET)
 
 
 def test_resumed_settings_keeps_new_runs_and_fresh_directories(tmp_path):
@@ -117,7 +122,7 @@ def test_a_run_that_cannot_start_leaves_no_environment_behind(tmp_path):
     from dsd_bench.errors import DSDBenchError
 
     with pytest.raises(DSDBenchError):
-        run("lighttrack", "no_such_module:factory", episodes=1, out=tmp_path, **FAST)
+        run(RunConfig("lighttrack", "no_such_module:factory", episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     assert not (tmp_path / "environment.json").exists() and not (tmp_path / "run.json").exists()
 
 
@@ -125,7 +130,7 @@ def test_a_summary_whose_environment_is_not_an_object_is_refused(tmp_path):
     from dsd_bench.eval.records import RecordError
     from dsd_bench.eval.summary import read_summary
 
-    run("lighttrack", "random", episodes=1, out=tmp_path, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     doc = json.loads((tmp_path / "summary.json").read_text())
     assert read_summary(doc)["environment"] == doc["environment"]
     with pytest.raises(RecordError, match=r"summary \$.environment: expected a JSON object "

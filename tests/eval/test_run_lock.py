@@ -6,6 +6,7 @@ import sys
 import pytest
 
 from dsd_bench.errors import DirectoryBusyError
+from dsd_bench.eval.config import Execution, RunConfig
 from dsd_bench.eval.runner import run
 
 HOLD = """
@@ -16,6 +17,8 @@ with exclusive_directory(sys.argv[1], "--out"):
     time.sleep(60)
 """
 
+QUIET = Execution(progress=False)
+
 
 def test_a_second_writer_in_another_process_is_refused(tmp_path):
     out = tmp_path / "run"
@@ -24,10 +27,11 @@ def test_a_second_writer_in_another_process_is_refused(tmp_path):
         assert holder.stdout.readline().strip() == "held"
         with pytest.raises(DirectoryBusyError, match=r"--out .*run': another process is writing to it \(it holds "
                                                       r".*\.lock\); expected one writer at a time"):
-            run("lighttrack", "random", episodes=1, out=out, progress=False, max_steps=2)
+            run(RunConfig("lighttrack", "random", episodes=1, env_options={"max_steps": 2}), out, execution=QUIET)
         assert not (out / "episodes.jsonl").exists()
     finally:
         holder.kill()
         holder.wait()
-    summary = run("lighttrack", "random", episodes=1, out=out, progress=False, max_steps=2)   # free again
+    # free again
+    summary = run(RunConfig("lighttrack", "random", episodes=1, env_options={"max_steps": 2}), out, execution=QUIET)
     assert summary["overall"]["n"] == 1

@@ -7,10 +7,12 @@ import pytest
 
 from dsd_bench.errors import UnknownNameError
 from dsd_bench.eval import runner
+from dsd_bench.eval.config import Execution, RunConfig
 from dsd_bench.eval.records import RecordError, read_records
 from dsd_bench.eval.runner import RunConfigError, episode_seeds, run
 
-FAST = dict(max_steps=12, progress=False)
+STEPS = {"max_steps": 12}
+QUIET = Execution(progress=False)
 
 
 def comparable(records):
@@ -28,8 +30,10 @@ def test_episode_seeds_are_deterministic_and_distinct():
 
 
 def test_one_and_two_workers_give_identical_results(tmp_path):
-    one = run("lighttrack", "scripted", episodes=3, out=tmp_path / "w1", workers=1, **FAST)
-    two = run("lighttrack", "scripted", episodes=3, out=tmp_path / "w2", workers=2, **FAST)
+    one = run(RunConfig("lighttrack", "scripted", episodes=3, env_options=STEPS), tmp_path / "w1",
+              execution=Execution(progress=False, workers=1))
+    two = run(RunConfig("lighttrack", "scripted", episodes=3, env_options=STEPS), tmp_path / "w2",
+              execution=Execution(progress=False, workers=2))
     r1, r2 = read_records(tmp_path / "w1/episodes.jsonl"), read_records(tmp_path / "w2/episodes.jsonl")
     assert len(r1) == 3 and comparable(r1) == comparable(r2)
     assert [r["path"] for r in sorted(r1, key=runner.episode_key)] == [r["path"] for r in sorted(r2, key=runner.episode_key)]
@@ -39,7 +43,7 @@ def test_one_and_two_workers_give_identical_results(tmp_path):
 def test_resume_after_a_crash_loses_nothing_and_duplicates_nothing(tmp_path, monkeypatch):
     out = tmp_path / "run"
     reference = tmp_path / "ref"
-    run("lighttrack", "random", episodes=4, out=reference, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=4, env_options=STEPS), reference, execution=QUIET)
     calls = {"n": 0}
     real = runner.make_record
 
@@ -51,12 +55,12 @@ def test_resume_after_a_crash_loses_nothing_and_duplicates_nothing(tmp_path, mon
 
     monkeypatch.setattr(runner, "make_record", crash_after_two)
     with pytest.raises(KeyboardInterrupt):
-        run("lighttrack", "random", episodes=4, out=out, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=4, env_options=STEPS), out, execution=QUIET)
     assert len(read_records(out / "episodes.jsonl")) == 2
     monkeypatch.setattr(runner, "make_record", real)
     with pytest.raises(RunConfigError, match="already holds 2 episodes; pass --resume"):
-        run("lighttrack", "random", episodes=4, out=out, **FAST)
-    run("lighttrack", "random", episodes=4, out=out, resume=True, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=4, env_options=STEPS), out, execution=QUIET)
+    run(RunConfig("lighttrack", "random", episodes=4, env_options=STEPS), out, resume=True, execution=QUIET)
     records = read_records(out / "episodes.jsonl")
     assert len(records) == 4 and len({runner.episode_key(r) for r in records}) == 4
     assert comparable(records) == comparable(read_records(reference / "episodes.jsonl"))
@@ -65,21 +69,22 @@ def test_resume_after_a_crash_loses_nothing_and_duplicates_nothing(tmp_path, mon
 
 
 def test_resume_with_other_settings_is_refused(tmp_path):
-    run("lighttrack", "random", episodes=1, out=tmp_path, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     with pytest.raises(RunConfigError, match=r"--resume with different settings \['seed'\]"):
-        run("lighttrack", "random", episodes=1, out=tmp_path, seed=5, resume=True, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=1, seed=5, env_options=STEPS), tmp_path, resume=True,
+            execution=QUIET)
 
 
 def test_corrupt_line_is_reported_with_its_number(tmp_path):
-    run("lighttrack", "random", episodes=1, out=tmp_path, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     with open(tmp_path / "episodes.jsonl", "a") as f:
         f.write('{"task_id": 0, "epi\n')   # a whole line (it ends) that is not JSON: damage, not a kill
     with pytest.raises(RecordError, match=r"episodes.jsonl:2: not a valid JSON record"):
-        run("lighttrack", "random", episodes=1, out=tmp_path, resume=True, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path, resume=True, execution=QUIET)
 
 
 def test_lighttrack_records_carry_dtw_score_and_path(tmp_path):
-    run("lighttrack", "scripted", episodes=1, out=tmp_path, progress=False)
+    run(RunConfig("lighttrack", "scripted", episodes=1), tmp_path, execution=QUIET)
     (rec,) = read_records(tmp_path / "episodes.jsonl")
     assert rec["termination"] == "success" and rec["success"] is True
     assert 0 < rec["dtw"] < 0.02 and 50 < rec["score"] <= 100
@@ -101,7 +106,7 @@ def test_lighttrack_records_carry_dtw_score_and_path(tmp_path):
 )
 def test_bad_arguments(tmp_path, kwargs, err, match):
     with pytest.raises(err, match=match):
-        run(out=tmp_path, **FAST, **kwargs)
+        run(RunConfig(**kwargs, env_options=STEPS), tmp_path, execution=QUIET)
 
 
 # --- decoding is a recorded setting -------------------------------------------------------------------------
@@ -139,7 +144,8 @@ def factories(monkeypatch):
 
 
 def test_decoding_is_recorded_in_run_json_summary_and_every_record(tmp_path, factories):
-    summary = run("lighttrack", factories[0], episodes=2, out=tmp_path, decode="sample", temperature=0.5, **FAST)
+    config = RunConfig("lighttrack", factories[0], episodes=2, decode="sample", temperature=0.5, env_options=STEPS)
+    summary = run(config, tmp_path, execution=QUIET)
     assert summary["decode"] == "sample" and summary["temperature"] == 0.5
     assert json.loads((tmp_path / "run.json").read_text())["decode"] == "sample"
     records = read_records(tmp_path / "episodes.jsonl")
@@ -148,11 +154,12 @@ def test_decoding_is_recorded_in_run_json_summary_and_every_record(tmp_path, fac
 
 
 def test_policies_that_decode_no_tokens_record_n_a(tmp_path, factories):
-    summary = run("lighttrack", "random", episodes=1, out=tmp_path / "r", **FAST)
+    summary = run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path / "r", execution=QUIET)
     assert summary["decode"] == "n/a" and summary["temperature"] is None
     assert read_records(tmp_path / "r/episodes.jsonl")[0]["decode"] == "n/a"
     # an old factory without decode parameters keeps working at the default decoding
-    assert run("lighttrack", factories[1], episodes=1, out=tmp_path / "p", **FAST)["decode"] == "n/a"
+    plain = run(RunConfig("lighttrack", factories[1], episodes=1, env_options=STEPS), tmp_path / "p", execution=QUIET)
+    assert plain["decode"] == "n/a"
 
 
 @pytest.mark.parametrize("policy", ["random", "scripted"])
@@ -161,42 +168,49 @@ def test_scripted_and_random_refuse_a_decoding(tmp_path, policy):
 
     with pytest.raises(DecodingError, match=rf"decode: policy '{policy}' emits actions, not tokens, so "
                                             r"decode='median' \(temperature=1.0\) does not apply"):
-        run("lighttrack", policy, episodes=1, out=tmp_path, decode="median", **FAST)
+        run(RunConfig("lighttrack", policy, episodes=1, decode="median", env_options=STEPS), tmp_path, execution=QUIET)
     assert not (tmp_path / "run.json").exists()   # refused before anything was written
     with pytest.raises(DecodingError, match=r"so decode='sample' \(temperature=2.0\) does not apply"):
-        run("lighttrack", policy, episodes=1, out=tmp_path / "t", decode="sample", temperature=2.0, **FAST)
+        run(RunConfig("lighttrack", policy, episodes=1, decode="sample", temperature=2.0, env_options=STEPS),
+            tmp_path / "t", execution=QUIET)
     with pytest.raises(DecodingError, match=r"temperature: argmax does not depend on it, expected 1.0, received 2.0"):
-        run("lighttrack", policy, episodes=1, out=tmp_path / "a", temperature=2.0, **FAST)
+        run(RunConfig("lighttrack", policy, episodes=1, temperature=2.0, env_options=STEPS), tmp_path / "a",
+            execution=QUIET)
 
 
 def test_factory_without_decode_parameters_refuses_a_decoding(tmp_path, factories):
     from dsd_bench.tokenizers.decoding import DecodingError
 
     with pytest.raises(DecodingError, match=r"plain\(\) takes no decode= parameter, so \{'decode': 'sample'\}"):
-        run("lighttrack", factories[1], episodes=1, out=tmp_path, decode="sample", **FAST)
+        run(RunConfig("lighttrack", factories[1], episodes=1, decode="sample", env_options=STEPS), tmp_path,
+            execution=QUIET)
 
 
 def test_unknown_decoding_is_refused_before_anything_runs(tmp_path):
     with pytest.raises(UnknownNameError, match=r"decode: expected one of \('argmax', 'median', 'expectation', "
                                                r"'sample'\), received 'greedy'"):
-        run("lighttrack", "random", episodes=1, out=tmp_path, decode="greedy", **FAST)
+        run(RunConfig("lighttrack", "random", episodes=1, decode="greedy", env_options=STEPS), tmp_path,
+            execution=QUIET)
     assert not (tmp_path / "run.json").exists()
 
 
 def test_resume_with_another_decoding_is_refused(tmp_path, factories):
-    run("lighttrack", factories[0], episodes=1, out=tmp_path, decode="sample", **FAST)
+    run(RunConfig("lighttrack", factories[0], episodes=1, decode="sample", env_options=STEPS), tmp_path,
+        execution=QUIET)
     with pytest.raises(RunConfigError, match=r"--resume with different settings \['decode'\]"):
-        run("lighttrack", factories[0], episodes=1, out=tmp_path, decode="median", resume=True, **FAST)
+        run(RunConfig("lighttrack", factories[0], episodes=1, decode="median", env_options=STEPS), tmp_path,
+            resume=True, execution=QUIET)
     with pytest.raises(RunConfigError, match=r"--resume with different settings \['temperature'\]"):
-        run("lighttrack", factories[0], episodes=1, out=tmp_path, decode="sample", temperature=0.7, resume=True,
-            **FAST)
+        run(RunConfig("lighttrack", factories[0], episodes=1, decode="sample", temperature=0.7, env_options=STEPS),
+            tmp_path, resume=True, execution=QUIET)
     # nothing left to run: the summary still says how the records were decoded
-    again = run("lighttrack", factories[0], episodes=1, out=tmp_path, decode="sample", resume=True, **FAST)
+    again = run(RunConfig("lighttrack", factories[0], episodes=1, decode="sample", env_options=STEPS), tmp_path,
+                resume=True, execution=QUIET)
     assert again["decode"] == "sample"
 
 
 def test_resume_of_a_run_from_before_decoding_was_recorded_is_argmax(tmp_path, factories):
-    run("lighttrack", factories[0], episodes=1, out=tmp_path, **FAST)
+    run(RunConfig("lighttrack", factories[0], episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     cfg = json.loads((tmp_path / "run.json").read_text())
     del cfg["decode"], cfg["temperature"]
     (rec,) = read_records(tmp_path / "episodes.jsonl")
@@ -205,10 +219,12 @@ def test_resume_of_a_run_from_before_decoding_was_recorded_is_argmax(tmp_path, f
     for old in (cfg, {**cfg, "decode": "argmax"}):
         (tmp_path / "run.json").write_text(json.dumps(old))
         with pytest.raises(RunConfigError, match=r"different settings \['decode'\]"):
-            run("lighttrack", factories[0], episodes=1, out=tmp_path, resume=True, decode="sample", **FAST)
+            run(RunConfig("lighttrack", factories[0], episodes=1, decode="sample", env_options=STEPS), tmp_path,
+                resume=True, execution=QUIET)
     (tmp_path / "run.json").write_text(json.dumps(cfg))
     # records without a decoding: the summary asks the policy
-    assert run("lighttrack", factories[0], episodes=1, out=tmp_path, resume=True, **FAST)["decode"] == "argmax"
+    assert run(RunConfig("lighttrack", factories[0], episodes=1, env_options=STEPS), tmp_path, resume=True,
+               execution=QUIET)["decode"] == "argmax"
 
 
 def test_cli_run_decode_flags(tmp_path, capsys):
@@ -228,7 +244,7 @@ def test_lighttrack_records_and_summary_carry_first_lap_dtw(tmp_path):
     from dsd_bench.eval.summary import format_overall
     from dsd_bench.metrics.path import score
 
-    summary = run("lighttrack", "scripted", episodes=2, out=tmp_path / "coverage", progress=False)
+    summary = run(RunConfig("lighttrack", "scripted", episodes=2), tmp_path / "coverage", execution=QUIET)
     records = read_records(tmp_path / "coverage/episodes.jsonl")
     d_demo = runner.get_suite("lighttrack").make_scorer(0).d_demo
     for rec in records:
@@ -246,7 +262,8 @@ def test_lighttrack_records_and_summary_carry_first_lap_dtw(tmp_path):
     assert all("first_lap_dtw" in e and e["termination_rule"] == "coverage" for e in on_disk["episodes"])
     assert f"first lap {100 * summary['overall']['first_lap_dtw_mean']:.3f}" in format_overall(summary)
 
-    paper = run("lighttrack", "scripted", episodes=2, out=tmp_path / "paper", progress=False, termination="paper")
+    paper = run(RunConfig("lighttrack", "scripted", episodes=2, env_options={"termination": "paper"}),
+                tmp_path / "paper", execution=QUIET)
     assert paper["env_overrides"] == {"termination": "paper"}
     assert json.loads((tmp_path / "paper/run.json").read_text())["env_overrides"] == {"termination": "paper"}
     assert [e["termination_rule"] for e in paper["episodes"]] == ["paper", "paper"]
@@ -254,7 +271,7 @@ def test_lighttrack_records_and_summary_carry_first_lap_dtw(tmp_path):
 
 
 def test_lighttrack_scorer_first_lap_cuts_extra_laps_in_the_episode_pixels(tmp_path):
-    run("lighttrack", "scripted", episodes=1, out=tmp_path, progress=False)
+    run(RunConfig("lighttrack", "scripted", episodes=1), tmp_path, execution=QUIET)
     (rec,) = read_records(tmp_path / "episodes.jsonl")
     scorer = runner.get_suite("lighttrack").make_scorer(0)
     ppm = scorer.pixels_per_metre
@@ -290,11 +307,12 @@ def _strip_hashes(path):
 def test_every_record_carries_the_settings_hash_of_run_json(tmp_path):
     from dsd_bench.eval.records import settings_hash
 
-    summary = run("lighttrack", "random", episodes=2, out=tmp_path, **FAST)
+    summary = run(RunConfig("lighttrack", "random", episodes=2, env_options=STEPS), tmp_path, execution=QUIET)
     h = settings_hash(json.loads((tmp_path / "run.json").read_text()))
     assert {r["settings_hash"] for r in read_records(tmp_path / "episodes.jsonl")} == {h}
     assert summary["settings_hash"] == h and summary["settings"] == json.loads((tmp_path / "run.json").read_text())
-    other = run("lighttrack", "random", episodes=2, seed=1, out=tmp_path / "s1", **FAST)
+    other = run(RunConfig("lighttrack", "random", episodes=2, seed=1, env_options=STEPS), tmp_path / "s1",
+                execution=QUIET)
     assert other["settings_hash"] != h
 
 
@@ -303,7 +321,7 @@ def test_resume_without_run_json_refuses_another_policys_records(tmp_path):
 
     from dsd_bench.eval.records import RunMismatchError
 
-    run("lighttrack", "scripted", episodes=2, out=tmp_path / "scripted", **FAST)
+    run(RunConfig("lighttrack", "scripted", episodes=2, env_options=STEPS), tmp_path / "scripted", execution=QUIET)
     copy = tmp_path / "copy"
     shutil.copytree(tmp_path / "scripted", copy)
     (copy / "run.json").unlink()
@@ -311,26 +329,28 @@ def test_resume_without_run_json_refuses_another_policys_records(tmp_path):
     with pytest.raises(RunMismatchError, match=r"episodes.jsonl:1: a record of another run: policy 'scripted', but "
                                                r"the run it is read into \(this run\) has 'random'.*--resume "
                                                r"continues only the run that wrote these records"):
-        run("lighttrack", "random", episodes=2, out=copy, resume=True, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=2, env_options=STEPS), copy, resume=True, execution=QUIET)
     assert not (copy / "run.json").exists() and (copy / "summary.json").read_text() == before
     # the same policy with another seed: the settings hash differs
     with pytest.raises(RunMismatchError, match=r"episodes.jsonl:1: a record of another run: settings hash "
                                                r"'[0-9a-f]{16}', but the run it is read into \(this run\) has "
                                                r"'[0-9a-f]{16}' \(seed,"):
-        run("lighttrack", "scripted", episodes=2, seed=3, out=copy, resume=True, **FAST)
+        run(RunConfig("lighttrack", "scripted", episodes=2, seed=3, env_options=STEPS), copy, resume=True,
+            execution=QUIET)
     # records from before the hash: their suite, policy and episode keys
     _strip_hashes(copy / "episodes.jsonl")
     with pytest.raises(RunMismatchError, match=r"policy 'scripted', but the run it is read into \(this run\) has "
                                                r"'random'"):
-        run("lighttrack", "random", episodes=2, out=copy, resume=True, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=2, env_options=STEPS), copy, resume=True, execution=QUIET)
     with pytest.raises(RunMismatchError, match=r"episodes.jsonl:1: episode \(task_id, episode, seed\) = \(0, 0, \d+\) "
                                                r"is not one of this run's episodes \(2 per task from run seed 3\)"):
-        run("lighttrack", "scripted", episodes=2, seed=3, out=copy, resume=True, **FAST)
+        run(RunConfig("lighttrack", "scripted", episodes=2, seed=3, env_options=STEPS), copy, resume=True,
+            execution=QUIET)
     recs = [json.loads(line) for line in (copy / "episodes.jsonl").read_text().splitlines()]
     (copy / "episodes.jsonl").write_text("".join(json.dumps({**r, "suite": "libero-spatial"}) + "\n" for r in recs))
     with pytest.raises(RunMismatchError, match=r"suite 'libero-spatial', but the run it is read into \(this run\) "
                                                r"has 'lighttrack'"):
-        run("lighttrack", "scripted", episodes=2, out=copy, resume=True, **FAST)
+        run(RunConfig("lighttrack", "scripted", episodes=2, env_options=STEPS), copy, resume=True, execution=QUIET)
 
 
 def test_resume_accepts_records_from_before_the_hash_when_run_json_matches(tmp_path, monkeypatch):
@@ -346,18 +366,18 @@ def test_resume_accepts_records_from_before_the_hash_when_run_json_matches(tmp_p
 
     monkeypatch.setattr(runner, "make_record", crash_after_two)
     with pytest.raises(KeyboardInterrupt):
-        run("lighttrack", "random", episodes=4, out=out, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=4, env_options=STEPS), out, execution=QUIET)
     monkeypatch.setattr(runner, "make_record", real)
     _strip_hashes(out / "episodes.jsonl")   # an older dsd-bench wrote these two
-    summary = run("lighttrack", "random", episodes=4, out=out, resume=True, **FAST)
+    summary = run(RunConfig("lighttrack", "random", episodes=4, env_options=STEPS), out, resume=True, execution=QUIET)
     records = read_records(out / "episodes.jsonl")
     assert summary["overall"]["n"] == 4 and [("settings_hash" in r) for r in records] == [False, False, True, True]
-    run("lighttrack", "random", episodes=4, out=tmp_path / "ref", **FAST)
+    run(RunConfig("lighttrack", "random", episodes=4, env_options=STEPS), tmp_path / "ref", execution=QUIET)
     assert comparable(records) == comparable(read_records(tmp_path / "ref/episodes.jsonl"))
 
 
 def test_a_wrongly_typed_field_is_named_and_nothing_is_appended(tmp_path):
-    run("lighttrack", "random", episodes=2, out=tmp_path, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=2, env_options=STEPS), tmp_path, execution=QUIET)
     lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
     bad = json.loads(lines[1])
     bad["task_id"] = "0"
@@ -365,30 +385,31 @@ def test_a_wrongly_typed_field_is_named_and_nothing_is_appended(tmp_path):
     before = (tmp_path / "episodes.jsonl").read_text()
     with pytest.raises(RecordError, match=r"episodes.jsonl:2: field 'task_id': expected an integer >= 0, "
                                           r"received '0'"):
-        run("lighttrack", "random", episodes=2, out=tmp_path, resume=True, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=2, env_options=STEPS), tmp_path, resume=True, execution=QUIET)
     assert (tmp_path / "episodes.jsonl").read_text() == before
 
 
 def test_a_repeated_episode_is_refused(tmp_path):
-    run("lighttrack", "random", episodes=2, out=tmp_path, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=2, env_options=STEPS), tmp_path, execution=QUIET)
     first = (tmp_path / "episodes.jsonl").read_text().splitlines()[0]
     with open(tmp_path / "episodes.jsonl", "a") as f:
         f.write(first + "\n")
     with pytest.raises(RecordError, match=r"episodes.jsonl:3: episode \(task_id, episode, seed\) = \(0, 0, \d+\) is "
                                           r"already recorded at .*episodes.jsonl:1"):
-        run("lighttrack", "random", episodes=2, out=tmp_path, resume=True, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=2, env_options=STEPS), tmp_path, resume=True, execution=QUIET)
 
 
 def test_resume_drops_a_truncated_last_line_says_so_and_replays_it(tmp_path):
-    run("lighttrack", "random", episodes=3, out=tmp_path / "ref", **FAST)
+    run(RunConfig("lighttrack", "random", episodes=3, env_options=STEPS), tmp_path / "ref", execution=QUIET)
     out = tmp_path / "run"
-    run("lighttrack", "random", episodes=3, out=out, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=3, env_options=STEPS), out, execution=QUIET)
     data = (out / "episodes.jsonl").read_bytes()
     (out / "episodes.jsonl").write_bytes(data[:-40])   # killed while the third record was being written
     with pytest.raises(RecordError, match=r"episodes.jsonl:3: not a valid JSON record.*--resume drops it"):
         read_records(out / "episodes.jsonl")
     notices = []
-    run("lighttrack", "random", episodes=3, out=out, resume=True, log=notices.append, **FAST)
+    run(RunConfig("lighttrack", "random", episodes=3, env_options=STEPS), out, resume=True,
+        execution=Execution(progress=False, log=notices.append))
     assert len(notices) == 1
     assert "episodes.jsonl:3: dropped a truncated last line (" in notices[0] and "\n" not in notices[0]
     replayed = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in read_records(out / "episodes.jsonl")]
@@ -398,17 +419,19 @@ def test_resume_drops_a_truncated_last_line_says_so_and_replays_it(tmp_path):
     (out / "episodes.jsonl").write_bytes(b"\n".join(data.splitlines()[:2]))
     notices.clear()
     with pytest.raises(RunConfigError, match="already holds 2 episodes"):   # without --resume nothing changes
-        run("lighttrack", "random", episodes=3, out=out, **FAST)
-    run("lighttrack", "random", episodes=3, out=out, resume=True, log=notices.append, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=3, env_options=STEPS), out, execution=QUIET)
+    run(RunConfig("lighttrack", "random", episodes=3, env_options=STEPS), out, resume=True,
+        execution=Execution(progress=False, log=notices.append))
     assert notices == [] and comparable(read_records(out / "episodes.jsonl")) == comparable(
         read_records(tmp_path / "ref/episodes.jsonl"))
 
 
 def test_a_failed_run_leaves_nothing_that_blocks_the_corrected_command(tmp_path):
     with pytest.raises(UnknownNameError, match="received 'scriptd'"):
-        run("lighttrack", "scriptd", episodes=1, out=tmp_path, **FAST)
+        run(RunConfig("lighttrack", "scriptd", episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     assert not (tmp_path / "run.json").exists() and not (tmp_path / "episodes.jsonl").exists()
-    assert run("lighttrack", "scripted", episodes=1, out=tmp_path, resume=True, **FAST)["overall"]["n"] == 1
+    assert run(RunConfig("lighttrack", "scripted", episodes=1, env_options=STEPS), tmp_path, resume=True,
+               execution=QUIET)["overall"]["n"] == 1
 
 
 def _six_dims(suite, codec):
@@ -435,7 +458,7 @@ def test_a_chunk_of_the_wrong_width_names_the_policy_and_leaves_nothing(tmp_path
     monkeypatch.setitem(sys.modules, "six_dims", mod)
     with pytest.raises(ShapeError, match=r"policy 'six_dims:make': act\(\) returned a chunk of shape \(4, 6\); "
                                          r"expected \(k, 7\) with k >= 1 \(or \(7,\)\)"):
-        run("lighttrack", "six_dims:make", episodes=1, out=tmp_path, **FAST)
+        run(RunConfig("lighttrack", "six_dims:make", episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     assert not (tmp_path / "run.json").exists() and not (tmp_path / "episodes.jsonl").exists()
 
 
@@ -443,7 +466,7 @@ def test_out_naming_an_existing_file_is_refused(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(RunConfigError, match=r"--out '.*file': expected a directory \(new or a run's\), received an "
                                              "existing file"):
-        run("lighttrack", "random", episodes=1, out=tmp_path / "file", **FAST)
+        run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path / "file", execution=QUIET)
 
 
 def test_the_recorded_commit_is_the_code_loaded_not_a_later_head(monkeypatch):

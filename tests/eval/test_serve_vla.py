@@ -8,6 +8,7 @@ import pytest
 pytest.importorskip("torch")
 pytest.importorskip("websockets")
 
+from dsd_bench.eval.config import Execution, RunConfig  # noqa: E402
 from dsd_bench.eval.policies import TaskInfo  # noqa: E402
 from dsd_bench.eval.records import episode_key, read_records  # noqa: E402
 from dsd_bench.eval.runner import run  # noqa: E402
@@ -15,7 +16,8 @@ from dsd_bench.eval.serve import PolicyServer, _Connection  # noqa: E402
 from dsd_bench.eval.wire import unpackb  # noqa: E402
 
 INSTR = "trace the triangle with the light and return to the start"
-FAST = dict(max_steps=10, progress=False)
+STEPS = {"max_steps": 10}
+QUIET = Execution(progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -61,10 +63,11 @@ def test_a_batch_of_connections_gets_what_each_policy_acts(checkpoint):
 def test_a_served_checkpoint_records_what_the_in_process_run_records(checkpoint, tmp_path):
     server = PolicyServer(checkpoint, "lighttrack", port=0, max_batch=8, max_wait_ms=5).start()
     try:
-        served = run("lighttrack", server.url, episodes=4, workers=2, out=tmp_path / "served", **FAST)
+        served = run(RunConfig("lighttrack", server.url, episodes=4, env_options=STEPS), tmp_path / "served",
+                     execution=Execution(progress=False, workers=2))
     finally:
         server.stop()
-    local = run("lighttrack", checkpoint, episodes=4, out=tmp_path / "local", **FAST)
+    local = run(RunConfig("lighttrack", checkpoint, episodes=4, env_options=STEPS), tmp_path / "local", execution=QUIET)
     assert comparable(tmp_path / "served") == comparable(tmp_path / "local")
     assert (served["codec"], served["decode"], served["temperature"]) == ("DSD-BIN", "argmax", 1.0)
     assert served["settings_hash"] == local["settings_hash"]
@@ -74,10 +77,12 @@ def test_sampled_decoding_is_served_per_connection_and_seeded_per_episode(checkp
     server = PolicyServer(checkpoint, "lighttrack", port=0, decode="sample", temperature=0.7).start()
     try:
         assert not server.batched and server._new_policy().model is server._proto.model   # shared, not reloaded
-        served = run("lighttrack", server.url, episodes=3, out=tmp_path / "served", **FAST)
+        served = run(RunConfig("lighttrack", server.url, episodes=3, env_options=STEPS), tmp_path / "served",
+                     execution=QUIET)
     finally:
         server.stop()
-    run("lighttrack", checkpoint, episodes=3, out=tmp_path / "local", decode="sample", temperature=0.7, **FAST)
+    run(RunConfig("lighttrack", checkpoint, episodes=3, decode="sample", temperature=0.7, env_options=STEPS),
+        tmp_path / "local", execution=QUIET)
     assert comparable(tmp_path / "served") == comparable(tmp_path / "local")
     assert (served["decode"], served["temperature"], served["settings"]["decode"]) == ("sample", 0.7, "sample")
     policy = server._proto

@@ -1,24 +1,28 @@
 """``--shard I/N`` and ``dsd-bench merge``: shards cover the run once; the merge equals the unsharded run."""
 
+import dataclasses
 import json
 import shutil
 
 import pytest
 
+from dsd_bench.eval.config import Execution, RunConfig
 from dsd_bench.eval.records import RunMismatchError, episode_key, read_records
 from dsd_bench.eval.runner import run
 from dsd_bench.eval.shards import MergeError, merge_runs, parse_shard, shard_items
 
-FAST = dict(max_steps=12, progress=False)
+STEPS = {"max_steps": 12}
+QUIET = Execution(progress=False)
 
 
 @pytest.fixture(scope="module")
 def shards(tmp_path_factory):
     """A 5-episode random run, unsharded and as shards 0/3, 1/3, 2/3."""
     root = tmp_path_factory.mktemp("shards")
-    run("lighttrack", "random", episodes=5, out=root / "whole", **FAST)
+    run(RunConfig("lighttrack", "random", episodes=5, env_options=STEPS), root / "whole", execution=QUIET)
     for i in range(3):
-        run("lighttrack", "random", episodes=5, out=root / f"s{i}", shard=f"{i}/3", command=f"shard {i}", **FAST)
+        run(RunConfig("lighttrack", "random", episodes=5, shard=f"{i}/3", env_options=STEPS), root / f"s{i}",
+            execution=Execution(progress=False, command=f"shard {i}"))
     return root
 
 
@@ -53,7 +57,8 @@ def test_merge_refuses_overlaps_mismatches_gaps_and_unfinished_shards(shards, tm
     with pytest.raises(MergeError, match=r"merge: 3 of the run's 5 episodes are in none of the shards \(first: "
                                          r"\(task_id, episode, seed\) = \(0, 1, \d+\); shards given: \['0/3'\]\)"):
         merge_runs([shards / "s0"], tmp_path / "b")
-    run("lighttrack", "random", episodes=5, seed=1, out=tmp_path / "seed1", shard="1/3", **FAST)
+    run(RunConfig("lighttrack", "random", episodes=5, seed=1, shard="1/3", env_options=STEPS), tmp_path / "seed1",
+        execution=QUIET)
     with pytest.raises(MergeError, match=r"seed1: settings differ from .*s0's in \['seed'\] \(\{'seed': 1\} vs "
                                          r"\{'seed': 0\}\)"):
         merge_runs([shards / "s0", tmp_path / "seed1"], tmp_path / "c")
@@ -91,7 +96,8 @@ def test_a_shard_resumed_as_another_shard_is_refused(shards, tmp_path):
     shutil.copytree(shards / "s0", tmp_path / "s0")
     with pytest.raises(RunMismatchError, match=r"episode \(task_id, episode, seed\) = \(0, 0, \d+\) is not one of "
                                                r"this run's episodes"):
-        run("lighttrack", "random", episodes=5, out=tmp_path / "s0", shard="1/3", resume=True, **FAST)
+        run(RunConfig("lighttrack", "random", episodes=5, shard="1/3", env_options=STEPS), tmp_path / "s0", resume=True,
+            execution=QUIET)
 
 
 def test_an_empty_shard_is_refused(tmp_path):
@@ -99,7 +105,7 @@ def test_an_empty_shard_is_refused(tmp_path):
 
     with pytest.raises(RunConfigError, match=r"--shard 5/6: the run has 5 episodes, so this shard has none; expected "
                                              r"at most 5 shards"):
-        run("lighttrack", "random", episodes=5, out=tmp_path, shard="5/6", **FAST)
+        run(RunConfig("lighttrack", "random", episodes=5, shard="5/6", env_options=STEPS), tmp_path, execution=QUIET)
     assert not tmp_path.joinpath("run.json").exists()
 
 
@@ -122,10 +128,10 @@ def test_the_merge_command(shards, tmp_path, capsys):
 
 def test_the_shards_of_a_run_of_some_tasks_merge_into_it(tmp_path):
     """``run --tasks``: the manifest is the run's tasks (run.json's ``tasks``), not every task of the suite."""
-    kw = dict(episodes=2, tasks=[1, 3], **FAST)
-    whole = run("bridge", "random", out=tmp_path / "whole", **kw)
+    config = RunConfig("bridge", "random", episodes=2, tasks=[1, 3], env_options=STEPS)
+    whole = run(config, tmp_path / "whole", execution=QUIET)
     for i in range(2):
-        run("bridge", "random", out=tmp_path / f"s{i}", shard=f"{i}/2", **kw)
+        run(dataclasses.replace(config, shard=f"{i}/2"), tmp_path / f"s{i}", execution=QUIET)
     merged = merge_runs([tmp_path / "s0", tmp_path / "s1"], tmp_path / "m")
     assert _strip(merged) == _strip(whole) and merged["overall"]["n"] == 4
     assert json.loads((tmp_path / "m/run.json").read_text())["tasks"] == [1, 3]

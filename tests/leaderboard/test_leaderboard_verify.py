@@ -14,6 +14,7 @@ import pytest
 from dsd_bench import leaderboard as lb
 from dsd_bench.cli import main
 from dsd_bench.eval import policies
+from dsd_bench.eval.config import Execution, RunConfig
 from dsd_bench.eval.records import settings_hash
 from dsd_bench.eval.runner import run
 from dsd_bench.eval.stats import wilson_interval
@@ -28,7 +29,8 @@ def _submit(tmp_path, board, policy="scripted", name="tracker", episodes=2, max_
     """A real run of ``policy`` on LightTrack, submitted to ``board``; returns the submission's file."""
     out = tmp_path / "runs" / lb.slugify(name)
     command = f"dsd-bench run --suite lighttrack --policy {policy} --episodes {episodes} --max-steps {max_steps}"
-    run("lighttrack", policy, episodes=episodes, out=out, progress=False, max_steps=max_steps, command=command)
+    run(RunConfig("lighttrack", policy, episodes=episodes, env_options={"max_steps": max_steps}), out,
+        execution=Execution(progress=False, command=command))
     return lb.submit(out, name, leaderboard_dir=board, rebuild=rebuild)
 
 
@@ -162,8 +164,9 @@ def test_record_makes_a_full_match_reproduced_and_a_mismatch_reported(tmp_path, 
 # ----------------------------------------------------------------------------- what verify re-runs
 
 
-def test_checkpoint_policies_rerun_only_with_the_submitted_weights(tmp_path, board, monkeypatch):
-    monkeypatch.setitem(policies._LOADERS, "lb-test", lambda path, **kw: policies.RandomPolicy())
+def test_checkpoint_policies_rerun_only_with_the_submitted_weights(tmp_path, board, request):
+    policies.register_checkpoint_format("lb-test", lambda path, **kw: policies.RandomPolicy())
+    request.addfinalizer(lambda: policies.CHECKPOINT_FORMATS.unregister("lb-test"))
     ck = tmp_path / "ck"
     ck.mkdir()
     (ck / "config.json").write_text(json.dumps({"format": "lb-test"}))

@@ -8,6 +8,7 @@ from scipy.stats import binomtest
 
 from dsd_bench import leaderboard as lb
 from dsd_bench.cli import main
+from dsd_bench.eval.config import Execution, RunConfig
 from dsd_bench.eval.runner import run
 from dsd_bench.leaderboard import SubmissionError
 from dsd_bench.leaderboard.libero_table import LIBERO_STYLE_SUITES, method_of, method_rows, render_libero_style
@@ -74,7 +75,8 @@ def test_the_name_stands_for_a_missing_method_and_mixed_labels_are_joined():
 def _libero_run(tmp_path, suite):
     out = tmp_path / "runs" / suite
     command = f"dsd-bench run --suite {suite} --policy random --episodes 1 --max-steps 2"
-    run(suite, "random", episodes=1, out=out, progress=False, max_steps=2, command=command)
+    run(RunConfig(suite, "random", episodes=1, env_options={"max_steps": 2}), out,
+        execution=Execution(progress=False, command=command))
     return out
 
 

@@ -60,8 +60,9 @@ def test_run_study_skips_trained_checkpoints_and_finished_evaluations(tmp_path, 
         calls["train"].append((cfg.codec, cfg.seed, cfg.steps))
         return {"step": cfg.steps, "finished": True, "train_seconds": 1.0, "metrics": {}}
 
-    def fake_run(suite, policy, episodes, seed, workers, out, resume, progress, command):
-        calls["run"].append((policy, seed))
+    def fake_run(config, out, resume, execution):
+        calls["run"].append((config.policy, config.seed))
+        episodes = config.episodes
         out.mkdir(parents=True, exist_ok=True)
         t = np.linspace(0, 1, 20)[:, None]
         with open(out / R.EPISODES_FILE, "w") as f:
@@ -76,7 +77,10 @@ def test_run_study_skips_trained_checkpoints_and_finished_evaluations(tmp_path, 
     scorer = SimpleNamespace(reference=np.hstack([t, t ** 2]), d_demo=0.005)
     monkeypatch.setattr(T, "train", fake_train)
     monkeypatch.setattr(R, "run", fake_run)
-    monkeypatch.setattr(suites, "get_suite", lambda name: SimpleNamespace(make_scorer=lambda task: scorer))
+    real = suites.get_suite("lighttrack")
+    fake_suite = SimpleNamespace(name=real.name, env_id=real.env_id, tasks=real.tasks,
+                                 default_episodes=real.default_episodes, make_scorer=lambda task: scorer)
+    monkeypatch.setattr(suites, "get_suite", lambda name: fake_suite)
     kw = dict(episodes=2, demos="unused", progress=False, log=lambda *a: None, train_overrides={"steps": 7})
     doc = S.run_study(["BIN", "DSD-BIN"], 2, tmp_path, **kw)
     assert calls["train"] == [("BIN", 0, 7), ("DSD-BIN", 0, 7), ("BIN", 1, 7), ("DSD-BIN", 1, 7)]

@@ -47,13 +47,17 @@ def test_a_golden_run_records_what_it_recorded(name, tmp_path):
 def test_the_served_checkpoint_records_the_in_process_golden_records(tmp_path):
     pytest.importorskip("torch")
     pytest.importorskip("websockets")
+    import dataclasses
+
+    from dsd_bench.eval.config import RunConfig
     from dsd_bench.eval.runner import run
     from dsd_bench.eval.serve import PolicyServer
 
-    kw = dict(cases.CASES["vla-dsd-bin-argmax"])
-    server = PolicyServer(kw.pop("policy"), kw.pop("suite"), port=0, decode=kw.pop("decode")).start()
-    try:
-        run("lighttrack", server.url, out=tmp_path / "served", **kw, **cases.FAST)
+    config = RunConfig(**cases.CASES["vla-dsd-bin-argmax"])
+    server = PolicyServer(config.policy, config.suite, port=0, decode=config.decode).start()
+    try:   # a served policy brings its own decoding: the run's is the default, as `dsd-bench run ws://...` makes it
+        run(dataclasses.replace(config, policy=server.url, decode="argmax"), tmp_path / "served",
+            execution=cases.quiet())
     finally:
         server.stop()
     got = cases.comparable(tmp_path / "served" / "episodes.jsonl", "vla-served")

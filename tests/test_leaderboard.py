@@ -412,18 +412,22 @@ def test_submit_refuses_a_summary_over_another_runs_episodes(tmp_path, board):
 def test_a_real_runs_submission_carries_its_hash_and_a_copy_cannot_be_mislabelled(tmp_path, board):
     import shutil
 
+    from dsd_bench.eval.config import Execution, RunConfig
     from dsd_bench.eval.records import RunMismatchError
     from dsd_bench.eval.runner import run
 
-    summary = run("lighttrack", "scripted", episodes=2, out=tmp_path / "scripted", progress=False, max_steps=12,
-                  command="dsd-bench run --suite lighttrack --policy scripted --episodes 2")
+    short = {"max_steps": 12}
+    summary = run(RunConfig("lighttrack", "scripted", episodes=2, env_options=short), tmp_path / "scripted",
+                  execution=Execution(progress=False,
+                                      command="dsd-bench run --suite lighttrack --policy scripted --episodes 2"))
     sub = make_submission(tmp_path / "scripted", "tracker", leaderboard_dir=board)
     assert sub["settings_hash"] == summary["settings_hash"]
     copy = tmp_path / "copy"
     shutil.copytree(tmp_path / "scripted", copy)
     (copy / "run.json").unlink()
     with pytest.raises(RunMismatchError, match="policy 'scripted', but the run it is read into"):
-        run("lighttrack", "random", episodes=2, out=copy, resume=True, progress=False, max_steps=12)
+        run(RunConfig("lighttrack", "random", episodes=2, env_options=short), copy, resume=True,
+            execution=Execution(progress=False))
     doc = json.loads((copy / "summary.json").read_text())
     (copy / "summary.json").write_text(json.dumps({**doc, "policy": "random"}))   # a hand-edited label
     with pytest.raises(SubmissionError, match=r"results \$.settings.policy: 'scripted' where the summary has 'random'"):

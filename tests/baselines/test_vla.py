@@ -519,30 +519,32 @@ def test_load_checkpoint_policy_takes_decode_options(tmp_path):
 
 
 def test_checkpoint_run_records_its_decoding(tmp_path):
+    from dsd_bench.eval.config import Execution, RunConfig
     from dsd_bench.eval.records import read_records
     from dsd_bench.eval.runner import run
 
     T.train(_cfg(obs="state"), tmp_path / "ck", demos=_samples(obs="state"), progress=False, log=lambda *a: None)
-    summary = run("lighttrack", str(tmp_path / "ck"), episodes=2, out=tmp_path / "run", decode="sample",
-                  temperature=0.5, max_steps=6, progress=False)
+    summary = run(RunConfig("lighttrack", str(tmp_path / "ck"), episodes=2, decode="sample", temperature=0.5,
+                            env_options={"max_steps": 6}), tmp_path / "run", execution=Execution(progress=False))
     assert (summary["decode"], summary["temperature"]) == ("sample", 0.5)
     assert {(r["decode"], r["temperature"]) for r in read_records(tmp_path / "run/episodes.jsonl")} == {("sample", 0.5)}
 
 
 def test_checkpoint_run_records_the_checkpoints_codec(tmp_path):
     from dsd_bench import leaderboard as lb
+    from dsd_bench.eval.config import Execution, RunConfig
     from dsd_bench.eval.records import read_records
     from dsd_bench.eval.runner import run
 
     T.train(_cfg(obs="state", codec="BIN"), tmp_path / "ck", demos=_samples(obs="state"), progress=False,
             log=lambda *a: None)
-    summary = run("lighttrack", str(tmp_path / "ck"), episodes=1, out=tmp_path / "run", max_steps=6, progress=False,
-                  command="dsd-bench run --suite lighttrack --policy ck --episodes 1")
+    config = RunConfig("lighttrack", str(tmp_path / "ck"), episodes=1, env_options={"max_steps": 6})
+    summary = run(config, tmp_path / "run", execution=Execution(
+        progress=False, command="dsd-bench run --suite lighttrack --policy ck --episodes 1"))
     assert summary["codec"] == "BIN"
     assert {r["codec"] for r in read_records(tmp_path / "run/episodes.jsonl")} == {"BIN"}
     # run.json keeps the requested codec (none), so a run from before this still resumes
     assert json.loads((tmp_path / "run/run.json").read_text())["codec"] is None
-    assert run("lighttrack", str(tmp_path / "ck"), episodes=1, out=tmp_path / "run", max_steps=6, progress=False,
-               resume=True)["codec"] == "BIN"
+    assert run(config, tmp_path / "run", resume=True, execution=Execution(progress=False))["codec"] == "BIN"
     assert lb.make_submission(tmp_path / "run", "vla", "dsd-bench run ...", leaderboard_dir=lb.DEFAULT_DIR)["codec"] \
         == "BIN"

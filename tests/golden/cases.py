@@ -20,7 +20,6 @@ RECORDS = HERE / "records"
 #: settings hash that covers it (both name the checkout's location, which differs between clones)
 VOLATILE = ("wall_time_s",)
 PATH_BOUND = ("policy", "settings_hash")
-FAST = dict(progress=False, log=lambda *a: None)
 
 
 def _checkpoint_cases():
@@ -28,25 +27,32 @@ def _checkpoint_cases():
         for decode in ("argmax", "median"):
             yield f"vla-{codec.lower()}-{decode}", dict(
                 suite="lighttrack", policy=str(CHECKPOINTS / codec.lower()), episodes=2, decode=decode,
-                max_steps=60)
+                env_options={"max_steps": 60})
 
 
-#: name -> keyword arguments of :func:`dsd_bench.eval.runner.run`
+#: name -> the fields of its :class:`~dsd_bench.eval.config.RunConfig`
 CASES = {
     "lighttrack-scripted": dict(suite="lighttrack", policy="scripted", episodes=2, seed=3),
-    "libero-spatial-scripted": dict(suite="libero-spatial", policy="scripted", episodes=1, tasks=[0, 5]),
-    "bridge-random": dict(suite="bridge", policy="random", episodes=1, tasks=[1], max_steps=20),
+    "libero-spatial-scripted": dict(suite="libero-spatial", policy="scripted", episodes=1, tasks=(0, 5)),
+    "bridge-random": dict(suite="bridge", policy="random", episodes=1, tasks=(1,), env_options={"max_steps": 20}),
     **dict(_checkpoint_cases()),
 }
 
 
 def play(name: str, out: Path) -> list[dict]:
     """Run case ``name`` into ``out`` and return its records in episode order, volatile fields left out."""
+    from dsd_bench.eval.config import RunConfig
     from dsd_bench.eval.runner import run
 
-    kw = dict(CASES[name])
-    run(kw.pop("suite"), kw.pop("policy"), out=out, **kw, **FAST)
+    run(RunConfig(**CASES[name]), out, execution=quiet())
     return comparable(out / "episodes.jsonl", name)
+
+
+def quiet():
+    """The :class:`~dsd_bench.eval.config.Execution` of the golden runs: one worker, no progress, no notices."""
+    from dsd_bench.eval.config import Execution
+
+    return Execution(progress=False, log=lambda *a: None)
 
 
 def comparable(path: Path, name: str) -> list[dict]:

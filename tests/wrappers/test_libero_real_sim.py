@@ -147,9 +147,11 @@ def test_one_camera_images_are_libero_renders_turned_upright():
 
 
 def test_harness_records_say_real_libero(tmp_path):
+    from dsd_bench.eval.config import Execution, RunConfig
     from dsd_bench.eval.runner import run
 
-    summary = run("libero-real-10", "random", episodes=1, shard="9/10", max_steps=3, out=tmp_path, progress=False)
+    summary = run(RunConfig("libero-real-10", "random", episodes=1, shard="9/10", env_options={"max_steps": 3}),
+                  tmp_path, execution=Execution(progress=False))
     (record,) = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     assert record["task_id"] == 9 and record["init_state"] == 0 and record["steps"] == 3
     assert record["termination_rule"].startswith("real LIBERO (libero 0.1.1, robosuite 1.4.0)")

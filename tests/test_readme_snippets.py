@@ -28,3 +28,11 @@ def test_fetch_sac_her_snippet():
     scope = {}
     exec(snippet("rl-fetch"), scope)
     assert scope["model"].num_timesteps == 200 and scope["env"].action_space.shape == (5,)
+
+
+def test_run_config_snippet(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    scope = {}
+    exec(snippet("run-config"), scope)
+    assert scope["summary"]["overall"]["n"] == 2 and (tmp_path / "runs/scripted-py/summary.json").exists()
+    assert capsys.readouterr().out.strip().startswith("dsd-bench run --suite lighttrack --policy scripted")

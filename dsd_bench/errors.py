@@ -67,3 +67,23 @@ class UsageError(DSDBenchError, ValueError):
 
 class DirectoryBusyError(DSDBenchError, RuntimeError):
     """Another process is writing to the same output directory (it holds the directory's ``.lock``)."""
+
+
+class MissingDependencyError(DSDBenchError, ImportError):
+    """An optional dependency (an extra of the package) is not installed; the message names the extra.
+
+    Every missing optional dependency raises it (torch, Stable-Baselines3, ray,
+    websockets/msgpack, LIBERO), so ``except MissingDependencyError`` and
+    ``except ImportError`` catch them all. Build the message with :meth:`needs`:
+
+    >>> raise MissingDependencyError.needs("--backend ray", "ray", "ray", detail="No module named 'ray'")
+    Traceback (most recent call last):
+    ...
+    dsd_bench.errors.MissingDependencyError: --backend ray needs ray: pip install 'dsd-bench[ray]' (No module named 'ray')
+    """
+
+    @classmethod
+    def needs(cls, what: str, package: str, extra: str, *, detail: str | None = None) -> "MissingDependencyError":
+        """The error "``what`` needs ``package``: pip install 'dsd-bench[``extra``]'" (then ``(detail)``)."""
+        message = f"{what} needs {package}: pip install 'dsd-bench[{extra}]'"
+        return cls(message if detail is None else f"{message} ({detail})")

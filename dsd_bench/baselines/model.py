@@ -56,7 +56,7 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from dsd_bench.errors import DSDBenchError, ShapeError, UnknownNameError
+from dsd_bench.errors import MissingDependencyError, ShapeError, UnknownNameError
 
 __all__ = ["MissingDependencyError", "ModelConfig", "WordVocab", "INSTRUCTION_ENCODERS", "build_model",
            "require_torch", "weighted_token_loss", "fused_linear_token_loss", "OBS_MODES", "TRUNKS"]
@@ -66,18 +66,13 @@ TRUNKS = ("transformer", "mlp")
 PAD, UNK = "<pad>", "<unk>"
 
 
-class MissingDependencyError(DSDBenchError, ImportError):
-    """An optional dependency (an extra of the package) is not installed."""
-
-
 def require_torch():
     """Import and return ``torch``; without it, an error naming the ``torch`` extra."""
     try:
         return importlib.import_module("torch")
     except ImportError as exc:
-        raise MissingDependencyError(
-            "the reference VLA policy needs torch and safetensors: pip install 'dsd-bench[torch]' "
-            f"({exc})") from exc
+        raise MissingDependencyError.needs("the reference VLA policy", "torch and safetensors", "torch",
+                                           detail=str(exc)) from exc
 
 
 @dataclass

@@ -40,6 +40,7 @@ import numpy as np
 from dsd_bench._io import write_atomic
 from dsd_bench.baselines.checkpoints import record_checksums, write_json
 from dsd_bench.baselines.vla import CHECKSUMS_KEY, CheckpointError, verify_checksums
+from dsd_bench.errors import MissingDependencyError
 
 __all__ = ["SB3_FORMAT", "SB3Policy", "load_sb3_policy", "write_agent_checkpoint", "read_agent_config",
            "AgentCheckpointError", "verify_agent_checkpoint", "UnverifiedCheckpointWarning"]
@@ -61,7 +62,7 @@ def require_sb3():
     try:
         import stable_baselines3
     except ImportError as exc:  # pragma: no cover - the [rl] extra is installed in CI
-        raise ImportError("dsd-bench's RL baselines need Stable-Baselines3: pip install 'dsd-bench[rl]'") from exc
+        raise MissingDependencyError.needs("dsd_bench.baselines.rl", "Stable-Baselines3", "rl") from exc
     return stable_baselines3
 
 

@@ -2,34 +2,34 @@
 
 ``dsd-bench serve`` and ``--policy ws://...`` need ``websockets`` and ``msgpack``
 (``pip install 'dsd-bench[serve]'``); ``--backend ray`` needs ``ray``
-(``pip install 'dsd-bench[ray]'``). A missing one raises :class:`MissingExtraError`
-naming the extra to install.
+(``pip install 'dsd-bench[ray]'``). A missing one raises
+:class:`~dsd_bench.errors.MissingDependencyError` naming the extra to install
+(``MissingExtraError`` is its old name here, an alias).
 
 >>> require("json", "serve", "the policy server").__name__
 'json'
 >>> require("no_such_module_here", "ray", "--backend ray")  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-dsd_bench.eval.extras.MissingExtraError: --backend ray needs the 'no_such_module_here' package, ...: pip install 'dsd-bench[ray]' ...
+dsd_bench.errors.MissingDependencyError: --backend ray needs the 'no_such_module_here' package: pip install 'dsd-bench[ray]' (...)
 """
 
 from __future__ import annotations
 
 import importlib
 
-from dsd_bench.errors import DSDBenchError
+from dsd_bench.errors import MissingDependencyError
 
 __all__ = ["MissingExtraError", "require"]
 
-
-class MissingExtraError(DSDBenchError, ImportError):
-    """An optional dependency is not installed; the message names the extra that installs it."""
+MissingExtraError = MissingDependencyError
+"""the old name of :class:`~dsd_bench.errors.MissingDependencyError` (an alias: ``except`` and imports keep working)"""
 
 
 def require(module: str, extra: str, what: str):
-    """``import module``, or :class:`MissingExtraError` saying that ``what`` needs the ``extra``."""
+    """``import module``, or :class:`~dsd_bench.errors.MissingDependencyError` saying that ``what`` needs the ``extra``."""
     try:
         return importlib.import_module(module)
     except ImportError as exc:
-        raise MissingExtraError(f"{what} needs the {module.split('.')[0]!r} package, which is not installed: "
-                                f"pip install 'dsd-bench[{extra}]' ({exc})") from None
+        raise MissingDependencyError.needs(what, f"the {module.split('.')[0]!r} package", extra,
+                                           detail=str(exc)) from None

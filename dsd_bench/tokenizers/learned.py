@@ -51,7 +51,7 @@ import hashlib
 
 import numpy as np
 
-from dsd_bench.errors import NotFittedError, OutOfRangeError, ShapeError, WeightsError
+from dsd_bench.errors import MissingDependencyError, NotFittedError, OutOfRangeError, ShapeError, WeightsError
 from dsd_bench.tokenizers._safetensors import from_bytes, to_bytes
 from dsd_bench.tokenizers.base import ChunkTokenizer, check_chunk, check_tokens
 
@@ -244,8 +244,8 @@ class LearnedTokenizer(ChunkTokenizer):
         try:
             import torch  # noqa: F401
         except ImportError as exc:
-            raise ImportError(f"{type(self).__name__}.fit trains with torch: pip install 'dsd-bench[torch]' "
-                              "(encode and decode need only numpy)") from exc
+            raise MissingDependencyError.needs(f"{type(self).__name__}.fit", "torch", "torch",
+                                               detail="encode and decode need only numpy") from exc
         from dsd_bench.tokenizers._torch_fit import train
 
         weights, self.fit_loss = train(self, x)

@@ -128,6 +128,6 @@ def test_a_missing_ray_names_the_extra(monkeypatch):
 
     monkeypatch.setattr(builtins, "__import__", no_ray)
     monkeypatch.delitem(__import__("sys").modules, "ray")
-    with pytest.raises(MissingExtraError, match=r"--backend ray needs the 'ray' package, which is not installed: "
+    with pytest.raises(MissingExtraError, match=r"--backend ray needs the 'ray' package: "
                                                 r"pip install 'dsd-bench\[ray\]'"):
         RayBackend(None, [], 1)

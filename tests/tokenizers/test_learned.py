@@ -176,7 +176,7 @@ def test_encode_and_decode_need_neither_torch_nor_safetensors(fitted, tmp_path):
 
 def test_fit_without_torch_names_the_extra(monkeypatch, train):
     monkeypatch.setitem(sys.modules, "torch", None)
-    with pytest.raises(ImportError, match=r"FSQTokenizer.fit trains with torch: pip install 'dsd-bench\[torch\]'"):
+    with pytest.raises(ImportError, match=r"FSQTokenizer.fit needs torch: pip install 'dsd-bench\[torch\]'"):
         FSQTokenizer(T, steps=1).fit(train)
 
 

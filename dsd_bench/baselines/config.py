@@ -10,10 +10,9 @@ Each field's docstring is its ``--help`` (CleanRL style, read by :func:`field_do
 
 from __future__ import annotations
 
-import ast
-import inspect
 from dataclasses import asdict, dataclass, fields
 
+from dsd_bench._config_docs import field_docs  # re-exported: it lives in a base module now
 from dsd_bench.baselines.model import OBS_MODES, ModelConfig
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 
@@ -164,14 +163,3 @@ PRESETS: dict[str, dict] = {
                  val_every=1000, save_every=1000, threads=0, device="auto"),
 }
 
-
-def field_docs(cls) -> dict[str, str]:
-    """``{field: docstring}`` of a dataclass whose fields are each followed by a string literal (CleanRL style)."""
-    tree = ast.parse(inspect.getsource(cls).lstrip())
-    body = tree.body[0].body
-    docs = {}
-    for node, nxt in zip(body, body[1:]):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
-                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
-            docs[node.target.id] = " ".join(nxt.value.value.split())
-    return docs

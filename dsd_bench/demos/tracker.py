@@ -1,4 +1,4 @@
-"""Deprecated: moved to :mod:`dsd_bench.experts.tracker`; this alias is removed in the next release."""
+"""Deprecated: moved to :mod:`dsd_bench.experts.tracker`; this alias is removed in dsd-bench 0.2.0."""
 
 from dsd_bench._deprecated import moved_to
 

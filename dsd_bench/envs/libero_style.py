@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from dsd_bench._deprecated import removal
 from dsd_bench.actions.rotations import rpy_to_matrix
 from dsd_bench.envs.core.controller import delta_eef_action_space, proprio_space, proprio_state
 from dsd_bench.envs.core.options import check_bool, check_choice, check_delta_action, check_int
@@ -91,8 +92,8 @@ class LiberoStyleEnv(gym.Env):
       plate" as LIBERO's table region), e.g. the book into the caddy's back
       compartment, the mug into the microwave and the door closed, the bowl into the
       bottom drawer and the drawer closed, both moka pots on the stove.
-    * ``DSD/LIBERO-Long-v0`` (deprecated, ``suite="long-v0"``): the earlier Long suite,
-      whose tasks are not LIBERO-10's; kept for the results made with it.
+    * ``DSD/LIBERO-Long-v0`` (deprecated, removed in dsd-bench 0.2.0, ``suite="long-v0"``):
+      the earlier Long suite, whose tasks are not LIBERO-10's; kept for the results made with it.
 
     Objects are primitives (a "bowl" is a 6 x 6 cm thin-walled square box, a can a
     square prism drawn as a cylinder); the fixtures sit at fixed poses
@@ -363,9 +364,10 @@ class LiberoLongEnv(LiberoStyleEnv):
 
 class LiberoLongV0Env(LiberoStyleEnv):
     """``DSD/LIBERO-Long-v0``, deprecated (:class:`LiberoStyleEnv` with ``suite="long-v0"``): its tasks are not
-    LIBERO-10's; use ``DSD/LIBERO-Long-v1``. Kept, unchanged, for the results made with it."""
+    LIBERO-10's; use ``DSD/LIBERO-Long-v1``. Kept, unchanged, for the results made with it, until dsd-bench 0.2.0."""
 
     def __init__(self, task_id: int = 0, **kwargs):
-        warnings.warn("DSD/LIBERO-Long-v0 is deprecated: its tasks are not LIBERO-10's (none matches by index); "
-                      "use DSD/LIBERO-Long-v1, LIBERO-10 task for task", DeprecationWarning, stacklevel=2)
+        warnings.warn(f"DSD/LIBERO-Long-v0 is deprecated and {removal()}: its tasks are not LIBERO-10's (none "
+                      "matches by index); use DSD/LIBERO-Long-v1, LIBERO-10 task for task", DeprecationWarning,
+                      stacklevel=2)
         super().__init__("long-v0", task_id, **kwargs)

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dsd_bench._deprecated import removal
 from dsd_bench.errors import ArgumentTypeError
 from dsd_bench.eval.config import BACKENDS, Execution, RunConfig  # noqa: F401  (BACKENDS re-exported)
 from dsd_bench.eval.policies import PolicyCallError, is_remote
@@ -328,7 +329,7 @@ def run(config: RunConfig, out=None, /, *, resume: bool = False, execution: Exec
     code), and ``python - <<EOF`` scripts cannot use workers.
 
     ``run(suite, policy, out=..., **keywords)``, the flat form from before :class:`RunConfig`, still works with a
-    ``DeprecationWarning`` until 0.2.0 (:func:`_run_keywords`).
+    ``DeprecationWarning`` until dsd-bench 0.2.0 (:func:`_run_keywords`).
     """
     from dsd_bench._io import exclusive_directory
 
@@ -364,9 +365,9 @@ _EXECUTION_KEYWORDS = frozenset(f.name for f in fields(Execution))
 
 def _run_keywords(suite: str, policy: str, *, out="runs/latest", resume: bool = False, **keywords) -> dict:
     """The flat ``run(suite, policy, episodes=..., workers=..., max_steps=..., out=...)`` of before
-    :class:`RunConfig` (deprecated; removed in 0.2.0): the keywords of a :class:`RunConfig` field go to the config,
+    :class:`RunConfig` (deprecated; removed in dsd-bench 0.2.0): the keywords of a :class:`RunConfig` field go to the config,
     those of an :class:`Execution` field to the execution, every other one to ``env_options``."""
-    warnings.warn("run(suite, policy, **keywords) is deprecated and removed in dsd-bench 0.2.0: use "
+    warnings.warn(f"run(suite, policy, **keywords) is deprecated and {removal()}: use "
                   "run(RunConfig(suite, policy, ..., env_options={...}), out, execution=Execution(...))",
                   DeprecationWarning, stacklevel=3)
     config = {k: keywords.pop(k) for k in _CONFIG_KEYWORDS & set(keywords)}

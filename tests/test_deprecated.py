@@ -1,0 +1,80 @@
+"""Every deprecation shim (moved names, env ids, call forms) names the release that removes it."""
+
+import importlib
+import re
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+
+import dsd_bench
+from dsd_bench._deprecated import REMOVED_IN, moved_to, removal
+
+PACKAGE = Path(dsd_bench.__file__).parent
+
+MOVED = {   # old module -> (new module, the names it forwards)
+    "dsd_bench.demos.tracker": ("dsd_bench.experts.tracker", ["OperatorStyle", "PathTracer"]),
+    "dsd_bench.baselines.scripted": ("dsd_bench.experts.lighttrack", ["LightTrackScriptedPolicy", "demo_mean_path"]),
+    "dsd_bench.baselines.libero_scripted": ("dsd_bench.experts.libero", [
+        "ScriptedLiberoPolicy", "LiberoSpatialScriptedPolicy", "LiberoObjectScriptedPolicy",
+        "LiberoGoalScriptedPolicy", "LiberoLongScriptedPolicy", "PLANNERS", "plan", "grasp_height"]),
+    "dsd_bench.baselines.bridge_scripted": ("dsd_bench.experts.bridge", ["BridgeScriptedPolicy", "pick_place"]),
+}
+DEPRECATED_ENV_IDS = ["DSD/LIBERO-Long-v0"]
+VERSION = re.escape(f"removed in dsd-bench {REMOVED_IN}")
+
+
+def test_the_removal_version_is_a_later_release():
+    assert REMOVED_IN == "0.2.0" and removal() == "removed in dsd-bench 0.2.0"
+    assert tuple(map(int, REMOVED_IN.split("."))) > tuple(map(int, dsd_bench.__version__.split(".")))
+
+
+def test_the_list_holds_every_moved_to_shim():
+    """A new ``moved_to`` module must be added to MOVED (and so to the test below)."""
+    found = {".".join(("dsd_bench",) + p.relative_to(PACKAGE).with_suffix("").parts)
+             for p in PACKAGE.rglob("*.py") if p.name != "_deprecated.py" and "moved_to(" in p.read_text()}
+    assert found == set(MOVED)
+
+
+def test_the_list_holds_every_deprecation_warning():
+    """Every module that raises a DeprecationWarning is one of the shims tested here."""
+    found = {p.relative_to(PACKAGE).as_posix() for p in PACKAGE.rglob("*.py")
+             if re.search(r"DeprecationWarning,\s*stacklevel", p.read_text())}
+    assert found == {"_deprecated.py", "envs/libero_style.py", "eval/runner.py"}
+
+
+@pytest.mark.parametrize("old", sorted(MOVED))
+def test_each_moved_name_warns_with_the_version_and_forwards(old):
+    new, names = MOVED[old]
+    module = importlib.import_module(old)
+    assert module.__doc__.startswith(f"Deprecated: moved to :mod:`{new}`; this alias is removed in dsd-bench 0.2.0")
+    for name in names:
+        with pytest.warns(DeprecationWarning, match=rf"^{re.escape(f'{old}.{name} moved to {new}.{name}')}.*{VERSION}"):
+            value = getattr(module, name)
+        assert value is getattr(importlib.import_module(new), name)
+    with pytest.raises(AttributeError, match=rf"module '{re.escape(old)}' has no attribute 'nothing_here'"):
+        module.nothing_here
+
+
+def test_moved_to_takes_an_explicit_version():
+    getter = moved_to("json", ["dumps"], old="old_json", removed_in="9.9.9")
+    with pytest.warns(DeprecationWarning, match=r"old_json.dumps moved to json.dumps; .*removed in dsd-bench 9\.9\.9"):
+        getter("dumps")
+
+
+@pytest.mark.filterwarnings("ignore:.*is out of date")  # gymnasium's own note on a v0 with a v1
+@pytest.mark.parametrize("env_id", DEPRECATED_ENV_IDS)
+def test_each_deprecated_env_id_warns_with_the_version(env_id):
+    with pytest.warns(DeprecationWarning, match=rf"{re.escape(env_id)} is deprecated and {VERSION}"):
+        env = gym.make(env_id, task_id=0, obs_mode="state")
+    env.close()
+
+
+def test_the_flat_run_form_warns_with_the_version(tmp_path):
+    from dsd_bench.eval.runner import run
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        with pytest.raises(DeprecationWarning, match=rf"run\(suite, policy, \*\*keywords\) is deprecated and {VERSION}"):
+            run("lighttrack", "random", episodes=1, out=tmp_path)

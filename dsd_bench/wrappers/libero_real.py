@@ -34,9 +34,9 @@ import numpy as np
 from gymnasium import spaces
 
 from dsd_bench.actions import ActionLayout
+from dsd_bench.actions.adapter import ActionAdapter
 from dsd_bench.errors import (AdapterError, ArgumentTypeError, NonFiniteError, OutOfRangeError, ShapeError,
                               UnknownNameError, UsageError)
-from dsd_bench.actions.adapter import ActionAdapter
 from dsd_bench.wrappers.libero_config import LiberoNotInstalledError, import_libero, libero_versions
 
 __all__ = ["LiberoRealEnv", "libero_adapter", "LiberoRealScorer", "no_scripted_expert", "benchmark_label",

@@ -1,5 +1,6 @@
 """Every deprecation shim (moved names, env ids, call forms) names the release that removes it."""
 
+import ast
 import importlib
 import re
 import warnings
@@ -37,11 +38,23 @@ def test_the_list_holds_every_moved_to_shim():
     assert found == set(MOVED)
 
 
-def test_the_list_holds_every_deprecation_warning():
-    """Every module that raises a DeprecationWarning is one of the shims tested here."""
-    found = {p.relative_to(PACKAGE).as_posix() for p in PACKAGE.rglob("*.py")
-             if re.search(r"DeprecationWarning,\s*stacklevel", p.read_text())}
-    assert found == {"_deprecated.py", "envs/libero_style.py", "eval/runner.py"}
+def _deprecation_warnings():
+    """``(path, line, message source)`` of every ``warnings.warn(..., DeprecationWarning, ...)`` in the package."""
+    for path in sorted(PACKAGE.rglob("*.py")):
+        text = path.read_text()
+        for node in ast.walk(ast.parse(text)):
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "warn"
+                    and len(node.args) > 1 and getattr(node.args[1], "id", None) == "DeprecationWarning"):
+                yield path.relative_to(PACKAGE).as_posix(), node.lineno, ast.get_source_segment(text, node.args[0])
+
+
+def test_every_deprecation_warning_names_the_removal_version():
+    """Each shim, listed here or added later, says 'removed in dsd-bench <REMOVED_IN>' (or builds it)."""
+    found = list(_deprecation_warnings())
+    assert {"_deprecated.py", "envs/libero_style.py", "eval/runner.py"} <= {path for path, _, _ in found}
+    silent = [(path, line) for path, line, message in found
+              if not any(s in message for s in ("removed in dsd-bench", "removal(", "REMOVED_IN"))]
+    assert silent == []
 
 
 @pytest.mark.parametrize("old", sorted(MOVED))

@@ -57,17 +57,18 @@ from __future__ import annotations
 
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from dsd_bench.studies.common import RAW_OF, check_study_codecs, paired_rows, pct, study_header, trial_key
+from dsd_bench.studies.config import TrainedStudyConfig, study_call
+from dsd_bench.studies.jobs import JobPool, finished_run, seed_list
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 from dsd_bench.provenance import environment
 
-__all__ = ["STUDY_CODECS", "STUDY_DECODINGS", "TRAININGS", "PAPER", "STUDY_MLP", "method_name", "decoded",
+__all__ = ["BridgeMixStudyConfig", "STUDY_CODECS", "STUDY_DECODINGS", "TRAININGS", "PAPER", "STUDY_MLP", "method_name", "decoded",
            "comparisons", "bridge_mix_table", "study_tables", "render_markdown", "run_bridge_mix_study",
            "default_train_config"]
 
@@ -88,6 +89,44 @@ STUDY_SMALL = dict(steps=5000, batch_size=64, val_every=500, save_every=500, thr
 STUDY_MLP = dict(trunk="mlp", d_model=32, ff_mult=2, n_layers=1, batch_size=256, lr=2e-3, steps=2000,
                  warmup_steps=50, val_every=100, save_every=200, patience=4, threads=1)
 CONFIGS = ("small", "mlp", "base")
+
+
+@dataclass(frozen=True)
+class BridgeMixStudyConfig(TrainedStudyConfig):
+    """The options of ``dsd-bench study bridge-mix`` (each field's docstring is its ``--help``)."""
+
+    NAME = "bridge-mix"
+    DEFAULT_OUT = "leaderboard/bridge_mix_study_v2"
+
+    codecs: tuple = field(default=STUDY_CODECS, metadata={"metavar": "CODEC"})
+    """codecs compared, raw ones optionally with bounds, e.g. BIN[minmax]"""
+    seeds: int = 3
+    """training seeds per method, 0..N-1"""
+    decodings: tuple = STUDY_DECODINGS
+    """decodings evaluated on every checkpoint (the first is the reference of the decoding comparisons)"""
+    episodes_per_dataset: int = 100
+    """scripted tries per mixture dataset"""
+    data_seed: int = field(default=0, metadata={"cli": False})
+    """seed of the mixture's generation"""
+    bridge_weight: float = 0.5
+    """share of bridge samples in a mixture batch, in (0, 1)"""
+    configs: int = 25
+    """initial configurations per task evaluated, 1..25"""
+    config: str = field(default="small", metadata={"choices": CONFIGS})
+    """training preset: small (the transformer of its first run), mlp (the light CPU trunk with early stopping)
+    or base (the 12 M-parameter GPU model)"""
+    workers: int = 2
+    """harness sub-envs per evaluation"""
+
+    def __post_init__(self):
+        super().__post_init__()
+        from dsd_bench.envs.bridge_tasks import N_INIT_STATES
+
+        object.__setattr__(self, "decodings", tuple(check_study_codecs(self.codecs, self.decodings)))
+        if not 0 < self.bridge_weight < 1:
+            raise OutOfRangeError(f"bridge_weight: expected a fraction in (0, 1), received {self.bridge_weight!r}")
+        if not 1 <= self.configs <= N_INIT_STATES:
+            raise OutOfRangeError(f"configs: expected 1..{N_INIT_STATES}, received {self.configs!r}")
 
 
 def method_name(codec: str, training: str) -> str:
@@ -299,38 +338,26 @@ def _train_job(job: dict) -> dict:
             "best": state.get("best")}
 
 
-def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_mix_study_v2", *,
-                         decodings=STUDY_DECODINGS, episodes_per_dataset: int = 100, data_seed: int = 0,
-                         bridge_weight: float = 0.5, configs: int = 25, config: str = "small", jobs: int = 2,
-                         workers: int = 2,
-                         progress: bool = True,
-                         command: str | None = None, reduction: str | None = None, notes: str | None = None,
-                         train_overrides: dict | None = None, log=print) -> dict:
-    """Generate, train, evaluate and tabulate (see the module docstring); returns the study document.
-
-    ``configs`` initial configurations per task are evaluated (25: all), each with every
-    decoding in ``decodings`` (the first is the reference of the decoding comparisons);
-    ``config`` is the training preset (:data:`CONFIGS`: ``small``, the transformer of the
-    first run; ``mlp``, the light CPU trunk with early stopping; ``base``, the 12 M-parameter
-    GPU model with its own optimization settings); ``jobs`` trainings run side by side (one torch
-    thread each on the CPU); ``workers`` harness sub-envs.
-    """
+def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str | None = None,
+                         notes: str | None = None, log=print, **legacy) -> dict:
+    """Generate, train, evaluate and tabulate a :class:`BridgeMixStudyConfig` into ``out`` (default
+    ``config.DEFAULT_OUT``; see the module docstring); returns the study document. ``run_bridge_mix_study(codecs,
+    seeds, out, **options)`` still works, with a ``DeprecationWarning``."""
     from dsd_bench._io import write_json_atomic
     from dsd_bench.demos.mixture import OXE5
-    from dsd_bench.envs.bridge_tasks import N_INIT_STATES
     from dsd_bench.eval.plots import bar_chart
     from dsd_bench.eval.records import read_records
-    from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE, Execution, RunConfig, run
+    from dsd_bench.eval.runner import EPISODES_FILE, Execution, RunConfig, run
     from dsd_bench.eval.stats import wilson_interval
-    decodings = check_study_codecs(codecs, decodings)   # before any work
-    if not 0 < bridge_weight < 1:
-        raise OutOfRangeError(f"bridge_weight: expected a fraction in (0, 1), received {bridge_weight!r}")
-    if not 1 <= configs <= N_INIT_STATES:
-        raise OutOfRangeError(f"configs: expected 1..{N_INIT_STATES}, received {configs!r}")
+
+    config, out = study_call(BridgeMixStudyConfig, config, args, legacy, positional=("codecs", "seeds", "out"),
+                             renames={}, caller="run_bridge_mix_study")
+    codecs, decodings, configs, workers = list(config.codecs), list(config.decodings), config.configs, config.workers
+    bridge_weight, episodes_per_dataset, data_seed = config.bridge_weight, config.episodes_per_dataset, config.data_seed
+    jobs, reduction, train_overrides, preset = config.jobs, config.reduction, config.overrides(), config.config
     out = Path(out)
-    seeds_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
-    command = command or (f"dsd-bench study bridge-mix --codecs {' '.join(codecs)} --seeds {seeds} --decodings "
-                          f"{' '.join(decodings)} --config {config} --out {out}")
+    seeds_list = seed_list(config.seeds)
+    command = command or config.to_command()
     data = out / "data"
     t_data = time.perf_counter()
     data_info = _mixture(data, episodes_per_dataset, data_seed, progress)
@@ -339,7 +366,7 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
         + f" ({time.perf_counter() - t_data:.0f} s)")
     datasets = {"bridge": ["bridge"], "mix": [d.name for d in OXE5]}
     methods = [method_name(c, t) for c in codecs for t in TRAININGS]
-    base = default_train_config(codecs[0], 0, config, **(train_overrides or {}))
+    base = default_train_config(codecs[0], 0, preset, **(train_overrides or {}))
     records: dict = {d: {} for d in decodings}
     policies: list = []
 
@@ -347,11 +374,11 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
         tables = study_tables(records)
         doc = {"format": "dsd-bench-bridge-mix-study", "version": 2, "command": command,
                "environment": environment(), "codecs": list(codecs),
-               "methods": methods, "decodings": decodings, "seeds": seeds_list, "config": config, "configs": configs,
+               "methods": methods, "decodings": decodings, "seeds": seeds_list, "config": preset, "configs": configs,
                "bridge_weight": bridge_weight, "episodes_per_dataset": episodes_per_dataset, "data_seed": data_seed,
                "data": data_info, "train_config": {k: v for k, v in base.to_dict().items() if k not in ("codec", "seed")},
                "reduction": reduction, "notes": notes,
-               "setup": _setup(base, config, configs, seeds_list, bridge_weight, episodes_per_dataset, decodings),
+               "setup": _setup(base, preset, configs, seeds_list, bridge_weight, episodes_per_dataset, decodings),
                "tables": tables, "policies": policies}
         out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(out / "study.json", doc)
@@ -368,21 +395,19 @@ def run_bridge_mix_study(codecs=STUDY_CODECS, seeds=3, out="leaderboard/bridge_m
                       title="Bridge-like success rate (Wilson 95 % intervals)")
         return doc
 
-    ctx = get_context("forkserver")
     for seed in seeds_list:  # seed-major: a partial study already compares every method
         jobs_list = [{"method": method_name(c, t), "data": str(data), "datasets": datasets[t],
                       "bridge_weight": bridge_weight, "out": str(out / "checkpoints" / method_name(c, t) / f"seed{seed}"),
-                      "config": default_train_config(c, seed, config, **(train_overrides or {})).to_dict()}
+                      "config": default_train_config(c, seed, preset, **(train_overrides or {})).to_dict()}
                      for c in codecs for t in TRAININGS]
         t0 = time.perf_counter()
-        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
-            trained = list(pool.map(_train_job, jobs_list))
+        with JobPool(jobs) as pool:
+            trained = pool.map(_train_job, jobs_list)
         log(f"[{time.strftime('%H:%M:%S')}] seed {seed}: trained {len(jobs_list)} policies in "
             f"{time.perf_counter() - t0:.0f} s")
         for (job, state), decoding in ((js, d) for js in zip(jobs_list, trained) for d in decodings):
             run_dir = out / "runs" / job["method"] / decoding / f"seed{seed}"
-            done = read_records(run_dir / EPISODES_FILE) if (run_dir / EPISODES_FILE).exists() else []
-            if not ((run_dir / SUMMARY_FILE).exists() and len(done) >= configs * len(TASK_COLUMNS)):
+            if not finished_run(run_dir, configs * len(TASK_COLUMNS)):
                 run(RunConfig("bridge", job["out"], episodes=configs, seed=0, decode=decoding), run_dir, resume=True,
                     execution=Execution(workers=workers, progress=progress, command=f"dsd-bench run --suite bridge "
                                         f"--policy {job['out']} --episodes {configs} --seed 0 --decode {decoding}"))

@@ -44,16 +44,17 @@ from __future__ import annotations
 import json
 import shlex
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 from dsd_bench.provenance import environment
 from dsd_bench.studies.common import check_study_codecs
+from dsd_bench.studies.config import TrainedStudyConfig, study_call
+from dsd_bench.studies.jobs import JobPool, finished_run, seed_list
 from dsd_bench.studies.libero_tables import SUITE_COLUMNS, SUITES, label, libero_table, render_tables
 
-__all__ = ["STUDY_CODECS", "STUDY_DECODINGS", "STUDY_PRESET", "IMAGE_PRESET", "run_libero_study",
+__all__ = ["LiberoStudyConfig", "STUDY_CODECS", "STUDY_DECODINGS", "STUDY_PRESET", "IMAGE_PRESET", "run_libero_study",
            "render_markdown"]
 
 STUDY_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
@@ -67,6 +68,50 @@ STUDY_PRESET = dict(obs="state", trunk="mlp", d_model=64, ff_mult=2, n_layers=1,
 #: ``image=True``: LIBERO's two cameras (agentview + wrist at 128x128, as LIBERO renders them) and the transformer.
 IMAGE_PRESET = dict(obs="both", trunk="transformer", image_size=128, d_model=64, n_layers=2, batch_size=64,
                     steps=20000, threads=0, device="auto")
+
+
+@dataclass(frozen=True)
+class LiberoStudyConfig(TrainedStudyConfig):
+    """The options of ``dsd-bench study libero`` (each field's docstring is its ``--help``)."""
+
+    NAME = "libero"
+    DEFAULT_OUT = "leaderboard/libero_study"
+
+    suites: tuple = field(default=SUITES, metadata={"choices": SUITES})
+    """LIBERO-style suites"""
+    codecs: tuple = field(default=STUDY_CODECS, metadata={"metavar": "CODEC"})
+    """codecs compared, raw ones optionally with bounds, e.g. BIN[minmax]"""
+    seeds: int = 1
+    """training seeds per suite and codec, 0..N-1"""
+    decodings: tuple = STUDY_DECODINGS
+    """decodings evaluated on every checkpoint"""
+    demos_per_task: int = 50
+    """successful scripted demos per task, from training initial states"""
+    states: int = 50
+    """fixed initial states evaluated per task, 1..50"""
+    image: bool = False
+    """train on the agentview + wrist cameras (a GPU job) instead of the state observation"""
+    config: str = field(default="mlp", metadata={"choices": ("mlp",)})
+    """training preset: mlp, the study's only one (STUDY_PRESET, the light MLP trunk; --image swaps in the
+    cameras); kept so that a command written with bridge-mix's --config mlp reads the same"""
+    tasks: tuple | None = field(default=None, metadata={"cli": False})
+    """task ids whose demos are generated (default all ten; the evaluation always covers the ten)"""
+    env_overrides: dict = field(default_factory=dict, metadata={"cli": False})
+    """options of every evaluation env, e.g. max_steps for a smoke run"""
+
+    def __post_init__(self):
+        super().__post_init__()
+        from dsd_bench.envs.libero_tasks import N_INIT_STATES
+
+        for s in self.suites:
+            if s not in SUITES:
+                raise UnknownNameError(f"suites: expected names among {list(SUITES)}, received {s!r}")
+        object.__setattr__(self, "decodings", tuple(check_study_codecs(self.codecs, self.decodings)))
+        if not 1 <= int(self.states) <= N_INIT_STATES:
+            raise OutOfRangeError(f"states: expected 1..{N_INIT_STATES}, received {self.states!r}")
+        if int(self.demos_per_task) < 1:
+            raise OutOfRangeError(f"demos: expected >= 1 successful demos per task, received "
+                                  f"{self.demos_per_task!r}")
 
 
 def _train_config(codec: str, seed: int, image: bool, overrides: dict | None):
@@ -93,15 +138,6 @@ def _data_job(job: dict) -> dict:
             "seconds": round(time.perf_counter() - t0, 1)}
     info_file.write_text(json.dumps(info, indent=1))
     return info
-
-
-def _evaluated(run_dir: Path, n: int) -> bool:
-    """Whether the harness run in ``run_dir`` already holds its ``n`` episodes and its summary."""
-    episodes = run_dir / "episodes.jsonl"
-    if not (run_dir / "summary.json").exists() or not episodes.exists():
-        return False
-    with open(episodes) as f:
-        return sum(1 for line in f if line.strip()) >= n
 
 
 def _trained(checkpoint: Path) -> bool:
@@ -138,7 +174,7 @@ def _policy_job(job: dict) -> dict:
     t_train = time.perf_counter() - t0
     eval_seconds = {}
     for d in job["decodings"]:
-        if _evaluated(Path(job["runs"][d]), 10 * job["states"]):
+        if finished_run(job["runs"][d], 10 * job["states"]):
             eval_seconds[d] = None   # finished by an earlier call: the study keeps the time it recorded then
             continue
         t1 = time.perf_counter()
@@ -154,38 +190,26 @@ def _policy_job(job: dict) -> dict:
             "best": state.get("best"), "val_token_acc": (state.get("metrics") or {}).get("val_token_acc")}
 
 
-def run_libero_study(suites=SUITES, codecs=STUDY_CODECS, seeds=1, out="leaderboard/libero_study", *,
-                     decodings=STUDY_DECODINGS, demos: int = 50, states: int = 50, tasks=None, image: bool = False,
-                     jobs: int = 2, progress: bool = True, command: str | None = None, reduction: str | None = None,
-                     notes: str | None = None, train_overrides: dict | None = None,
-                     env_overrides: dict | None = None, log=print) -> dict:
-    """Generate, train, evaluate and tabulate (see the module docstring); returns the study document.
-
-    ``tasks`` restricts the demos to those task ids (default all ten; the evaluation
-    always covers the suite's ten tasks); ``states`` initial states are evaluated per
-    task (50: all); ``env_overrides`` go to every evaluation env (e.g. ``max_steps``
-    for a smoke run); ``jobs`` trainings and evaluations run side by side.
-    """
+def run_libero_study(config=None, *args, progress: bool = True, command: str | None = None,
+                     notes: str | None = None, log=print, **legacy) -> dict:
+    """Generate, train, evaluate and tabulate a :class:`LiberoStudyConfig` into ``out`` (default
+    ``config.DEFAULT_OUT``; see the module docstring); returns the study document. ``run_libero_study(suites,
+    codecs, seeds, out, **options)`` still works, with a ``DeprecationWarning``."""
     from tqdm.auto import tqdm
 
     from dsd_bench._io import write_json_atomic
-    from dsd_bench.envs.libero_tasks import N_INIT_STATES
     from dsd_bench.eval.records import read_records
     from dsd_bench.eval.runner import EPISODES_FILE
 
-    suites, codecs = list(suites), list(codecs)
-    for s in suites:
-        if s not in SUITES:
-            raise UnknownNameError(f"suites: expected names among {list(SUITES)}, received {s!r}")
-    decodings = check_study_codecs(codecs, decodings)   # before any work
-    if not 1 <= int(states) <= N_INIT_STATES:
-        raise OutOfRangeError(f"states: expected 1..{N_INIT_STATES}, received {states!r}")
-    if int(demos) < 1:
-        raise OutOfRangeError(f"demos: expected >= 1 successful demos per task, received {demos!r}")
+    config, out = study_call(LiberoStudyConfig, config, args, legacy, renames={"demos": "demos_per_task"},
+                             positional=("suites", "codecs", "seeds", "out"), caller="run_libero_study")
+    suites, codecs, decodings = list(config.suites), list(config.codecs), list(config.decodings)
+    seeds, demos, states, tasks, image = config.seeds, config.demos_per_task, config.states, config.tasks, config.image
+    jobs, reduction, env_overrides, train_overrides = config.jobs, config.reduction, config.env_overrides, \
+        config.overrides()
     out = Path(out)
-    seeds_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
-    command = command or (f"dsd-bench study libero --suites {' '.join(suites)} --codecs {' '.join(codecs)} "
-                          f"--seeds {seeds} --decodings {' '.join(decodings)} --out {out}")
+    seeds_list = seed_list(seeds)
+    command = command or config.to_command()
     t_start = time.perf_counter()
     image_size = 128 if image else None
     data_jobs = [{"root": str(out / "data" / s), "suite": s, "demos": int(demos), "image_size": image_size,
@@ -233,10 +257,9 @@ def run_libero_study(suites=SUITES, codecs=STUDY_CODECS, seeds=1, out="leaderboa
         _plot(doc, out / "success.png")
         return doc
 
-    ctx = get_context("spawn")
     bar = tqdm(total=len(data_jobs) + len(todo), desc="study libero", unit="job", disable=not progress)
     try:
-        with ProcessPoolExecutor(max(1, jobs), mp_context=ctx) as pool:
+        with JobPool(jobs) as pool:
             for info in pool.map(_data_job, data_jobs):
                 data[info["request"]["suite"]] = info
                 bar.update(1)
@@ -244,9 +267,8 @@ def run_libero_study(suites=SUITES, codecs=STUDY_CODECS, seeds=1, out="leaderboa
                     f"of {info['tried']} tried")
             for job in todo:
                 job["data"] = data[job["suite"]]["path"]
-            futures = [pool.submit(_policy_job, job) for job in todo]
-            for fut in as_completed(futures):
-                finished(fut.result())
+            for _, result in pool.as_completed(_policy_job, todo):
+                finished(result)
                 bar.update(1)
                 p = policies[-1]
                 log(f"[{time.strftime('%H:%M:%S')}] done {p['suite']} {p['codec']} seed {p['seed']} "

@@ -40,19 +40,20 @@ from __future__ import annotations
 import json
 import shlex
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.errors import UnknownNameError
+from dsd_bench.errors import OutOfRangeError, UnknownNameError
 from dsd_bench.eval.stats import holm
 from dsd_bench.provenance import environment
 from dsd_bench.studies.common import RAW_OF, check_study_codecs, fmt_ci, paired_rows, pct, study_header
+from dsd_bench.studies.config import TrainedStudyConfig, study_call
+from dsd_bench.studies.jobs import JobPool, finished_run, seed_list
 
 __all__ = ["STUDY_METHODS", "STUDY_DECODINGS", "STUDY_PRESET", "parse_method", "baseline_of", "raw_counterpart",
-           "raw_rivals", "comparisons", "study_table", "render_markdown", "run_study"]
+           "raw_rivals", "comparisons", "study_table", "render_markdown", "run_study", "LighttrackStudyConfig"]
 
 STUDY_METHODS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST", "BIN[minmax]", "BIN/pad=zero", "DSD-BIN/pad=zero",
                  "DSD-BIN/w_min=1")
@@ -63,6 +64,44 @@ STUDY_DECODINGS = ("argmax", "median")
 STUDY_PRESET = dict(obs="state", trunk="mlp", d_model=32, ff_mult=2, n_layers=1, batch_size=256, lr=2e-3, steps=600,
                     warmup_steps=30, val_fraction=0.1, val_every=50, save_every=100, patience=4, threads=1)
 _TYPES = {"pad": str, "w_min": float, "tau": float}
+
+
+@dataclass(frozen=True)
+class LighttrackStudyConfig(TrainedStudyConfig):
+    """The options of ``dsd-bench study lighttrack`` (each field's docstring is its ``--help``)."""
+
+    NAME = "lighttrack"
+    DEFAULT_OUT = "leaderboard/lighttrack_study_v2"
+
+    codecs: tuple = field(default=STUDY_METHODS, metadata={"metavar": "METHOD"})
+    """methods compared: codecs, raw ones optionally with bounds (BIN[minmax]), and training variants
+    CODEC/field=value (pad, w_min, tau), e.g. BIN/pad=zero DSD-BIN/w_min=1"""
+    seeds: int = 5
+    """training seeds per method, 0..N-1"""
+    decodings: tuple = STUDY_DECODINGS
+    """decodings evaluated on every checkpoint"""
+    episodes: int = 30
+    """evaluation rollouts per policy"""
+    eval_seed: int = 0
+    """harness run seed, shared by every policy (matched starts)"""
+    demos: str | None = None
+    """demo dataset directory with 64x64 images (default: generated once into the cache)"""
+    ceiling: bool = True
+    """the open-loop codec ceiling replay before training (--no-ceiling skips it)"""
+    termination: str = field(default="paper", metadata={"choices": ("paper", "coverage")})
+    """the env's episode-end rule for the rollouts"""
+
+    def __post_init__(self):
+        super().__post_init__()
+        from dsd_bench.envs.light_track import TERMINATION_RULES
+
+        decodings = check_study_codecs([parse_method(m)[0] for m in self.codecs], self.decodings)
+        object.__setattr__(self, "decodings", tuple(decodings))
+        if self.termination not in TERMINATION_RULES:
+            raise UnknownNameError(f"termination: expected one of {list(TERMINATION_RULES)}, received "
+                                   f"{self.termination!r}")
+        if int(self.eval_seed) < 0:
+            raise OutOfRangeError(f"eval_seed: expected an integer >= 0, received {self.eval_seed!r}")
 
 
 def parse_method(method: str) -> tuple[str, dict]:
@@ -218,6 +257,8 @@ def _job(job: dict) -> dict:
     state = train(TrainConfig.from_dict(job["config"]), job["checkpoint"], demos=job["demos"], progress=False,
                   log=lambda *a: None)
     for d in job["decodings"]:
+        if finished_run(job["runs"][d], job["episodes"]):
+            continue
         run(RunConfig("lighttrack", job["checkpoint"], episodes=job["episodes"], seed=job["eval_seed"], decode=d,
                       env_options={"termination": job["termination"]}), job["runs"][d], resume=True,
             execution=Execution(progress=False, command=f"dsd-bench run --suite lighttrack --policy "
@@ -228,12 +269,11 @@ def _job(job: dict) -> dict:
             "val_token_acc_by_group": (state.get("metrics") or {}).get("val_token_acc_by_group")}
 
 
-def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack_study_v2", *,
-              decodings=STUDY_DECODINGS, episodes: int = 30, eval_seed: int = 0, demos=None, jobs: int = 2,
-              progress: bool = True, command: str | None = None, reduction: str | None = None,
-              notes: str | None = None, train_overrides: dict | None = None, ceiling: bool = True,
-              termination: str = "paper", log=print) -> dict:
-    """Train every method x seed, evaluate every decoding, write ``study.json`` / ``study.md``; returns the doc."""
+def run_study(config=None, *args, progress: bool = True, command: str | None = None, notes: str | None = None,
+              log=print, **legacy) -> dict:
+    """Train every method x seed of a :class:`LighttrackStudyConfig`, evaluate every decoding, write ``study.json``
+    / ``study.md`` into ``out`` (default ``config.DEFAULT_OUT``); returns the doc. ``run_study(methods, seeds,
+    out, **options)`` still works, with a ``DeprecationWarning``."""
     from tqdm.auto import tqdm
 
     from dsd_bench._io import write_json_atomic
@@ -242,18 +282,16 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
     from dsd_bench.eval.records import read_records
     from dsd_bench.eval.runner import EPISODES_FILE
 
-    methods = list(methods)
-    decodings = check_study_codecs([parse_method(m)[0] for m in methods], decodings)   # before any training
-    from dsd_bench.envs.light_track import TERMINATION_RULES
-
-    if termination not in TERMINATION_RULES:
-        raise UnknownNameError(f"termination: expected one of {list(TERMINATION_RULES)}, received {termination!r}")
+    config, out = study_call(LighttrackStudyConfig, config, args, legacy, positional=("codecs", "seeds", "out"),
+                             renames={"methods": "codecs"}, caller="run_study")
+    methods, decodings, seeds, episodes = list(config.codecs), list(config.decodings), config.seeds, config.episodes
+    eval_seed, termination, jobs, reduction = config.eval_seed, config.termination, config.jobs, config.reduction
+    train_overrides = config.overrides()
     out = Path(out)
-    seeds_list = list(range(int(seeds))) if isinstance(seeds, int) else [int(s) for s in seeds]
-    demos = str(default_demos(None, progress)) if demos is None else str(demos)
-    command = command or (f"dsd-bench study lighttrack --codecs {' '.join(methods)} --seeds {seeds} "
-                          f"--episodes {episodes} --decodings {' '.join(decodings)} --out {out}")
-    ceiling_md = _ceiling(demos, methods, progress) if ceiling else None
+    seeds_list = seed_list(seeds)
+    demos = str(default_demos(None, progress)) if config.demos is None else str(config.demos)
+    command = command or config.to_command()
+    ceiling_md = _ceiling(demos, methods, progress) if config.ceiling else None
     todo, meta = [], []
     for seed in seeds_list:            # seed-major: a partial study has every method
         for m in methods:
@@ -292,20 +330,13 @@ def run_study(methods=STUDY_METHODS, seeds: int = 5, out="leaderboard/lighttrack
 
     bar = tqdm(total=len(todo), desc="study lighttrack", unit="policy", disable=not progress)
     try:
-        if jobs <= 1:
-            for job in todo:
-                finished(_job(job))
+        with JobPool(jobs) as pool:
+            for _, result in pool.as_completed(_job, todo):
+                finished(result)
                 bar.update(1)
+                log(f"[{time.strftime('%H:%M:%S')}] done {meta[-1]['method']} seed {meta[-1]['seed']} "
+                    f"({meta[-1]['train_seconds'] or 0:.0f} s training)")
                 write()
-        else:
-            with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
-                futures = [pool.submit(_job, job) for job in todo]
-                for fut in as_completed(futures):
-                    finished(fut.result())
-                    bar.update(1)
-                    log(f"[{time.strftime('%H:%M:%S')}] done {meta[-1]['method']} seed {meta[-1]['seed']} "
-                        f"({meta[-1]['train_seconds'] or 0:.0f} s training)")
-                    write()
     finally:
         bar.close()
     return write()

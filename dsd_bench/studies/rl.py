@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +37,10 @@ from dsd_bench.baselines.rl import RLConfig, read_curve, check_settings
 from dsd_bench.baselines.rl_env import RLTask
 from dsd_bench.provenance import environment
 from dsd_bench.studies.common import paired_rows, study_header
+from dsd_bench.studies.config import StudyConfig, study_call
+from dsd_bench.studies.jobs import JobPool, seed_list
 
-__all__ = ["STUDY_TASKS", "STUDY_METHODS", "STUDY_BUDGETS", "run_rl_study", "method_table", "render_markdown",
+__all__ = ["RLStudyConfig", "STUDY_TASKS", "STUDY_METHODS", "STUDY_BUDGETS", "run_rl_study", "method_table", "render_markdown",
            "method_dir"]
 
 STUDY_TASKS = (RLTask("lighttrack", 0), RLTask("libero-goal", 5))
@@ -46,6 +49,27 @@ STUDY_METHODS = (("ppo", "raw"), ("ppo", "dsd"), ("sac", "raw"), ("sac", "dsd"),
 STUDY_BUDGETS = {"ppo": {"steps": 81_920, "eval_every": 10_240}, "sac": {"steps": 20_000, "eval_every": 2_500}}
 """Environment steps and evaluation spacing per algorithm (sized so that the default study fits 60 minutes on
 two cores); every method of an algorithm gets the same budget."""
+
+
+@dataclass(frozen=True)
+class RLStudyConfig(StudyConfig):
+    """The options of ``dsd-bench study rl`` (each field's docstring is its ``--help``)."""
+
+    NAME = "rl"
+    DEFAULT_OUT = "leaderboard/rl_study"
+
+    seeds: int = 3
+    """training seeds per method, 0..N-1"""
+    tasks: tuple = field(default=STUDY_TASKS, metadata={"cli": False})
+    """the RLTasks trained on"""
+    methods: tuple = field(default=STUDY_METHODS, metadata={"cli": False})
+    """(algorithm, action space) pairs"""
+    budgets: dict | None = field(default=None, metadata={"cli": False})
+    """per algorithm, overrides of STUDY_BUDGETS (steps, eval_every, hyper)"""
+    eval_episodes: int = field(default=10, metadata={"cli": False})
+    """evaluation episodes per curve point"""
+
+
 PAIRS = ((("ppo", "dsd"), ("ppo", "raw")), (("sac", "dsd"), ("sac", "raw")), (("ppo", "DSD-BIN"), ("ppo", "BIN")))
 
 
@@ -107,9 +131,11 @@ def method_table(records: dict, *, n_boot: int = 10_000) -> dict:
     return {"methods": methods, "comparisons": comparisons}
 
 
-def _train_job(cfg_json: dict, seed: int, run_dir: str) -> tuple[int, float]:
+def _train_job(job: tuple) -> tuple[int, float]:
+    """One ``(config JSON, seed, run directory)``: train (resumable) and evaluate; returns the seed and seconds."""
     from dsd_bench.baselines.rl import train_seed
 
+    cfg_json, seed, run_dir = job
     t0 = time.perf_counter()
     train_seed(RLConfig.from_json(cfg_json), seed, run_dir, progress=False)
     return seed, time.perf_counter() - t0
@@ -122,23 +148,25 @@ def study_configs(tasks=STUDY_TASKS, methods=STUDY_METHODS, budgets=None, eval_e
             for t in tasks for m in methods]
 
 
-def run_rl_study(seeds: int = 3, out="leaderboard/rl_study", *, tasks=STUDY_TASKS, methods=STUDY_METHODS,
-                 budgets=None, eval_episodes: int = 10, jobs: int = 2, progress: bool = True,
-                 command: str | None = None, reduction: str | None = None, log=print) -> dict:
-    """Train and evaluate every (task, method, seed) not yet finished, ``jobs`` at a time; write the study."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
+def run_rl_study(config=None, *args, progress: bool = True, command: str | None = None, log=print,
+                 **legacy) -> dict:
+    """Train and evaluate every (task, method, seed) of an :class:`RLStudyConfig` not yet finished, ``jobs`` at a
+    time; write the study into ``out`` (default ``config.DEFAULT_OUT``). ``run_rl_study(seeds, out, **options)``
+    still works, with a ``DeprecationWarning``."""
     from dsd_bench._io import write_json_atomic
     from dsd_bench.baselines.rl_plots import plot_curves
 
-    out = Path(out)
-    configs = study_configs(tasks, methods, budgets, eval_episodes)
+    config, out = study_call(RLStudyConfig, config, args, legacy, positional=("seeds", "out"), renames={},
+                             caller="run_rl_study")
+    seeds, tasks, methods, eval_episodes, jobs = config.seeds, config.tasks, config.methods, config.eval_episodes, \
+        config.jobs
+    out, reduction = Path(out), config.reduction
+    configs = study_configs(tasks, methods, config.budgets, eval_episodes)
     pending = []
     for task, m, cfg in configs:
         run_dir = method_dir(out, task, *m)
         check_settings(run_dir, cfg)
-        for s in range(seeds):
+        for s in seed_list(seeds):
             rows = read_curve(run_dir / f"seed_{s}" / "curve.csv")
             if not rows or rows[-1]["steps"] < cfg.steps:
                 pending.append((cfg, s, run_dir))
@@ -146,18 +174,17 @@ def run_rl_study(seeds: int = 3, out="leaderboard/rl_study", *, tasks=STUDY_TASK
     pending.sort(key=lambda p: (p[0].task.suite == "lighttrack", p[0].algo != "ppo"))
     t0 = time.perf_counter()
     if pending:
-        with ProcessPoolExecutor(max(1, jobs), mp_context=mp.get_context("forkserver")) as pool:
-            futures = {pool.submit(_train_job, cfg.to_json(), s, str(d)): (cfg, s) for cfg, s, d in pending}
-            for i, f in enumerate(as_completed(futures), 1):
-                cfg, s = futures[f]
-                _, secs = f.result()
+        with JobPool(jobs) as pool:
+            done = pool.as_completed(_train_job, [(cfg.to_json(), s, str(d)) for cfg, s, d in pending])
+            for i, ((cfg_json, s, _), (_, secs)) in enumerate(done, 1):
+                cfg = RLConfig.from_json(cfg_json)
                 if progress:
                     log(f"[{time.strftime('%H:%M:%S')}] {i}/{len(pending)} done: {task_label(cfg.task)} "
                         f"{cfg.algo}/{cfg.action} seed {s} ({secs:.0f} s)")
     wall = time.perf_counter() - t0
     doc = {"format": "dsd-bench-rl-study", "version": 1, "command": command,
            "environment": environment(), "reduction": reduction,
-           "seeds": list(range(seeds)), "methods": [_name(m) for m in methods],
+           "seeds": seed_list(seeds), "methods": [_name(m) for m in methods],
            "configs": {f"{task_label(t)}/{_name(m)}": c.to_json() for t, m, c in configs},
            "tasks": {}, "setup": _setup(configs, seeds, eval_episodes)}
     old = out / "study.json"
@@ -167,8 +194,8 @@ def run_rl_study(seeds: int = 3, out="leaderboard/rl_study", *, tasks=STUDY_TASK
         records, curves = {}, {}
         for m in methods:
             run_dir = method_dir(out, task, *m)
-            records[m] = {s: _final_records(run_dir, s) for s in range(seeds)}
-            curves[_name(m)] = {s: read_curve(run_dir / f"seed_{s}" / "curve.csv") for s in range(seeds)}
+            records[m] = {s: _final_records(run_dir, s) for s in seed_list(seeds)}
+            curves[_name(m)] = {s: read_curve(run_dir / f"seed_{s}" / "curve.csv") for s in seed_list(seeds)}
         plot_curves(curves, out / f"curves_{task_label(task)}.png", title=f"{task.suite} task {task.task}")
         doc["tasks"][task_label(task)] = {"task": {"suite": task.suite, "task": task.task}, **method_table(records),
                                           "train_seconds": _train_seconds(curves)}

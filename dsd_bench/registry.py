@@ -7,7 +7,9 @@ wrappers), and by installed packages through an entry-point group (``[project.en
 in their ``pyproject.toml``, ``NAME = "module:object"``), loaded on first use of the name. An in-process
 registration wins over an entry point of the same name; two entry points of one name in one group are refused.
 Every entry remembers where it came from (:meth:`Registry.origins`: the distribution and version, or
-``"registered in process"``), which ``dsd-bench codecs`` and ``dsd-bench suites`` print.
+``"registered in process"``), which ``dsd-bench codecs`` and ``dsd-bench suites`` print. ``builtins``
+(``{name: "module:object"}``, what dsd-bench's own ``pyproject.toml`` declares) stand in for entry points that no
+installed metadata declares, so a source checkout on ``PYTHONPATH`` finds the built-ins too.
 
 >>> reg = Registry("dsd_bench.examples", "example")
 >>> reg.register("double", lambda x: 2 * x)
@@ -22,13 +24,14 @@ dsd_bench.errors.UnknownNameError: example 'triple': expected one of ['double'] 
 from __future__ import annotations
 
 import sys
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 
 from dsd_bench.errors import ArgumentTypeError, DSDBenchError, UnknownNameError
 
-__all__ = ["Registry", "RegistryError", "IN_PROCESS"]
+__all__ = ["Registry", "RegistryError", "IN_PROCESS", "SOURCE_CHECKOUT"]
 
 IN_PROCESS = "registered in process"
+SOURCE_CHECKOUT = "dsd-bench built-in, no installed metadata"
 
 
 class RegistryError(DSDBenchError, ValueError):
@@ -42,8 +45,9 @@ class Registry:
     :class:`~dsd_bench.errors.DSDBenchError` that names what was expected.
     """
 
-    def __init__(self, group: str, kind: str, check=None):
+    def __init__(self, group: str, kind: str, check=None, builtins: dict[str, str] | None = None):
         self.group, self.kind, self._check = group, kind, check
+        self.builtins = dict(builtins or {})
         self._registered: dict[str, object] = {}
         self._loaded: dict[str, object] = {}
         self._scan: tuple | None = None
@@ -83,6 +87,8 @@ class Registry:
                 raise RegistryError(f"{self.kind} {ep.name!r} is declared twice in the {self.group!r} entry-point "
                                     f"group: {found[ep.name].value!r} and {ep.value!r} (uninstall one)")
             found[ep.name] = ep
+        for name, value in self.builtins.items():   # a source checkout without installed metadata
+            found.setdefault(name, EntryPoint(name, value, self.group))
         return found
 
     def names(self) -> list[str]:
@@ -122,4 +128,4 @@ class Registry:
 
 def _distribution(ep) -> str:
     dist = getattr(ep, "dist", None)
-    return f"{dist.metadata['Name']} {dist.version}" if dist is not None else "an unknown distribution"
+    return f"{dist.metadata['Name']} {dist.version}" if dist is not None else SOURCE_CHECKOUT

@@ -101,3 +101,11 @@ def test_entry_points_are_scanned_once_until_sys_path_changes_or_refresh(plugin)
     assert reg.names() == []   # installed into a path already scanned: cached
     reg.refresh()
     assert reg.names() == ["late"] and reg.get("late") == "another"
+
+
+def test_builtins_stand_in_for_entry_points_that_no_metadata_declares(plugin):
+    from dsd_bench.registry import SOURCE_CHECKOUT
+
+    reg = Registry(GROUP, "thing", builtins={"good": "fake_plugin_mod:OTHER", "extra": "fake_plugin_mod:OTHER"})
+    assert reg.get("good") == "from the plugin"   # the installed entry point wins
+    assert reg.get("extra") == "another" and reg.origins()["extra"] == f"{SOURCE_CHECKOUT} (fake_plugin_mod:OTHER)"

@@ -24,7 +24,6 @@ import argparse
 import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib.metadata import entry_points
 
 from dsd_bench.actions.layout import ActionLayout
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, UnknownNameError, UsageError
@@ -220,8 +219,6 @@ def _check_suite(name: str, obj) -> None:
         raise ArgumentTypeError(f"suite {name!r}: expected a Suite named {name!r}, received one named {obj.name!r}")
 
 
-_REGISTRY = Registry(SUITE_GROUP, "suite", check=_check_suite)
-
 #: The built-in suites and the objects their entry points name (dsd-bench's pyproject.toml declares the same).
 BUILTIN_SUITES: dict[str, str] = {
     name: f"dsd_bench.eval.builtin_suites:{attr}" for name, attr in (
@@ -230,19 +227,11 @@ BUILTIN_SUITES: dict[str, str] = {
         ("libero-real-spatial", "LIBERO_REAL_SPATIAL"), ("libero-real-object", "LIBERO_REAL_OBJECT"),
         ("libero-real-goal", "LIBERO_REAL_GOAL"), ("libero-real-10", "LIBERO_REAL_10"),
         ("libero-real-90", "LIBERO_REAL_90"))}
-_source_checkout_done = False
+#: built-ins stand in for their entry points where no metadata declares them (a bare source checkout)
+_REGISTRY = Registry(SUITE_GROUP, "suite", check=_check_suite, builtins=BUILTIN_SUITES)
 
 
 def _registry() -> Registry:
-    """The suite registry; built-ins that no installed metadata declares (a source checkout) are registered in
-    process, once."""
-    global _source_checkout_done
-    if not _source_checkout_done:
-        _source_checkout_done = True
-        declared = {ep.name for ep in entry_points(group=SUITE_GROUP)}
-        for name, ref in BUILTIN_SUITES.items():
-            if name not in declared:
-                _REGISTRY.register(name, load_ref(ref), replace=True)
     return _REGISTRY
 
 

@@ -26,7 +26,6 @@ dsd_bench.errors.UnknownNameError: tokenizer name: expected a name without a 'DS
 
 from __future__ import annotations
 
-from importlib.metadata import entry_points
 
 from dsd_bench.errors import ArgumentTypeError, UnknownNameError
 from dsd_bench.registry import Registry, RegistryError
@@ -69,26 +68,8 @@ def _check(name, obj) -> None:
                                 f"{type(obj).__name__} {obj!r}")
 
 
-TOKENIZERS = Registry(GROUP, "tokenizer", check=_check)
-_builtins_checked = False
-
-
-def _ensure_builtins() -> None:
-    """Register in process the built-ins whose entry points are not installed (a bare source checkout)."""
-    global _builtins_checked
-    if _builtins_checked:
-        return
-    _builtins_checked = True
-    declared = {ep.name for ep in entry_points(group=GROUP) if ep.value == BUILTIN_TOKENIZERS.get(ep.name)}
-    if set(BUILTIN_TOKENIZERS) <= declared:
-        return
-    from dsd_bench.tokenizers import (BSplineTokenizer, FASTTokenizer, FSQTokenizer, ResidualVQTokenizer,
-                                      UniformBinTokenizer)
-    classes = dict(zip(BUILTIN_TOKENIZERS, (UniformBinTokenizer, BSplineTokenizer, FASTTokenizer, FSQTokenizer,
-                                            ResidualVQTokenizer)))
-    for name, cls in classes.items():
-        if name not in declared:
-            TOKENIZERS.register(name, cls, replace=True)
+#: built-ins stand in for their entry points where no metadata declares them (a bare source checkout)
+TOKENIZERS = Registry(GROUP, "tokenizer", check=_check, builtins=BUILTIN_TOKENIZERS)
 
 
 def register_tokenizer(name: str, obj, *, replace: bool = False) -> None:
@@ -97,7 +78,6 @@ def register_tokenizer(name: str, obj, *, replace: bool = False) -> None:
     A name that is already known (a built-in, an installed plugin, an earlier registration) is refused unless
     ``replace=True``; :meth:`TOKENIZERS.unregister <dsd_bench.registry.Registry.unregister>` forgets it again.
     """
-    _ensure_builtins()
     check_tokenizer_name(name)
     if name in TOKENIZERS and not replace:
         raise RegistryError(f"tokenizer {name!r} is already registered ({TOKENIZERS.origins()[name]}); pass "
@@ -107,19 +87,16 @@ def register_tokenizer(name: str, obj, *, replace: bool = False) -> None:
 
 def get_tokenizer(name: str):
     """The class or factory registered as ``name`` (loading its entry point on first use)."""
-    _ensure_builtins()
     return TOKENIZERS.get(name)
 
 
 def tokenizer_names() -> list[str]:
     """Every registered tokenizer name: the built-ins first, in their order, then the others sorted."""
-    _ensure_builtins()
     names = TOKENIZERS.names()
     return [n for n in BUILTIN_TOKENIZERS if n in names] + [n for n in names if n not in BUILTIN_TOKENIZERS]
 
 
 def tokenizer_origins() -> dict[str, str]:
     """``{name: where it came from}`` in :func:`tokenizer_names` order (package and version, or in process)."""
-    _ensure_builtins()
     origins = TOKENIZERS.origins()
     return {n: origins[n] for n in tokenizer_names()}

@@ -140,11 +140,11 @@ def test_a_source_checkout_without_metadata_registers_the_builtins_in_process(mo
     import dsd_bench.tokenizers.registry as registry
 
     monkeypatch.setattr(dsd_bench.registry, "entry_points", lambda group: [])
-    monkeypatch.setattr(registry, "entry_points", lambda group: [])
-    monkeypatch.setattr(registry, "TOKENIZERS", dsd_bench.registry.Registry(registry.GROUP, "tokenizer"))
-    monkeypatch.setattr(registry, "_builtins_checked", False)
+    monkeypatch.setattr(registry, "TOKENIZERS", dsd_bench.registry.Registry(
+        registry.GROUP, "tokenizer", builtins=registry.BUILTIN_TOKENIZERS))
     assert tokenizer_names() == list(BUILTIN_TOKENIZERS)
-    assert set(registry.TOKENIZERS.origins().values()) == {IN_PROCESS}
+    assert registry.TOKENIZERS.origins() == {name: f"{dsd_bench.registry.SOURCE_CHECKOUT} ({value})"
+                                             for name, value in BUILTIN_TOKENIZERS.items()}
     assert make_codec("DSD-FAST").tokenizer is not None and get_tokenizer("VQ").__name__ == "ResidualVQTokenizer"
 
 

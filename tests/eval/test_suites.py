@@ -101,11 +101,15 @@ def test_the_builtins_are_the_pyproject_entry_points_and_load_as_suites():
 
 
 def test_a_source_checkout_without_metadata_registers_the_builtins_in_process(monkeypatch):
-    monkeypatch.setattr(suites, "_REGISTRY", suites.Registry(SUITE_GROUP, "suite", check=suites._check_suite))
-    monkeypatch.setattr(suites, "_source_checkout_done", False)
-    monkeypatch.setattr(suites, "entry_points", lambda group: [])
+    import dsd_bench.registry
+
+    monkeypatch.setattr(dsd_bench.registry, "entry_points", lambda group: [])
+    monkeypatch.setattr(suites, "_REGISTRY", suites.Registry(SUITE_GROUP, "suite", check=suites._check_suite,
+                                                             builtins=BUILTIN_SUITES))
     assert set(suite_names()) == set(BUILTIN_SUITES)
-    assert set(suite_origins().values()) == {IN_PROCESS}
+    assert suite_origins() == {name: f"{dsd_bench.registry.SOURCE_CHECKOUT} ({ref})"
+                               for name, ref in BUILTIN_SUITES.items()}
+    assert get_suite("bridge").name == "bridge"
 
 
 def test_a_suite_registered_in_process_is_played_and_listed(plugin, tmp_path, capsys):

@@ -5,7 +5,9 @@ One sub-command per study, whose flags and ``--help`` are the fields of its conf
 :class:`~dsd_bench.studies.bridge_mix.BridgeMixStudyConfig`,
 :class:`~dsd_bench.studies.libero.LiberoStudyConfig`,
 :class:`~dsd_bench.studies.rl.RLStudyConfig`): each field's docstring is its help.
-A flag of another study is an error. Each study trains the reference policies, evaluates
+A flag of another study is an error. The studies come from the ``dsd_bench.studies``
+entry-point group (:mod:`dsd_bench.studies.registry`), so a plugin's study is a
+sub-command too; one that cannot be loaded is listed with the reason. Each study trains the reference policies, evaluates
 them through the harness on matched trials and writes ``study.md`` and ``study.json``
 into ``--out``; a rerun skips trained checkpoints and finished evaluations.
 
@@ -21,23 +23,16 @@ LighttrackStudyConfig(jobs=2, reduction=None, steps=None, train_overrides={}, co
 from __future__ import annotations
 
 import argparse
-import importlib
 import shlex
 import sys
 import typing
 
-#: study name -> (module, config class, run function)
-STUDIES = {
-    "lighttrack": ("dsd_bench.studies.lighttrack", "LighttrackStudyConfig", "run_study"),
-    "bridge-mix": ("dsd_bench.studies.bridge_mix", "BridgeMixStudyConfig", "run_bridge_mix_study"),
-    "libero": ("dsd_bench.studies.libero", "LiberoStudyConfig", "run_libero_study"),
-    "rl": ("dsd_bench.studies.rl", "RLStudyConfig", "run_rl_study"),
-}
 
 
 def _config_class(name: str):
-    module, cls, _ = STUDIES[name]
-    return getattr(importlib.import_module(module), cls)
+    from dsd_bench.studies.registry import get_study
+
+    return get_study(name).config_class()
 
 
 def config_of(args):
@@ -50,15 +45,16 @@ def config_of(args):
 
 def cmd_study(args) -> int:
     """Train and evaluate the reference policy per method and seed; write the study table and figure."""
-    module, _, run_name = STUDIES[args.suite]
-    study = importlib.import_module(module)
+    from dsd_bench.studies.registry import get_study
+
+    study = get_study(args.suite)
     config = config_of(args)
     command = " ".join(["dsd-bench"] + [shlex.quote(a) for a in sys.argv[1:]]) if sys.argv[1:2] == ["study"] \
         else None
     out = args.out or config.DEFAULT_OUT
-    doc = getattr(study, run_name)(config, out, progress=not args.quiet, command=command)
+    doc = study.run_function()(config, out, progress=not args.quiet, command=command)
     print((f"{out}/study.md").replace("//", "/"))
-    print(study.render_markdown(doc))
+    print(study.render_function()(doc))
     return 0
 
 
@@ -114,18 +110,36 @@ def add_parser(subparsers) -> None:
     """Register the ``study`` sub-command with one sub-command per study."""
     from dsd_bench.cli_common import out_dir_arg
 
+    from dsd_bench.errors import DSDBenchError
+    from dsd_bench.studies.registry import get_study, study_names, study_origins
+
     p = subparsers.add_parser("study", help=cmd_study.__doc__, description=cmd_study.__doc__)
     studies = p.add_subparsers(dest="suite", metavar="STUDY", required=True)
-    flags = {name: _flags_of(name) for name in STUDIES}
-    for name, (module, cls_name, _) in STUDIES.items():
+    flags, broken = {}, {}
+    for name in study_names():
+        try:
+            flags[name] = _flags_of(name)
+        except DSDBenchError as exc:   # a plugin that cannot be loaded breaks only its own sub-command
+            broken[name] = exc
+    for name, exc in broken.items():
+        studies.add_parser(name, help=f"(cannot be loaded: {exc})").set_defaults(func=_refuse(exc))
+    origins = study_origins()
+    for name in flags:
         cls = _config_class(name)
-        sp = studies.add_parser(name, help=cls.__doc__, description=f"{cls.__doc__} See {module}.")
+        sp = studies.add_parser(name, help=cls.__doc__, description=f"{cls.__doc__} From {origins[name]}; its "
+                                                                     f"config: {cls.__module__}.{cls.__name__}.")
         for flag, kw in flags[name].items():
             sp.add_argument(flag, **kw)
         sp.add_argument("--out", default=None, type=out_dir_arg, help=f"output directory (default: "
                                                                       f"{cls.DEFAULT_OUT})")
         sp.add_argument("--quiet", action="store_true", help="no progress bars")
         for flag in sorted({f for other in flags.values() for f in other} - set(flags[name])):
-            sp.add_argument(flag, action=_ForeignFlag, owners=[n for n in STUDIES if flag in flags[n]])
+            sp.add_argument(flag, action=_ForeignFlag, owners=[n for n in flags if flag in flags[n]])
         sp.set_defaults(func=cmd_study, interrupted="interrupted; rerun the same command to continue (it skips "
                                                      "trained checkpoints and finished evaluations)")
+
+
+def _refuse(exc):
+    def refuse(args):
+        raise exc
+    return refuse

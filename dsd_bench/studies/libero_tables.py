@@ -105,7 +105,9 @@ def libero_table(records: dict, n_boot: int = 10000, seed: int = 0) -> dict:
         methods[n] = {"suites": suites, "tasks": tasks, "average": float(np.mean(rates)) if rates else None}
     rows = []
     pairs = comparison_pairs(names)
-    for scope in [*records, "all"]:
+    # the pooled scope only where there is something to pool: over one suite it repeats that suite's tests, and
+    # each would count twice in the Holm family (doubling every p_Holm)
+    for scope in [*records, *(["all"] if len(records) > 1 else [])]:
         recs = {n: (_pooled(records, n) if scope == "all" else records[scope].get(n, {})) for n in names}
         for row in paired_rows({n: v for n, v in recs.items() if v}, pairs, "success", n_boot=n_boot, seed=seed):
             row.pop("p_holm", None)

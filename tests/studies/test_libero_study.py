@@ -72,8 +72,7 @@ def test_pairs_only_matching_trials_and_skips_a_missing_raw_counterpart():
     rec = {"spatial": {"BIN [argmax]": {0: _records([[1, 0, 1]])}, "DSD-BIN [argmax]": {0: _records([[1, 1]])},
                        "DSD-BEAST [argmax]": {0: _records([[1, 1, 1]])}}}
     t = LT.libero_table(rec, n_boot=100)
-    assert [(r["b"], r["scope"], r["n_pairs"]) for r in t["comparisons"]] == [
-        ("DSD-BIN [argmax]", "spatial", 2), ("DSD-BIN [argmax]", "all", 2)]
+    assert [(r["b"], r["scope"], r["n_pairs"]) for r in t["comparisons"]] == [("DSD-BIN [argmax]", "spatial", 2)]
     md = "\n".join(LT.render_tables(t, ["spatial"]))
     assert "| DSD-BIN [argmax] vs. BIN [argmax] | Spatial | +50.0" in md and "| BIN (paper) | 83.4 |" in md
     assert "### Spatial" in md and "| task 0 |" in md
@@ -87,10 +86,9 @@ def test_a_raw_rival_with_other_bounds_is_compared_too_and_joins_the_holm_family
                        "BIN[minmax] [median]": {0: _records([[0, 0, 0, 0]])}}}
     t = LT.libero_table(rec, n_boot=100)
     rows = [(r["b"], r["a"], r["scope"], r["difference"]) for r in t["comparisons"]]
+    # one suite: no pooled "all" scope, so each test is counted once in the Holm family (two tests, not four)
     assert rows == [("DSD-BIN [argmax]", "BIN [argmax]", "spatial", 25.0),
-                    ("DSD-BIN [argmax]", "BIN[minmax] [argmax]", "spatial", -25.0),
-                    ("DSD-BIN [argmax]", "BIN [argmax]", "all", 25.0),
-                    ("DSD-BIN [argmax]", "BIN[minmax] [argmax]", "all", -25.0)]
+                    ("DSD-BIN [argmax]", "BIN[minmax] [argmax]", "spatial", -25.0)]
     np.testing.assert_allclose([r["p_holm"] for r in t["comparisons"]], holm([r["p"] for r in t["comparisons"]]))
     md = "\n".join(LT.render_tables(t, ["spatial"]))
     assert "| DSD-BIN [argmax] vs. BIN[minmax] [argmax] | Spatial | -25.0" in md
@@ -178,8 +176,7 @@ def test_libero_study_end_to_end_smoke(libero_smoke):
         cell = doc["table"]["methods"][name]["suites"]["goal"]
         assert cell["n"] == 10 * 2                  # ten tasks x two initial states
     assert {(r["b"], r["scope"]) for r in doc["table"]["comparisons"]} == {
-        ("DSD-BIN [argmax]", "goal"), ("DSD-BIN [argmax]", "all"), ("DSD-BIN [median]", "goal"),
-        ("DSD-BIN [median]", "all")}
+        ("DSD-BIN [argmax]", "goal"), ("DSD-BIN [median]", "goal")}
     recs = [json.loads(x) for x in (out / "runs/goal/BIN/median/seed0/episodes.jsonl").read_text().splitlines()]
     assert sorted({r["init_state"] for r in recs}) == [0, 1] and len(recs) == 20
     summary = json.loads((out / "runs/goal/BIN/median/seed0/summary.json").read_text())

@@ -144,12 +144,11 @@ def dataset_content_hash(path) -> str:
 
 
 def _made_with() -> dict:
-    import mujoco
-    from threadpoolctl import threadpool_info
+    """numpy, MuJoCo and the BLAS libraries (with their kernel architecture) that made a dataset."""
+    from dsd_bench.provenance import blas_libraries, package_versions
 
-    blas = [{k: i.get(k) for k in ("internal_api", "version", "architecture")}
-            for i in threadpool_info() if i["user_api"] == "blas"]
-    return {"numpy": np.__version__, "mujoco": mujoco.__version__, "blas": blas}
+    versions = package_versions()
+    return {"numpy": versions["numpy"], "mujoco": versions["mujoco"], "blas": blas_libraries()}
 
 
 def record_content(path, name: str) -> str:

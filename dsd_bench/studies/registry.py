@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dsd_bench.errors import ArgumentTypeError
-from dsd_bench.eval.suites import load_ref
+from dsd_bench.eval.suites import _check_ref, load_ref
 from dsd_bench.registry import Registry
 
 __all__ = ["Study", "STUDY_GROUP", "BUILTIN_STUDIES", "register_study", "get_study", "study_names", "study_origins"]
@@ -35,10 +35,7 @@ class Study:
 
     def __post_init__(self):
         for name in ("config", "run", "render"):
-            value = getattr(self, name)
-            if not (callable(value) or (isinstance(value, str) and ":" in value)):
-                raise ArgumentTypeError(f"Study.{name}: expected a 'module:attr' import string or a callable, "
-                                        f"received {value!r}")
+            _check_ref(getattr(self, name), f"Study.{name}")
 
     def config_class(self) -> type:
         return load_ref(self.config)

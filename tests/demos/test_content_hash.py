@@ -25,9 +25,9 @@ COMMITTED = {
     "bridge": "e1fe80837da3f7607a4126728f7514f9733da2e20d5209d0169a4bbb71a5e684",
 }
 #: Where the committed hashes came from (the ``made_with`` of their datasets' ``content`` record).
-MADE_WITH = ('{"numpy": "1.26.4", "mujoco": "3.3.0", "blas": [{"internal_api": "openblas", "version": "0.3.30", '
-             '"architecture": "SkylakeX"}, {"internal_api": "openblas", "version": "0.3.23.dev", "architecture": '
-             '"Cooperlake"}]} (AMD EPYC, AVX-512; numba 0.68.1; the env step BLAS-free, issue 28)')
+MADE_WITH = ('{"numpy": "1.26.4", "mujoco": "3.3.0", "blas": [{"library": "openblas", "version": "0.3.30", '
+             '"architecture": "SkylakeX", ...}, {"library": "openblas", "version": "0.3.23.dev", "architecture": '
+             '"Cooperlake", ...}]} (AMD EPYC, AVX-512; numba 0.68.1; the env step BLAS-free, issue 28)')
 
 INVESTIGATE = """\
 The content hash is a SHA-256 over the demos' actions, (non-image) observations, rewards,

@@ -42,9 +42,9 @@ import numpy as np  # noqa: E402
 
 import dsd_bench  # noqa: E402,F401
 from dsd_bench.envs import libero_scene, light_track  # noqa: E402
-from dsd_bench.eval.runner import episode_seeds  # noqa: E402
-from dsd_bench.eval.suites import get_suite  # noqa: E402
-from dsd_bench.eval.workers import task_info  # noqa: E402
+from dsd_bench.harness.runner import episode_seeds  # noqa: E402
+from dsd_bench.suites.suite import get_suite  # noqa: E402
+from dsd_bench.harness.workers import task_info  # noqa: E402
 
 #: name -> (suite, substeps per control step, issue-30 target of env / physics)
 ENVS = {

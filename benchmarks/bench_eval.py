@@ -17,9 +17,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from dsd_bench.eval.records import episode_key, read_records
-from dsd_bench.eval.runner import Execution, RunConfig, run
-from dsd_bench.eval.suites import get_suite
+from dsd_bench.harness.records import episode_key, read_records
+from dsd_bench.harness.runner import Execution, RunConfig, run
+from dsd_bench.suites.suite import get_suite
 
 
 def _comparable(out: Path) -> list[dict]:

@@ -4,7 +4,7 @@ Run: ``python benchmarks/bench_policy.py [--steps 60] [--chunks 200] [--codecs B
 
 Data: synthetic LightTrack-sized samples (64x64 uint8 images, 7-D state, the
 instruction, speed-varied 20-step chunks); the throughput does not depend on the
-pixel values. Training runs :func:`dsd_bench.baselines.train.train` (its own loop:
+pixel values. Training runs :func:`dsd_bench.baselines.vla.train.train` (its own loop:
 batching, forward, weighted loss, backward, AdamW, one final validation and save)
 and divides ``steps * batch_size`` by its ``train_seconds``. Inference loads the
 checkpoint with ``load_checkpoint_policy`` and times ``act`` (one observation ->
@@ -33,7 +33,7 @@ INSTR = "trace the triangle with the light and return to the start"
 
 
 def synthetic_samples(n_eps: int = 50, seed: int = 0):
-    from dsd_bench.baselines.samples import samples_from_episodes
+    from dsd_bench.baselines.vla.samples import samples_from_episodes
 
     rng = np.random.default_rng(seed)
     eps = []
@@ -56,8 +56,8 @@ def main(argv=None) -> None:
     import torch
 
     from dsd_bench.baselines import load_checkpoint_policy
-    from dsd_bench.baselines.config import TrainConfig
-    from dsd_bench.baselines.train import train
+    from dsd_bench.baselines.vla.config import TrainConfig
+    from dsd_bench.baselines.vla.train import train
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=60, help="training steps timed per codec (default 60)")
@@ -105,9 +105,9 @@ def main(argv=None) -> None:
 
 def study_ratio(samples, steps: int) -> None:
     """Training samples/s of the study preset against the small preset (same run, same samples, DSD-BIN)."""
-    from dsd_bench.baselines.config import TrainConfig
-    from dsd_bench.baselines.samples import Samples
-    from dsd_bench.baselines.train import train
+    from dsd_bench.baselines.vla.config import TrainConfig
+    from dsd_bench.baselines.vla.samples import Samples
+    from dsd_bench.baselines.vla.train import train
     from dsd_bench.studies.lighttrack import STUDY_PRESET
 
     state_only = Samples(samples.chunks, samples.states, samples.instructions, samples.episode, None, None,

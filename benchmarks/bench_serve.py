@@ -6,7 +6,7 @@ A ``small``-preset checkpoint (64x64 images + state, DSD-BIN) is trained for two
 steps on synthetic samples (the speed does not depend on the weights) and served by
 ``dsd-bench serve`` in its own process, once with ``--max-batch 1`` (no batching)
 and once with ``--max-batch 16``. Each client is a thread of this process holding a
-:class:`~dsd_bench.eval.remote.RemotePolicy`; it sends ``--requests`` observations
+:class:`~dsd_bench.serving.remote.RemotePolicy`; it sends ``--requests`` observations
 one after another (as a harness worker does) and every round trip is timed. The
 ratios are against one client without batching, measured in the same run (the
 line "the network alone" gives, in process, the forward pass per observation at
@@ -42,8 +42,8 @@ THREADS = 1   # torch threads of the server and of the in-process policy (the sm
 
 
 def train_small(out: Path) -> None:
-    from dsd_bench.baselines.config import TrainConfig
-    from dsd_bench.baselines.train import train
+    from dsd_bench.baselines.vla.config import TrainConfig
+    from dsd_bench.baselines.vla.train import train
 
     cfg = TrainConfig.preset("small", codec="DSD-BIN", steps=2, warmup_steps=1, val_every=10 ** 6,
                              save_every=10 ** 6, val_samples=16)
@@ -77,8 +77,8 @@ def observations(n: int) -> list[dict]:
 
 def load(url: str, clients: int, requests: int, obs: list[dict]):
     """``(requests/s, p50 ms, p99 ms)`` of ``clients`` threads each making ``requests`` calls."""
-    from dsd_bench.eval.policies import TaskInfo
-    from dsd_bench.eval.remote import RemotePolicy
+    from dsd_bench.harness.policies import TaskInfo
+    from dsd_bench.serving.remote import RemotePolicy
 
     policies = [RemotePolicy(url) for _ in range(clients)]
     for i, p in enumerate(policies):
@@ -110,8 +110,8 @@ def load(url: str, clients: int, requests: int, obs: list[dict]):
 
 def call_overhead(policy, url: str, obs: list[dict], n: int) -> tuple[float, float]:
     """Median ms of ``policy.act`` in process and of the same call served at ``url``, one of each in turn."""
-    from dsd_bench.eval.policies import TaskInfo
-    from dsd_bench.eval.remote import RemotePolicy
+    from dsd_bench.harness.policies import TaskInfo
+    from dsd_bench.serving.remote import RemotePolicy
 
     remote = RemotePolicy(url)
     task = TaskInfo("lighttrack", 0, INSTR, seed=0)
@@ -141,7 +141,7 @@ def main(argv=None) -> None:
     import torch
 
     from dsd_bench.baselines import load_checkpoint_policy
-    from dsd_bench.eval.policies import RandomPolicy
+    from dsd_bench.harness.policies import RandomPolicy
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--requests", type=int, default=50, help="calls per client (default 50)")

@@ -3,7 +3,7 @@
 Run: ``MUJOCO_GL=egl python benchmarks/profile_episode.py [--cases libero lighttrack lighttrack-vla]
 [--episodes 1] [--out benchmarks/profiles] [--top 30]``
 
-Each case is ``dsd_bench.eval.runner.run(RunConfig(suite, policy, episodes=N, tasks=(0,)), out,
+Each case is ``dsd_bench.harness.runner.run(RunConfig(suite, policy, episodes=N, tasks=(0,)), out,
 execution=Execution(progress=False))`` (one worker: the episode is played in this process), run once
 unprofiled to warm caches (imports, scene generators, the LightTrack scorer's reference demos) and
 then once under :mod:`cProfile`. Cases:
@@ -40,8 +40,8 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from dsd_bench.eval.config import Execution, RunConfig  # noqa: E402
-from dsd_bench.eval.runner import run  # noqa: E402
+from dsd_bench.harness.config import Execution, RunConfig  # noqa: E402
+from dsd_bench.harness.runner import run  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {

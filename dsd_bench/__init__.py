@@ -9,6 +9,8 @@ Decomposition, with BIN, BEAST and FAST tokenizers).
 
 __version__ = "0.1.0"
 
+from dsd_bench._deprecated import install_module_aliases as _install_module_aliases
 from dsd_bench.envs import register_envs as _register_envs
 
+_install_module_aliases()
 _register_envs()

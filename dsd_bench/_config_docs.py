@@ -3,7 +3,7 @@
 A base module: the run config (``eval``), the training config (``baselines``) and the
 study configs (``studies``) all read their help text here.
 
->>> from dsd_bench.baselines.config import TrainConfig
+>>> from dsd_bench.baselines.vla.config import TrainConfig
 >>> field_docs(TrainConfig)["steps"]
 'optimizer steps'
 """

@@ -310,7 +310,7 @@ def test_debug_flag_and_env_show_the_traceback(tmp_path):
 
 
 def test_os_errors_about_a_path_are_one_line_and_bugs_keep_their_traceback(monkeypatch, capsys):
-    import dsd_bench.eval.runner as runner
+    import dsd_bench.harness.runner as runner
 
     def raise_(exc):
         def fake(*args, **kwargs):
@@ -331,9 +331,9 @@ def test_os_errors_about_a_path_are_one_line_and_bugs_keep_their_traceback(monke
 
 
 @pytest.mark.parametrize("argv, module, attr, line", [
-    (["run", "--suite", "lighttrack", "--policy", "random", "--out", "x"], "dsd_bench.eval.runner", "run",
+    (["run", "--suite", "lighttrack", "--policy", "random", "--out", "x"], "dsd_bench.harness.runner", "run",
      "interrupted; rerun with --resume to continue"),
-    (["report", "x"], "dsd_bench.eval.report", "load_runs", "interrupted"),
+    (["report", "x"], "dsd_bench.analysis.report", "load_runs", "interrupted"),
 ])
 def test_ctrl_c_prints_one_line_and_exits_130(monkeypatch, capsys, argv, module, attr, line):
     import importlib
@@ -405,8 +405,8 @@ def test_a_factory_that_raises_a_type_error_itself_keeps_it(monkeypatch):
     import types
 
     from dsd_bench.errors import ArgumentTypeError
-    from dsd_bench.eval.policies import load_policy
-    from dsd_bench.eval.suites import get_suite
+    from dsd_bench.harness.policies import load_policy
+    from dsd_bench.suites.suite import get_suite
 
     def broken(suite, codec):
         return len(3)
@@ -437,7 +437,7 @@ def test_analyze_says_when_it_replaces_an_earlier_analysis(tmp_path, capsys):
 def test_int_arg_bounds():
     import argparse
 
-    from dsd_bench.cli_common import int_arg
+    from dsd_bench.cli.common import int_arg
 
     assert int_arg(0)("0") == 0 and int_arg(0, 65535)("65535") == 65535
     with pytest.raises(argparse.ArgumentTypeError, match=r"expected an integer in \[0, 65535\], received 65536"):

@@ -27,7 +27,7 @@ def test_docs_fold_whitespace_skip_undocumented_fields_and_merge_the_bases():
 
 
 def test_the_old_import_path_still_works():
-    from dsd_bench.baselines.config import field_docs as old
+    from dsd_bench.baselines.vla.config import field_docs as old
 
     assert old is field_docs
 

@@ -10,7 +10,7 @@ import gymnasium as gym
 import pytest
 
 import dsd_bench
-from dsd_bench._deprecated import REMOVED_IN, moved_to, removal
+from dsd_bench._deprecated import MOVED_MODULES, REMOVED_IN, moved_to, removal
 
 PACKAGE = Path(dsd_bench.__file__).parent
 
@@ -51,7 +51,7 @@ def _deprecation_warnings():
 def test_every_deprecation_warning_names_the_removal_version():
     """Each shim, listed here or added later, says 'removed in dsd-bench <REMOVED_IN>' (or builds it)."""
     found = list(_deprecation_warnings())
-    assert {"_deprecated.py", "envs/libero_style.py", "eval/runner.py"} <= {path for path, _, _ in found}
+    assert {"_deprecated.py", "envs/libero_style.py", "harness/runner.py"} <= {path for path, _, _ in found}
     silent = [(path, line) for path, line, message in found
               if not any(s in message for s in ("removed in dsd-bench", "removal(", "REMOVED_IN"))]
     assert silent == []
@@ -70,6 +70,29 @@ def test_each_moved_name_warns_with_the_version_and_forwards(old):
         module.nothing_here
 
 
+@pytest.mark.parametrize("old", sorted(MOVED_MODULES))
+def test_each_moved_module_imports_under_its_old_name_with_a_warning(old):
+    import sys
+
+    new = MOVED_MODULES[old]
+    sys.modules.pop(old, None)
+    with pytest.warns(DeprecationWarning, match=rf"^module {re.escape(old)} moved to {re.escape(new)}; .*{VERSION}"):
+        module = importlib.import_module(old)
+    assert module is importlib.import_module(new)
+    assert not (PACKAGE.parent / (old.replace(".", "/") + ".py")).exists()   # the alias is not a stale file
+
+
+def test_the_old_eval_package_is_an_empty_alias():
+    eval_package = importlib.import_module("dsd_bench.eval")
+    assert "dsd_bench.harness" in eval_package.__doc__ and removal() in eval_package.__doc__
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from dsd_bench.eval import stats
+    assert stats.__name__ == "dsd_bench.metrics.stats"
+    with pytest.raises(ModuleNotFoundError, match="dsd_bench.eval.nothing_here"):
+        importlib.import_module("dsd_bench.eval.nothing_here")
+
+
 def test_moved_to_takes_an_explicit_version():
     getter = moved_to("json", ["dumps"], old="old_json", removed_in="9.9.9")
     with pytest.warns(DeprecationWarning, match=r"old_json.dumps moved to json.dumps; .*removed in dsd-bench 9\.9\.9"):
@@ -85,7 +108,7 @@ def test_each_deprecated_env_id_warns_with_the_version(env_id):
 
 
 def test_the_flat_run_form_warns_with_the_version(tmp_path):
-    from dsd_bench.eval.runner import run
+    from dsd_bench.harness.runner import run
 
     with warnings.catch_warnings():
         warnings.simplefilter("error", DeprecationWarning)

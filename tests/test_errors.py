@@ -16,8 +16,8 @@ def test_needs_names_the_package_and_the_extra():
 
 
 def test_the_old_names_are_the_one_error():
-    from dsd_bench.baselines.model import MissingDependencyError as from_model
-    from dsd_bench.eval.extras import MissingExtraError
+    from dsd_bench.baselines.vla.model import MissingDependencyError as from_model
+    from dsd_bench.harness.extras import MissingExtraError
     from dsd_bench.wrappers.libero_config import LiberoNotInstalledError
     from dsd_bench.wrappers.libero_real import LiberoNotInstalledError as from_real
 
@@ -32,7 +32,7 @@ def _without(monkeypatch, *modules):
 
 
 def test_require_raises_it_for_a_missing_extra(monkeypatch):
-    from dsd_bench.eval.extras import require
+    from dsd_bench.harness.extras import require
 
     _without(monkeypatch, "msgpack")
     with pytest.raises(MissingDependencyError, match=r"^a served policy needs the 'msgpack' package: "
@@ -41,13 +41,13 @@ def test_require_raises_it_for_a_missing_extra(monkeypatch):
 
 
 def test_missing_torch_and_sb3_raise_it(monkeypatch):
-    from dsd_bench.baselines.model import require_torch
-    from dsd_bench.baselines.rl_policy import require_sb3
+    from dsd_bench.baselines.vla.model import require_torch
+    from dsd_bench.baselines.rl.policy import require_sb3
 
     _without(monkeypatch, "torch", "stable_baselines3")
     with pytest.raises(MissingDependencyError, match=r"^the reference VLA policy needs torch and safetensors: "
                                                      r"pip install 'dsd-bench\[torch\]'"):
         require_torch()
-    with pytest.raises(MissingDependencyError, match=r"^dsd_bench.baselines.rl needs Stable-Baselines3: "
+    with pytest.raises(MissingDependencyError, match=r"^dsd_bench.baselines.rl.train needs Stable-Baselines3: "
                                                      r"pip install 'dsd-bench\[rl\]'"):
         require_sb3()

@@ -14,7 +14,7 @@ pytest.importorskip("dsd_bench_example", reason="pip install -e examples/dsd-ben
 from dsd_bench.cli import main  # noqa: E402
 from dsd_bench.codecs import codec_from_json, make_codec  # noqa: E402
 from dsd_bench.errors import OutOfRangeError  # noqa: E402
-from dsd_bench.eval.suites import get_suite, suite_origins  # noqa: E402
+from dsd_bench.suites.suite import get_suite, suite_origins  # noqa: E402
 from dsd_bench.tokenizers import tokenizer_origins  # noqa: E402
 from dsd_bench_example.tokenizer import LegendreTokenizer  # noqa: E402
 

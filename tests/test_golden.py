@@ -49,9 +49,9 @@ def test_the_served_checkpoint_records_the_in_process_golden_records(tmp_path):
     pytest.importorskip("websockets")
     import dataclasses
 
-    from dsd_bench.eval.config import RunConfig
-    from dsd_bench.eval.runner import run
-    from dsd_bench.eval.serve import PolicyServer
+    from dsd_bench.harness.config import RunConfig
+    from dsd_bench.harness.runner import run
+    from dsd_bench.serving.serve import PolicyServer
 
     config = RunConfig(**cases.CASES["vla-dsd-bin-argmax"])
     server = PolicyServer(config.policy, config.suite, port=0, decode=config.decode).start()

@@ -1,5 +1,7 @@
-"""The package's layers import one way (DESIGN.md): actions <- tokenizers <- codecs <- wrappers, envs <- experts
-<- demos <- eval <- baselines <- studies <- cli. Every import is checked, at module level and inside functions."""
+"""The package's layers import one way (DESIGN.md): actions <- tokenizers <- codecs <- wrappers, envs <- metrics
+<- experts <- demos <- suites <- harness <- serving, analysis <- leaderboard, baselines <- studies <- cli. Inside
+baselines, the reference VLA (baselines/vla) never imports the RL baselines (baselines/rl). Every import is checked,
+at module level and inside functions."""
 
 import ast
 from pathlib import Path
@@ -22,12 +24,16 @@ ALLOWED = {
     "metrics": {"actions", "tokenizers", "codecs"},
     "experts": {"actions", "envs", "metrics"},
     "demos": {"actions", "tokenizers", "codecs", "wrappers", "envs", "metrics", "experts"},
-    "eval": {"actions", "tokenizers", "codecs", "wrappers", "envs", "metrics", "experts", "demos"},
-    "leaderboard": {"actions", "tokenizers", "codecs", "wrappers", "envs", "metrics", "experts", "demos", "eval"},
-    "baselines": {"actions", "tokenizers", "codecs", "wrappers", "envs", "metrics", "experts", "demos", "eval"},
-    "studies": {"actions", "tokenizers", "codecs", "wrappers", "envs", "metrics", "experts", "demos", "eval",
-                "baselines", "leaderboard"},
 }
+ALLOWED["suites"] = ALLOWED["demos"] | {"demos"}
+ALLOWED["harness"] = ALLOWED["suites"] | {"suites"}
+ALLOWED["serving"] = ALLOWED["harness"] | {"harness"}
+ALLOWED["analysis"] = ALLOWED["harness"] | {"harness"}
+ALLOWED["leaderboard"] = ALLOWED["serving"] | {"serving", "analysis"}
+ALLOWED["baselines"] = ALLOWED["serving"] | {"serving", "analysis"}
+ALLOWED["studies"] = ALLOWED["baselines"] | {"baselines", "leaderboard"}
+# rooms inside a layer that one of its siblings must not import
+SIBLINGS_FORBIDDEN = {("baselines", "vla"): {"dsd_bench.baselines.rl"}}
 TOP = {"", "__init__"}  # dsd_bench/__init__.py registers the env ids
 
 
@@ -37,7 +43,7 @@ def _layer(path: Path) -> str:
     return "cli" if name.startswith("cli") else name
 
 
-def _imported_layers(path: Path):
+def _imported_names(path: Path):
     tree = ast.parse(path.read_text(), str(path))
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -48,10 +54,14 @@ def _imported_layers(path: Path):
         else:
             continue
         for name in names:
-            parts = name.split(".")
-            if parts[0] == "dsd_bench" and len(parts) > 1:
-                target = parts[1]
-                yield node.lineno, "cli" if target.startswith("cli") else target
+            if name.startswith("dsd_bench."):
+                yield node.lineno, name
+
+
+def _imported_layers(path: Path):
+    for line, name in _imported_names(path):
+        target = name.split(".")[1]
+        yield line, "cli" if target.startswith("cli") else target
 
 
 def _violations(path: Path, layer: str | None = None):
@@ -75,12 +85,26 @@ def test_imports_point_one_way(path):
     assert _violations(path) == []
 
 
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_sibling_rooms_keep_apart(path):
+    room = path.relative_to(ROOT).parts[:2]
+    forbidden = SIBLINGS_FORBIDDEN.get(room, set())
+    assert [f"{line}: {name}" for line, name in _imported_names(path)
+            if any(name == f or name.startswith(f + ".") for f in forbidden)] == []
+
+
 def test_the_checker_catches_an_upward_import_inside_a_function(tmp_path):
     fake = tmp_path / "probe.py"
     fake.write_text("import numpy\nfrom dsd_bench.experts import TaskInfo\n\n\ndef f():\n"
-                    "    from dsd_bench.baselines import vla\n    import dsd_bench.studies.common\n")
-    assert [v.split(" imports ")[1] for v in _violations(fake, "eval")] == ["dsd_bench.baselines",
-                                                                           "dsd_bench.studies"]
+                    "    from dsd_bench.serving import remote\n    import dsd_bench.studies.common\n")
+    assert [v.split(" imports ")[1] for v in _violations(fake, "harness")] == ["dsd_bench.serving",
+                                                                              "dsd_bench.studies"]
+
+
+def test_the_checker_sees_a_sibling_import(tmp_path):
+    fake = tmp_path / "probe.py"
+    fake.write_text("def f():\n    from dsd_bench.baselines.rl import policy\n")
+    assert [name for _, name in _imported_names(fake)] == ["dsd_bench.baselines.rl"]
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(ROOT)))

@@ -6,8 +6,8 @@ import pytest
 
 from dsd_bench import leaderboard as lb
 from dsd_bench.cli import main
-from dsd_bench.eval.records import RecordWriter, make_record
-from dsd_bench.eval.summary import summary_document
+from dsd_bench.harness.records import RecordWriter, make_record
+from dsd_bench.harness.summary import summary_document
 from dsd_bench.leaderboard import SubmissionError, make_submission, validate_submission
 
 REPO_BOARD = Path(__file__).resolve().parents[1] / "leaderboard"
@@ -78,7 +78,7 @@ def test_make_submission_from_run_dir(submission):
 
 
 def test_make_submission_accepts_summary_file_and_dict(tmp_path, board):
-    from dsd_bench.eval.records import settings_hash
+    from dsd_bench.harness.records import settings_hash
 
     run = _run_dir(tmp_path, meta={"command": COMMAND, "settings": _settings(),
                                    "settings_hash": settings_hash(_settings())})
@@ -195,7 +195,7 @@ def test_schema_rejects_with_field_path(submission, board, path, value, match):
 
 
 def _rehash(sub):
-    from dsd_bench.eval.records import settings_hash
+    from dsd_bench.harness.records import settings_hash
 
     sub["settings_hash"] = settings_hash(sub["provenance"]["settings"])
     return sub
@@ -412,9 +412,9 @@ def test_submit_refuses_a_summary_over_another_runs_episodes(tmp_path, board):
 def test_a_real_runs_submission_carries_its_hash_and_a_copy_cannot_be_mislabelled(tmp_path, board):
     import shutil
 
-    from dsd_bench.eval.config import Execution, RunConfig
-    from dsd_bench.eval.records import RunMismatchError
-    from dsd_bench.eval.runner import run
+    from dsd_bench.harness.config import Execution, RunConfig
+    from dsd_bench.harness.records import RunMismatchError
+    from dsd_bench.harness.runner import run
 
     short = {"max_steps": 12}
     summary = run(RunConfig("lighttrack", "scripted", episodes=2, env_options=short), tmp_path / "scripted",

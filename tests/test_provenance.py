@@ -77,7 +77,7 @@ def test_a_recorded_environment_that_is_not_a_dict_is_refused():
 def test_the_source_fingerprint_follows_every_byte_of_the_named_code(monkeypatch):
     from pathlib import Path
 
-    from dsd_bench.eval.suites import REFERENCE_SOURCES, LightTrackScorer
+    from dsd_bench.suites.suite import REFERENCE_SOURCES, LightTrackScorer
     from dsd_bench.provenance import source_fingerprint
 
     before = source_fingerprint(*REFERENCE_SOURCES)

@@ -1,4 +1,4 @@
-"""The built-in suites' demo generators, behind one signature (a suite's :class:`~dsd_bench.eval.suites.DemoSource`).
+"""The built-in suites' demo generators, behind one signature (a suite's :class:`~dsd_bench.suites.suite.DemoSource`).
 
 Every generator is called ``generate(out, *, episodes, seed, image_size, overwrite, progress, **options)`` and
 returns the dataset directory it wrote under ``out``; called again with the same request it returns the dataset it

@@ -11,7 +11,7 @@ speed profile applies too: ``style=OperatorStyle(profile="corners")`` slows into
 path's corners, its turns sharper than 30 degrees - the shape's vertices, and the
 rounded corners of :func:`demo_mean_path`).
 
-:func:`dsd_bench.eval.lighttrack.evaluate_lighttrack` runs it and scores each rollout's
+:func:`dsd_bench.harness.lighttrack.evaluate_lighttrack` runs it and scores each rollout's
 image-plane path against the demos' reference path.
 
 >>> import numpy as np

@@ -12,7 +12,7 @@ A policy is any object with
   the harness decodes with ``policy.codec`` (and ``policy.dataset`` statistics).
 
 The protocol lives here, at the bottom of the policy layers, so that the scripted
-experts, the demo generators and the harness (:mod:`dsd_bench.eval.policies`, which
+experts, the demo generators and the harness (:mod:`dsd_bench.harness.policies`, which
 re-exports :class:`TaskInfo`) share it without importing each other upwards.
 
 >>> import numpy as np

@@ -17,7 +17,7 @@ rates, as in the paper, shown only when all four are there.
 
 from __future__ import annotations
 
-from dsd_bench.eval.stats import wilson_interval
+from dsd_bench.metrics.stats import wilson_interval
 
 __all__ = ["LIBERO_STYLE_SUITES", "method_of", "method_rows", "render_libero_style"]
 

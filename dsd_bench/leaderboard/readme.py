@@ -180,7 +180,7 @@ def build(leaderboard_dir=None, plots: bool = True) -> str:
     text = render_readme(subs, find_studies(board))
     (board / "README.md").write_text(text)
     if plots:
-        from dsd_bench.eval.plots import bar_chart
+        from dsd_bench.analysis.plots import bar_chart
 
         plot_dir = board / "plots"
         wanted = set()

@@ -23,7 +23,7 @@ import re
 from pathlib import Path
 
 from dsd_bench.errors import DSDBenchError
-from dsd_bench.eval.stats import wilson_interval
+from dsd_bench.metrics.stats import wilson_interval
 
 __all__ = ["SubmissionError", "SCHEMA_VERSION", "SCHEMA_PATH", "DEFAULT_DIR", "STATUSES", "DTW_TOLERANCE",
            "slugify", "load_schema", "validate_submission", "policy_kind", "files_digest"]
@@ -59,7 +59,7 @@ def slugify(name: str) -> str:
 def policy_kind(policy: str) -> str:
     """What ``--policy`` named: ``builtin`` (scripted, random), ``served`` (``ws://``), ``factory``
     (``module:factory``) or ``checkpoint`` (a directory)."""
-    from dsd_bench.eval.policies import BUILTIN_POLICIES
+    from dsd_bench.harness.policies import BUILTIN_POLICIES
 
     if policy in BUILTIN_POLICIES:
         return "builtin"
@@ -137,7 +137,7 @@ def _episodes(task: dict, outcome: dict, where: str, problems) -> None:
 
 
 def _provenance(data: dict, problems) -> None:
-    from dsd_bench.eval.records import settings_hash
+    from dsd_bench.harness.records import settings_hash
 
     prov = data["provenance"]
     settings = prov["settings"]

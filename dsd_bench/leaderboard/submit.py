@@ -26,7 +26,7 @@ import os
 from pathlib import Path
 
 from dsd_bench._io import sha256_file
-from dsd_bench.eval.summary import summarize
+from dsd_bench.harness.summary import summarize
 from dsd_bench.leaderboard.schema import (DEFAULT_DIR, SCHEMA_VERSION, SubmissionError, files_digest, policy_kind,
                                           slugify, validate_submission)
 
@@ -85,8 +85,8 @@ def checkpoint_block(policy: str, rebuild: dict | None = None) -> dict:
 
 def _load_summary(summary_or_run_dir) -> tuple[dict, Path | None]:
     """The run's summary (types checked) and the ``run.json`` beside its file, if any."""
-    from dsd_bench.eval.records import RecordError
-    from dsd_bench.eval.summary import read_summary
+    from dsd_bench.harness.records import RecordError
+    from dsd_bench.harness.summary import read_summary
 
     settings_file = None
     if isinstance(summary_or_run_dir, (str, os.PathLike)):
@@ -106,8 +106,8 @@ def _load_summary(summary_or_run_dir) -> tuple[dict, Path | None]:
 
 def _run_settings(doc: dict, settings_file: Path | None) -> dict:
     """The run's settings: the summary's ``settings`` (or ``run.json``), checked against its records."""
-    from dsd_bench.eval.records import RecordError, check_same_run, read_settings, run_identity
-    from dsd_bench.eval.summary import check_summary_run
+    from dsd_bench.harness.records import RecordError, check_same_run, read_settings, run_identity
+    from dsd_bench.harness.summary import check_summary_run
 
     try:
         check_summary_run(doc, "results")
@@ -139,7 +139,7 @@ def _result(block: dict) -> dict:
 
 def _default_decode(policy) -> str:
     """The decoding of a run that predates the setting: argmax, or n/a for a built-in (scripted, random) policy."""
-    from dsd_bench.eval.policies import BUILTIN_POLICIES
+    from dsd_bench.harness.policies import BUILTIN_POLICIES
     from dsd_bench.tokenizers.decoding import NOT_APPLICABLE
 
     return NOT_APPLICABLE if policy in BUILTIN_POLICIES else _DEFAULT_DECODE
@@ -190,7 +190,7 @@ def make_submission(summary_or_run_dir, name: str, command: str | None = None, d
         if not doc.get(key):
             raise SubmissionError(f"submission $.{key}: the run's summary lacks it (a run outside a git checkout "
                                   "has no commit); rerun from a checkout")
-    from dsd_bench.eval.records import settings_hash
+    from dsd_bench.harness.records import settings_hash
 
     summary = summarize(episodes)
     seeds, outcomes = _outcomes(episodes)

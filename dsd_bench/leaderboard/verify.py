@@ -1,8 +1,8 @@
 """Re-running a submission here and comparing it episode by episode: ``dsd-bench leaderboard verify``.
 
 :func:`verify_submission` re-runs a submission's ``provenance.settings`` (its ``run.json``, read by
-:meth:`RunConfig.from_dict <dsd_bench.eval.config.RunConfig.from_dict>`) through the
-harness (:func:`dsd_bench.eval.runner.run`, in a temporary directory) and compares
+:meth:`RunConfig.from_dict <dsd_bench.harness.config.RunConfig.from_dict>`) through the
+harness (:func:`dsd_bench.harness.runner.run`, in a temporary directory) and compares
 every episode with the submitted one: the seed, the success and, where the suite has
 one, the DTW to :data:`~dsd_bench.leaderboard.schema.DTW_TOLERANCE`. Episode ``e`` of
 task ``t`` has the same seed whatever the number of episodes per task, so re-running
@@ -156,7 +156,7 @@ def _cannot_run(sub: dict) -> tuple[str | None, bool]:
 def _env_id_moved(settings: dict) -> str | None:
     """Why a submission played on another env than its suite makes now cannot be re-run, or ``None``."""
     from dsd_bench.errors import DSDBenchError
-    from dsd_bench.eval.suites import get_suite
+    from dsd_bench.suites.suite import get_suite
 
     try:
         now = get_suite(settings["suite"]).env_id
@@ -188,7 +188,7 @@ def environment_note(sub: dict) -> tuple[str, list]:
 def _probe(sub: dict) -> str | None:
     """Build a factory or checkpoint policy once: why it cannot be built here, or ``None``."""
     from dsd_bench.errors import DSDBenchError
-    from dsd_bench.eval.config import RunConfig
+    from dsd_bench.harness.config import RunConfig
 
     s = sub["provenance"]["settings"]
     try:
@@ -269,8 +269,8 @@ def verify_submission(submission, *, episodes: int | None = None, time_limit: fl
         why = _probe(sub)
         if why is not None:
             return result("not run", why)
-    from dsd_bench.eval.config import Execution, RunConfig
-    from dsd_bench.eval.runner import run
+    from dsd_bench.harness.config import Execution, RunConfig
+    from dsd_bench.harness.runner import run
 
     config = dataclasses.replace(RunConfig.from_dict(settings), episodes=k)
     with tempfile.TemporaryDirectory(prefix="dsd-bench-verify-") as tmp:
@@ -292,7 +292,7 @@ def record_verification(path, result: VerifyResult, command: str) -> bool:
     """Write ``result`` into the submission file at ``path``: ``reproduced`` (with ``verification``) after a full
     match, ``reported`` (without) after a mismatch; nothing otherwise. Returns whether the file changed."""
     from dsd_bench import __version__
-    from dsd_bench.eval.run_config import git_commit
+    from dsd_bench.harness.run_config import git_commit
 
     path = Path(path)
     data = json.loads(path.read_text())

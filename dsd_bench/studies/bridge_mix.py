@@ -3,7 +3,7 @@
 For every codec (BIN, DSD-BIN), training set (``bridge``: the oxe5 mixture's
 Bridge-like dataset alone; ``mix``: all five datasets) and training seed: train the
 reference VLA policy on state observations (proprioception + object poses, no
-camera: see :mod:`dsd_bench.baselines.mixture_samples`) and evaluate it on the four
+camera: see :mod:`dsd_bench.baselines.vla.mixture_samples`) and evaluate it on the four
 Bridge-like tasks, once from each of their 25 fixed initial configurations, with
 **each decoding** in ``decodings`` (default argmax and median) on the same
 checkpoint. With 3 training seeds that is 75 matched trials per task and 300 per
@@ -41,9 +41,9 @@ Resumable: finished checkpoints and evaluations are kept, unfinished ones resume
 **Statistics.** A cell of the table is the success rate over its trials pooled over
 seeds. A comparison ``B vs A`` takes the matched trials of both methods: the
 difference of success rates (B minus A, percentage points) with a paired
-bootstrap interval stratified by task (:func:`~dsd_bench.eval.stats.paired_bootstrap`),
-and the exact McNemar p-value (:func:`~dsd_bench.eval.stats.mcnemar_exact`);
-p-values are Holm-adjusted (:func:`~dsd_bench.eval.stats.holm`) over the family of
+bootstrap interval stratified by task (:func:`~dsd_bench.metrics.stats.paired_bootstrap`),
+and the exact McNemar p-value (:func:`~dsd_bench.metrics.stats.mcnemar_exact`);
+p-values are Holm-adjusted (:func:`~dsd_bench.metrics.stats.holm`) over the family of
 comparisons of the study: for every decoding, DSD vs raw per training set and mix
 vs bridge per codec; and every other decoding against the first per method.
 
@@ -149,7 +149,7 @@ def comparisons(codecs) -> list[tuple[str, str]]:
 
 
 def default_train_config(codec: str, seed: int, config: str = "small", **overrides):
-    """The study's :class:`~dsd_bench.baselines.config.TrainConfig` of ``codec`` and ``seed`` on preset ``config``
+    """The study's :class:`~dsd_bench.baselines.vla.config.TrainConfig` of ``codec`` and ``seed`` on preset ``config``
     (one of :data:`CONFIGS`).
 
     >>> cfg = default_train_config("BIN", 1)
@@ -159,7 +159,7 @@ def default_train_config(codec: str, seed: int, config: str = "small", **overrid
     >>> cfg.trunk, cfg.patience
     ('mlp', 4)
     """
-    from dsd_bench.baselines.config import TrainConfig
+    from dsd_bench.baselines.vla.config import TrainConfig
 
     if config not in CONFIGS:
         raise UnknownNameError(f"config: expected one of {list(CONFIGS)}, received {config!r}")
@@ -191,7 +191,7 @@ def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed:
 def _interactions(records: dict, codecs, n_boot: int, seed: int) -> list[dict]:
     """What co-training does to a DSD codec minus what it does to its raw counterpart, per matched trial:
     ``(dsd_mix - dsd_bridge) - (raw_mix - raw_bridge)`` (percentage points, paired bootstrap by task)."""
-    from dsd_bench.eval.stats import paired_bootstrap
+    from dsd_bench.metrics.stats import paired_bootstrap
 
     out = []
     for dsd in codecs:
@@ -229,7 +229,7 @@ def study_tables(records_by_decoding: dict, n_tasks: int = 4, n_boot: int = 1000
     (``decoded(method, decoding)`` names), on matched trials. Every success comparison of the study
     is one Holm family: ``p_holm`` is adjusted over all of them (``p_holm_within`` keeps a table's own).
     """
-    from dsd_bench.eval.stats import holm
+    from dsd_bench.metrics.stats import holm
 
     tables = {d: bridge_mix_table(recs, n_tasks, n_boot, seed) for d, recs in records_by_decoding.items()}
     decodings = list(records_by_decoding)
@@ -322,9 +322,9 @@ def _mixture(root: Path, episodes: int, seed: int, progress: bool) -> list[dict]
 
 def _train_job(job: dict) -> dict:
     """One training (runs in a worker process): returns the trainer state's summary."""
-    from dsd_bench.baselines.mixture_samples import STATE_KEYS, load_mixture_samples
-    from dsd_bench.baselines.config import TrainConfig
-    from dsd_bench.baselines.train import train
+    from dsd_bench.baselines.vla.mixture_samples import STATE_KEYS, load_mixture_samples
+    from dsd_bench.baselines.vla.config import TrainConfig
+    from dsd_bench.baselines.vla.train import train
 
     cfg = TrainConfig.from_dict(job["config"])
     samples, factors = load_mixture_samples(job["data"], job["datasets"], chunk_len=cfg.chunk_len, pad=cfg.pad)
@@ -345,10 +345,10 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
     seeds, out, **options)`` still works, with a ``DeprecationWarning``."""
     from dsd_bench._io import write_json_atomic
     from dsd_bench.demos.mixture import OXE5
-    from dsd_bench.eval.plots import bar_chart
-    from dsd_bench.eval.records import read_records
-    from dsd_bench.eval.runner import EPISODES_FILE, Execution, RunConfig, run
-    from dsd_bench.eval.stats import wilson_interval
+    from dsd_bench.analysis.plots import bar_chart
+    from dsd_bench.harness.records import read_records
+    from dsd_bench.harness.runner import EPISODES_FILE, Execution, RunConfig, run
+    from dsd_bench.metrics.stats import wilson_interval
 
     config, out = study_call(BridgeMixStudyConfig, config, args, legacy, positional=("codecs", "seeds", "out"),
                              renames={}, caller="run_bridge_mix_study")
@@ -425,7 +425,7 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
 
 
 def _setup(base, config: str, configs: int, seeds_list, bridge_weight: float, episodes: int, decodings) -> str:
-    return (f"Policy: dsd_bench.baselines.vla ({config} preset on state observations: proprioception + the two "
+    return (f"Policy: dsd_bench.baselines.vla.policy ({config} preset on state observations: proprioception + the two "
             f"objects' poses, no camera; {base.trunk} trunk, d_model {base.d_model}, {base.n_layers} layers; at most "
             f"{base.steps} steps x {base.batch_size}, padding {base.pad}, {base.val_fraction:.0%} of the demos held "
             f"out, {f'early stopping with patience {base.patience}' if base.patience else 'no early stopping'}), "

@@ -142,7 +142,7 @@ def paired_rows(records: dict, pairs, metric: str = "success", *, n_boot: int = 
     stratified interval by :func:`cluster_bootstrap` over the strata (use it when the strata are training
     seeds: seeds and starts are then both resampled). ``by_stratum=True`` adds ``row["by_stratum"]``, the mean
     difference within each stratum."""
-    from dsd_bench.eval.stats import holm, mcnemar_exact, paired_bootstrap
+    from dsd_bench.metrics.stats import holm, mcnemar_exact, paired_bootstrap
 
     rows = []
     for b, a in pairs:

@@ -80,7 +80,7 @@ class JobPool:
 
 def finished_run(run_dir, episodes: int) -> bool:
     """Whether the harness run in ``run_dir`` is done: ``summary.json`` written and ``episodes`` records kept."""
-    from dsd_bench.eval.runner import EPISODES_FILE, SUMMARY_FILE
+    from dsd_bench.harness.runner import EPISODES_FILE, SUMMARY_FILE
 
     run_dir = Path(run_dir)
     records = run_dir / EPISODES_FILE

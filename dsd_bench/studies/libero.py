@@ -13,7 +13,7 @@ argmax and median) on the same checkpoint.
   ``split="train"``).
 * **Training**: protocol v2 (:data:`STUDY_PRESET`): state observations
   (proprioception + the objects vector + the instruction;
-  :mod:`dsd_bench.baselines.libero_samples`), the light MLP trunk, padding ``mask``,
+  :mod:`dsd_bench.baselines.vla.libero_samples`), the light MLP trunk, padding ``mask``,
   10 % of the demos held out (the held-out loss recorded; the full schedule is
   trained, without early stopping). ``image=True``
   trains on the agentview and wrist cameras instead (LIBERO's observations; for a
@@ -115,7 +115,7 @@ class LiberoStudyConfig(TrainedStudyConfig):
 
 
 def _train_config(codec: str, seed: int, image: bool, overrides: dict | None):
-    from dsd_bench.baselines.config import TrainConfig
+    from dsd_bench.baselines.vla.config import TrainConfig
 
     return TrainConfig(**{**STUDY_PRESET, **(IMAGE_PRESET if image else {}), **(overrides or {}), "codec": codec,
                           "seed": seed})
@@ -141,7 +141,7 @@ def _data_job(job: dict) -> dict:
 
 
 def _trained(checkpoint: Path) -> bool:
-    from dsd_bench.baselines.checkpoints import TRAINER_FILE
+    from dsd_bench.baselines.vla.checkpoints import TRAINER_FILE
 
     try:
         return bool(json.loads((checkpoint / TRAINER_FILE).read_text()).get("finished"))
@@ -160,10 +160,10 @@ def _keep_recorded_times(meta: dict, prior: dict | None) -> dict:
 
 def _policy_job(job: dict) -> dict:
     """Train one (suite, codec, seed) and evaluate it with every decoding (one process, one torch thread)."""
-    from dsd_bench.baselines.config import TrainConfig
-    from dsd_bench.baselines.libero_samples import STATE_KEYS, load_libero_samples
-    from dsd_bench.baselines.train import train
-    from dsd_bench.eval.runner import Execution, RunConfig, run
+    from dsd_bench.baselines.vla.config import TrainConfig
+    from dsd_bench.baselines.vla.libero_samples import STATE_KEYS, load_libero_samples
+    from dsd_bench.baselines.vla.train import train
+    from dsd_bench.harness.runner import Execution, RunConfig, run
 
     cfg = TrainConfig.from_dict(job["config"])
     trained_before = _trained(Path(job["checkpoint"]))
@@ -198,8 +198,8 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
     from tqdm.auto import tqdm
 
     from dsd_bench._io import write_json_atomic
-    from dsd_bench.eval.records import read_records
-    from dsd_bench.eval.runner import EPISODES_FILE
+    from dsd_bench.harness.records import read_records
+    from dsd_bench.harness.runner import EPISODES_FILE
 
     config, out = study_call(LiberoStudyConfig, config, args, legacy, renames={"demos": "demos_per_task"},
                              positional=("suites", "codecs", "seeds", "out"), caller="run_libero_study")
@@ -280,7 +280,7 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
 
 
 def _plot(doc: dict, path: Path) -> None:
-    from dsd_bench.eval.plots import bar_chart
+    from dsd_bench.analysis.plots import bar_chart
 
     t = doc["table"]["methods"]
     suites = [s for s in doc["suites"] if any(s in row["suites"] for row in t.values())]

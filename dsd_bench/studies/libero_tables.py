@@ -50,7 +50,7 @@ def _split(name: str) -> tuple[str, str]:
 
 
 def _cell(flags) -> dict:
-    from dsd_bench.eval.stats import wilson_interval
+    from dsd_bench.metrics.stats import wilson_interval
 
     n, k = len(flags), int(np.sum(flags))
     low, high = wilson_interval(k, n)
@@ -88,7 +88,7 @@ def comparison_pairs(names) -> list[tuple[str, str]]:
 def libero_table(records: dict, n_boot: int = 10000, seed: int = 0) -> dict:
     """``{"methods": {label: {"suites": {suite: cell}, "average", "tasks": {suite: [rate per task]}}},
     "comparisons": [rows]}`` (rates and differences in percent; see the module docstring)."""
-    from dsd_bench.eval.stats import holm
+    from dsd_bench.metrics.stats import holm
 
     names = list(dict.fromkeys(n for by_method in records.values() for n in by_method))
     methods = {}

@@ -38,7 +38,6 @@ Resumable: finished checkpoints and evaluations are kept, unfinished ones resume
 from __future__ import annotations
 
 import json
-import shlex
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
-from dsd_bench.eval.stats import holm
+from dsd_bench.metrics.stats import holm
 from dsd_bench.provenance import environment
 from dsd_bench.studies.common import RAW_OF, check_study_codecs, fmt_ci, paired_rows, pct, study_header
 from dsd_bench.studies.config import TrainedStudyConfig, study_call
@@ -250,20 +249,19 @@ def render_markdown(doc: dict) -> str:
 
 def _job(job: dict) -> dict:
     """Train one (method, seed) and evaluate it with every decoding (one process, one torch thread)."""
-    from dsd_bench.baselines.config import TrainConfig
-    from dsd_bench.baselines.train import train
-    from dsd_bench.eval.runner import Execution, RunConfig, run
+    from dsd_bench.baselines.vla.config import TrainConfig
+    from dsd_bench.baselines.vla.train import train
+    from dsd_bench.harness.runner import Execution, RunConfig, run
 
     state = train(TrainConfig.from_dict(job["config"]), job["checkpoint"], demos=job["demos"], progress=False,
                   log=lambda *a: None)
     for d in job["decodings"]:
         if finished_run(job["runs"][d], job["episodes"]):
             continue
-        run(RunConfig("lighttrack", job["checkpoint"], episodes=job["episodes"], seed=job["eval_seed"], decode=d,
-                      env_options={"termination": job["termination"]}), job["runs"][d], resume=True,
-            execution=Execution(progress=False, command=f"dsd-bench run --suite lighttrack --policy "
-                                f"{shlex.quote(job['checkpoint'])} --episodes {job['episodes']} --seed "
-                                f"{job['eval_seed']} --decode {d} (termination={job['termination']})"))
+        config = RunConfig("lighttrack", job["checkpoint"], episodes=job["episodes"], seed=job["eval_seed"], decode=d,
+                           env_options={"termination": job["termination"]})
+        run(config, job["runs"][d], resume=True,
+            execution=Execution(progress=False, command=config.to_command(out=job["runs"][d])))
     return {"method": job["method"], "seed": job["seed"], "train_seconds": state.get("train_seconds"),
             "stopped_early": state.get("stopped_early"), "best": state.get("best"),
             "val_token_acc_by_group": (state.get("metrics") or {}).get("val_token_acc_by_group")}
@@ -277,10 +275,10 @@ def run_study(config=None, *args, progress: bool = True, command: str | None = N
     from tqdm.auto import tqdm
 
     from dsd_bench._io import write_json_atomic
-    from dsd_bench.baselines.config import TrainConfig
-    from dsd_bench.baselines.samples import default_demos
-    from dsd_bench.eval.records import read_records
-    from dsd_bench.eval.runner import EPISODES_FILE
+    from dsd_bench.baselines.vla.config import TrainConfig
+    from dsd_bench.baselines.vla.samples import default_demos
+    from dsd_bench.harness.records import read_records
+    from dsd_bench.harness.runner import EPISODES_FILE
 
     config, out = study_call(LighttrackStudyConfig, config, args, legacy, positional=("codecs", "seeds", "out"),
                              renames={"methods": "codecs"}, caller="run_study")
@@ -345,7 +343,7 @@ def run_study(config=None, *args, progress: bool = True, command: str | None = N
 def _ceiling(demos: str, methods, progress: bool) -> str | None:
     """The open-loop codec ceiling of the study's demos: each demo replayed through each codec before learning."""
     from dsd_bench.demos.lighttrack import load_demos
-    from dsd_bench.eval.replay import format_ceiling, replay_ceiling
+    from dsd_bench.analysis.replay import format_ceiling, replay_ceiling
 
     codecs = list(dict.fromkeys(parse_method(m)[0] for m in methods))
     return format_ceiling(replay_ceiling(load_demos(demos), codecs, progress=progress))

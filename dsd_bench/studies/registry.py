@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dsd_bench.errors import ArgumentTypeError
-from dsd_bench.eval.suites import _check_ref, load_ref
+from dsd_bench.suites.suite import _check_ref, load_ref
 from dsd_bench.registry import Registry
 
 __all__ = ["Study", "STUDY_GROUP", "BUILTIN_STUDIES", "register_study", "get_study", "study_names", "study_origins"]

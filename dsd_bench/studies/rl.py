@@ -3,7 +3,7 @@
 ``dsd-bench study rl`` trains, per task of :data:`STUDY_TASKS`, every method of
 :data:`STUDY_METHODS` (PPO and SAC over the ``raw`` and ``dsd`` continuous spaces,
 PPO over ``BIN`` and ``DSD-BIN`` tokens) for ``seeds`` seeds with the budgets of
-:data:`STUDY_BUDGETS` (:func:`dsd_bench.baselines.rl.train_seed`, resumable), each
+:data:`STUDY_BUDGETS` (:func:`dsd_bench.baselines.rl.train.train_seed`, resumable), each
 agent evaluated through the harness every ``eval_every`` steps. It writes into
 ``out`` (default ``leaderboard/rl_study``): per task and method the runs
 (``TASK/ALGO-ACTION/``, as ``dsd-bench rl`` writes them), ``curves_TASK.png``,
@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.baselines.rl import RLConfig, read_curve, check_settings
-from dsd_bench.baselines.rl_env import RLTask
+from dsd_bench.baselines.rl.train import RLConfig, read_curve, check_settings
+from dsd_bench.baselines.rl.env import RLTask
 from dsd_bench.provenance import environment
 from dsd_bench.studies.common import paired_rows, study_header
 from dsd_bench.studies.config import StudyConfig, study_call
@@ -86,7 +86,7 @@ def _name(method) -> str:
 
 
 def _final_records(run_dir: Path, seed: int) -> list[dict]:
-    from dsd_bench.eval.records import read_records
+    from dsd_bench.harness.records import read_records
 
     rows = read_curve(run_dir / f"seed_{seed}" / "curve.csv")
     if not rows:
@@ -97,7 +97,7 @@ def _final_records(run_dir: Path, seed: int) -> list[dict]:
 def method_table(records: dict, *, n_boot: int = 10_000) -> dict:
     """``records[(algo, action)][seed] = final-evaluation harness records`` -> per-method cells and the
     ``DSD vs raw`` comparisons of :data:`PAIRS` (success, return and, where recorded, DTW)."""
-    from dsd_bench.eval.stats import wilson_interval
+    from dsd_bench.metrics.stats import wilson_interval
 
     methods = {}
     for m, by_seed in records.items():
@@ -133,7 +133,7 @@ def method_table(records: dict, *, n_boot: int = 10_000) -> dict:
 
 def _train_job(job: tuple) -> tuple[int, float]:
     """One ``(config JSON, seed, run directory)``: train (resumable) and evaluate; returns the seed and seconds."""
-    from dsd_bench.baselines.rl import train_seed
+    from dsd_bench.baselines.rl.train import train_seed
 
     cfg_json, seed, run_dir = job
     t0 = time.perf_counter()
@@ -154,7 +154,7 @@ def run_rl_study(config=None, *args, progress: bool = True, command: str | None 
     time; write the study into ``out`` (default ``config.DEFAULT_OUT``). ``run_rl_study(seeds, out, **options)``
     still works, with a ``DeprecationWarning``."""
     from dsd_bench._io import write_json_atomic
-    from dsd_bench.baselines.rl_plots import plot_curves
+    from dsd_bench.baselines.rl.plots import plot_curves
 
     config, out = study_call(RLStudyConfig, config, args, legacy, positional=("seeds", "out"), renames={},
                              caller="run_rl_study")

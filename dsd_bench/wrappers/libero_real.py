@@ -6,7 +6,7 @@ plays the benchmark's evaluation protocol, as OpenVLA's ``run_libero_eval.py`` a
 openpi's ``examples/libero/main.py`` do: the task's BDDL file, one of its 50
 official initial states, 10 no-op settle steps, a per-suite step limit, success
 from LIBERO's own goal predicate. The suites ``libero-real-{spatial,object,goal,10,90}``
-of :mod:`dsd_bench.eval.suites` run it (data: :mod:`dsd_bench.envs.libero_real_tasks`).
+of :mod:`dsd_bench.suites.suite` run it (data: :mod:`dsd_bench.envs.libero_real_tasks`).
 
 :func:`libero_adapter` describes LIBERO's action for
 :class:`~dsd_bench.wrappers.DSDActionWrapper` and

@@ -22,7 +22,7 @@ import torch
 
 from dsd_bench.baselines import load_checkpoint_policy
 from dsd_bench.studies.bridge_mix import STUDY_POLICY
-from dsd_bench.baselines.mixture_samples import load_mixture_samples
+from dsd_bench.baselines.vla.mixture_samples import load_mixture_samples
 from dsd_bench.codecs import make_codec
 
 torch.set_num_threads(1)

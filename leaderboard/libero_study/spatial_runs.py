@@ -7,7 +7,7 @@ Run from the repository root: ``python leaderboard/libero_study/spatial_runs.py 
 """
 import numpy as np
 
-from dsd_bench.eval.records import read_records
+from dsd_bench.harness.records import read_records
 from dsd_bench.studies.libero_tables import label, libero_table
 
 runs = {"a0": ("leaderboard/libero_study_spatial_seeds", 0), "a1": ("leaderboard/libero_study_spatial_seeds", 1),

@@ -18,8 +18,8 @@ import numpy as np
 import torch
 
 from dsd_bench.baselines import load_checkpoint_policy
-from dsd_bench.baselines.config import TrainConfig
-from dsd_bench.baselines.samples import default_demos, load_samples
+from dsd_bench.baselines.vla.config import TrainConfig
+from dsd_bench.baselines.vla.samples import default_demos, load_samples
 from dsd_bench.codecs import make_codec
 
 torch.set_num_threads(1)

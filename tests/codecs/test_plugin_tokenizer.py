@@ -288,7 +288,7 @@ def test_codec_errors_of_a_plugin_name_the_tokenizer(mulaw):
 
 @pytest.mark.parametrize("name", CODEC_NAMES)
 def test_steps_to_tokens_is_what_training_masks_padded_steps_with(name):
-    from dsd_bench.baselines.samples import step_validity, token_validity
+    from dsd_bench.baselines.vla.samples import step_validity, token_validity
 
     codec = make_codec(name, chunk_len=T)
     valid = step_validity(6, T)

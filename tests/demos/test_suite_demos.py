@@ -10,7 +10,7 @@ from dsd_bench.cli import main
 from dsd_bench.demos.lighttrack import DatasetExistsError
 from dsd_bench.demos.suite_demos import libero_demos, mixture_demos
 from dsd_bench.errors import OutOfRangeError
-from dsd_bench.eval.suites import get_suite
+from dsd_bench.suites.suite import get_suite
 
 
 def test_demos_of_bridge_through_the_cli_and_again(tmp_path, capsys):

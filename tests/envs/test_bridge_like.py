@@ -21,7 +21,7 @@ from dsd_bench.envs.core.widowx import UR5, WIDOWX, arm_xml  # noqa: E402
 from dsd_bench.envs.core.options import EpisodeOverError  # noqa: E402
 from dsd_bench.errors import OutOfRangeError, ShapeError, UnknownNameError  # noqa: E402
 from dsd_bench.experts.protocol import TaskInfo  # noqa: E402
-from dsd_bench.eval.suites import get_suite  # noqa: E402
+from dsd_bench.suites.suite import get_suite  # noqa: E402
 from dsd_bench.wrappers.adapters import bridge_v2_adapter  # noqa: E402
 
 

@@ -81,7 +81,7 @@ def test_check_env_every_v1_task(task_id):
 
 
 def test_v1_reports_the_door_and_the_open_drawer_and_harness_uses_v1():
-    from dsd_bench.eval.suites import get_suite
+    from dsd_bench.suites.suite import get_suite
 
     assert get_suite("libero-long").env_id == V1 == SUITE_ENV_IDS["long"]
     env = gym.make(V1, task_id=9, obs_mode="state")

@@ -6,8 +6,8 @@ import pytest
 
 import dsd_bench  # noqa: F401
 from dsd_bench.envs.core.stability import instability_count
-from dsd_bench.eval.records import RecordError, make_record
-from dsd_bench.eval.workers import _termination
+from dsd_bench.harness.records import RecordError, make_record
+from dsd_bench.harness.workers import _termination
 
 
 def _data(env):

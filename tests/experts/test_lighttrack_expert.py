@@ -9,7 +9,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from dsd_bench.eval.lighttrack import evaluate_lighttrack  # noqa: E402
+from dsd_bench.harness.lighttrack import evaluate_lighttrack  # noqa: E402
 from dsd_bench.experts.lighttrack import LightTrackScriptedPolicy, demo_mean_path  # noqa: E402
 from dsd_bench.demos.lighttrack import generate_demos  # noqa: E402
 from dsd_bench.experts.tracker import OperatorStyle  # noqa: E402

@@ -30,7 +30,7 @@ def _checkpoint_cases():
                 env_options={"max_steps": 60})
 
 
-#: name -> the fields of its :class:`~dsd_bench.eval.config.RunConfig`
+#: name -> the fields of its :class:`~dsd_bench.harness.config.RunConfig`
 CASES = {
     "lighttrack-scripted": dict(suite="lighttrack", policy="scripted", episodes=2, seed=3),
     "libero-spatial-scripted": dict(suite="libero-spatial", policy="scripted", episodes=1, tasks=(0, 5)),
@@ -41,22 +41,22 @@ CASES = {
 
 def play(name: str, out: Path) -> list[dict]:
     """Run case ``name`` into ``out`` and return its records in episode order, volatile fields left out."""
-    from dsd_bench.eval.config import RunConfig
-    from dsd_bench.eval.runner import run
+    from dsd_bench.harness.config import RunConfig
+    from dsd_bench.harness.runner import run
 
     run(RunConfig(**CASES[name]), out, execution=quiet())
     return comparable(out / "episodes.jsonl", name)
 
 
 def quiet():
-    """The :class:`~dsd_bench.eval.config.Execution` of the golden runs: one worker, no progress, no notices."""
-    from dsd_bench.eval.config import Execution
+    """The :class:`~dsd_bench.harness.config.Execution` of the golden runs: one worker, no progress, no notices."""
+    from dsd_bench.harness.config import Execution
 
     return Execution(progress=False, log=lambda *a: None)
 
 
 def comparable(path: Path, name: str) -> list[dict]:
-    from dsd_bench.eval.records import episode_key, read_records
+    from dsd_bench.harness.records import episode_key, read_records
 
     drop = VOLATILE + (PATH_BOUND if name.startswith("vla-") else ())
     return [{k: v for k, v in r.items() if k not in drop} for r in sorted(read_records(path), key=episode_key)]
@@ -66,9 +66,9 @@ def train_checkpoints() -> None:
     """Train the two tiny state-only LightTrack checkpoints (chunks of 4, 2 executed per call) on 3 synthetic demos."""
     import numpy as np
 
-    from dsd_bench.baselines import config as C
-    from dsd_bench.baselines import samples as S
-    from dsd_bench.baselines import train as T
+    from dsd_bench.baselines.vla import config as C
+    from dsd_bench.baselines.vla import samples as S
+    from dsd_bench.baselines.vla import train as T
 
     instruction = "trace the triangle with the light and return to the start"
     rng = np.random.default_rng(0)

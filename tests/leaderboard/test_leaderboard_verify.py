@@ -13,11 +13,11 @@ import pytest
 
 from dsd_bench import leaderboard as lb
 from dsd_bench.cli import main
-from dsd_bench.eval import policies
-from dsd_bench.eval.config import Execution, RunConfig
-from dsd_bench.eval.records import settings_hash
-from dsd_bench.eval.runner import run
-from dsd_bench.eval.stats import wilson_interval
+from dsd_bench.harness import policies
+from dsd_bench.harness.config import Execution, RunConfig
+from dsd_bench.harness.records import settings_hash
+from dsd_bench.harness.runner import run
+from dsd_bench.metrics.stats import wilson_interval
 from dsd_bench.leaderboard import SubmissionError, validate_submission, verify_submission
 from dsd_bench.leaderboard.submit import checkpoint_block
 
@@ -251,7 +251,7 @@ def test_submissions_are_found_by_path_name_or_slug(tmp_path, board):
 
 def test_factory_policies_rerun_when_importable(tmp_path, board, monkeypatch):
     (tmp_path / "lb_verify_factory.py").write_text(textwrap.dedent("""
-        from dsd_bench.eval.policies import RandomPolicy
+        from dsd_bench.harness.policies import RandomPolicy
 
         def make(suite, codec=None):
             return RandomPolicy(chunk_len=2)
@@ -318,7 +318,7 @@ def test_verify_and_the_harness_import_no_torch(tmp_path, board):
                     raise ImportError(f"{{name}} is not installed")
 
         sys.meta_path.insert(0, NoTorch())
-        import dsd_bench.cli, dsd_bench.leaderboard, dsd_bench.eval.runner, dsd_bench.eval.summary
+        import dsd_bench.cli, dsd_bench.leaderboard, dsd_bench.harness.runner, dsd_bench.harness.summary
         rc = dsd_bench.cli.main(["leaderboard", "verify", {str(path)!r}, "--dir", {str(board)!r}])
         print("tried:", tried)
         sys.exit(rc)

@@ -8,8 +8,8 @@ from scipy.stats import binomtest
 
 from dsd_bench import leaderboard as lb
 from dsd_bench.cli import main
-from dsd_bench.eval.config import Execution, RunConfig
-from dsd_bench.eval.runner import run
+from dsd_bench.harness.config import Execution, RunConfig
+from dsd_bench.harness.runner import run
 from dsd_bench.leaderboard import SubmissionError
 from dsd_bench.leaderboard.libero_table import LIBERO_STYLE_SUITES, method_of, method_rows, render_libero_style
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dsd_bench.cli_analyze import add_parser, load_chunks
+from dsd_bench.cli.analyze import add_parser, load_chunks
 from dsd_bench.codecs import make_codec
 from dsd_bench.errors import StatisticsError, UnknownNameError
 from dsd_bench.metrics.representation import (analyze, cross_dataset_agreement, direction_distortion,

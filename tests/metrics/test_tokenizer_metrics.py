@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from dsd_bench.actions import ActionLayout
-from dsd_bench.cli_analyze import add_parser
+from dsd_bench.cli.analyze import add_parser
 from dsd_bench.codecs import make_codec
 from dsd_bench.errors import DecodeError, OutOfRangeError, ShapeError, StatisticsError
 from dsd_bench.metrics.representation import analyze, format_tokenizer_markdown, split_holdout, synthetic_datasets

@@ -66,7 +66,7 @@ def test_interaction_is_the_difference_of_cotraining_gains():
 
 
 def test_one_holm_family_over_every_decoding_and_the_decoding_comparisons():
-    from dsd_bench.eval.stats import holm
+    from dsd_bench.metrics.stats import holm
 
     rng = np.random.default_rng(5)
     by_dec = {d: {m: {0: _records(rng.random((4, 8)) < p)} for m, p in
@@ -119,7 +119,7 @@ def mixture(tmp_path_factory):
 
 
 def test_mixture_samples_keep_stored_units_and_standardize_the_gripper(mixture):
-    from dsd_bench.baselines.mixture_samples import load_mixture_samples
+    from dsd_bench.baselines.vla.mixture_samples import load_mixture_samples
     from dsd_bench.demos.mixture import OXE5, load_mixture_actions
 
     samples, factors = load_mixture_samples(mixture, chunk_len=4)
@@ -138,8 +138,8 @@ def test_mixture_samples_keep_stored_units_and_standardize_the_gripper(mixture):
 
 
 def test_mixture_samples_errors(tmp_path, mixture):
-    from dsd_bench.baselines.mixture_samples import load_mixture_samples
-    from dsd_bench.baselines.samples import DemosError
+    from dsd_bench.baselines.vla.mixture_samples import load_mixture_samples
+    from dsd_bench.baselines.vla.samples import DemosError
 
     with pytest.raises(DemosError, match="no mixture.json"):
         load_mixture_samples(tmp_path)
@@ -148,8 +148,8 @@ def test_mixture_samples_errors(tmp_path, mixture):
 
 
 def test_draw_probabilities_give_each_dataset_its_share():
-    from dsd_bench.baselines.samples import DemosError
-    from dsd_bench.baselines.train import _draw_probabilities
+    from dsd_bench.baselines.vla.samples import DemosError
+    from dsd_bench.baselines.vla.train import _draw_probabilities
 
     groups = {"bridge": np.arange(0, 3), "viola": np.arange(3, 10)}
     p = _draw_probabilities(groups, 10, {"bridge": 1.0, "viola": 3.0})
@@ -202,7 +202,7 @@ def test_study_end_to_end_smoke(smoke):
 
 def test_study_rerun_keeps_finished_work(smoke, monkeypatch):
     doc, out = smoke
-    import dsd_bench.eval.runner as runner
+    import dsd_bench.harness.runner as runner
 
     def no_eval(*a, **k):
         raise AssertionError("a finished evaluation was rerun")
@@ -214,7 +214,7 @@ def test_study_rerun_keeps_finished_work(smoke, monkeypatch):
 
 
 def test_cotrained_policy_decodes_with_the_target_and_needs_its_state_keys(smoke):
-    from dsd_bench.baselines.vla import load_checkpoint_policy
+    from dsd_bench.baselines.vla.policy import load_checkpoint_policy
     from dsd_bench.errors import ShapeError
 
     _, out = smoke

@@ -23,7 +23,7 @@ def _study_records(seed=0, tasks=3, states=8):
 
 
 def test_cells_average_and_tasks_against_brute_force():
-    from dsd_bench.eval.stats import wilson_interval
+    from dsd_bench.metrics.stats import wilson_interval
 
     rec = _study_records()
     t = LT.libero_table(rec, n_boot=200)
@@ -44,7 +44,7 @@ def test_cells_average_and_tasks_against_brute_force():
 
 
 def test_comparisons_pair_dsd_with_raw_per_decoding_suite_and_pooled_with_one_holm_family():
-    from dsd_bench.eval.stats import holm
+    from dsd_bench.metrics.stats import holm
 
     rec = _study_records()
     t = LT.libero_table(rec, n_boot=200)
@@ -79,7 +79,7 @@ def test_pairs_only_matching_trials_and_skips_a_missing_raw_counterpart():
 
 
 def test_a_raw_rival_with_other_bounds_is_compared_too_and_joins_the_holm_family():
-    from dsd_bench.eval.stats import holm
+    from dsd_bench.metrics.stats import holm
 
     rec = {"spatial": {"BIN [argmax]": {0: _records([[1, 0, 1, 0]])}, "DSD-BIN [argmax]": {0: _records([[1, 1, 1, 0]])},
                        "BIN[minmax] [argmax]": {0: _records([[1, 1, 1, 1]])},
@@ -192,7 +192,7 @@ def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
     from dsd_bench.studies.libero import run_libero_study
 
     doc, out = libero_smoke
-    import dsd_bench.eval.runner as runner
+    import dsd_bench.harness.runner as runner
 
     calls = []
     real_run = runner.run

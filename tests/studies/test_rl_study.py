@@ -40,7 +40,7 @@ def test_table_against_brute_force():
 
 def test_rl_study_at_toy_size(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from dsd_bench.baselines.rl_env import RLTask
+    from dsd_bench.baselines.rl.env import RLTask
     from dsd_bench.studies.rl import run_rl_study
 
     tiny = {"ppo": {"steps": 64, "eval_every": 64, "hyper": {"n_steps": 64, "batch_size": 32, "n_epochs": 1}}}

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from dsd_bench.cli import build_parser
-from dsd_bench.cli_study import config_of
+from dsd_bench.cli.study import config_of
 from dsd_bench.errors import ArgumentTypeError
 from dsd_bench.studies.bridge_mix import BridgeMixStudyConfig
 from dsd_bench.studies.config import study_call

@@ -16,7 +16,7 @@ from dsd_bench.envs.libero_real_tasks import LIBERO_90_TASKS, N_INIT_STATES, REA
 from dsd_bench.envs.libero_reference import LIBERO_INSTRUCTIONS
 from dsd_bench.errors import (AdapterError, ArgumentTypeError, OutOfRangeError, ShapeError, UnknownNameError,
                               UsageError)
-from dsd_bench.eval.suites import get_suite
+from dsd_bench.suites.suite import get_suite
 from dsd_bench.wrappers import DSDActionWrapper, TokenizedActionWrapper
 from dsd_bench.wrappers import libero_config as lc
 from dsd_bench.wrappers import libero_real
@@ -119,7 +119,7 @@ def test_reset_without_libero_names_the_extra_and_the_served_path():
 
 def test_served_metadata_describes_the_real_action():
     pytest.importorskip("websockets")
-    from dsd_bench.eval.serve import PolicyServer
+    from dsd_bench.serving.serve import PolicyServer
 
     server = PolicyServer("random", "libero-real-spatial", port=0)   # built in an environment without LIBERO
     layout = server.metadata["action_layout"]

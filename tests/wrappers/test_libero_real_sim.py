@@ -147,8 +147,8 @@ def test_one_camera_images_are_libero_renders_turned_upright():
 
 
 def test_harness_records_say_real_libero(tmp_path):
-    from dsd_bench.eval.config import Execution, RunConfig
-    from dsd_bench.eval.runner import run
+    from dsd_bench.harness.config import Execution, RunConfig
+    from dsd_bench.harness.runner import run
 
     summary = run(RunConfig("libero-real-10", "random", episodes=1, shard="9/10", env_options={"max_steps": 3}),
                   tmp_path, execution=Execution(progress=False))

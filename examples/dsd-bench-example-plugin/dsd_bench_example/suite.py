@@ -27,7 +27,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from dsd_bench.eval.suites import Suite
+from dsd_bench.suites.suite import Suite
 
 __all__ = ["WaypointsEnv", "WaypointsExpert", "WAYPOINTS", "SUITE"]
 

@@ -1,0 +1,116 @@
+"""``dsd-bench run``: evaluate a policy on a suite (see :func:`dsd_bench.harness.runner.run`)."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+
+
+def config_from_args(args):
+    """The :class:`~dsd_bench.harness.config.RunConfig` of parsed ``dsd-bench run`` arguments (env options from their
+    flags, :data:`~dsd_bench.harness.config.ENV_OPTION_FLAGS`)."""
+    from dsd_bench.harness.config import ENV_OPTION_FLAGS, RunConfig
+    from dsd_bench.harness.run_config import RunConfigError
+
+    env_options = {name: getattr(args, name) for name in ENV_OPTION_FLAGS if getattr(args, name) is not None}
+    for key, value in getattr(args, "env_option", None) or []:
+        if key in ENV_OPTION_FLAGS or key in env_options:
+            again = f"use {ENV_OPTION_FLAGS[key]}" if key in ENV_OPTION_FLAGS else "give each key once"
+            raise RunConfigError(f"--env-option {key}: received it twice or with a flag of its own; {again}")
+        env_options[key] = value
+    return RunConfig(args.suite, args.policy, codec=args.codec, decode=args.decode, temperature=args.temperature,
+                     seed=args.seed, episodes=args.episodes, tasks=args.tasks, env_options=env_options,
+                     shard=args.shard, dataset=getattr(args, "dataset", None))
+
+
+def execution_from_args(args, argv=None):
+    """The :class:`~dsd_bench.harness.config.Execution` of parsed ``dsd-bench run`` arguments; its command is
+    ``argv`` (default: this process's) as a shell line."""
+    from dsd_bench.harness.config import Execution
+
+    argv = sys.argv[1:] if argv is None else argv
+    return Execution(workers=args.workers, backend=args.backend, ray_address=args.ray_address,
+                     progress=not args.quiet, command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in argv]))
+
+
+def _cmd_run(args) -> int:
+    from dsd_bench.cli.common import restore_ctrl_c
+    from dsd_bench.harness.runner import run
+    from dsd_bench.harness.summary import format_overall
+
+    restore_ctrl_c()   # a run started in the background of a shell inherits an ignored SIGINT
+    summary = run(config_from_args(args), args.out, resume=args.resume, execution=execution_from_args(args))
+    print(format_overall(summary))
+    print(f"results: {args.out}/episodes.jsonl, {args.out}/summary.json")
+    if args.json:
+        print(json.dumps(summary["overall"], indent=2))
+    failed = summary.get("failed_to_run") or []
+    if failed:
+        print(f"{len(failed)} episodes failed to run (the policy could not be called; first: {failed[0]['error']}); "
+              f"listed in {args.out}/failed.jsonl: rerun with --resume to play them", file=sys.stderr)
+        return 1
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    from dsd_bench.cli.common import int_arg, out_dir_arg
+    from dsd_bench.errors import DSDBenchError
+    from dsd_bench.harness.config import parse_env_option
+
+    def env_option_arg(text):
+        import argparse
+
+        try:
+            return parse_env_option(text)
+        except DSDBenchError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from exc
+    from dsd_bench.harness.policies import BUILTIN_POLICIES
+    from dsd_bench.suites.suite import SUITES
+    from dsd_bench.tokenizers.decoding import DECODINGS
+
+    p = subparsers.add_parser(
+        "run", help="evaluate a policy on a suite; writes episodes.jsonl and summary.json",
+        description="Evaluate POLICY on every task of SUITE. Episode seeds derive from --seed, so results do not "
+                    "depend on --workers. Records are flushed per episode; --resume skips finished ones. Episodes "
+                    "whose policy could not be called (a served policy's server gone) are listed in failed.jsonl, "
+                    "the command exits 1, and --resume plays them; three in a row stop the run (a lost server is "
+                    "retried for 30 s in all) with one error line and exit 2, without summary.json: --resume "
+                    "continues it.")
+    p.add_argument("--suite", required=True, help=f"suite name: one of {sorted(SUITES)}")
+    p.add_argument("--policy", required=True,
+                   help=f"one of {list(BUILTIN_POLICIES)}, a checkpoint directory, module:factory, or ws://HOST:PORT "
+                        "(a policy served by `dsd-bench serve`; its API key from $DSD_BENCH_API_KEY)")
+    p.add_argument("--codec", default=None, help="codec name (BIN, DSD-BIN, ...) for token-emitting policies")
+    p.add_argument("--decode", default=DECODINGS[0], choices=DECODINGS,
+                   help="how a token policy reads each token from its predicted distribution: argmax (most likely), "
+                        "median or expectation (ordinal bins: BIN, BEAST; not FAST), sample (seeded by the episode "
+                        "seed); recorded in the results (default argmax; scripted/random accept only the default)")
+    p.add_argument("--temperature", type=float, default=1.0,
+                   help="softmax temperature of median, expectation and sample (> 0; must be 1 for argmax; default 1)")
+    p.add_argument("--episodes", type=int, default=None, help="episodes per task (default: the suite's)")
+    p.add_argument("--tasks", type=int, nargs="+", default=None, metavar="ID",
+                   help="play only these task ids (default: every task of the suite)")
+    p.add_argument("--seed", type=int_arg(0), default=0, help="run seed; per-episode seeds derive from it (default 0)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="parallel workers (process backend: AsyncVectorEnv sub-envs when > 1; ray: actors; default 1)")
+    p.add_argument("--backend", default="process", choices=("process", "ray"),
+                   help="where the episodes run: process (this machine's processes, default) or ray (Ray actors: a "
+                        "local Ray started on demand, or the cluster at --ray-address; needs dsd-bench[ray]); the "
+                        "records are the same")
+    p.add_argument("--ray-address", default=None,
+                   help="Ray cluster to run on with --backend ray: auto or HOST:PORT (default: a local Ray)")
+    p.add_argument("--shard", default=None, metavar="I/N",
+                   help="play shard I of N (0 <= I < N) of the episodes; join the shards' --out directories with "
+                        "`dsd-bench merge`")
+    p.add_argument("--out", default="runs/latest", type=out_dir_arg, help="output directory (default runs/latest)")
+    p.add_argument("--resume", action="store_true", help="continue a run in --out, skipping recorded episodes")
+    p.add_argument("--max-steps", type=int, default=None, help="override the env's episode step limit")
+    p.add_argument("--env-option", type=env_option_arg, action="append", default=None, metavar="KEY=VALUE",
+                   help="an env option without a flag of its own, passed to the suite's env (VALUE as JSON when it "
+                        "parses, else as text; e.g. termination=coverage); repeatable")
+    p.add_argument("--dataset", default=None,
+                   help="dataset whose statistics a token policy's codec decodes with (default: the codec's)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="also print the overall block as JSON")
+    p.set_defaults(func=_cmd_run, interrupted="interrupted; rerun with --resume to continue")

@@ -1,1 +1,0 @@
-"""Evaluation: episode records, the run harness, statistics, tables and plots."""

@@ -1,0 +1,171 @@
+"""Playing episodes: one episode (:func:`play_episode`) and a worker that plays many (:class:`EpisodeWorker`).
+
+Every backend of :func:`dsd_bench.harness.runner.run` (``process``: the sub-envs of a
+Gymnasium vector env; ``ray``: Ray actors) runs one :class:`EpisodeWorker` per
+worker, built from the run's one :class:`EpisodeSpec`. A worker holds its own policy (built by
+:func:`~dsd_bench.harness.policies.load_policy` on first use) and one env per task it
+has seen, and plays whole episodes given as ``(task_id, episode, seed)``; its result
+is what a record needs, or ``{"error": exc}`` (an input error, raised again by the
+harness), or ``{"failed_to_run": message}``: the policy could not be called
+(:class:`~dsd_bench.harness.policies.PolicyCallError`, e.g. a policy server that
+cannot be reached). Such an episode is played again from its start once
+(:data:`EPISODE_ATTEMPTS`) before it is given up; it is then no policy failure and
+the harness records it apart (``failed.jsonl``), to be played on ``--resume``.
+
+>>> from dsd_bench.suites.suite import get_suite
+>>> worker = EpisodeWorker(EpisodeSpec(get_suite("lighttrack"), "scripted", env_options={"max_steps": 3}))
+>>> result = worker.play((0, 0, 7))
+>>> result["steps"], result["terminated"], sorted(worker.play((5, 0, 7))["error"].args[0].split(":")[:1])
+(3, False, ['task_id'])
+>>> worker.close()
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dsd_bench.errors import DSDBenchError, ShapeError
+from dsd_bench.harness.policies import PolicyCallError, TaskInfo, load_policy
+
+__all__ = ["play_episode", "EpisodeWorker", "EpisodeSpec", "EPISODE_ATTEMPTS", "check_chunk", "task_info"]
+
+EPISODE_ATTEMPTS = 2
+
+
+def _termination(terminated: bool, info: dict) -> tuple[bool, str]:
+    success = bool(info.get("is_success", info.get("success", False)))
+    if success:
+        return True, "success"
+    if terminated:
+        if info.get("sim_unstable"):
+            return False, "sim_unstable"
+        return False, "safety_stop" if info.get("safety_stop") else "terminated"
+    return False, "truncated"
+
+
+def check_chunk(out, dim: int, label: str) -> np.ndarray:
+    """``out`` as a float64 ``(k, dim)`` chunk (a ``(dim,)`` action is one step), else a ShapeError naming ``label``."""
+    try:
+        out = np.asarray(out, np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"policy {label!r}: act() returned {type(out).__name__}, not a numeric array of shape "
+                         f"(k, {dim}) ({exc})") from None
+    chunk = out[None] if out.ndim == 1 else out
+    if chunk.ndim != 2 or chunk.shape[0] < 1 or chunk.shape[1] != dim:
+        raise ShapeError(f"policy {label!r}: act() returned a chunk of shape {out.shape}; expected (k, {dim}) with "
+                         f"k >= 1 (or ({dim},)): {dim}-D actions for this suite's action space")
+    return chunk
+
+
+def _next_chunk(policy, obs, codec, dataset, dim: int, label: str):
+    out = policy.act(obs)
+    if getattr(policy, "outputs", "actions") == "tokens":
+        out = np.asarray(codec.decode(np.asarray(out)[None], dataset=dataset))[0]
+    return check_chunk(out, dim, label)
+
+
+def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None, label: str | None = None) -> dict:
+    """Run one episode of ``env`` with ``policy`` (reset with ``task.seed``); return what a record needs.
+
+    A chunk that is not ``(k, action_dim)`` raises :class:`~dsd_bench.errors.ShapeError`
+    naming the policy (``label``, default its ``name``), before any action is clipped.
+    """
+    t0 = time.perf_counter()
+    space = env.action_space
+    dim = int(np.prod(space.shape))
+    label = label or str(getattr(policy, "name", type(policy).__name__))
+    policy.reset(task)
+    obs, info = env.reset(seed=task.seed, options=task.options)
+    steps, ret, queue = 0, 0.0, deque()
+    terminated = truncated = False
+    while not (terminated or truncated):
+        if not queue:
+            queue.extend(_next_chunk(policy, obs, codec, dataset, dim, label))
+        obs, reward, terminated, truncated, info = env.step(np.clip(queue.popleft(), space.low, space.high))
+        steps += 1
+        ret += float(reward)
+    return {"steps": steps, "return": ret, "terminated": bool(terminated), "info": info,
+            "wall_time_s": round(time.perf_counter() - t0, 4)}
+
+
+def task_info(suite, item, space) -> TaskInfo:
+    """The :class:`TaskInfo` of episode ``item = (task_id, episode, seed)`` in an env with action ``space``."""
+    task_id, episode, seed = item
+    low = tuple(np.asarray(space.low, float).tolist())
+    high = tuple(np.asarray(space.high, float).tolist())
+    return TaskInfo(suite.name, task_id, suite.tasks[task_id], seed, space.shape[0], low, high,
+                    suite.reset_options(episode))
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """What every worker of a run needs to play its episodes: the same for all of them, sent once per worker."""
+
+    suite: object
+    """the :class:`~dsd_bench.suites.suite.Suite` (its envs, tasks and reset options)"""
+    policy: str
+    """the ``--policy`` to build with :func:`~dsd_bench.harness.policies.load_policy` (``ws://...`` for a served one)"""
+    codec: object = None
+    """the codec (or its name) that decodes a token policy's tokens"""
+    dataset: str | None = None
+    """the dataset whose statistics the codec decodes with"""
+    decode: str = "argmax"
+    """the requested decoding, passed to :func:`~dsd_bench.harness.policies.load_policy`"""
+    temperature: float = 1.0
+    """the requested temperature, passed to :func:`~dsd_bench.harness.policies.load_policy`"""
+    env_options: dict = field(default_factory=dict)
+    """``gym.make`` keywords of every env: the run's on top of the policy's own ``env_overrides``"""
+
+    def make_env(self, task_id: int):
+        """The env of task ``task_id`` with :attr:`env_options`."""
+        return self.suite.make_env(task_id, **self.env_options)
+
+    def load_policy(self):
+        """A new policy of this run (each worker holds its own)."""
+        return load_policy(self.policy, self.suite, self.codec, decode=self.decode, temperature=self.temperature)
+
+
+class EpisodeWorker:
+    """Plays whole episodes of ``spec`` with its own policy and one env per task (see the module docstring).
+
+    ``envs``: envs already made, by task id (the vector env's own sub-env).
+    """
+
+    def __init__(self, spec: EpisodeSpec, envs: dict | None = None):
+        self.spec = spec
+        self._envs = dict(envs or {})
+        self._policy = None
+
+    def env(self, task_id: int):
+        if task_id not in self._envs:
+            self._envs[task_id] = self.spec.make_env(task_id)
+        return self._envs[task_id]
+
+    def play(self, item) -> dict:
+        """Play episode ``item = (task_id, episode, seed)``: a result, ``{"error": e}`` or ``{"failed_to_run": why}``."""
+        last = None
+        try:
+            env = self.env(item[0])
+            task = task_info(self.spec.suite, item, env.action_space)
+            for _ in range(EPISODE_ATTEMPTS):
+                try:
+                    if self._policy is None:
+                        self._policy = self.spec.load_policy()
+                    return play_episode(env, self._policy, task, self.spec.codec, self.spec.dataset,
+                                        label=self.spec.policy)
+                except PolicyCallError as exc:
+                    last = exc
+            return {"failed_to_run": str(last)}
+        except DSDBenchError as exc:   # raised again by the harness, without the worker's log
+            return {"error": exc}
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+        close = getattr(self._policy, "close", None)
+        if callable(close):
+            close()

@@ -14,7 +14,8 @@ ROOT = Path(dsd_bench.__file__).parent
 MAX_LINES = 450
 
 # the internal packages each layer may import (besides itself and the shared base modules)
-BASE = {"errors", "_io", "_threads", "_deprecated", "provenance", "_exact", "registry", "_config_docs"}
+BASE = {"errors", "_io", "_threads", "_deprecated", "provenance", "_exact", "_libm", "_libm_kernels", "registry",
+        "_config_docs"}
 ALLOWED = {
     "actions": set(),
     "tokenizers": {"actions"},

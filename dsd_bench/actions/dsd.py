@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench import _libm
 from dsd_bench.actions._checks import as_float_array, check_finite, check_last_dim
 from dsd_bench.actions.layout import ActionLayout, ArmSpec
 from dsd_bench.actions._single import dsd_to_raw_one, raw_to_dsd_one
@@ -103,7 +104,7 @@ def _blockwise(kernel, x: np.ndarray, out_dim: int) -> np.ndarray:
 
 def _half_sincos(angle: np.ndarray):
     """``sin(angle/2), cos(angle/2)`` from ``t = tan(angle/4)`` (one SIMD call, exact to rounding)."""
-    t = np.tan(angle * angle.dtype.type(0.25))
+    t = _libm.tan(angle * angle.dtype.type(0.25))
     t2 = t * t
     inv = t2 + 1
     np.reciprocal(inv, out=inv)
@@ -142,7 +143,7 @@ def _rpy_angle_axis(rpy, angle_out, axis_out):
     sign = np.copysign(dtype.type(1), w)
     np.abs(w, out=w)
     s = np.sqrt(x * x + y * y + z * z)
-    np.arctan2(s, w, out=angle_out)
+    _libm.arctan2(s, w, out=angle_out)
     angle_out += angle_out
     _unit_planes(x, y, z, s, sign, out=axis_out)
     at_pi = w <= 8 * np.finfo(dtype).eps
@@ -284,16 +285,16 @@ def _angle_axis_rpy(angle, axis, inv_norm, out):
     if lock.any():
         safe = np.where(lock, 1, h)
         cy, sy = np.where(lock, 1, r00 / safe), np.where(lock, 0, r10 / safe)
-        out[2] = np.where(lock, 0, np.arctan2(r10, r00))
+        out[2] = np.where(lock, 0, _libm.arctan2(r10, r00))
         m00 = np.where(lock, r00, h)
     else:
         inv = 1 / h
         cy, sy = r00 * inv, r10 * inv
-        np.arctan2(r10, r00, out=out[2])
+        _libm.arctan2(r10, r00, out=out[2])
         m00 = h
     np.negative(r20, out=r20)
-    np.arctan2(r20, m00, out=out[1])
-    np.arctan2(sy * r02 - cy * r12, cy * r11 - sy * r01, out=out[0])
+    _libm.arctan2(r20, m00, out=out[1])
+    _libm.arctan2(sy * r02 - cy * r12, cy * r11 - sy * r01, out=out[0])
 
 
 def dsd_to_raw(dsd, layout: ActionLayout | None = None, *, min_norm: float = MIN_DIRECTION_NORM) -> np.ndarray:

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench import _libm
 from dsd_bench.actions._checks import as_float_array, check_finite, check_last_dim, check_trailing_shape
 
 __all__ = [
@@ -61,8 +62,8 @@ def rpy_to_matrix(rpy) -> np.ndarray:
     """
     rpy = as_float_array(rpy, "rpy")
     check_last_dim(rpy, 3, "rpy", "roll, pitch, yaw")
-    cr, cp, cy = np.cos(rpy[..., 0]), np.cos(rpy[..., 1]), np.cos(rpy[..., 2])
-    sr, sp, sy = np.sin(rpy[..., 0]), np.sin(rpy[..., 1]), np.sin(rpy[..., 2])
+    cr, cp, cy = _libm.cos(rpy[..., 0]), _libm.cos(rpy[..., 1]), _libm.cos(rpy[..., 2])
+    sr, sp, sy = _libm.sin(rpy[..., 0]), _libm.sin(rpy[..., 1]), _libm.sin(rpy[..., 2])
     out = np.empty(rpy.shape[:-1] + (3, 3), dtype=rpy.dtype)
     out[..., 0, 0] = cy * cp
     out[..., 0, 1] = cy * sp * sr - sy * cr
@@ -89,13 +90,13 @@ def _matrix_entries_to_rpy(r00, r01, r02, r10, r11, r12, r20):
     safe_h = np.where(lock, 1, h)
     cy = np.where(lock, 1, r00 / safe_h)
     sy = np.where(lock, 0, r10 / safe_h)
-    yaw = np.where(lock, 0, np.arctan2(r10, r00))
+    yaw = np.where(lock, 0, _libm.arctan2(r10, r00))
     # M = Rz(-yaw) R; M00 = cp, M20 = -sp, M11 = cr, M12 = -sr
     m00 = cy * r00 + sy * r10
     m11 = cy * r11 - sy * r01
     m12 = cy * r12 - sy * r02
-    pitch = np.arctan2(-r20, m00)
-    roll = np.arctan2(-m12, m11)
+    pitch = _libm.arctan2(-r20, m00)
+    roll = _libm.arctan2(-m12, m11)
     return roll, pitch, yaw
 
 
@@ -122,8 +123,8 @@ def _sinc_terms(theta):
     small = theta < 1e-4 if theta.dtype == np.float64 else theta < 3e-2
     t2 = theta * theta
     safe = np.where(small, 1, theta)
-    a = np.where(small, 1 - t2 / 6 + t2 * t2 / 120, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - np.cos(safe)) / (safe * safe))
+    a = np.where(small, 1 - t2 / 6 + t2 * t2 / 120, _libm.sin(safe) / safe)
+    b = np.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - _libm.cos(safe)) / (safe * safe))
     return a, b
 
 
@@ -182,7 +183,7 @@ def matrix_to_rotvec(matrix) -> np.ndarray:
     ) * dtype.type(0.5)
     sin_t = np.linalg.norm(v, axis=-1)
     cos_t = (np.trace(m, axis1=-2, axis2=-1) - 1) * dtype.type(0.5)
-    theta = np.arctan2(sin_t, cos_t)
+    theta = _libm.arctan2(sin_t, cos_t)
     near_pi = cos_t < 0
     a, _ = _sinc_terms(np.where(near_pi, 0, theta))
     omega = v / a[..., None]
@@ -215,9 +216,9 @@ def rpy_to_quat(rpy) -> np.ndarray:
 
 def _rpy_to_quat_parts(roll, pitch, yaw):
     half = roll.dtype.type(0.5)
-    cr, sr = np.cos(roll * half), np.sin(roll * half)
-    cp, sp = np.cos(pitch * half), np.sin(pitch * half)
-    cy, sy = np.cos(yaw * half), np.sin(yaw * half)
+    cr, sr = _libm.cos(roll * half), _libm.sin(roll * half)
+    cp, sp = _libm.cos(pitch * half), _libm.sin(pitch * half)
+    cy, sy = _libm.cos(yaw * half), _libm.sin(yaw * half)
     cpcy, spsy, cpsy, spcy = cp * cy, sp * sy, cp * sy, sp * cy
     w = cr * cpcy + sr * spsy
     x = sr * cpcy - cr * spsy
@@ -234,7 +235,7 @@ def _quat_parts_to_angle_axis(w, x, y, z):
     w = w * sign
     x, y, z = x * sign, y * sign, z * sign
     s = np.sqrt(x * x + y * y + z * z)
-    angle = 2 * np.arctan2(s, w)
+    angle = 2 * _libm.arctan2(s, w)
     zero = s == 0
     inv = np.where(zero, 0, 1 / np.where(zero, 1, s))
     nx, ny, nz = x * inv, y * inv, z * inv
@@ -262,7 +263,7 @@ def rotvec_to_quat(rotvec) -> np.ndarray:
     theta = np.linalg.norm(w, axis=-1)
     a, _ = _sinc_terms(theta * w.dtype.type(0.5))  # sin(t/2)/(t/2)
     half = w.dtype.type(0.5)
-    return np.concatenate([np.cos(theta * half)[..., None], w * (a * half)[..., None]], axis=-1)
+    return np.concatenate([_libm.cos(theta * half)[..., None], w * (a * half)[..., None]], axis=-1)
 
 
 def quat_to_matrix(quat) -> np.ndarray:

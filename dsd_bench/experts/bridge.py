@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench import _libm
 from dsd_bench._exact import norm
 
 __all__ = ["BridgeScriptedPolicy", "pick_place"]
@@ -37,7 +38,7 @@ def _wrap(a: float) -> float:
 
 def _yaw(quat) -> float:
     w, x, y, z = quat
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    return float(_libm.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
 def pick_place(task, speed: float = _SPEED, control_hz: float = 5.0, progress: dict | None = None):

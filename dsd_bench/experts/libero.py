@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench import _libm
 from dsd_bench.envs.manipulation import (CABINET_POS, HANDLE_OFFSET, HANDLE_Z, RACK_H, RACK_POS, STOVE_H, STOVE_POS,
                                          cabinet_height, drawer_front_x, drawer_z, knob_pos)
 from dsd_bench._exact import norm
@@ -81,7 +82,7 @@ class _View:
         """The object's rotation about the vertical (rad), from its quaternion."""
         i = self.index[name]
         w, x, y, z = (float(q) for q in self.obs["objects"][7 * i + 3:7 * i + 7])
-        return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+        return float(_libm.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
     @property
     def tcp_yaw(self) -> float:

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsd_bench import _libm
 from dsd_bench.actions.rotations import matrix_to_rpy, rpy_to_matrix
 from dsd_bench.envs.core.caddy import CADDY_BASE, CADDY_POS, back_slot_centre
 from dsd_bench.envs.core.cabinet import CABINETS, drawer_face, drawer_z
@@ -72,7 +73,7 @@ _CADDY = {"back": (None, np.pi / 2), "front": ((-0.03, 0.0), np.pi / 2), "left":
 
 def _tilted(direction) -> np.ndarray:
     """Hand orientation: fingers tilted by :data:`TILT` towards the world xy unit ``direction``, closing across it."""
-    yaw = np.arctan2(direction[1], direction[0])  # +y -> Rx(TILT) Rz(-pi/2)
+    yaw = _libm.arctan2(direction[1], direction[0])  # +y -> Rx(TILT) Rz(-pi/2)
     return matmul(matmul(rpy_to_matrix(np.array([0.0, 0.0, yaw - np.pi / 2])), rpy_to_matrix(np.array([TILT, 0.0, 0.0]))),
                   rpy_to_matrix(np.array([0.0, 0.0, -np.pi / 2])))
 
@@ -158,7 +159,7 @@ def close_door(v: _View, radius: float = 0.13):
 
     theta = _door(v)
     d = door_direction(theta)
-    branch = _wrap(np.arctan2(d[1], d[0]) - np.pi / 2 - theta)  # yaw = angle + branch keeps the hand along the door
+    branch = _wrap(_libm.arctan2(d[1], d[0]) - np.pi / 2 - theta)  # yaw = angle + branch keeps the hand along the door
     branch -= np.pi * np.round((theta + branch) / np.pi)  # the turn nearest to yaw 0 at the start
 
     v.yaw_goal = theta + branch
@@ -239,7 +240,7 @@ def _pick_place_turned(v: _View, name: str, target, object_yaw=None, grasp_turn:
             turn = (object_yaw - v.yaw(name) + np.pi / 2) % np.pi - np.pi / 2
         elif across:
             way = np.asarray(target(v)[0], float) - v.pos(name)[:2]
-            turn = (np.arctan2(way[1], way[0]) - v.tcp_yaw + np.pi / 2) % np.pi - np.pi / 2
+            turn = (_libm.arctan2(way[1], way[0]) - v.tcp_yaw + np.pi / 2) % np.pi - np.pi / 2
         else:
             turn = 0.0
         v.yaw_goal = _wrap(v.yaw_goal + turn)

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dsd_bench import _libm
 from dsd_bench.envs.core.options import check_choice, check_positive
 from dsd_bench._exact import dot, norm
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, ShapeError
@@ -82,7 +83,7 @@ def path_corners(path, angle: float = CORNER_ANGLE) -> np.ndarray:
     seg, length = seg[keep], length[keep]
     cum = np.concatenate([[0.0], np.cumsum(length)])
     unit = seg / length[:, None]
-    turn = np.arccos(np.clip((unit[:-1] * unit[1:]).sum(axis=1), -1.0, 1.0))
+    turn = _libm.arccos(np.clip((unit[:-1] * unit[1:]).sum(axis=1), -1.0, 1.0))
     return np.concatenate([[0.0], cum[1:-1][turn > angle], [cum[-1]]])
 
 
@@ -219,8 +220,8 @@ class PathTracer:
         d = self._seg_dir[i]
         across = np.array([0.0, -d[2], d[1]])  # in the y-z plane, perpendicular to the segment
         frac = s / self.length
-        taper = np.sin(np.pi * frac)  # zero offset at the start and the end
-        v = self._lat[:, 0] * np.sin(2 * np.pi * self._lat[:, 1] * frac + self._lat[:, 2]) * taper
+        taper = _libm.sin(np.pi * frac)  # zero offset at the start and the end
+        v = self._lat[:, 0] * _libm.sin(2 * np.pi * self._lat[:, 1] * frac + self._lat[:, 2]) * taper
         return np.array([1.0, 0, 0]) * (v[0] + v[1]) + across * (v[2] + v[3])
 
     def __call__(self, state) -> np.ndarray:
@@ -237,7 +238,7 @@ class PathTracer:
             amp, freq, phase = self._wobble
             frac = self.command / self.length
             v = self.speed * self._factors[self._segment(self.command)] * (
-                1.0 + amp * np.sin(2 * np.pi * freq * frac + phase))
+                1.0 + amp * _libm.sin(2 * np.pi * freq * frac + phase))
             if self._corner is not None:
                 v *= float(corner_speed_factor(self.command, self.corners, *self._corner))
             # never run further ahead of the measured progress than two steps
@@ -247,7 +248,7 @@ class PathTracer:
         n = norm(delta)
         action[:3] = delta * (min(1.0, self.max_step / n) if n > 0 else 0.0)
         frac = self.command / self.length
-        rpy_target = self._rot[:, 0] * np.sin(2 * np.pi * self._rot[:, 1] * frac + self._rot[:, 2]) * np.sin(
+        rpy_target = self._rot[:, 0] * _libm.sin(2 * np.pi * self._rot[:, 1] * frac + self._rot[:, 2]) * _libm.sin(
             np.pi * frac)  # zeros without a style: hold the start orientation
         action[3:6] = np.clip(rpy_target - rpy, -0.05, 0.05)
         return action

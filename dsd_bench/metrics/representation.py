@@ -35,6 +35,7 @@ import warnings
 
 import numpy as np
 
+from dsd_bench import _libm
 from dsd_bench.actions import ActionLayout, dsd_to_raw, raw_to_dsd
 from dsd_bench.errors import OutOfRangeError, StatisticsError
 from dsd_bench.metrics.tokenizer_metrics import (decode_failures, latency_us, one_token_changed, random_sequences,
@@ -80,8 +81,8 @@ def synthetic_datasets(n_chunks: int = 200, chunk_len: int = 20, seed: int = 0) 
         speed = rng.uniform(v_lo, v_hi, (n_chunks, 1))
         heading = rng.uniform(0, 2 * np.pi, (n_chunks, 1)) + rng.uniform(-0.15, 0.15, (n_chunks, 1)) * t
         elev = np.clip(rng.normal(lift, 0.5, (n_chunks, 1)), -1.4, 1.4) + 0.02 * rng.normal(size=(n_chunks, 1)) * t
-        p = np.stack([np.cos(heading) * np.cos(elev), np.sin(heading) * np.cos(elev),
-                      np.sin(elev) * np.ones_like(heading)], -1) * speed[..., None]
+        p = np.stack([_libm.cos(heading) * _libm.cos(elev), _libm.sin(heading) * _libm.cos(elev),
+                      _libm.sin(elev) * np.ones_like(heading)], -1) * speed[..., None]
         axis0 = rng.normal(size=(n_chunks, 1, 3))
         axis = axis0 + 0.05 * t[..., None] * rng.normal(size=(n_chunks, 1, 3))
         axis /= np.linalg.norm(axis, axis=-1, keepdims=True)

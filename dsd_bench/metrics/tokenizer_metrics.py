@@ -39,6 +39,7 @@ import warnings
 
 import numpy as np
 
+from dsd_bench import _libm
 from dsd_bench.actions import raw_to_dsd
 from dsd_bench.actions.rotations import rotvec_to_quat
 from dsd_bench.errors import DecodeError, ShapeError
@@ -69,7 +70,7 @@ def translation_angles(p: np.ndarray, q: np.ndarray, min_norm: float = 1e-9) -> 
     keep = pn >= min_norm
     p, q, pn, qn = p[keep], q[keep], pn[keep], qn[keep]
     cos = np.einsum("ij,ij->i", p, q) / (pn * np.where(qn > 0, qn, 1))
-    return np.where(qn > 0, np.degrees(np.arccos(np.clip(cos, -1, 1))), 90.0)
+    return np.where(qn > 0, np.degrees(_libm.arccos(np.clip(cos, -1, 1))), 90.0)
 
 
 def _rotvecs(raw: np.ndarray, layout) -> np.ndarray:
@@ -98,7 +99,7 @@ def rotation_angles(raw_a: np.ndarray, raw_b: np.ndarray, layout) -> np.ndarray:
     wa, va, wb, vb = qa[..., 0], qa[..., 1:], qb[..., 0], qb[..., 1:]
     w = wa * wb + (va * vb).sum(-1)
     v = wa[..., None] * vb - wb[..., None] * va - np.cross(va, vb)
-    return np.degrees(2 * np.arctan2(np.linalg.norm(v, axis=-1), np.abs(w)))
+    return np.degrees(2 * _libm.arctan2(np.linalg.norm(v, axis=-1), np.abs(w)))
 
 
 def reconstruction_error(codec, raw_chunks, dataset=None) -> dict:

@@ -48,6 +48,7 @@ import warnings
 
 import numpy as np
 
+from dsd_bench import _libm
 from dsd_bench.errors import DecodeError, NotFittedError, ShapeError, TokenError
 from dsd_bench.tokenizers.base import TOKEN_DTYPE, ChunkTokenizer, check_chunk, check_tokens
 
@@ -67,7 +68,7 @@ def dct_matrix(n: int) -> np.ndarray:
     """
     k = np.arange(n)[:, None]
     t = np.arange(n)[None, :]
-    c = np.sqrt(2.0 / n) * np.cos(np.pi * (2 * t + 1) * k / (2 * n))
+    c = np.sqrt(2.0 / n) * _libm.cos(np.pi * (2 * t + 1) * k / (2 * n))
     c[0] /= np.sqrt(2.0)
     return c
 

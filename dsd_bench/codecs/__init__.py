@@ -81,6 +81,15 @@ per-dataset ``(q_lo, q_hi)`` has no meaning there; passing one is an error.
 >>> make_codec("BEAST", bounds=(0.05, 0.95)).name
 'BEAST[q0.05-0.95]'
 
+**DSD options** (:mod:`~dsd_bench.codecs.dsd_options`; recorded in the name and the codec
+JSON, defaults unchanged): ``null_direction="hold"`` (``DSD-BIN[hold]``, any DSD codec) gives a
+still step the direction of its chunk's nearest moving step instead of ``e3``;
+``direction_bounds="fitted"`` (``DSD-BEAST[fitdir]``) fits the direction control points'
+bounds instead of pinning them to ``[-1, 1]``, which the B-spline overshoots at a turn.
+
+>>> make_codec("DSD-BEAST", null_direction="hold", direction_bounds="fitted").name
+'DSD-BEAST[hold,fitdir]'
+
 **Token order** (one flat ``(..., L)`` int64 array per chunk; ``D`` is 7 raw or 9
 DSD channels per arm, in :attr:`ActionLayout.raw_names` / ``dsd_names`` order):
 
@@ -163,7 +172,8 @@ def make_codec(name: str, chunk_len: int = 20, layout: ActionLayout | None = Non
     ``name`` may carry raw bounds, ``"BIN[minmax]"`` (see :func:`parse_codec_name`).
     ``options``: ``shared``, ``n_bins`` (all), ``bounds`` (raw: a pair
     ``(q_lo, q_hi)`` or a key of :data:`NAMED_BOUNDS`), ``n_ctrl``, ``degree``
-    (BEAST), ``scale``, ``vocab_size`` (FAST), and the learned codecs' options
+    (BEAST), ``scale``, ``vocab_size`` (FAST), ``null_direction``, ``direction_bounds``
+    (DSD; see *DSD options*), and the learned codecs' options
     (FSQ, VQ; see *Learned codecs*); a plugin tokenizer's codec passes the options
     other than ``shared``, ``bounds`` and ``n_bins`` to the tokenizer's factory.
 

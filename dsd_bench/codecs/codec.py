@@ -11,7 +11,8 @@ import numpy as np
 from dsd_bench.actions import ActionLayout, DatasetStatistics, PercentileNormalizer, ScaleNormalizer
 from dsd_bench.actions.dsd import MIN_DIRECTION_NORM, dsd_to_raw, raw_to_dsd
 from dsd_bench.actions.normalizers import BOUNDS_Q99
-from dsd_bench.codecs.families import LEARNED_DEFAULTS, LEARNED_FAMILIES, family_for
+from dsd_bench.codecs.dsd_options import DSD_OPTIONS, check_dsd_options, dsd_options_label, hold_still_directions
+from dsd_bench.codecs.families import BeastFamily, LEARNED_DEFAULTS, LEARNED_FAMILIES, family_for
 from dsd_bench.codecs.names import bounds_label, parse_bounds, parse_codec_name, tokenizer_of
 from dsd_bench.errors import (ArgumentTypeError, DecodeError, LayoutError, NotFittedError, ShapeError,
                               StatisticsError, TokenError, UnknownNameError)
@@ -35,11 +36,15 @@ class Codec:
     ``codec_family`` the :class:`~dsd_bench.codecs.families.CodecFamily` the codec
     delegates its tokenizer-specific steps to; a plugin tokenizer's codec passes
     the remaining keyword options to the tokenizer's factory (see there).
+    ``null_direction`` / ``direction_bounds`` (DSD codecs; the name's ``[hold]`` /
+    ``[fitdir]``): see :mod:`~dsd_bench.codecs.dsd_options`; ``dsd_options`` holds the
+    non-default ones, which ``options`` (the codec JSON) records too.
     """
 
     def __init__(self, name: str, chunk_len: int = 20, layout: ActionLayout | None = None, *,
                  shared: bool | None = None, bounds=None, n_bins: int = 256, n_ctrl: int | None = None,
-                 degree: int | None = None, scale: float = 10.0, vocab_size: int = 1024, **learned):
+                 degree: int | None = None, scale: float = 10.0, vocab_size: int = 1024,
+                 null_direction: str | None = None, direction_bounds: str | None = None, **learned):
         base, named = parse_codec_name(name)
         if layout is not None and not isinstance(layout, ActionLayout):
             raise LayoutError(f"layout: expected an ActionLayout or None, received {type(layout).__name__}")
@@ -56,7 +61,9 @@ class Codec:
             if named.get("bounds", self.bounds) != self.bounds:
                 raise UnknownNameError(f"bounds: codec name {name!r} means bounds={named['bounds']}, but "
                                        f"bounds={bounds!r} was passed; expected one of them, or the same bounds")
-        self.name = base + (bounds_label(self.bounds) if self.bounds else "")
+        self.dsd_options = self._dsd_options(base, name, named, {"null_direction": null_direction,
+                                                                 "direction_bounds": direction_bounds})
+        self.name = base + (bounds_label(self.bounds) if self.bounds else dsd_options_label(self.dsd_options))
         self.chunk_len = int(chunk_len)
         self.layout = layout if layout is not None else ActionLayout()
         self.shared = (self.representation == "dsd") if shared is None else bool(shared)
@@ -71,11 +78,24 @@ class Codec:
             np.arange(self.dim), self.gripper_index)
         params = {"n_ctrl": n_ctrl, "degree": degree, "scale": scale, "vocab_size": vocab_size}
         self.tokenizer, self.options = self.codec_family.build(self, params, learned)
+        self.options = {**self.options, **self.dsd_options}
         self.normalizers: dict[str, object] = {}
         self.datasets: list[str] = []
         self.fitted = False
 
     # --- construction helpers -----------------------------------------------------------------
+    def _dsd_options(self, base: str, name: str, named: dict, passed: dict) -> dict:
+        """The non-default DSD options, from the name's brackets and the keywords (which must agree)."""
+        from_name = {k: named[k] for k in DSD_OPTIONS if k in named}
+        clash = {k: (v, passed[k]) for k, v in from_name.items() if passed[k] is not None and passed[k] != v}
+        if clash:
+            raise UnknownNameError(f"codec name {name!r} means {', '.join(f'{k}={v!r}' for k, (v, _) in clash.items())}"
+                                   f", but {', '.join(f'{k}={p!r}' for k, (_, p) in clash.items())} was passed; "
+                                   "expected one of them, or the same value")
+        merged = {k: passed[k] if passed[k] is not None else from_name.get(k) for k in DSD_OPTIONS}
+        return check_dsd_options(merged, dsd=self.representation == "dsd",
+                                 beast=isinstance(self.codec_family, BeastFamily), base=base)
+
     def _normalizer_from_stats(self, stats: DatasetStatistics):
         stats.check_dim(self.layout.raw_dim, f"this codec's raw actions ({self.layout!r})")
         if self.representation == "raw":
@@ -171,7 +191,12 @@ class Codec:
         norm, name = self._resolve(dataset)
         if self.representation == "raw":
             return norm.normalize(raw)
-        return norm.normalize(raw_to_dsd(raw, self.layout), dataset=name)
+        dsd = raw_to_dsd(raw, self.layout)
+        y = norm.normalize(dsd, dataset=name)
+        if self.dsd_options.get("null_direction") == "hold":
+            groups = self._direction_groups()
+            y = hold_still_directions(y, groups, dsd[..., [s for s, _ in groups]] == 0)
+        return y
 
     # --- public API ------------------------------------------------------------------------------
     @property

@@ -118,13 +118,15 @@ class BinFamily(CodecFamily):
 
 
 class BeastFamily(CodecFamily):
-    """BEAST: B-spline control points, control-point-major; DSD directions get the fixed bounds ``[-1, 1]``."""
+    """BEAST: B-spline control points, control-point-major; DSD directions get the fixed bounds ``[-1, 1]``
+    (``direction_bounds="fitted"``: fitted like the other channels)."""
 
     def build(self, codec, params, extra):
         self.refuse_extra(codec, extra)
         n_ctrl = min(10, codec.chunk_len) if params["n_ctrl"] is None else int(params["n_ctrl"])
         degree = min(4, n_ctrl - 1) if params["degree"] is None else int(params["degree"])
-        fixed = {int(i): (-1.0, 1.0) for i in codec.direction_index} if codec.representation == "dsd" else {}
+        pinned = codec.representation == "dsd" and codec.dsd_options.get("direction_bounds", "fixed") == "fixed"
+        fixed = {int(i): (-1.0, 1.0) for i in codec.direction_index} if pinned else {}
         tok = BSplineTokenizer(n_ctrl, degree, codec.chunk_len, codec.n_bins,
                                gripper_dims=codec.gripper_index.tolist(), fixed_bounds=fixed)
         return tok, {"n_ctrl": n_ctrl, "degree": degree}

@@ -5,10 +5,13 @@ Every tokenizer registered as ``NAME`` (:mod:`dsd_bench.tokenizers.registry`: th
 FSQ, VQ and any plugin) gives the base names ``NAME`` and ``DSD-NAME`` (:func:`codec_names`;
 :data:`CODEC_NAMES` holds the built-ins' ten). A name is a base name, optionally followed by raw bounds in
 brackets: ``BIN``, ``BIN[minmax]``, ``BIN[q999]``, ``BIN[q0.05-0.95]`` (see :mod:`dsd_bench.codecs`). DSD codecs
-take no bounds.
+take no bounds; their brackets hold the DSD options instead (:mod:`dsd_bench.codecs.dsd_options`):
+``DSD-BIN[hold]``, ``DSD-BEAST[hold,fitdir]``.
 
 >>> canonical_codec_name("BIN[q0.01-0.99]"), canonical_codec_name("FAST[q0.001-0.999]")
 ('BIN', 'FAST[q999]')
+>>> canonical_codec_name("DSD-BEAST[fitdir,hold]")
+'DSD-BEAST[hold,fitdir]'
 >>> codec_names()[:4]
 ['BIN', 'DSD-BIN', 'BEAST', 'DSD-BEAST']
 """
@@ -20,6 +23,7 @@ import argparse
 import numpy as np
 
 from dsd_bench.actions.normalizers import BOUNDS_Q99, check_bounds
+from dsd_bench.codecs.dsd_options import NAME_FLAGS, dsd_options_label, parse_dsd_options
 from dsd_bench.errors import DSDBenchError, UnknownNameError
 from dsd_bench.tokenizers.registry import BUILTIN_TOKENIZERS, tokenizer_names
 
@@ -50,7 +54,7 @@ def name_syntax() -> str:
     """How a codec name is spelled, for error messages."""
     return (f"one of {', '.join(codec_names())}, raw ones optionally with bounds in brackets: NAME[minmax], "
             "NAME[q99], NAME[q999] or NAME[q<q_lo>-<q_hi>], e.g. BIN[minmax], FAST[q0.05-0.95] "
-            "(DSD codecs take no bounds)")
+            f"(DSD codecs take no bounds, only the DSD options {', '.join(NAME_FLAGS)}: DSD-BEAST[hold,fitdir])")
 
 
 def parse_bounds(spec) -> tuple[float, float]:
@@ -96,6 +100,8 @@ def parse_codec_name(name: str) -> tuple[str, dict]:
     ('BIN', {})
     >>> parse_codec_name("FAST[q0.05-0.95]")
     ('FAST', {'bounds': (0.05, 0.95)})
+    >>> parse_codec_name("DSD-BIN[hold]")
+    ('DSD-BIN', {'null_direction': 'hold'})
     """
     if not isinstance(name, str):
         raise UnknownNameError(f"codec name: expected a string such as 'BIN' or 'BIN[minmax]', "
@@ -108,8 +114,12 @@ def parse_codec_name(name: str) -> tuple[str, dict]:
     if not sep:
         return base, {}
     if base.startswith(DSD_PREFIX):
-        raise UnknownNameError(f"codec name: DSD codecs take no bounds (see dsd_bench.codecs); expected "
-                               f"{base!r}, received {name!r}")
+        try:
+            return base, parse_dsd_options(option[:-1])
+        except DSDBenchError:
+            raise UnknownNameError(f"codec name: DSD codecs take no bounds (see dsd_bench.codecs), only the DSD "
+                                   f"options {', '.join(NAME_FLAGS)} such as {base + '[hold]'!r} "
+                                   f"(dsd_bench.codecs.dsd_options); expected {base!r}, received {name!r}") from None
     return base, {"bounds": parse_bounds(option[:-1])}
 
 
@@ -136,6 +146,8 @@ def canonical_codec_name(name: str) -> str:
     ('BIN', 'BIN[minmax]', 'DSD-FAST')
     """
     base, options = parse_codec_name(name)
+    if base.startswith(DSD_PREFIX):
+        return base + dsd_options_label(options)
     return base + (bounds_label(options["bounds"]) if "bounds" in options else "")
 
 

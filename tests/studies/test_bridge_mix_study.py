@@ -93,18 +93,19 @@ def test_table_pairs_only_matching_trials():
 
 def test_study_rejects_bad_arguments(tmp_path):
     with pytest.raises(UnknownNameError, match="codecs: expected names among .* received 'BIM'"):
-        B.run_bridge_mix_study(["BIM"], 1, tmp_path)
+        B.run_bridge_mix_study(B.BridgeMixStudyConfig(codecs=["BIM"], seeds=1), tmp_path)
     with pytest.raises(OutOfRangeError, match=r"bridge_weight: expected a fraction in \(0, 1\), received 1.5"):
-        B.run_bridge_mix_study(["BIN"], 1, tmp_path, bridge_weight=1.5)
+        B.run_bridge_mix_study(B.BridgeMixStudyConfig(codecs=["BIN"], seeds=1, bridge_weight=1.5), tmp_path)
     with pytest.raises(OutOfRangeError, match="configs: expected 1..25, received 0"):
-        B.run_bridge_mix_study(["BIN"], 1, tmp_path, configs=0)
+        B.run_bridge_mix_study(B.BridgeMixStudyConfig(codecs=["BIN"], seeds=1, configs=0), tmp_path)
     with pytest.raises(OutOfRangeError, match=r"decodings: expected distinct decoding names, received \['argmax', "
                                               r"'argmax'\]"):
-        B.run_bridge_mix_study(["BIN"], 1, tmp_path, decodings=["argmax", "argmax"])
+        B.run_bridge_mix_study(B.BridgeMixStudyConfig(codecs=["BIN"], seeds=1, decodings=["argmax", "argmax"]),
+                               tmp_path)
     from dsd_bench.tokenizers.decoding import DecodingError
 
     with pytest.raises(DecodingError, match="codec 'FAST' has non-ordinal tokens .* so 'median' does not apply"):
-        B.run_bridge_mix_study(["FAST"], 1, tmp_path)
+        B.run_bridge_mix_study(B.BridgeMixStudyConfig(codecs=["FAST"], seeds=1), tmp_path)
     with pytest.raises(UnknownNameError, match=r"config: expected one of \['small', 'mlp', 'base'\], received 'huge'"):
         B.default_train_config("BIN", 0, "huge")
 
@@ -161,16 +162,19 @@ def test_draw_probabilities_give_each_dataset_its_share():
         _draw_probabilities(groups, 10, {"bridge": -1.0, "viola": 1.0})
 
 
-TINY = dict(steps=2, batch_size=8, val_every=2, save_every=2, d_model=16, n_heads=2, n_layers=1)
+def _tiny_study(jobs: int) -> B.BridgeMixStudyConfig:
+    """The whole study at toy size: 2 tries per dataset, 2 optimizer steps, 1 configuration per task."""
+    return B.BridgeMixStudyConfig(codecs=["BIN", "DSD-BIN"], seeds=1, episodes_per_dataset=2, configs=1, jobs=jobs,
+                                  workers=1, train_overrides=dict(steps=2, batch_size=8, val_every=2, save_every=2,
+                                                                  d_model=16, n_heads=2, n_layers=1))
 
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """The whole study at toy size: 2 tries per dataset, 2 optimizer steps, 1 configuration per task."""
+    """The study of :func:`_tiny_study`, two policies side by side."""
     pytest.importorskip("torch")
     out = tmp_path_factory.mktemp("study") / "study"
-    doc = B.run_bridge_mix_study(["BIN", "DSD-BIN"], 1, out, episodes_per_dataset=2, configs=1, jobs=2, workers=1,
-                                 progress=False, train_overrides=TINY, log=lambda *a: None)
+    doc = B.run_bridge_mix_study(_tiny_study(jobs=2), out, progress=False, log=lambda *a: None)
     return doc, out
 
 
@@ -208,8 +212,7 @@ def test_study_rerun_keeps_finished_work(smoke, monkeypatch):
         raise AssertionError("a finished evaluation was rerun")
 
     monkeypatch.setattr(runner, "run", no_eval)
-    again = B.run_bridge_mix_study(["BIN", "DSD-BIN"], 1, out, episodes_per_dataset=2, configs=1, jobs=1,
-                                   workers=1, progress=False, train_overrides=TINY, log=lambda *a: None)
+    again = B.run_bridge_mix_study(_tiny_study(jobs=1), out, progress=False, log=lambda *a: None)
     assert again["tables"] == doc["tables"]
 
 

@@ -95,21 +95,21 @@ def test_a_raw_rival_with_other_bounds_is_compared_too_and_joins_the_holm_family
 
 
 def test_study_rejects_bad_arguments(tmp_path):
-    from dsd_bench.studies.libero import run_libero_study
+    from dsd_bench.studies.libero import LiberoStudyConfig, run_libero_study
 
     with pytest.raises(UnknownNameError, match=r"suites: expected names among \['spatial', 'object', 'goal', "
                                                r"'long'\], received 'kitchen'"):
-        run_libero_study(["kitchen"], out=tmp_path)
+        run_libero_study(LiberoStudyConfig(suites=["kitchen"]), tmp_path)
     with pytest.raises(UnknownNameError, match="codecs: expected names among .* received 'BIM'"):
-        run_libero_study(["goal"], ["BIM"], out=tmp_path)
+        run_libero_study(LiberoStudyConfig(suites=["goal"], codecs=["BIM"]), tmp_path)
     with pytest.raises(OutOfRangeError, match="states: expected 1..50, received 51"):
-        run_libero_study(["goal"], states=51, out=tmp_path)
+        run_libero_study(LiberoStudyConfig(suites=["goal"], states=51), tmp_path)
     with pytest.raises(OutOfRangeError, match="demos: expected >= 1 successful demos per task, received 0"):
-        run_libero_study(["goal"], demos=0, out=tmp_path)
+        run_libero_study(LiberoStudyConfig(suites=["goal"], demos_per_task=0), tmp_path)
     from dsd_bench.tokenizers.decoding import DecodingError
 
     with pytest.raises(DecodingError, match="codec 'FAST' has non-ordinal tokens .* so 'median' does not apply"):
-        run_libero_study(["goal"], ["FAST"], out=tmp_path)
+        run_libero_study(LiberoStudyConfig(suites=["goal"], codecs=["FAST"]), tmp_path)
 
 
 @pytest.mark.parametrize("suite", ["spatial", "long"])
@@ -155,17 +155,24 @@ def test_demos_from_training_states_until_enough_succeed(tmp_path):
         generate_libero_dataset(tmp_path / "b", "goal", tasks=[7], successes_per_task=2, progress=False)
 
 
+def _tiny_study(jobs: int):
+    """The whole study at toy size: one suite, demos of one task, two initial states, a few optimizer steps."""
+    from dsd_bench.studies.libero import LiberoStudyConfig
+
+    return LiberoStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN"], seeds=1, demos_per_task=2, states=2,
+                             tasks=[7], jobs=jobs, env_overrides={"max_steps": 12},
+                             train_overrides=dict(steps=4, batch_size=16, val_every=2, save_every=2, d_model=16,
+                                                  chunk_len=8, horizon=4))
+
+
 @pytest.fixture(scope="module")
 def libero_smoke(tmp_path_factory):
-    """The whole study at toy size: one suite, demos of one task, two initial states, a few optimizer steps."""
+    """The study of :func:`_tiny_study`, two policies side by side."""
     pytest.importorskip("torch")
     from dsd_bench.studies.libero import run_libero_study
 
     out = tmp_path_factory.mktemp("libero") / "study"
-    tiny = dict(steps=4, batch_size=16, val_every=2, save_every=2, d_model=16, chunk_len=8, horizon=4)
-    doc = run_libero_study(["goal"], ["BIN", "DSD-BIN"], 1, out, demos=2, states=2, tasks=[7], jobs=2,
-                           progress=False, train_overrides=tiny, env_overrides={"max_steps": 12},
-                           log=lambda *a: None)
+    doc = run_libero_study(_tiny_study(jobs=2), out, progress=False, log=lambda *a: None)
     return doc, out
 
 
@@ -197,10 +204,7 @@ def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
     calls = []
     real_run = runner.run
     monkeypatch.setattr(runner, "run", lambda *a, **k: calls.append(a) or real_run(*a, **k))
-    tiny = dict(steps=4, batch_size=16, val_every=2, save_every=2, d_model=16, chunk_len=8, horizon=4)
-    again = run_libero_study(["goal"], ["BIN", "DSD-BIN"], 1, out, demos=2, states=2, tasks=[7], jobs=1,
-                             progress=False, train_overrides=tiny, env_overrides={"max_steps": 12},
-                             log=lambda *a: None)
+    again = run_libero_study(_tiny_study(jobs=1), out, progress=False, log=lambda *a: None)
     assert again["table"] == doc["table"]
     # the rerun found everything done: it keeps the times the first call recorded and adds its own wall time
     key = lambda p: (p["suite"], p["codec"], p["seed"])   # noqa: E731

@@ -16,14 +16,16 @@ def test_method_names_parse_to_codec_and_training_overrides():
     with pytest.raises(UnknownNameError, match="method 'RAW': codec: expected one of"):
         S.parse_method("RAW")
     with pytest.raises(UnknownNameError, match="termination: expected one of \\['coverage', 'paper'\\], received 'x'"):
-        S.run_study(["BIN"], 1, "unused", termination="x", demos="unused", ceiling=False)
+        S.run_study(S.LighttrackStudyConfig(codecs=["BIN"], seeds=1, termination="x", demos="unused", ceiling=False),
+                    "unused")
     with pytest.raises(UnknownNameError, match="expected options field=value with field in \\['pad', 'tau', 'w_min'\\]"
                                                ", received 'lr=3'"):
         S.parse_method("BIN/lr=3")
     from dsd_bench.tokenizers.decoding import DecodingError
 
     with pytest.raises(DecodingError, match="codec 'FAST' has non-ordinal tokens .* so 'median' does not apply"):
-        S.run_study(["BIN", "FAST"], 1, "unused", decodings=["argmax", "median"], demos="unused", ceiling=False)
+        S.run_study(S.LighttrackStudyConfig(codecs=["BIN", "FAST"], seeds=1, decodings=["argmax", "median"],
+                                            demos="unused", ceiling=False), "unused")
 
 
 def test_comparisons_pair_dsd_with_raw_and_variants_with_their_baseline():
@@ -63,10 +65,11 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     from dsd_bench.demos.lighttrack import generate_lighttrack_dataset
 
     demos = generate_lighttrack_dataset(tmp_path / "demos", n_speeds=2, reps=2, progress=False)
-    kw = dict(seeds=1, decodings=["argmax", "median"], episodes=2, demos=demos, jobs=1, progress=False,
-              ceiling=True, train_overrides={"steps": 6, "val_every": 3, "save_every": 3, "warmup_steps": 1,
-                                              "val_fraction": 0.25}, log=lambda *a: None)
-    doc = S.run_study(["BIN", "DSD-BIN/pad=zero"], out=tmp_path / "study", **kw)
+    config = S.LighttrackStudyConfig(codecs=["BIN", "DSD-BIN/pad=zero"], seeds=1, decodings=["argmax", "median"],
+                                     episodes=2, demos=str(demos), jobs=1, ceiling=True,
+                                     train_overrides={"steps": 6, "val_every": 3, "save_every": 3, "warmup_steps": 1,
+                                                      "val_fraction": 0.25})
+    doc = S.run_study(config, tmp_path / "study", progress=False, log=lambda *a: None)
     pol = doc["table"]["policies"]
     assert sorted(pol) == ["BIN @ argmax", "BIN @ median", "DSD-BIN/pad=zero @ argmax", "DSD-BIN/pad=zero @ median"]
     assert all(p["n"] == 2 for p in pol.values())
@@ -78,7 +81,7 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     assert md.startswith("# LightTrack representation study") and "## Codec ceiling" in md
     assert "| DSD-BIN |" in doc["ceiling"] and "| none |" in doc["ceiling"]
     before = (tmp_path / "study/runs/BIN/argmax/seed0/episodes.jsonl").read_text()
-    again = S.run_study(["BIN", "DSD-BIN/pad=zero"], out=tmp_path / "study", **kw)    # nothing left to do
+    again = S.run_study(config, tmp_path / "study", progress=False, log=lambda *a: None)    # nothing left to do
     assert (tmp_path / "study/runs/BIN/argmax/seed0/episodes.jsonl").read_text() == before
     assert again["table"]["policies"] == pol
     assert np.isfinite([p["success"] for p in pol.values()]).all()

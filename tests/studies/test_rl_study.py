@@ -41,12 +41,12 @@ def test_table_against_brute_force():
 def test_rl_study_at_toy_size(tmp_path):
     pytest.importorskip("stable_baselines3")
     from dsd_bench.baselines.rl.env import RLTask
-    from dsd_bench.studies.rl import run_rl_study
+    from dsd_bench.studies.rl import RLStudyConfig, run_rl_study
 
     tiny = {"ppo": {"steps": 64, "eval_every": 64, "hyper": {"n_steps": 64, "batch_size": 32, "n_epochs": 1}}}
-    tasks = (RLTask("lighttrack", max_steps=20),)
-    doc = run_rl_study(2, tmp_path, tasks=tasks, methods=(("ppo", "raw"), ("ppo", "dsd")), budgets=tiny,
-                       eval_episodes=2, jobs=1, progress=False, command="toy")
+    config = RLStudyConfig(seeds=2, tasks=(RLTask("lighttrack", max_steps=20),),
+                           methods=(("ppo", "raw"), ("ppo", "dsd")), budgets=tiny, eval_episodes=2, jobs=1)
+    doc = run_rl_study(config, tmp_path, progress=False, command="toy")
     t = doc["tasks"]["lighttrack-0"]
     assert t["methods"]["ppo/dsd"]["success"]["n"] == 4 and t["comparisons"][0]["return"]["n_pairs"] == 4
     assert json.loads((tmp_path / "study.json").read_text())["tasks"] == json.loads(json.dumps(doc["tasks"]))
@@ -55,6 +55,5 @@ def test_rl_study_at_toy_size(tmp_path):
     md = (tmp_path / "study.md").read_text()
     assert md == render_markdown(doc) and "| ppo/dsd vs ppo/raw |" in md
     assert (tmp_path / "curves_lighttrack-0.png").exists()
-    again = run_rl_study(2, tmp_path, tasks=tasks, methods=(("ppo", "raw"), ("ppo", "dsd")), budgets=tiny,
-                         eval_episodes=2, jobs=1, progress=False, command="toy")
+    again = run_rl_study(config, tmp_path, progress=False, command="toy")
     assert again["tasks"] == doc["tasks"]          # everything was finished: nothing was trained again

@@ -16,9 +16,11 @@ repeat steps the same trajectory and no policy time is counted. Per repeat, inte
   ``model``/``data`` from the first episode's reset state (the issue's definition), in
   mj_step/s divided by ``S``, the env's substeps per control step;
 * ``physics (replay)``: the same states the env visited (``mj_getState``
-  ``mjSTATE_INTEGRATION`` after each env step, ctrl of the previous action), each
-  restored with ``mj_setState`` and stepped ``S`` substeps: physics on the
-  trajectory itself, contacts included.
+  ``mjSTATE_INTEGRATION`` before each env step, with the ctrl that step's action set,
+  read after it), each restored with ``mj_setState`` and stepped ``S`` substeps: the
+  physics of the trajectory itself, contacts and moving arm included (what the env's
+  own ``mj_step`` calls cost; until 2026-12-23 the states kept the previous step's
+  ctrl, a slightly cheaper trajectory).
 
 ``S`` = 10 for both (20 Hz control, 5 ms timestep: ``dsd_bench.envs.libero_scene._SUBSTEPS``,
 ``dsd_bench.envs.light_track._SUBSTEPS``). Printed: medians over repeats of each rate,
@@ -52,6 +54,8 @@ ENVS = {
     "lighttrack": ("lighttrack", light_track._SUBSTEPS, 0.5),
 }
 _SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+_BEFORE_CTRL = (mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+                | mujoco.mjtState.mjSTATE_ACT | mujoco.mjtState.mjSTATE_WARMSTART)
 
 
 def record(suite, env, n_steps: int):
@@ -61,6 +65,8 @@ def record(suite, env, n_steps: int):
     m, d = env.unwrapped.model, env.unwrapped.data
     seeds = episode_seeds(0, 0, 10_000)
     episodes, states = [], []
+    # mj_getState writes its elements in mjtState bit order: time, qpos, qvel, act, warm start, then ctrl
+    ctrl_at = mujoco.mj_stateSize(m, _BEFORE_CTRL)
     episode, steps = 0, 0
     while steps < n_steps:
         task = task_info(suite, (0, episode, seeds[episode]), space)
@@ -76,6 +82,7 @@ def record(suite, env, n_steps: int):
             mujoco.mj_getState(m, d, state, _SPEC)
             states.append(state)
             obs, _, term, trunc, _ = env.step(a)
+            state[ctrl_at:ctrl_at + m.nu] = d.ctrl  # the ctrl this step's physics ran with
             actions.append(a)
             steps += 1
             done = term or trunc
@@ -125,6 +132,8 @@ def bench(name: str, n_steps: int, repeats: int) -> dict:
     u = env.unwrapped
     assert abs(u.model.opt.timestep * substeps - 0.05) < 1e-12, "expected 20 Hz control"
     episodes, states = record(suite, env, n_steps)
+    mujoco.mj_setState(u.model, u.data, states[-1], _SPEC)
+    assert np.array_equal(u.data.ctrl, states[-1][mujoco.mj_stateSize(u.model, _BEFORE_CTRL):][:u.model.nu])
     time_env(env, episodes[:1])  # warm-up
     rates = {"env": [], "unwrapped": [], "physics (free)": [], "physics (replay)": []}
     ratios, ratios_replay = [], []

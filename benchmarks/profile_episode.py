@@ -65,6 +65,12 @@ _OBS_FUNCS = {"_obs", "_info", "_record", "proprio_state", "objects_vector", "_r
               "marker_path", "marker_path_pixels", "project_points"}
 _PRED_FUNCS = {"goal_status", "success", "potential", "_predicate_potential", "instability_count", "paper_return",
                "closed_polyline_potential", "shaped_reward", "_potential"}
+#: the kernels of dsd_bench/envs/core/_step_kernels.py -> their group (others: the step body)
+_STEP_KERNELS = {"apply_action": "controller (controller.py, _ik_kernels)",
+                 "proprio": "observation + info building", "gather_objects": "observation + info building",
+                 "track_update": "observation + info building", "touching": "predicates / success checks",
+                 "distance_xy": "predicates / success checks", "box_contains": "predicates / success checks",
+                 "rotate": "predicates / success checks"}
 _SETUP_FUNCS = {"make_env", "load_policy", "_make_vector_env", "make_scorer", "_plan", "_prepare", "environment",
                 "record_environment", "git_commit"}
 
@@ -80,6 +86,8 @@ def group_of(key) -> str | None:
             return SETUP
         if "/envs/" in f and name == "reset":
             return RESET
+        if f.endswith("envs/core/_step_kernels.py"):  # the compiled step: each kernel in its part of the path
+            return _STEP_KERNELS.get(name, "env step body (action checks, clip, bookkeeping)")
         if f.endswith(("envs/core/controller.py", "envs/core/_ik_kernels.py")):
             return "controller (controller.py, _ik_kernels)"
         if name in _OBS_FUNCS or "/envs/core/render.py" in f:

@@ -60,16 +60,18 @@ class LiberoScene:
         for name in fixture_joints:
             jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
             self.fixture_joints.append(m.jnt_qposadr[jid] if jid >= 0 else -1)
+        # objects_vector as one gather: out[dst] = qpos[src] (each object's 7 values, then the fixture joints)
+        pairs = [(7 * i + j, a + j) for i, a in enumerate(self.obj_qpos) for j in range(7)]
+        pairs += [(7 * MAX_OBJECTS + k, a) for k, a in enumerate(self.fixture_joints) if a >= 0]
+        self._gather_dst, self._gather_src = (np.array(v, np.int64) for v in zip(*pairs))
+        self._n_objects_vector = MAX_OBJECTS * 7 + len(self.fixture_joints)
 
-    def objects_vector(self) -> np.ndarray:
-        out = np.zeros(MAX_OBJECTS * 7 + len(self.fixture_joints), np.float32)
-        q = self.data.qpos
-        for i, a in enumerate(self.obj_qpos):
-            out[7 * i:7 * i + 7] = q[a:a + 7]
-        for k, a in enumerate(self.fixture_joints):
-            if a >= 0:
-                out[7 * MAX_OBJECTS + k] = q[a]
-        return out
+    def objects_vector(self, limit: float = 0.0) -> np.ndarray:
+        """``float32``: each object's ``qpos`` (position, quaternion) in ``spec.objects`` order (zeros in the
+        empty slots up to :data:`MAX_OBJECTS`), then the fixture joints; clipped to ``[-limit, limit]`` where
+        ``limit > 0`` (the env's ``"objects"`` observation: ``limit=10``)."""
+        return self.controller._kernels.gather_objects(self.data.qpos, self._gather_src, self._gather_dst,
+                                                       self._n_objects_vector, float(limit))
 
     def _surface(self, on: str, placed: dict):
         """(centre xy, surface z, rotation) of what an object is placed on."""

@@ -11,12 +11,11 @@ import numpy as np
 from gymnasium import spaces
 
 from dsd_bench._deprecated import removal
-from dsd_bench.actions.rotations import rpy_to_matrix
 from dsd_bench.envs.core.controller import delta_eef_action_space, proprio_space, proprio_state
 from dsd_bench.envs.core.options import check_bool, check_choice, check_delta_action, check_int
 from dsd_bench.envs.core.render import CameraRenderer
 from dsd_bench.envs.core.shaping import REWARD_TYPES, shaped_reward
-from dsd_bench.envs.core.stability import instability_count
+from dsd_bench.envs.core.stability import InstabilityCounter
 from dsd_bench.envs.libero_scene import _CONTROL_HZ, _FINGER_RATE, _SUBSTEPS, LiberoScene
 from dsd_bench.envs.libero_tasks import (FIXTURE_JOINTS, INIT_STATE_SEED, INSTRUCTION_CHARSET, MAX_OBJECTS,
                                          N_INIT_STATES, SUITE_MAX_STEPS, Placement, SpecError, TaskSpec, get_task,
@@ -239,6 +238,7 @@ class LiberoStyleEnv(gym.Env):
                              fixture_joints=FIXTURE_JOINTS[self.suite])
         self.model, self.data = self._scene.model, self._scene.data
         self.controller = self._scene.controller
+        self._instability_count = InstabilityCounter(self.data)
         self._renderers: dict = {}
         self.action_space = delta_eef_action_space()
         obs = {
@@ -265,7 +265,7 @@ class LiberoStyleEnv(gym.Env):
         return self._renderers[cam].render(self.data)
 
     def _obs(self) -> dict:
-        obs = {"state": proprio_state(self.controller), "objects": np.clip(self._scene.objects_vector(), -10, 10)}
+        obs = {"state": proprio_state(self.controller), "objects": self._scene.objects_vector(limit=10.0)}
         if self.include_instruction:
             obs["instruction"] = self.instruction
         if self.obs_mode == "image":
@@ -300,21 +300,18 @@ class LiberoStyleEnv(gym.Env):
         self._init_index, self._init_split = int(index), split
         self._scene.set_state(_init_state(self.suite, self.task_id, self._init_index, split))
         self._steps = 0
-        self._instabilities = instability_count(self.data)
+        self._instabilities = self._instability_count()
         info = self._info(self._scene.goal_status())
         self._phi = info.get("potential", 0.0)
         return self._obs(), info
 
     def step(self, action):
         a = check_delta_action(action, self._steps, self.max_steps)
-        a = np.clip(a, self.action_space.low, self.action_space.high)
-        fingers = self.controller.finger_act
-        before = self.data.ctrl[fingers].copy()
-        self.controller.apply(a[:3], rpy_to_matrix(a[3:6]), a[6])
-        self.data.ctrl[fingers] = before + np.clip(self.data.ctrl[fingers] - before, -_FINGER_RATE, _FINGER_RATE)
+        # clipped to the bounds; each finger's servo target moves by at most _FINGER_RATE
+        self.controller.apply_action(a, self.action_space.low, self.action_space.high, _FINGER_RATE)
         mujoco.mj_step(self.model, self.data, nstep=_SUBSTEPS)
         self._steps += 1
-        unstable = instability_count(self.data) > self._instabilities
+        unstable = self._instability_count() > self._instabilities
         goal = self._scene.goal_status()
         success = all(goal) and not unstable
         truncated = bool(not success and not unstable and self._steps >= self.max_steps)

@@ -10,9 +10,8 @@ import numpy as np
 from gymnasium import spaces
 
 from dsd_bench import _exact
-from dsd_bench.actions.rotations import matrix_to_rpy, rpy_to_matrix
 from dsd_bench.envs.core.arm import scene_xml  # importing dsd_bench.envs.core sets MUJOCO_GL first
-from dsd_bench.envs.core.controller import DeltaEEFController, rotation_error
+from dsd_bench.envs.core.controller import DeltaEEFController, proprio_state
 from dsd_bench.envs.core.options import check_bool, check_choice, check_delta_action, check_int, check_positive
 from dsd_bench.envs.core.render import CameraRenderer, camera_intrinsics, project_points
 from dsd_bench.envs.core.shaping import REWARD_TYPES, closed_polyline_potential, shaped_reward
@@ -329,6 +328,7 @@ class LightTrackEnv(gym.Env):
     def _set_start(self, start: np.ndarray) -> None:
         self.start = start
         self.vertices = shape_vertices(self.shape, start)
+        self._last_vertex = len(self.vertices) - 1
         self._closed_path = shape_path(self.shape, start)
 
     def _potential(self) -> float:
@@ -340,12 +340,10 @@ class LightTrackEnv(gym.Env):
             self._renderer = CameraRenderer(self.model, self._cam, self.width, self.height)
         return self._renderer.render(self.data)
 
-    def _obs(self) -> dict:
-        ctrl = self.controller
-        state = np.empty(7, np.float32)
-        state[:3] = ctrl.tcp_pos
-        state[3:6] = matrix_to_rpy(ctrl.tcp_rot)
-        state[6] = min(max(ctrl.finger_opening, 0.0), 0.08)  # soft joint limits may overshoot by a hair
+    def _obs(self, state: np.ndarray | None = None) -> dict:
+        """The observation; ``state`` is :func:`~dsd_bench.envs.core.controller.proprio_state`'s, if computed."""
+        if state is None:
+            state = proprio_state(self.controller)
         obs = {"state": state, "instruction": self.instruction} if self.include_instruction else {"state": state}
         if self.obs_mode == "image":
             obs["image"] = self._render_image()
@@ -367,12 +365,14 @@ class LightTrackEnv(gym.Env):
         return self._pixels[: self._steps + 1].copy()
 
     def _info(self, safety_stop: bool = False, success: bool = False, rot_dev: float = 0.0,
-              done: bool = False) -> dict:
+              done: bool = False, distance_to_start: float | None = None) -> dict:
         pos = self._path[self._steps]
+        if distance_to_start is None:
+            distance_to_start = float(_exact.norm(pos - self.start))
         info = {
             "marker_pos": pos.copy(), "marker_pixel": self._pixels[self._steps].copy(), "start": self.start.copy(),
-            "waypoints_reached": self._reached, "path_covered": self._reached == len(self.vertices) - 1,
-            "distance_to_start": float(_exact.norm(pos - self.start)),
+            "waypoints_reached": self._reached, "path_covered": self._reached == self._last_vertex,
+            "distance_to_start": distance_to_start,
             "left_start": self._max_distance >= self.leave_distance,
             "rotation_deviation": rot_dev, "safety_stop": safety_stop, "is_success": success,
         }
@@ -406,35 +406,32 @@ class LightTrackEnv(gym.Env):
 
     def step(self, action):
         a = check_delta_action(action, self._steps, self.max_steps)
-        a = np.clip(a, self.action_space.low, self.action_space.high)
         ctrl = self.controller
-        ctrl.apply(a[:3], rpy_to_matrix(a[3:6]), a[6])
+        ctrl.apply_action(a, self.action_space.low, self.action_space.high)  # clipped to the bounds
         mujoco.mj_step(self.model, self.data, nstep=_SUBSTEPS)
-        self._steps += 1
-        self._record()
-        pos = self._path[self._steps]
-
-        if self._reached < len(self.vertices) - 1:
-            if _exact.norm(pos - self.vertices[self._reached + 1]) < self.cover_tolerance:
-                self._reached += 1
-        covered = self._reached == len(self.vertices) - 1
-        self._max_distance = max(self._max_distance, float(_exact.norm(pos - self.start)))
-        rot_dev = float(_exact.norm(rotation_error(ctrl.tcp_rot, self._rot0)))
+        n = self._steps = self._steps + 1
+        # one compiled call: the marker's record, the vertex reached, the distances, the rotation, the state
+        self._reached, self._max_distance, to_start, rot_dev, state = ctrl._kernels.track_update(
+            n, self._path, self._pixels, ctrl.tcp_pos, ctrl.tcp_rot, ctrl._qpos, ctrl.finger_qpos_idx,
+            self._cam_pos, self._cam_rot, self.camera_matrix, self.vertices, self._reached, self.cover_tolerance,
+            self.start, self._max_distance, self._rot0)
+        pos = self._path[n]
+        covered = self._reached == self._last_vertex
         safety_stop = rot_dev > self.max_rotation
         if self.termination == "paper":
             back = bool(paper_return(pos, self.start, self._max_distance, return_radius=self.return_radius,
                                      leave_distance=self.leave_distance))
         else:
-            back = bool(covered and pos[2] < self.start[2] and _exact.norm(pos - self.start) < self.return_radius)
+            back = bool(covered and pos[2] < self.start[2] and to_start < self.return_radius)
         success = not safety_stop and back
         terminated = bool(safety_stop or success)
-        truncated = bool(not terminated and self._steps >= self.max_steps)
-        info = self._info(safety_stop, success, rot_dev, done=terminated or truncated)
+        truncated = bool(not terminated and n >= self.max_steps)
+        info = self._info(safety_stop, success, rot_dev, done=terminated or truncated, distance_to_start=to_start)
         reward = float(success)
         if self.reward_type == "dense":
             phi = info["potential"] = self._potential()
             reward, self._phi = shaped_reward(reward, phi, self._phi), phi
-        return self._obs(), reward, terminated, truncated, info
+        return self._obs(state), reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode == "rgb_array":

@@ -65,7 +65,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dsd_bench import _exact
 from dsd_bench.envs.core.arm import scene_xml as arm_scene_xml
 from dsd_bench.envs.core.caddy import caddy_xml
 from dsd_bench.envs.core.cabinet import (CABINETS, DRAWERS, FIX_CONTACT, WOODEN, cabinet_height, cabinet_xml,
@@ -304,8 +303,10 @@ def scene_xml(objects, fixtures=(), *, regions=None, offscreen=(640, 480), times
 
 
 def _box_contains(point, center, rot, half, dims=3) -> bool:
-    local = _exact.matmul(rot.T, np.asarray(point) - center)
-    return bool(np.all(np.abs(local[:dims]) <= half[:dims]))
+    """Whether ``point`` lies in the box ``center``, ``rot`` (3x3), ``half`` extents (the first ``dims`` axes)."""
+    from dsd_bench.envs.core._step_kernels import box_contains
+
+    return box_contains(np.asarray(point, float), center, rot, half, dims)
 
 
 @dataclass
@@ -332,6 +333,15 @@ class Predicates:
         sites = [m.site(i).name for i in range(m.nsite)]
         self._owner = {r: _REGION_BODY[r] for r in REGIONS if f"region_{r}" in sites}
         self._owner.update({n[7:]: "table" for n in sites if n.startswith("region_") and n[7:] not in REGIONS})
+        # name -> id lookups made once (the predicates run after every step)
+        self._region_site = {n[7:]: i for i, n in enumerate(sites) if n.startswith("region_")}
+        self._joint_qpos = {m.joint(j).name: int(m.jnt_qposadr[j]) for j in range(m.njnt)}
+        self._fns = {"On": self.on, "In": self.inside, "Open": self.open, "Close": self.closed,
+                     "Closed": self.closed, "TurnOn": self.turned_on}
+        from dsd_bench.envs.core import _step_kernels
+
+        self._kernels = _step_kernels
+        self._bound = self._xpos = None
 
     # -- helpers --------------------------------------------------------------------
     def _check(self, name, kinds=("object", "region")):
@@ -343,21 +353,20 @@ class Predicates:
         raise UnknownNameError(f"predicate argument: expected one of {valid}, received {name!r}")
 
     def pos(self, name) -> np.ndarray:
-        return self.data.xpos[self._body[name]]
+        """Body ``name``'s origin (world, m): a live view into ``data.xpos``."""
+        if self.data is not self._bound:  # views made once per data (another MjData assigned: made again)
+            self._bound, self._xpos = self.data, self.data.xpos
+        return self._xpos[self._body[name]]
 
     def touching(self, a: str, b: str) -> bool:
         """Whether any geom of body ``a`` touches any geom of body ``b`` (``"table"``: the world body)."""
-        ba, bb = self._body[a], self._body[b]
-        d, gb = self.data, self.model.geom_bodyid
-        for i in range(d.ncon):
-            c = d.contact[i]
-            b1, b2 = gb[c.geom1], gb[c.geom2]
-            if (b1 == ba and b2 == bb) or (b1 == bb and b2 == ba):
-                return True
-        return False
+        d = self.data
+        if d.ncon == 0:
+            return False
+        return bool(self._kernels.touching(d.contact.geom, self.model.geom_bodyid, self._body[a], self._body[b]))
 
     def _region(self, name):
-        sid = self.model.site(f"region_{name}").id
+        sid = self._region_site[name]
         return self.data.site_xpos[sid], self.data.site_xmat[sid].reshape(3, 3), self.model.site_size[sid]
 
     # -- predicates -----------------------------------------------------------------
@@ -366,7 +375,7 @@ class Predicates:
         pa = self.pos(a)
         if self._check(b) == "object":
             pb = self.pos(b)  # the cheap tests first; the contact scan last
-            return bool(pa[2] > pb[2] and _exact.norm(pa[:2] - pb[:2]) < ON_XY_TOLERANCE and self.touching(a, b))
+            return bool(pa[2] > pb[2] and self._kernels.distance_xy(pa, pb) < ON_XY_TOLERANCE and self.touching(a, b))
         center, rot, half = self._region(b)
         owner = self._owner[b]
         if not (pa[2] >= center[2] - 0.01 and _box_contains(pa, center, rot, half, dims=2)):
@@ -379,7 +388,7 @@ class Predicates:
         if self._check(b) == "object":
             offset, half = self.objects[b].inner_box()
             rot = self.data.xmat[self._body[b]].reshape(3, 3)
-            center = self.pos(b) + _exact.matmul(rot, offset)
+            center = self.pos(b) + self._kernels.rotate(rot, offset)
             return bool(_box_contains(pa, center, rot, half) and self.touching(a, b))
         center, rot, half = self._region(b)
         owner = self._owner[b]
@@ -393,7 +402,7 @@ class Predicates:
         if drawer not in self._openables():
             raise UnknownNameError(f"Open/Close: expected one of {self._openables()}, received {drawer!r}")
         joint = "microwave_door_hinge" if drawer == "microwave" else f"{drawer}_slide"
-        return float(self.data.qpos[self.model.joint(joint).qposadr[0]])
+        return float(self.data.qpos[self._joint_qpos[joint]])
 
     def open(self, drawer: str) -> bool:
         limit = DOOR_OPEN_THRESHOLD if drawer == "microwave" else OPEN_THRESHOLD
@@ -406,7 +415,7 @@ class Predicates:
     def knob_angle(self) -> float:
         if "stove_knob" not in self._body:
             raise UnknownNameError("TurnOn: this scene has no stove")
-        return float(self.data.qpos[self.model.joint("stove_knob_hinge").qposadr[0]])
+        return float(self.data.qpos[self._joint_qpos["stove_knob_hinge"]])
 
     def turned_on(self, stove: str = "stove") -> bool:
         if stove != "stove":
@@ -417,8 +426,7 @@ class Predicates:
         """Evaluate ``("On", a, b)``, ``("In", a, b)``, ``("Open", d)``, ``("Close", d)`` (or ``"Closed"``),
         ``("TurnOn", "stove")``."""
         name, *args = predicate
-        fn = {"On": self.on, "In": self.inside, "Open": self.open, "Close": self.closed, "Closed": self.closed,
-              "TurnOn": self.turned_on}
-        if name not in fn:
-            raise UnknownNameError(f"predicate: expected one of {sorted(fn)}, received {name!r}")
-        return fn[name](*args)
+        fn = self._fns.get(name)
+        if fn is None:
+            raise UnknownNameError(f"predicate: expected one of {sorted(self._fns)}, received {name!r}")
+        return fn(*args)

@@ -60,14 +60,14 @@ def proprio_space():
 
 
 def proprio_state(controller: "DeltaEEFController") -> np.ndarray:
-    """``(x, y, z, roll, pitch, yaw, opening)`` float32: tcp position, RPY (``R = Rz Ry Rx``), finger opening."""
-    from dsd_bench.actions.rotations import matrix_to_rpy
+    """``(x, y, z, roll, pitch, yaw, opening)`` float32: tcp position, RPY (``R = Rz Ry Rx``), finger opening.
 
-    state = np.empty(7, np.float32)
-    state[:3] = controller.tcp_pos
-    state[3:6] = matrix_to_rpy(controller.tcp_rot)
-    state[6] = min(max(controller.finger_opening, 0.0), 0.08)  # soft joint limits may overshoot by a hair
-    return state
+    The opening is clipped to ``[0, 0.08]`` (soft joint limits may overshoot by a hair). One compiled
+    call (:func:`dsd_bench.envs.core._step_kernels.proprio`), the same values as
+    ``matrix_to_rpy(controller.tcp_rot)`` and ``controller.finger_opening`` give.
+    """
+    return controller._kernels.proprio(controller.tcp_pos, controller.tcp_rot, controller._qpos,
+                                       controller.finger_qpos_idx)
 
 
 def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
@@ -100,11 +100,11 @@ class DeltaEEFController:
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, prefix: str = "", *,
                  workspace=((0.2, -0.45, 0.08), (0.8, 0.45, 0.9)), max_lead: float = 0.05,
                  damping: float = 0.05, nullspace_gain: float = 0.2, arm=None):
-        self.model, self.data = model, data
         n = 7 if arm is None else int(arm.n_joints)
         self.joint_ranges = JOINT_RANGES if arm is None else np.asarray(arm.joint_ranges, float)
         self.finger_range = FINGER_RANGE if arm is None else tuple(arm.finger_range)
         self.site = model.site(f"{prefix}tcp").id
+        self.model, self.data = model, data
         joints = [model.joint(f"{prefix}joint{i}") for i in range(1, n + 1)]
         self.qpos_idx = np.array([j.qposadr[0] for j in joints])
         self.dof_idx = np.array([j.dofadr[0] for j in joints])
@@ -117,20 +117,36 @@ class DeltaEEFController:
         self.nullspace_gain = float(nullspace_gain)
         self.home = (HOME_QPOS if arm is None else np.asarray(arm.home, float)).copy()
         self._jac = np.zeros((6, model.nv))
-        from dsd_bench.envs.core import _ik_kernels  # lazy: numba imports (and loads its cache) on first use
+        self._jacp, self._jacr = self._jac[:3], self._jac[3:]
+        self._finger_lo, self._finger_hi = (float(v) for v in self.finger_range)
+        from dsd_bench.envs.core import _ik_kernels, _step_kernels  # lazy: numba imports (and loads its cache)
 
-        self._kernels = _ik_kernels
+        self._ik, self._kernels = _ik_kernels, _step_kernels
         self.goal_pos = np.zeros(3)
         self.goal_rot = np.eye(3)
 
     # -- measured state -------------------------------------------------------------
     @property
+    def data(self) -> mujoco.MjData:
+        """The ``MjData`` the controller reads and drives; assigning another one rebinds the cached views."""
+        return self._data
+
+    @data.setter
+    def data(self, data: mujoco.MjData) -> None:
+        self._data = data  # views into data's buffers (live: they follow every mj_step / mj_resetData)
+        self._tcp_pos = data.site_xpos[self.site]
+        self._tcp_rot = data.site_xmat[self.site].reshape(3, 3)
+        self._qpos, self._ctrl = data.qpos, data.ctrl
+
+    @property
     def tcp_pos(self) -> np.ndarray:
-        return self.data.site_xpos[self.site]
+        """The tcp position (world, m): a live view into ``data.site_xpos``."""
+        return self._tcp_pos
 
     @property
     def tcp_rot(self) -> np.ndarray:
-        return self.data.site_xmat[self.site].reshape(3, 3)
+        """The tcp orientation, a 3x3 live view into ``data.site_xmat``."""
+        return self._tcp_rot
 
     @property
     def finger_opening(self) -> float:
@@ -175,7 +191,7 @@ class DeltaEEFController:
     def _dls(self, err: np.ndarray, damping2: float | None = None, gain: float | None = None) -> np.ndarray:
         """Joint step of one damped least-squares IK step at the current kinematics (step 3 above)."""
         mujoco.mj_jacSite(self.model, self.data, self._jac[:3], self._jac[3:], self.site)
-        return self._kernels.dls(self._jac, self.dof_idx, self.data.qpos, self.qpos_idx, err,
+        return self._ik.dls(self._jac, self.dof_idx, self.data.qpos, self.qpos_idx, err,
                                  self.damping2 if damping2 is None else float(damping2),
                                  self.nullspace_gain if gain is None else float(gain), self.home)
 
@@ -188,12 +204,27 @@ class DeltaEEFController:
         """Integrate one raw delta (``dpos`` m, ``drot`` 3x3 world rotation) into the goal
         and set the servo targets; the caller then steps the physics."""
         err = np.empty(6)
-        self.goal_pos, self.goal_rot, rel, err[:3] = self._kernels.goal_update(
+        self.goal_pos, self.goal_rot, rel, err[:3] = self._ik.goal_update(
             self.goal_pos, np.asarray(dpos, float), self.workspace[0], self.workspace[1], self.tcp_pos,
             self.max_lead, np.ascontiguousarray(drot, float), self.goal_rot, self.tcp_rot)
         _log(rel, err[3:])
         d = self.data
         mujoco.mj_jacSite(self.model, d, self._jac[:3], self._jac[3:], self.site)
-        self._kernels.servo_targets(self._jac, self.dof_idx, d.qpos, self.qpos_idx, err, self.damping2,
+        self._ik.servo_targets(self._jac, self.dof_idx, d.qpos, self.qpos_idx, err, self.damping2,
                                     self.nullspace_gain, self.home, self.joint_ranges, d.ctrl, self.arm_act)
         self._set_gripper(gripper)
+
+    def apply_action(self, action: np.ndarray, low: np.ndarray, high: np.ndarray, finger_rate: float = 0.0) -> None:
+        """:meth:`apply` of a whole raw action ``(dx, dy, dz, roll, pitch, yaw, g)`` in one compiled call.
+
+        ``action`` (float64 ``(7,)``, left unchanged) is first clipped to ``[low, high]``; the rotation is
+        ``R = Rz(yaw) Ry(pitch) Rx(roll)``. ``finger_rate > 0`` limits how far each finger's servo target
+        moves in one call (m). The same values as ``apply(a[:3], rpy_to_matrix(a[3:6]), a[6])`` on the
+        clipped ``a`` (then the rate limit), bit for bit.
+        """
+        mujoco.mj_jacSite(self.model, self._data, self._jacp, self._jacr, self.site)
+        self._kernels.apply_action(action, low, high, self.goal_pos, self.goal_rot, self.workspace[0],
+                                   self.workspace[1], self._tcp_pos, self._tcp_rot, self.max_lead, self._jac,
+                                   self.dof_idx, self._qpos, self.qpos_idx, self.damping2, self.nullspace_gain,
+                                   self.home, self.joint_ranges, self._ctrl, self.arm_act, self.finger_act,
+                                   self._finger_lo, self._finger_hi, float(finger_rate))

@@ -16,7 +16,10 @@ from __future__ import annotations
 
 import numbers
 
-from dsd_bench.errors import ArgumentTypeError, DSDBenchError, OutOfRangeError, UnknownNameError
+import numpy as _np
+
+from dsd_bench.errors import (ArgumentTypeError, DSDBenchError, NonFiniteError, OutOfRangeError, ShapeError,
+                              UnknownNameError)
 
 __all__ = ["EpisodeOverError", "check_int", "check_positive", "check_choice", "check_bool"]
 
@@ -75,15 +78,15 @@ def init_state_option(options: dict | None, n_states: int, rng) -> int:
 
 
 def check_delta_action(action, steps: int, max_steps: int):
-    """A finite ``(7,)`` float64 delta-EEF action of an episode that has steps left, else the matching error."""
-    import numpy as np
+    """A finite ``(7,)`` float64 delta-EEF action of an episode that has steps left, else the matching error.
 
-    from dsd_bench.errors import NonFiniteError, ShapeError
-
-    a = np.asarray(action, dtype=np.float64)
+    The errors come in this order: the shape, a non-finite value, then the episode's end.
+    """
+    a = _np.asarray(action, dtype=_np.float64)
     if a.shape != (7,):
         raise ShapeError(f"action: expected shape (7,) (dx, dy, dz, roll, pitch, yaw, g), received shape {a.shape}")
-    if not np.isfinite(a).all():
+    total = sum(a.tolist())  # NaN or +-inf unless every value is finite (or the sum overflows: checked below)
+    if total - total != 0.0 and not _np.isfinite(a).all():
         raise NonFiniteError(f"action: expected finite values, received {a.tolist()}")
     if steps >= max_steps:
         raise EpisodeOverError(f"step: the episode already has its {max_steps} steps (max_steps); call reset() first")

@@ -103,9 +103,10 @@ def group_of(key) -> str | None:
             return "policy forward"
         if "/codecs/" in f or "/tokenizers/" in f or "/actions/" in f:
             return "decoding (codecs, tokenizers)"
-        if f.endswith("eval/workers.py") or f.endswith("eval/process_backend.py"):
+        if f.endswith(("eval/workers.py", "eval/process_backend.py", "harness/workers.py",
+                       "harness/process_backend.py")):
             return "harness loop (play_episode, chunk checks)"
-        if "/eval/" in f or "/metrics/" in f:
+        if any(part in f for part in ("/eval/", "/harness/", "/suites/", "/metrics/")):
             return "records / IO / scoring"
         return None
     if "/gymnasium/" in f:
@@ -183,7 +184,7 @@ def profile_case(name: str, episodes: int, top: int, out_dir: Path) -> str:
     steps = sum(r["steps"] for r in records)
     stats = pstats.Stats(prof)
     head = (f"{time.strftime('%Y-%m-%d')} {platform.machine()} {os.cpu_count()} cores, load average "
-            f"{os.getloadavg()[0]:.2f} (a CI run in the background: loaded machine)\n"
+            f"{os.getloadavg()[0]:.2f} ({'loaded: other jobs share the cores' if os.getloadavg()[0] >= 1 else 'idle'})\n"
             f"case {name}: run(RunConfig({', '.join(f'{k}={v!r}' for k, v in CASES[name].items())}, "
             f"episodes={episodes}), execution=Execution(progress=False)); {len(records)} episode(s), {steps} steps, "
             f"outcome(s) {[r.get('outcome', r.get('success')) for r in records]}; wall under cProfile {wall:.2f} s "

@@ -26,7 +26,7 @@ between CPU families; ``tests/demos/test_content_hash.py`` fails loudly where th
 
 from __future__ import annotations
 
-__all__ = ["single_thread_blas", "one_blas_thread"]
+__all__ = ["single_thread_blas", "one_blas_thread", "one_torch_thread"]
 
 
 def single_thread_blas():
@@ -47,3 +47,32 @@ def one_blas_thread(fn):
             return fn(*args, **kwargs)
 
     return wrapper
+
+
+class one_torch_thread:
+    """Context manager: torch's intra-op pool at one thread while an episode plays, the caller's count after.
+
+    A policy's forward pass splits its sums over torch's threads, so its last bits (and, rarely, a token) would
+    depend on the core count; and a small model is slower on several threads than on one (measured here, the
+    reference VLA's forward: 150 ms on the 2 threads of a loaded 2-core machine, 7 ms on one). Nothing happens when
+    torch is not imported.
+
+    >>> with one_torch_thread():
+    ...     pass
+    """
+
+    def __enter__(self):
+        import sys
+
+        self._torch = sys.modules.get("torch")
+        self._before = None
+        if self._torch is not None:
+            self._before = self._torch.get_num_threads()
+            if self._before != 1:
+                self._torch.set_num_threads(1)
+        return self
+
+    def __exit__(self, *exc):
+        if self._torch is not None and self._before not in (None, 1):
+            self._torch.set_num_threads(self._before)
+        return False

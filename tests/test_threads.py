@@ -8,7 +8,7 @@ import textwrap
 import numpy as np
 from threadpoolctl import threadpool_info
 
-from dsd_bench._threads import one_blas_thread, single_thread_blas
+from dsd_bench._threads import one_blas_thread, one_torch_thread, single_thread_blas
 
 
 def _blas_threads():
@@ -23,6 +23,20 @@ def test_the_decorator_limits_blas_inside_and_gives_the_callers_limit_back():
     with single_thread_blas():
         assert _blas_threads() == [1]
     assert _blas_threads() == outside
+
+
+def test_an_episode_runs_torch_on_one_thread_and_gives_the_callers_count_back():
+    import pytest
+
+    torch = pytest.importorskip("torch")
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with one_torch_thread():
+            assert torch.get_num_threads() == 1
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
 
 
 _GENERATE = textwrap.dedent("""

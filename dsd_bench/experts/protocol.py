@@ -9,7 +9,11 @@ A policy is any object with
   physical units (m, rad, gripper -1 open / +1 close) - the harness executes the
   ``k`` actions before asking again - or, when the policy has an attribute
   ``outputs = "tokens"`` and a ``codec``, one chunk of **tokens** ``(L,)``, which
-  the harness decodes with ``policy.codec`` (and ``policy.dataset`` statistics).
+  the harness decodes with ``policy.codec`` (and ``policy.dataset`` statistics);
+* optionally ``act_batch(observations, rngs) -> list of chunks``: the chunk ``act`` would return for each
+  observation (``rngs``: per observation, the generator ``numpy.random.default_rng(task.seed)`` that ``reset``
+  would seed), from one call. A worker then plays several episodes side by side and asks once per step for all
+  that need a chunk (the reference VLA: one forward pass).
 
 The protocol lives here, at the bottom of the policy layers, so that the scripted
 experts, the demo generators and the harness (:mod:`dsd_bench.harness.policies`, which

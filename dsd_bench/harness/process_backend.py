@@ -1,5 +1,6 @@
 """The ``process`` backend of :func:`dsd_bench.harness.runner.run`: the sub-envs of a Gymnasium vector env, each an
-:class:`~dsd_bench.harness.workers.EpisodeWorker` playing one whole episode at a time (``AsyncVectorEnv`` in
+:class:`~dsd_bench.harness.workers.EpisodeWorker` playing whole episodes, one at a time or, for a policy with
+``act_batch``, :data:`~dsd_bench.harness.workers.EPISODE_SLOTS` side by side (``AsyncVectorEnv`` in
 ``forkserver`` processes for ``workers > 1``, else in this process); its interface is the ``ray`` backend's
 (:class:`~dsd_bench.harness.ray_backend.RayBackend`): ``results()`` yields ``(item, result)`` pairs, ``close()``.
 """
@@ -23,21 +24,22 @@ def _make_vector_env(spec: EpisodeSpec, first_task: int, workers: int):
     class EpisodeWorkerEnv(gym.Wrapper):
         """Lives in one vector-env worker and plays whole episodes there (an :class:`EpisodeWorker`).
 
-        The harness sets ``pending`` (a ``(task_id, episode, seed)`` or ``None``) on every
-        sub-env with ``set_attr`` and collects results with ``call("play_pending")``: one
-        round trip per episode instead of one per step, so the workers really run in
-        parallel. The worker keeps one env per task it has seen, so a multi-task suite
-        starts its workers once per run.
+        The harness sets ``pending`` (a list of ``(task_id, episode, seed)``, maybe empty) on every
+        sub-env with ``set_attr`` and collects ``(results, slots)`` with ``call("play_pending")``: one
+        round trip per batch of episodes instead of one per step, so the workers really run in
+        parallel. A batch is one episode until the worker says it plays ``slots`` side by side
+        (:meth:`~dsd_bench.harness.workers.EpisodeWorker.play_many`). The worker keeps its envs per task,
+        so a multi-task suite starts its workers once per run.
         """
 
         def __init__(self, env):
             super().__init__(env)
-            self.pending = None
+            self.pending = []
             self._worker = EpisodeWorker(spec, envs={first_task: env})
 
         def play_pending(self):
-            item, self.pending = self.pending, None
-            return None if item is None else self._worker.play(item)
+            items, self.pending = self.pending, []
+            return (self._worker.play_many(items) if items else []), self._worker.slots
 
         def close(self):
             self._worker.close()
@@ -79,27 +81,29 @@ class ProcessBackend:
     def __init__(self, spec: EpisodeSpec, pending, workers: int):
         self.envs = _make_vector_env(spec, pending[0][0], workers)
         self.workers, self.queues = workers, _assign(pending, workers)
+        self.slots = [1] * workers   # each worker's side-by-side episodes, as it last reported
         self.parallel = hasattr(self.envs, "call_async")
         self.limiter = None if self.parallel else single_thread_blas()
 
     def _dispatch(self):
-        batch = [q.popleft() if q else None for q in self.queues]
-        self.envs.set_attr("pending", batch)
+        batches = [[q.popleft() for _ in range(min(n, len(q)))] for q, n in zip(self.queues, self.slots)]
+        self.envs.set_attr("pending", batches)
         if self.parallel:
             self.envs.call_async("play_pending")
-        return batch
+        return batches
 
     def results(self):
         """``(item, result)`` pairs as the episodes finish."""
-        batch = self._dispatch()
-        while any(b is not None for b in batch):
-            results = self.envs.call_wait() if self.parallel else self.envs.call("play_pending")
-            done = [(b, res) for b, res in zip(batch, results) if b is not None]
+        batches = self._dispatch()
+        while any(batches):
+            replies = self.envs.call_wait() if self.parallel else self.envs.call("play_pending")
+            self.slots = [max(1, int(slots)) for _, slots in replies]
+            done = [pair for batch, (results, _) in zip(batches, replies) for pair in zip(batch, results)]
             errors = [pair for pair in done if "error" in pair[1]]
             if errors:   # before the next batch is dispatched: no worker is busy when the envs close
                 yield errors[0]
                 return
-            batch = self._dispatch() if any(self.queues) else [None] * self.workers
+            batches = self._dispatch() if any(self.queues) else [[] for _ in range(self.workers)]
             yield from done   # the workers play the next batch while this one is scored and written
 
     def close(self, terminate: bool = False) -> None:

@@ -4,7 +4,8 @@ Every backend of :func:`dsd_bench.harness.runner.run` (``process``: the sub-envs
 Gymnasium vector env; ``ray``: Ray actors) runs one :class:`EpisodeWorker` per
 worker, built from the run's one :class:`EpisodeSpec`. A worker holds its own policy (built by
 :func:`~dsd_bench.harness.policies.load_policy` on first use) and one env per task it
-has seen, and plays whole episodes given as ``(task_id, episode, seed)``; its result
+has seen, and plays whole episodes given as ``(task_id, episode, seed)`` - one at a time, or, for a policy with
+``act_batch``, up to :data:`EPISODE_SLOTS` side by side (:meth:`EpisodeWorker.play_many`); its result
 is what a record needs, or ``{"error": exc}`` (an input error, raised again by the
 harness), or ``{"failed_to_run": message}``: the policy could not be called
 (:class:`~dsd_bench.harness.policies.PolicyCallError`, e.g. a policy server that
@@ -28,12 +29,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dsd_bench._threads import one_torch_thread
 from dsd_bench.errors import DSDBenchError, ShapeError
 from dsd_bench.harness.policies import PolicyCallError, TaskInfo, load_policy
 
-__all__ = ["play_episode", "EpisodeWorker", "EpisodeSpec", "EPISODE_ATTEMPTS", "check_chunk", "task_info"]
+__all__ = ["play_episode", "play_episodes", "EpisodeWorker", "EpisodeSpec", "EPISODE_ATTEMPTS", "EPISODE_SLOTS",
+           "check_chunk", "task_info"]
 
 EPISODE_ATTEMPTS = 2
+EPISODE_SLOTS = 16
+"""episodes a worker plays side by side, one env each, when its policy has ``act_batch``: every step at which some
+of them need a chunk is one batched call (the reference VLA's one forward pass). A chunk depends only on its own
+observation (:data:`dsd_bench.baselines.vla.policy.INFERENCE_ROWS`), so the records are the same as one at a time"""
 
 
 def _termination(terminated: bool, info: dict) -> tuple[bool, str]:
@@ -92,6 +99,40 @@ def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None, label: s
             "wall_time_s": round(time.perf_counter() - t0, 4)}
 
 
+def play_episodes(envs, policy, tasks, codec=None, dataset=None, label: str | None = None) -> list[dict]:
+    """Play ``len(tasks)`` episodes side by side, episode ``i`` in ``envs[i]`` (reset with ``tasks[i].seed``), with
+    one ``policy.act_batch(observations, rngs)`` call for every step at which some need a chunk; what
+    :func:`play_episode` returns for each (the policy's ``act_batch`` must give each observation the chunk its
+    ``act`` would: ``rngs`` are the generators ``reset`` would seed)."""
+    t0 = time.perf_counter()
+    label = label or str(getattr(policy, "name", type(policy).__name__))
+    spaces = [env.action_space for env in envs]
+    dims = [int(np.prod(space.shape)) for space in spaces]
+    obs, results = [None] * len(tasks), [None] * len(tasks)
+    for i, (env, task) in enumerate(zip(envs, tasks)):
+        obs[i], _ = env.reset(seed=task.seed, options=task.options)
+    rngs = [np.random.default_rng(task.seed) for task in tasks]
+    queues, steps, returns = [deque() for _ in tasks], [0] * len(tasks), [0.0] * len(tasks)
+    live = list(range(len(tasks)))
+    while live:
+        need = [i for i in live if not queues[i]]
+        if need:
+            chunks = policy.act_batch([obs[i] for i in need], [rngs[i] for i in need])
+            for i, chunk in zip(need, chunks):
+                queues[i].extend(check_chunk(chunk, dims[i], label))
+        for i in list(live):
+            space = spaces[i]
+            obs[i], reward, terminated, truncated, info = envs[i].step(np.clip(queues[i].popleft(), space.low,
+                                                                               space.high))
+            steps[i] += 1
+            returns[i] += float(reward)
+            if terminated or truncated:
+                live.remove(i)
+                results[i] = {"steps": steps[i], "return": returns[i], "terminated": bool(terminated), "info": info,
+                              "wall_time_s": round(time.perf_counter() - t0, 4)}
+    return results
+
+
 def task_info(suite, item, space) -> TaskInfo:
     """The :class:`TaskInfo` of episode ``item = (task_id, episode, seed)`` in an env with action ``space``."""
     task_id, episode, seed = item
@@ -140,10 +181,42 @@ class EpisodeWorker:
         self._envs = dict(envs or {})
         self._policy = None
 
-    def env(self, task_id: int):
-        if task_id not in self._envs:
-            self._envs[task_id] = self.spec.make_env(task_id)
-        return self._envs[task_id]
+    def env(self, task_id: int, slot: int = 0):
+        """This worker's env of task ``task_id`` for side-by-side slot ``slot`` (made on first use)."""
+        key = task_id if slot == 0 else (task_id, slot)
+        if key not in self._envs:
+            self._envs[key] = self.spec.make_env(task_id)
+        return self._envs[key]
+
+    @property
+    def slots(self) -> int:
+        """How many episodes :meth:`play_many` plays side by side: :data:`EPISODE_SLOTS` for a policy with
+        ``act_batch``, else 1 (known once the policy is loaded: 1 before)."""
+        return EPISODE_SLOTS if callable(getattr(self._policy, "act_batch", None)) else 1
+
+    def play_many(self, items) -> list[dict]:
+        """Play the episodes ``items`` (at most :attr:`slots` side by side); one result per item, as :meth:`play`."""
+        items = list(items)
+        if len(items) > 1 and self._policy is None:
+            try:
+                self._policy = self.spec.load_policy()
+            except (PolicyCallError, DSDBenchError):
+                pass   # play() reports it per episode
+        if len(items) <= 1 or self.slots == 1:
+            return [self.play(item) for item in items]
+        try:
+            with one_torch_thread():
+                envs, counts = [], {}
+                for item in items:
+                    envs.append(self.env(item[0], counts.get(item[0], 0)))
+                    counts[item[0]] = counts.get(item[0], 0) + 1
+                tasks = [task_info(self.spec.suite, item, env.action_space) for item, env in zip(items, envs)]
+                return play_episodes(envs, self._policy, tasks, self.spec.codec, self.spec.dataset,
+                                     label=self.spec.policy)
+        except PolicyCallError:
+            return [self.play(item) for item in items]
+        except DSDBenchError as exc:
+            return [{"error": exc}] * len(items)
 
     def play(self, item) -> dict:
         """Play episode ``item = (task_id, episode, seed)``: a result, ``{"error": e}`` or ``{"failed_to_run": why}``."""
@@ -155,8 +228,9 @@ class EpisodeWorker:
                 try:
                     if self._policy is None:
                         self._policy = self.spec.load_policy()
-                    return play_episode(env, self._policy, task, self.spec.codec, self.spec.dataset,
-                                        label=self.spec.policy)
+                    with one_torch_thread():
+                        return play_episode(env, self._policy, task, self.spec.codec, self.spec.dataset,
+                                            label=self.spec.policy)
                 except PolicyCallError as exc:
                     last = exc
             return {"failed_to_run": str(last)}

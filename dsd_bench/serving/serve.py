@@ -144,7 +144,7 @@ class PolicyServer:
         self._proto = load_policy(policy, self.suite, codec, **self._decoding)
         self._proto_free = True
         # the reference VLA: connections share its network (shallow copies), and batch unless it samples
-        self._shared = (callable(getattr(self._proto, "predict_tokens", None)) and hasattr(self._proto, "codec")
+        self._shared = (callable(getattr(self._proto, "act_batch", None)) and hasattr(self._proto, "codec")
                         and hasattr(self._proto, "horizon"))
         self.batched = self._shared and max_batch > 1 and getattr(self._proto, "decode", "argmax") != "sample"
         env = self.suite.make_env(0)
@@ -345,16 +345,8 @@ class PolicyServer:
         return _next_chunk(conn.policy, observation, self.codec, self.dataset, self.dim, self.spec)
 
     def _token_batch(self, observations: list) -> list:
-        """The reference VLA's ``act`` over a batch: one forward pass, then the codec decodes each row."""
-        import warnings
-
-        proto = self._proto
-        tokens = proto.predict_tokens(observations)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            chunks = proto.codec.decode(tokens, dataset=getattr(proto, "target", None), strict=False)
-        proto.decode_repairs = getattr(proto, "decode_repairs", 0) + len(caught)
-        return [check_chunk(np.asarray(c, np.float64)[: proto.horizon], self.dim, self.spec) for c in chunks]
+        """The reference VLA's ``act_batch``: one forward pass for the batch, each row's chunk as its ``act``."""
+        return [check_chunk(c, self.dim, self.spec) for c in self._proto.act_batch(observations)]
 
     def _infer(self, batch: list) -> list:
         t0 = time.perf_counter()

@@ -14,11 +14,18 @@ from dsd_bench.baselines.vla.model import (INSTRUCTION_ENCODERS, OBS_MODES, TRUN
                                        ModelConfig, WordVocab, build_model, require_torch, weighted_token_loss)
 from dsd_bench.errors import DSDBenchError, ShapeError
 
-__all__ = ["VLAPolicy", "load_checkpoint_policy", "read_checkpoint", "CheckpointError", "CHECKPOINT_FORMAT",
+__all__ = ["INFERENCE_ROWS", "VLAPolicy", "load_checkpoint_policy", "read_checkpoint", "CheckpointError", "CHECKPOINT_FORMAT",
            "CHECKPOINT_FILES", "CHECKSUMS_KEY", "sha256_file", "config_sha256", "verify_checksums", "load_tensors", "ModelConfig", "WordVocab", "build_model", "require_torch", "OBS_MODES"]
 # --- checkpoints: reading (writing is in dsd_bench.baselines.vla.train) ----------------------------------------------
 
 CHECKPOINT_FORMAT = "dsd-bench-vla"
+INFERENCE_ROWS = 16
+"""every forward pass and every decode runs on blocks of exactly this many rows (the last padded with copies of its
+last row): torch's matrix-vector and matrix-matrix kernels round differently, so without it a row's logits would
+depend on how many observations share the call (1 or 2 rows differ in the last bits from 4, 8 or 16, measured
+here), and a batched harness, a served policy and a single ``act`` would not give the same tokens. 16 rows cost
+11 ms on one thread here against 7 ms for one row, so a worker playing 16 episodes side by side pays 0.7 ms per
+chunk"""
 MODEL_FILE, CONFIG_FILE, CODEC_FILE, STATS_FILE = ("model.safetensors", "config.json", "codec.json",
                                                    "dataset_statistics.json")
 CHECKPOINT_FILES = (MODEL_FILE, CONFIG_FILE, CODEC_FILE, STATS_FILE)
@@ -197,7 +204,16 @@ class VLAPolicy:
         self._rng = np.random.default_rng(task.seed)
 
     def predict_logits(self, observations: list[dict]) -> np.ndarray:
-        """``(B, L, V)`` float32 logits (one distribution per token position) for a list of observations."""
+        """``(B, L, V)`` float32 logits (one distribution per token position) for a list of observations.
+
+        The forward pass runs on blocks of exactly :data:`INFERENCE_ROWS` rows, so each row's logits are the same
+        whichever observations share the call."""
+        n = len(observations)
+        padded = list(observations) + [observations[-1]] * (-n % INFERENCE_ROWS)
+        return np.concatenate([self._forward(padded[i:i + INFERENCE_ROWS])
+                               for i in range(0, len(padded), INFERENCE_ROWS)])[:n]
+
+    def _forward(self, observations: list[dict]) -> np.ndarray:
         torch = require_torch()
         mc = self.model.cfg
         batch = {"words": self.vocab.encode([o["instruction"] for o in observations], mc.max_words)}
@@ -236,14 +252,60 @@ class VLAPolicy:
                              rng=self._rng, n_valid=n_valid)
 
     def act(self, observation) -> np.ndarray:
+        return self.act_batch([observation])[0]
+
+    def act_batch(self, observations: list, rngs: list | None = None) -> list[np.ndarray]:
+        """One chunk of raw actions per observation from one forward pass: what :meth:`act` returns for each.
+
+        ``rngs``: one generator per observation for ``decode="sample"`` (the harness seeds each from its episode's
+        seed, as :meth:`reset` does); default the one :meth:`reset` seeded, for all. Each row's tokens are read
+        from its own logits, and the forward pass and the decode run on blocks of :data:`INFERENCE_ROWS` rows, so
+        a chunk never depends on its batch companions.
+        """
+        from dsd_bench.tokenizers.decoding import DecodingError, decode_tokens
+
+        if rngs is not None and len(rngs) != len(observations):
+            raise ShapeError(f"rngs: expected one generator per observation ({len(observations)}), received "
+                             f"{len(rngs)}")
+        if self.decode == "sample" and rngs is None:
+            tokens = self.predict_tokens(observations)
+        else:
+            logits = self.predict_logits(observations)
+            n_valid = self.codec.vocab_size if logits.shape[-1] > self.codec.vocab_size else None
+            if self.decode == "sample" and any(not isinstance(r, np.random.Generator) for r in rngs):
+                raise DecodingError("rngs: decode='sample' needs one numpy.random.Generator per observation")
+            tokens = np.stack([decode_tokens(logits[i:i + 1], self.decode, ordinal=self.ordinal,
+                                             temperature=self.temperature, n_valid=n_valid,
+                                             rng=None if rngs is None else rngs[i])[0]
+                               for i in range(len(observations))])
+        return [np.asarray(a, np.float64)[: self.horizon] for a in self.decode_rows(tokens)]
+
+    def decode_rows(self, tokens: np.ndarray) -> np.ndarray:
+        """The codec's ``(B, chunk_len, D)`` decode of ``(B, L)`` tokens in blocks of exactly :data:`INFERENCE_ROWS`
+        rows (the last padded with copies of its last row), so that a codec whose decode multiplies matrices (BEAST's
+        B-spline basis) gives each row the same bits whatever rows share its call. Malformed rows are repaired
+        (``strict=False``) and each one counts once in :attr:`decode_repairs`."""
         import warnings
 
-        tokens = self.predict_tokens([observation])
+        n = len(tokens)
+        padded = np.concatenate([tokens, np.repeat(tokens[-1:], -n % INFERENCE_ROWS, axis=0)])
+        blocks = []
+        for start in range(0, len(padded), INFERENCE_ROWS):
+            block = padded[start:start + INFERENCE_ROWS]
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                blocks.append(self.codec.decode(block, dataset=self.target, strict=False))
+            if caught:   # a warning is per call: count the block's own rows that needed a repair
+                self.decode_repairs += sum(self._needs_repair(row) for row in block[:max(0, n - start)])
+        return np.concatenate(blocks)[:n]
+
+    def _needs_repair(self, row: np.ndarray) -> bool:
+        import warnings
+
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            chunk = self.codec.decode(tokens, dataset=self.target, strict=False)[0]
-        self.decode_repairs += len(caught)
-        return np.asarray(chunk, np.float64)[: self.horizon]
+            self.codec.decode(row[None], dataset=self.target, strict=False)
+        return bool(caught)
 
 
 def load_checkpoint_policy(path, horizon: int | None = None, decode: str = "argmax",

@@ -8,7 +8,9 @@ process: with the env's controller (:mod:`dsd_bench.envs.core.controller`, numba
 kernels, fixed-order sums) and with the old controller kept below as the baseline
 (``j @ j.T``, ``np.linalg.solve``, ``@`` and ``np.linalg.norm``: BLAS and LAPACK).
 Printed: env steps/s of each, the ratio new/old, the controller's own time per call
-(``apply``), the bare physics of the same model (``mj_step`` x substeps), and the
+(``apply_action``: a raw action clipped, turned into a rotation and applied, as the env
+step calls it; since 2026-12-23 the new one is a single compiled call of
+:mod:`dsd_bench.envs.core._step_kernels`), the bare physics of the same model (``mj_step`` x substeps), and the
 largest difference between the two runs' final joint positions (the two do the same
 maths; they differ in the last bits, which contact amplifies).
 """
@@ -74,6 +76,16 @@ def _old_apply(self, dpos, drot, gripper):
     self._set_gripper(gripper)
 
 
+def _old_apply_action(self, action, low, high, finger_rate=0.0):
+    """What ``apply_action`` does, through the numpy/BLAS controller above (clip, RPY matrix, apply, finger rate)."""
+    a = np.clip(action, low, high)
+    fingers = self.finger_act
+    before = self.data.ctrl[fingers].copy()
+    _old_apply(self, a[:3], rpy_to_matrix(a[3:6]), a[6])
+    if finger_rate > 0:
+        self.data.ctrl[fingers] = before + np.clip(self.data.ctrl[fingers] - before, -finger_rate, finger_rate)
+
+
 def _actions(n: int) -> np.ndarray:
     rng = np.random.default_rng(0)
     a = rng.normal(0.0, 0.4, (n, 7)) * np.array([0.01, 0.01, 0.01, 0.03, 0.03, 0.03, 1.0])
@@ -85,6 +97,7 @@ def run_case(env_id: str, kwargs: dict, n: int, repeats: int, old: bool):
     ctrl = env.unwrapped.controller
     if old:  # the baseline: the same env, its controller's step through numpy/BLAS
         ctrl.apply = _old_apply.__get__(ctrl, DeltaEEFController)
+        ctrl.apply_action = _old_apply_action.__get__(ctrl, DeltaEEFController)
     actions = _actions(n)
     final = []
 
@@ -98,12 +111,12 @@ def run_case(env_id: str, kwargs: dict, n: int, repeats: int, old: bool):
 
     episode_steps()  # warm-up (numba cache load, renderer-free envs)
     t_env = best_of(episode_steps, repeats)
-    drots = rpy_to_matrix(actions[:, 3:6])
     env.reset(seed=0)
+    low, high = env.action_space.low, env.action_space.high
 
-    def apply_only():
-        for a, r in zip(actions[:500], drots[:500]):
-            ctrl.apply(a[:3], r, a[6])
+    def apply_only():  # the whole raw action through the controller, as the env step calls it
+        for a in actions[:500]:
+            ctrl.apply_action(a, low, high)
 
     t_apply = best_of(apply_only, repeats) / 500
     u = env.unwrapped

@@ -66,7 +66,8 @@ _OBS_FUNCS = {"_obs", "_info", "_record", "proprio_state", "objects_vector", "_r
 _PRED_FUNCS = {"goal_status", "success", "potential", "_predicate_potential", "instability_count", "paper_return",
                "closed_polyline_potential", "shaped_reward", "_potential"}
 #: the kernels of dsd_bench/envs/core/_step_kernels.py -> their group (others: the step body)
-_STEP_KERNELS = {"apply_action": "controller (controller.py, _ik_kernels)",
+_STEP_KERNELS = {**{k: "controller (controller.py, _ik_kernels)" for k in ("goal_update", "dls", "servo_targets")},
+                 "apply_action": "controller (controller.py, _ik_kernels)",
                  "proprio": "observation + info building", "gather_objects": "observation + info building",
                  "track_update": "observation + info building", "touching": "predicates / success checks",
                  "distance_xy": "predicates / success checks", "box_contains": "predicates / success checks",

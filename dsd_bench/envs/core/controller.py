@@ -119,9 +119,9 @@ class DeltaEEFController:
         self._jac = np.zeros((6, model.nv))
         self._jacp, self._jacr = self._jac[:3], self._jac[3:]
         self._finger_lo, self._finger_hi = (float(v) for v in self.finger_range)
-        from dsd_bench.envs.core import _ik_kernels, _step_kernels  # lazy: numba imports (and loads its cache)
+        from dsd_bench.envs.core import _step_kernels  # lazy: numba imports (and loads its cache) on first use
 
-        self._ik, self._kernels = _ik_kernels, _step_kernels
+        self._kernels = _step_kernels
         self.goal_pos = np.zeros(3)
         self.goal_rot = np.eye(3)
 
@@ -191,7 +191,7 @@ class DeltaEEFController:
     def _dls(self, err: np.ndarray, damping2: float | None = None, gain: float | None = None) -> np.ndarray:
         """Joint step of one damped least-squares IK step at the current kinematics (step 3 above)."""
         mujoco.mj_jacSite(self.model, self.data, self._jac[:3], self._jac[3:], self.site)
-        return self._ik.dls(self._jac, self.dof_idx, self.data.qpos, self.qpos_idx, err,
+        return self._kernels.dls(self._jac, self.dof_idx, self.data.qpos, self.qpos_idx, err,
                                  self.damping2 if damping2 is None else float(damping2),
                                  self.nullspace_gain if gain is None else float(gain), self.home)
 
@@ -204,13 +204,13 @@ class DeltaEEFController:
         """Integrate one raw delta (``dpos`` m, ``drot`` 3x3 world rotation) into the goal
         and set the servo targets; the caller then steps the physics."""
         err = np.empty(6)
-        self.goal_pos, self.goal_rot, rel, err[:3] = self._ik.goal_update(
+        self.goal_pos, self.goal_rot, rel, err[:3] = self._kernels.goal_update(
             self.goal_pos, np.asarray(dpos, float), self.workspace[0], self.workspace[1], self.tcp_pos,
             self.max_lead, np.ascontiguousarray(drot, float), self.goal_rot, self.tcp_rot)
         _log(rel, err[3:])
         d = self.data
         mujoco.mj_jacSite(self.model, d, self._jac[:3], self._jac[3:], self.site)
-        self._ik.servo_targets(self._jac, self.dof_idx, d.qpos, self.qpos_idx, err, self.damping2,
+        self._kernels.servo_targets(self._jac, self.dof_idx, d.qpos, self.qpos_idx, err, self.damping2,
                                     self.nullspace_gain, self.home, self.joint_ranges, d.ctrl, self.arm_act)
         self._set_gripper(gripper)
 

@@ -74,6 +74,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "dsd_bench.cli.study",
     "dsd_bench.cli.rl",
     "dsd_bench.cli.listings",
+    "dsd_bench.cli.verdicts",
 )
 
 

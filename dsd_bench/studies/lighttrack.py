@@ -17,9 +17,11 @@ Statistics (:mod:`dsd_bench.studies.common`): per method and decoding the succes
 rate, mean full-rollout DTW, mean first-lap DTW and Score; per comparison (a DSD
 codec against its raw counterpart with the same padding and decoding, and each
 protocol variant against its baseline) the paired difference over matched
-(training seed, start) trials with a two-level bootstrap interval (training seeds, then
-starts within them, resampled), exact McNemar on success with Holm over every success comparison, and the minimum
-detectable difference at 80 % power for the study's own sample size.
+(training seed, start) trials with a two-level bootstrap interval (training seeds,
+then starts within them, resampled), the between-seed standard deviation of the
+per-seed differences, the minimum detectable difference at 80 % power for the
+design as run (seeds x starts, :func:`~dsd_bench.studies.common.min_detectable_difference`),
+and exact McNemar on success with Holm over every success comparison.
 
 Layout of ``out`` (default ``leaderboard/lighttrack_study_v2/``)::
 
@@ -47,7 +49,9 @@ import numpy as np
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 from dsd_bench.metrics.stats import holm
 from dsd_bench.provenance import environment
-from dsd_bench.studies.common import RAW_OF, check_study_codecs, fmt_ci, paired_rows, pct, study_header
+from dsd_bench.studies.common import (DESIGN_NOTE, RAW_OF, baseline_of, check_study_codecs, design_cells, fmt_ci,
+                                      paired_rows, parse_method, pct, raw_counterpart, raw_rivals, scaled,
+                                      study_header)
 from dsd_bench.studies.config import TrainedStudyConfig, study_call
 from dsd_bench.studies.jobs import JobPool, finished_run, seed_list
 
@@ -62,7 +66,6 @@ STUDY_DECODINGS = ("argmax", "median")
 #: early stopping.
 STUDY_PRESET = dict(obs="state", trunk="mlp", d_model=32, ff_mult=2, n_layers=1, batch_size=256, lr=2e-3, steps=600,
                     warmup_steps=30, val_fraction=0.1, val_every=50, save_every=100, patience=4, threads=1)
-_TYPES = {"pad": str, "w_min": float, "tau": float}
 
 
 @dataclass(frozen=True)
@@ -101,50 +104,6 @@ class LighttrackStudyConfig(TrainedStudyConfig):
                                    f"{self.termination!r}")
         if int(self.eval_seed) < 0:
             raise OutOfRangeError(f"eval_seed: expected an integer >= 0, received {self.eval_seed!r}")
-
-
-def parse_method(method: str) -> tuple[str, dict]:
-    """``(codec, training overrides)`` of a method name ``CODEC[/field=value ...]``."""
-    from dsd_bench.codecs import CODEC_NAMES, is_codec_name
-
-    codec, *opts = str(method).split("/")
-    if not is_codec_name(codec):
-        raise UnknownNameError(f"method {method!r}: codec: expected one of {CODEC_NAMES} (raw ones optionally "
-                               f"with bounds, e.g. BIN[minmax]), received {codec!r}")
-    overrides = {}
-    for opt in opts:
-        key, sep, value = opt.partition("=")
-        if not sep or key not in _TYPES:
-            raise UnknownNameError(f"method {method!r}: expected options field=value with field in "
-                                   f"{sorted(_TYPES)}, received {opt!r}")
-        overrides[key] = _TYPES[key](value)
-    return codec, overrides
-
-
-def baseline_of(method: str) -> str | None:
-    """The protocol-default method a variant is compared with (None for a default method)."""
-    codec, overrides = parse_method(method)
-    base = codec.split("[")[0]
-    return None if (not overrides and base == codec) else base
-
-
-def raw_counterpart(method: str) -> str | None:
-    """The raw-codec method with the same options as a DSD method (None for a raw one)."""
-    codec, _ = parse_method(method)
-    raw = RAW_OF.get(codec)
-    return None if raw is None else "/".join([raw] + method.split("/")[1:])
-
-
-def raw_rivals(method: str, methods) -> list[str]:
-    """Every raw method a DSD method is compared with: its raw counterpart and, for a method with the protocol's
-    default options, each raw-bounds variant of that counterpart in ``methods`` (e.g. ``BIN[minmax]``)."""
-    raw = raw_counterpart(method)
-    if raw is None:
-        return []
-    out = [raw] if raw in methods else []
-    if "/" not in method:
-        out += [m for m in methods if m.startswith(raw + "[")]
-    return out
 
 
 def comparisons(methods) -> list[tuple[str, str]]:
@@ -221,18 +180,16 @@ def render_markdown(doc: dict) -> str:
         lines.append(f"| {m} | {d} | {r['n']} | {pct(None if r['success'] is None else 100 * r['success'])} | "
                      f"{f(r['dtw'])} | {f(r['first_lap_dtw'])} | {f(r['score'], 1.0)} | {r['truncated']} |")
     lines += ["", "## Paired comparisons (B minus A over matched trials)", "",
-              "Matched trials share training seed and start; 95 % interval: two-level paired bootstrap (training "
-              "seeds, then starts within them; 10,000 replicates); success p: exact McNemar, Holm-adjusted over every success row; MDE: the "
-              "smallest true difference this sample detects with 80 % power (normal approximation). DTW in x1e-2, "
-              "success in percentage points.", "",
-              "| B vs. A | metric | Δ [95 % CI] | pairs | MDE (80 %) | only B / only A | p (Holm) |",
-              "|---|---|---|---|---|---|---|"]
+              "Matched trials share training seed and start. " + DESIGN_NOTE + " Success p is Holm-adjusted over "
+              "every success row. DTW in x1e-2, success in percentage points.", "",
+              "| B vs. A | metric | Δ [95 % CI] | seeds x trials | seed SD | MDE (80 %) | only B / only A | "
+              "p (Holm) |",
+              "|---|---|---|---|---|---|---|---|"]
     for c in t["comparisons"]:
-        scale = 100.0
-        mde = "-" if c.get("mde80") is None else f"{scale * c['mde80']:.2f}"
+        design, sd, mde = design_cells(scaled(c, 100.0), digits=2)
         extra = (f"{c['b_only']} / {c['a_only']} | {c['p_holm']:.4f}" if c["metric"] == "success" else "- | -")
-        lines.append(f"| {c['b']} vs. {c['a']} | {c['metric']} | {fmt_ci(c, scale, signed=True, digits=2)} | "
-                     f"{c['n_pairs']} | {mde} | {extra} |")
+        lines.append(f"| {c['b']} vs. {c['a']} | {c['metric']} | {fmt_ci(c, 100.0, signed=True, digits=2)} | "
+                     f"{design} | {sd} | {mde} | {extra} |")
     lines += ["", "## Which DSD effects survive every protocol choice", "",
               "| DSD codec | metric | same sign in every setting | interval excludes 0 in every setting | "
               "Δ against each raw rival (x100: points or x1e-2) |",

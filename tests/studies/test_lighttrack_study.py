@@ -52,12 +52,17 @@ def test_table_pairs_matched_trials_and_reports_power():
     assert (row["b"], row["a"], row["n_pairs"], row["b_only"], row["a_only"]) == ("DSD-BIN @ argmax",
                                                                                  "BIN @ argmax", 20, 15, 0)
     assert row["difference"] == pytest.approx(0.75) and row["p_holm"] < 1e-3 and row["mde80"] > 0
+    # two seeds: the two-level interval; per-seed differences 1.0 and 0.5, their SD by hand
+    assert (row["interval"], row["seeds"], row["by_seed"]) == ("two-level", 2, {"0": 1.0, "1": 0.5})
+    assert row["seed_sd"] == pytest.approx(np.sqrt(0.125))
     dtw = next(r for r in t["comparisons"] if r["metric"] == "dtw")
     assert dtw["difference"] == pytest.approx(-0.05)
     robust = {(r["dsd"], r["metric"]): r for r in t["robust"]}
     assert robust[("DSD-BIN", "success")]["significant_everywhere"]
     md = S.render_markdown({"command": "c", "setup": "s", "table": t})
     assert "| DSD-BIN @ argmax vs. BIN @ argmax | success | +75.00" in md
+    assert f"| 2 x 10 (two-level) | {100 * np.sqrt(0.125):.2f} | {100 * row['mde80']:.2f} | 15 / 0 |" in md
+    assert "two-level paired bootstrap (resample the training seeds, then the matched trials" in md
 
 
 def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):

@@ -21,7 +21,8 @@ def config_from_args(args):
         env_options[key] = value
     return RunConfig(args.suite, args.policy, codec=args.codec, decode=args.decode, temperature=args.temperature,
                      seed=args.seed, episodes=args.episodes, tasks=args.tasks, env_options=env_options,
-                     shard=args.shard, dataset=getattr(args, "dataset", None))
+                     shard=args.shard, dataset=getattr(args, "dataset", None),
+                     convert_actions=args.convert_actions, ignore_spec=args.ignore_spec)
 
 
 def execution_from_args(args, argv=None):
@@ -109,6 +110,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--env-option", type=env_option_arg, action="append", default=None, metavar="KEY=VALUE",
                    help="an env option without a flag of its own, passed to the suite's env (VALUE as JSON when it "
                         "parses, else as text; e.g. termination=coverage); repeatable")
+    p.add_argument("--convert-actions", action="store_true",
+                   help="convert the actions of a policy whose declared action spec differs from the suite's in "
+                        "rotation format (RPY, rotation vector), gripper range or sign, or units; recorded in "
+                        "run.json and the summary (refused where nothing needs converting)")
+    p.add_argument("--ignore-spec", action="store_true",
+                   help="play a policy whose declared action spec disagrees with the suite's as it is (a mismatch "
+                        "is otherwise refused before the first episode); recorded in run.json")
     p.add_argument("--dataset", default=None,
                    help="dataset whose statistics a token policy's codec decodes with (default: the codec's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -73,7 +73,7 @@ def parse_env_option(text: str) -> tuple[str, object]:
     except ValueError:
         return key, raw
 _RUN_JSON_KEYS = ("suite", "env_id", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset",
-                  "decode", "temperature", "tasks")
+                  "decode", "temperature", "tasks", "convert_actions", "ignore_spec")
 
 
 def _text(name: str, value, *, optional: bool = False):
@@ -120,6 +120,12 @@ def _codec(codec):
     return codec
 
 
+def _flag(name: str, value) -> bool:
+    if not isinstance(value, bool):
+        raise ArgumentTypeError(f"{name}: expected True or False, received {value!r}")
+    return value
+
+
 def _shard(shard):
     from dsd_bench.harness.shards import parse_shard
 
@@ -157,6 +163,12 @@ class RunConfig:
     """gym.make keywords of the suite's env (max_steps, termination, obs_mode, ...), on top of the policy's own"""
     shard: str | None = None
     """I/N: play shard I of N of the episodes (not a setting: the shards of one run share its run.json)"""
+    convert_actions: bool = False
+    """convert the actions of a policy whose declared action spec differs from the suite's in rotation format,
+    gripper range or sign, or units (dsd_bench.harness.spec_check; refused where nothing needs converting)"""
+    ignore_spec: bool = False
+    """play a policy whose declared action spec disagrees with the suite's as it is, unconverted (refused where
+    nothing disagrees)"""
 
     def __post_init__(self):
         from dsd_bench.suites.suite import get_suite
@@ -173,6 +185,8 @@ class RunConfig:
                   "tasks": None if tasks in (None, list(range(len(suite.tasks)))) else tuple(tasks)}
         for name, value in values.items():
             object.__setattr__(self, name, value)
+        for name in ("convert_actions", "ignore_spec"):
+            object.__setattr__(self, name, _flag(name, getattr(self, name)))
 
     @property
     def task_ids(self) -> list[int]:
@@ -186,7 +200,8 @@ class RunConfig:
         return list(self.tasks) if self.tasks is not None else list(range(len(get_suite(self.suite).tasks)))
 
     def to_dict(self) -> dict:
-        """``run.json``: the settings as recorded (``tasks`` only when not every task, ``shard`` never).
+        """``run.json``: the settings as recorded (``tasks`` only when not every task, ``convert_actions`` and
+        ``ignore_spec`` only when set, ``shard`` never).
 
         >>> RunConfig("lighttrack", "scripted", episodes=3).to_dict()  # doctest: +NORMALIZE_WHITESPACE
         {'suite': 'lighttrack', 'env_id': 'DSD/LightTrack-v0', 'policy': 'scripted', 'codec': None, 'seed': 0,
@@ -200,6 +215,7 @@ class RunConfig:
                     "temperature": self.temperature}
         if self.tasks is not None:
             settings["tasks"] = list(self.tasks)
+        settings.update({name: True for name in ("convert_actions", "ignore_spec") if getattr(self, name)})
         return settings
 
     @classmethod
@@ -221,7 +237,9 @@ class RunConfig:
                      dataset=settings.get("dataset"), decode=settings.get("decode", "argmax"),
                      temperature=settings.get("temperature", 1.0), seed=settings.get("seed", 0),
                      episodes=settings.get("episodes_per_task"), tasks=settings.get("tasks"),
-                     env_options=settings.get("env_overrides") or {}, shard=shard)
+                     env_options=settings.get("env_overrides") or {}, shard=shard,
+                     convert_actions=settings.get("convert_actions", False),
+                     ignore_spec=settings.get("ignore_spec", False))
         env_id = config.to_dict()["env_id"]
         if settings.get("env_id", env_id) != env_id:
             raise RunConfigError(f"run settings: played on env {settings['env_id']!r}, but suite {config.suite!r} "
@@ -264,6 +282,8 @@ class RunConfig:
         args += ["--tasks", *map(str, self.tasks)] if self.tasks is not None else []
         args += ["--seed", str(self.seed)] if self.seed != 0 else []
         args += ["--shard", self.shard] if self.shard is not None else []
+        args += ["--convert-actions"] if self.convert_actions else []
+        args += ["--ignore-spec"] if self.ignore_spec else []
         for name, value in sorted(self.env_options.items()):
             args += [ENV_OPTION_FLAGS[name], str(value)] if name in ENV_OPTION_FLAGS else [
                 "--env-option", env_option_text(name, value)]

@@ -48,6 +48,7 @@ from dsd_bench.harness.run_config import (ENVIRONMENT_FILE, EPISODES_FILE, RUN_F
                                        RunConfigError, check_out_dir, drop_tail, environment, git_commit,
                                        previous_records, record_environment, recorded_codec, recorded_decoding,
                                        resumed_settings)
+from dsd_bench.harness.spec_check import check_action_spec
 from dsd_bench.suites.suite import get_suite
 from dsd_bench.harness.workers import EpisodeSpec, _termination, play_episode  # noqa: F401  (re-exported)
 
@@ -84,6 +85,8 @@ class _Plan:
     """the policy built once, before anything is written (its env overrides, codec and decoding)"""
     meta: dict
     """what every record carries beside its outcome: policy, codec, decoding and settings hash"""
+    spec_check: object = None
+    """the policy's declared action conventions against the suite's (:mod:`dsd_bench.harness.spec_check`)"""
 
     @property
     def suite(self):
@@ -94,7 +97,8 @@ class _Plan:
         c = self.config
         env_options = {**getattr(self.probe, "env_overrides", {}), **c.env_options}
         return EpisodeSpec(self.suite, self.requested.policy, codec=c.codec, dataset=c.dataset, decode=c.decode,
-                           temperature=c.temperature, env_options=env_options)
+                           temperature=c.temperature, env_options=env_options,
+                           conversion=getattr(self.spec_check, "conversion", None))
 
 
 def _served(config: RunConfig):
@@ -111,7 +115,8 @@ def _served(config: RunConfig):
     return RunConfig(config.suite, served["policy"], codec=served["codec"], dataset=served["dataset"],
                      decode=served["decode"], temperature=served["temperature"], seed=config.seed,
                      episodes=config.episodes, tasks=config.tasks, env_options=config.env_options,
-                     shard=config.shard), probe
+                     shard=config.shard, convert_actions=config.convert_actions,
+                     ignore_spec=config.ignore_spec), probe
 
 
 def _planned(config: RunConfig) -> list:
@@ -148,6 +153,13 @@ def _plan(requested: RunConfig, out: Path, resume: bool) -> _Plan:
     meta = {"policy": config.policy, "codec": recorded_codec(config.codec, probe),
             "settings_hash": settings_hash(settings), **recorded_decoding(probe, config.decode, config.temperature)}
     plan = _Plan(requested, config, settings, planned, existing, tail, probe, meta)
+    try:   # before anything is written: a policy whose declared conventions disagree runs only as the flags say
+        plan.spec_check = check_action_spec(plan.suite, probe, convert=config.convert_actions,
+                                            ignore=config.ignore_spec, label=requested.policy)
+    except BaseException:
+        if callable(getattr(probe, "close", None)):
+            probe.close()
+        raise
     if config is not requested:
         probe.close()   # a served policy's probe has told its settings; an idle connection would hold up batches
     return plan
@@ -293,6 +305,7 @@ def _summarize(plan: _Plan, out: Path, execution: Execution, failed: list, env_c
         "seeds": {str(t): episode_seeds(c.seed, t, c.episodes) for t in c.task_ids},
         "command": _command(plan, out, execution),
         "settings": plan.settings, "settings_hash": meta["settings_hash"], "failed_to_run": failed,
+        "action_spec": plan.spec_check.to_dict(),
         "environment": environment(), "environment_changes": env_changes,
         **({"shard": c.shard} if c.shard is not None else {}),
         **({"policy_server": plan.requested.policy} if plan.config is not plan.requested else {}),

@@ -160,14 +160,22 @@ class EpisodeSpec:
     """the requested temperature, passed to :func:`~dsd_bench.harness.policies.load_policy`"""
     env_options: dict = field(default_factory=dict)
     """``gym.make`` keywords of every env: the run's on top of the policy's own ``env_overrides``"""
+    conversion: object = None
+    """an :class:`~dsd_bench.actions.spec.ActionConversion` of the policy's chunks to the suite's conventions
+    (``--convert-actions``), or ``None``"""
 
     def make_env(self, task_id: int):
         """The env of task ``task_id`` with :attr:`env_options`."""
         return self.suite.make_env(task_id, **self.env_options)
 
     def load_policy(self):
-        """A new policy of this run (each worker holds its own)."""
-        return load_policy(self.policy, self.suite, self.codec, decode=self.decode, temperature=self.temperature)
+        """A new policy of this run (each worker holds its own), its chunks converted by :attr:`conversion`."""
+        policy = load_policy(self.policy, self.suite, self.codec, decode=self.decode, temperature=self.temperature)
+        if self.conversion is None:
+            return policy
+        from dsd_bench.harness.spec_check import ConvertedPolicy
+
+        return ConvertedPolicy(policy, self.conversion, self.codec, self.dataset)
 
 
 class EpisodeWorker:

@@ -15,6 +15,13 @@ address serving the same policy. A server that serves another suite, codec or
 decoding than the run asks for is refused (:class:`RemotePolicyError`), and so is a
 server that comes back after a lost connection serving another policy.
 
+The served policy's own action conventions (metadata ``action_spec``, an
+:class:`~dsd_bench.actions.spec.ActionSpec` dict or nil) become this client's
+``action_spec`` attribute, which the harness compares with the suite's before the
+first episode (:mod:`dsd_bench.harness.spec_check`); a server whose suite declares
+other conventions (``suite_action_spec``) than this process's suite of the same name
+is refused.
+
 Failures: connecting retries with backoff (:data:`RETRY_DELAYS`), within one
 budget per outage (:data:`RETRY_BUDGET_S`, 30 s): from the first failed attempt
 (or the call that lost the connection) until a connection is made again, every
@@ -75,7 +82,8 @@ class RemotePolicy:
     against the server's metadata (``None``: anything). ``api_key``: default
     ``$DSD_BENCH_API_KEY``. ``retry_delays``, ``retry_budget_s``: default
     :data:`RETRY_DELAYS`, :data:`RETRY_BUDGET_S`. Attributes ``name``, ``codec``, ``decode``,
-    ``temperature``, ``env_overrides`` and ``settings`` come from the metadata.
+    ``temperature``, ``env_overrides``, ``settings`` and ``action_spec`` (the served policy's declared
+    :class:`~dsd_bench.actions.spec.ActionSpec`, or ``None``) come from the metadata.
     """
 
     outputs = "actions"
@@ -91,6 +99,7 @@ class RemotePolicy:
         self._gave_up = False       # the outage's budget is spent: no further attempt
         meta = self.metadata = self._connect()
         self._check(getattr(suite, "name", suite), getattr(codec, "name", codec), decode, temperature)
+        self.action_spec = self._check_specs(getattr(suite, "action_spec", None))
         self.name, self.codec = str(meta["policy_name"]), meta["codec"]
         self.decode, self.temperature = meta["decode"], meta["temperature"]
         self.env_overrides, self.settings = dict(meta["env_overrides"]), dict(meta["settings"])
@@ -170,6 +179,26 @@ class RemotePolicy:
         if temperature not in (None, 1.0, settings.get("temperature")):
             raise RemotePolicyError(f"{served} with temperature={settings.get('temperature')!r}; the run asks for "
                                     f"temperature={temperature!r} (drop --temperature, or start the server with it)")
+
+    def _check_specs(self, suite_spec):
+        """The served policy's declared spec (``None``: none), after checking the server's suite declares what
+        this process's suite does."""
+        from dsd_bench.actions.spec import ActionSpec
+
+        meta = self.metadata
+        try:
+            served_suite = None if meta.get("suite_action_spec") is None else ActionSpec.from_dict(
+                meta["suite_action_spec"])
+            own = None if meta.get("action_spec") is None else ActionSpec.from_dict(meta["action_spec"])
+        except DSDBenchError as exc:
+            raise RemotePolicyError(f"policy server {self.url}: its metadata's action spec is malformed ({exc})") \
+                from None
+        if suite_spec is not None and served_suite is not None and served_suite != suite_spec:
+            diff = sorted(k for k, v in served_suite.to_dict().items() if suite_spec.to_dict()[k] != v)
+            raise RemotePolicyError(f"policy server {self.url}: its suite {meta['suite']!r} declares other action "
+                                    f"conventions than this one's ({diff}); expected the same dsd-bench suite on "
+                                    "both sides")
+        return own
 
     def _reconnect(self) -> None:
         before = self.metadata

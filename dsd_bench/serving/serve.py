@@ -9,7 +9,11 @@ directory, ``module:factory``) is served for one suite. The protocol:
    ``settings`` (the requested ones, as ``run.json`` keeps them), ``action_layout``
    (arms, rotation, gripper, ``dim``, ``low``, ``high``, units), ``chunk_len``,
    ``env_overrides`` (the observations the policy needs), ``batching``,
-   ``max_message_bytes`` and ``default_task``;
+   ``max_message_bytes``, ``default_task``, ``suite_action_spec`` (the suite's
+   :class:`~dsd_bench.actions.spec.ActionSpec` as a dict: the conventions the
+   env consumes) and ``action_spec`` (the policy's own declared spec, its
+   ``action_spec`` attribute, or nil: ``dsd-bench run --policy ws://...`` compares
+   it with the suite's before the first episode, :mod:`dsd_bench.harness.spec_check`);
 2. each request is one msgpack map, an **observation** (what the env returns;
    a non-dict one under ``"__observation__"``), optionally with ``"__task__"``: a
    map of :class:`~dsd_bench.experts.protocol.TaskInfo` fields (``task_id``,
@@ -45,6 +49,8 @@ inference runs on one thread.
 >>> server = PolicyServer("random", "lighttrack", port=0)   # built, not yet listening
 >>> server.metadata["action_layout"]["dim"], server.metadata["chunk_len"], server.batched
 (7, 1, False)
+>>> server.metadata["suite_action_spec"]["rotation"], server.metadata["action_spec"]
+('rpy', None)
 
 Served and called from openpi-client (network, so not run here)::
 
@@ -70,6 +76,7 @@ import numpy as np
 from dsd_bench.errors import DSDBenchError
 from dsd_bench.harness.extras import require
 from dsd_bench.harness.policies import TaskInfo, is_remote, load_policy
+from dsd_bench.harness.spec_check import declared_spec
 from dsd_bench.serving.remote import PROTOCOL
 from dsd_bench.serving.wire import packb, unpackb
 from dsd_bench.harness.workers import _next_chunk, check_chunk
@@ -171,6 +178,8 @@ class PolicyServer:
             "env_overrides": dict(getattr(self._proto, "env_overrides", {})),
             "batching": {"batched": self.batched, "max_batch": max_batch, "max_wait_ms": self.max_wait_ms},
             "max_message_bytes": max_message_bytes, "default_task": self.default_task,
+            "suite_action_spec": self.suite.action_spec.to_dict(),
+            "action_spec": None if (own := declared_spec(self._proto, policy)) is None else own.to_dict(),
         }
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="dsd-bench-infer")
         self._thread = self._loop = self._stop_event = None

@@ -12,25 +12,40 @@
   environment) through DSD/LIBERO-Real-v0 from its official initial states ``e % 50``; no scripted expert
   (``--policy scripted`` is refused), no demos, no RL.
 
+Each declares its action conventions (:data:`RAW_DELTA_EEF`, :data:`LIBERO_NATIVE`): the simulated suites
+consume dsd-bench's raw delta end-effector action (world frame, metres, RPY radians, gripper -1 open / +1 close)
+at 20 Hz (LightTrack, LIBERO-style) or 5 Hz (Bridge); the real LIBERO consumes LIBERO's own normalized OSC_POSE
+input (rotation vector, 0.05 m and 0.5 rad per unit) at 20 Hz.
+
 Only plain task data is imported here (no mujoco, no expert, no LIBERO).
 
 >>> LIBERO_LONG.env_id, LIBERO_LONG.n_tasks, LIBERO_LONG.init_states, OXE5.env_id, OXE5.demos.target
 ('DSD/LIBERO-Long-v1', 10, 50, 'DSD/Bridge-v0', 'bridge')
+>>> BRIDGE.action_spec.control_hz, LIBERO_REAL_10.action_spec.rotation, LIGHTTRACK.action_spec.gripper
+(5.0, 'rotvec', (-1.0, 1.0))
 """
 
 from __future__ import annotations
 
 import dataclasses
 
-from dsd_bench.envs.bridge_tasks import BRIDGE_TASKS, N_INIT_STATES as BRIDGE_STATES
+from dsd_bench.actions.spec import ActionSpec
+from dsd_bench.envs.bridge_tasks import BRIDGE_TASKS, CONTROL_HZ as BRIDGE_HZ, N_INIT_STATES as BRIDGE_STATES
 from dsd_bench.envs.libero_real_tasks import N_INIT_STATES as REAL_STATES, real_instructions
 from dsd_bench.envs.libero_tasks import N_INIT_STATES as LIBERO_STATES, SUITE_ENV_IDS, suites as libero_suites
 from dsd_bench.suites.suite import DemoSource, Suite
 
 __all__ = ["LIGHTTRACK", "LIBERO_SPATIAL", "LIBERO_OBJECT", "LIBERO_GOAL", "LIBERO_LONG", "BRIDGE", "OXE5",
-           "LIBERO_REAL_SPATIAL", "LIBERO_REAL_OBJECT", "LIBERO_REAL_GOAL", "LIBERO_REAL_10", "LIBERO_REAL_90"]
+           "LIBERO_REAL_SPATIAL", "LIBERO_REAL_OBJECT", "LIBERO_REAL_GOAL", "LIBERO_REAL_10", "LIBERO_REAL_90",
+           "RAW_DELTA_EEF", "LIBERO_NATIVE"]
 
 _DEMOS = "dsd_bench.demos.suite_demos"
+
+#: dsd-bench's raw delta end-effector action at 20 Hz (the simulated envs' ``Box((7,))``); any chunk length
+RAW_DELTA_EEF = ActionSpec(frame="world", mode="delta", rotation="rpy", gripper=(-1.0, 1.0), position_unit="m",
+                           rotation_unit="rad", control_hz=20, arms=1)
+#: LIBERO's own action (robosuite OSC_POSE input in [-1, 1]: 0.05 m, 0.5 rad per unit, axis-angle), 20 Hz
+LIBERO_NATIVE = dataclasses.replace(RAW_DELTA_EEF, rotation="rotvec", position_unit=0.05, rotation_unit=0.5)
 
 
 def _task_ids(n: int) -> tuple[dict, ...]:
@@ -44,7 +59,8 @@ LIGHTTRACK = Suite(
     scripted="dsd_bench.experts.lighttrack:LightTrackScriptedPolicy",
     scorer="dsd_bench.suites.suite:LightTrackScorer",
     env_kwargs={"obs_mode": "state"},  # image policies ask for images through their env_overrides
-    demos=DemoSource(f"{_DEMOS}:lighttrack_demos", "lighttrack", episodes=50, images=True))
+    demos=DemoSource(f"{_DEMOS}:lighttrack_demos", "lighttrack", episodes=50, images=True),
+    action_spec=RAW_DELTA_EEF)
 
 
 def _libero(name: str, tasks) -> Suite:
@@ -52,7 +68,8 @@ def _libero(name: str, tasks) -> Suite:
         name=f"libero-{name}", env_id=SUITE_ENV_IDS[name], tasks=tasks, task_kwargs=_task_ids(len(tasks)),
         default_episodes=50, scripted=f"dsd_bench.experts.libero:Libero{name.capitalize()}ScriptedPolicy",
         env_kwargs={"obs_mode": "state"}, init_states=LIBERO_STATES, train_split=True,
-        demos=DemoSource(f"{_DEMOS}:libero_demos", "libero-style", episodes=50, options={"suite": name}))
+        demos=DemoSource(f"{_DEMOS}:libero_demos", "libero-style", episodes=50, options={"suite": name}),
+        action_spec=RAW_DELTA_EEF)
 
 
 _LIBERO = {name: _libero(name, tasks) for name, tasks in libero_suites().items()}
@@ -63,7 +80,8 @@ BRIDGE = Suite(
     task_kwargs=_task_ids(len(BRIDGE_TASKS)), default_episodes=BRIDGE_STATES, init_states=BRIDGE_STATES,
     scripted="dsd_bench.experts.bridge:BridgeScriptedPolicy", env_kwargs={"obs_mode": "state"},
     demos=DemoSource(f"{_DEMOS}:mixture_demos", "mixture", episodes=100, options={"datasets": ("bridge",)},
-                     datasets=("bridge",), target="bridge"))
+                     datasets=("bridge",), target="bridge"),
+    action_spec=dataclasses.replace(RAW_DELTA_EEF, control_hz=BRIDGE_HZ))
 
 OXE5 = dataclasses.replace(
     BRIDGE, name="oxe5",
@@ -76,7 +94,7 @@ def _real(name: str) -> Suite:
         name=f"libero-real-{name}", env_id="DSD/LIBERO-Real-v0", tasks=tasks, task_kwargs=_task_ids(len(tasks)),
         default_episodes=REAL_STATES, scripted="dsd_bench.wrappers.libero_real:no_scripted_expert",
         scorer="dsd_bench.wrappers.libero_real:LiberoRealScorer", env_kwargs={"suite": name, "obs_mode": "state"},
-        init_states=REAL_STATES, rl=False)
+        init_states=REAL_STATES, rl=False, action_spec=LIBERO_NATIVE)
 
 
 LIBERO_REAL_SPATIAL, LIBERO_REAL_OBJECT, LIBERO_REAL_GOAL, LIBERO_REAL_10, LIBERO_REAL_90 = (

@@ -2,8 +2,9 @@
 
 A :class:`Suite` names everything the harness, ``dsd-bench demos``, ``train`` and ``rl`` need of a suite: its env
 id and tasks, its scripted expert, its demo generator (:class:`DemoSource`), its scorer, its fixed initial
-states and its action layout. Its callables are import strings (``"module:attr"``), or the objects themselves,
-loaded on first use: describing a suite imports no env, no expert and nothing of ``dsd_bench.baselines``.
+states, its action layout and its action conventions (:class:`~dsd_bench.actions.spec.ActionSpec`). Its callables
+are import strings (``"module:attr"``), or the objects themselves, loaded on first use: describing a suite imports
+no env, no expert and nothing of ``dsd_bench.baselines``.
 
 Suites are registered by name (:func:`register_suite` in process; a package declares
 ``[project.entry-points."dsd_bench.suites"] NAME = "module:SUITE"``); the built-ins are declared the same way in
@@ -26,6 +27,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from dsd_bench.actions.layout import ActionLayout
+from dsd_bench.actions.spec import ActionSpec
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, UnknownNameError, UsageError
 from dsd_bench.suites.lighttrack_scorer import REFERENCE_SOURCES, LightTrackScorer, cache_dir
 from dsd_bench.registry import Registry
@@ -98,7 +100,10 @@ class Suite:
     id is unknown, in this process or a worker's. ``layout`` is the env's raw action convention;
     ``train_split``: the env's reset accepts ``options={"init_state": i, "split": "train"}`` (training states
     apart from the evaluation ones: ``dsd-bench rl`` trains from them); ``rl``: whether ``dsd-bench rl`` can
-    train on it (an env with a ``reward_type`` option).
+    train on it (an env with a ``reward_type`` option). ``action_spec`` declares the conventions of the actions the
+    env consumes (frame, delta or absolute, rotation format, gripper, units, control rate, chunk limit): the
+    harness compares a policy's declared :class:`~dsd_bench.actions.spec.ActionSpec` with it before the first
+    episode (default: nothing declared, nothing compared).
     """
 
     name: str
@@ -117,6 +122,7 @@ class Suite:
     env_entry_point: str | None = None
     train_split: bool = False
     rl: bool = True
+    action_spec: ActionSpec = ActionSpec()
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or self.name != self.name.strip():
@@ -138,7 +144,7 @@ class Suite:
                 raise OutOfRangeError(f"suite {self.name!r}: {attr}: expected an integer >= {low}, received {v!r}")
         _check_ref(self.scripted, f"suite {self.name!r}: scripted")
         _check_ref(self.scorer, f"suite {self.name!r}: scorer", optional=True)
-        for attr, kind in (("demos", DemoSource), ("layout", ActionLayout)):
+        for attr, kind in (("demos", DemoSource), ("layout", ActionLayout), ("action_spec", ActionSpec)):
             v = getattr(self, attr)
             if not isinstance(v, kind) and not (attr == "demos" and v is None):
                 raise ArgumentTypeError(f"suite {self.name!r}: {attr}: expected a {kind.__name__}, received "

@@ -263,3 +263,77 @@ def test_a_spent_retry_budget_makes_no_further_attempt_and_a_connection_made_ren
             policy.reset(None)
     finally:
         back.stop()
+
+
+# --- declared action conventions over the wire ----------------------------------------------------------------
+
+class Flipped(LightTrackScriptedPolicy):
+    """The scripted expert with its gripper read the other way round, and saying so."""
+
+    def __init__(self, spec):
+        super().__init__()
+        from dsd_bench.actions.spec import ActionSpec
+
+        self.action_spec = ActionSpec.from_dict(spec)
+
+    def act(self, observation):
+        out = np.array(super().act(observation), dtype=np.float64)
+        out[:, 6] = -out[:, 6]
+        return out
+
+
+@pytest.fixture
+def declaring(monkeypatch):
+    mod = types.ModuleType("dsd_remote_declaring")
+    mod.flipped = lambda suite, codec: Flipped({"gripper": [1, -1]})
+    mod.rotvec = lambda suite, codec: Flipped({"rotation": "rotvec", "gripper": [1, -1]})
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    return mod.__name__
+
+
+def test_a_served_policy_declaring_a_wrong_gripper_sign_is_refused_or_converted_as_the_flags_say(tmp_path, declaring):
+    from dsd_bench.harness.spec_check import ActionSpecError
+
+    srv = PolicyServer(f"{declaring}:flipped", "lighttrack", port=0).start()
+    try:
+        assert srv.metadata["action_spec"]["gripper"] == [1.0, -1.0]
+        assert srv.metadata["suite_action_spec"]["gripper"] == [-1.0, 1.0]
+        with pytest.raises(ActionSpecError, match=rf"^action spec: policy '{re.escape(srv.url)}' declares gripper="
+                                                  r"\(1.0, -1.0\) \(suite: \(-1.0, 1.0\)\) for suite 'lighttrack'; "
+                                                  r"convertible: pass --convert-actions"):
+            run(RunConfig("lighttrack", srv.url, episodes=2, env_options=STEPS), tmp_path / "refused", execution=QUIET)
+        assert not (tmp_path / "refused" / "run.json").exists()
+        summary = run(RunConfig("lighttrack", srv.url, episodes=2, env_options=STEPS, convert_actions=True),
+                      tmp_path / "served", execution=QUIET)
+    finally:
+        srv.stop()
+    run(RunConfig("lighttrack", "scripted", episodes=2, env_options=STEPS), tmp_path / "local", execution=QUIET)
+    strip = ("policy", "settings_hash")
+    assert [{k: v for k, v in r.items() if k not in strip} for r in comparable(tmp_path / "served")] == \
+        [{k: v for k, v in r.items() if k not in strip} for r in comparable(tmp_path / "local")]
+    assert summary["action_spec"]["outcome"] == "converted"
+    assert json.loads((tmp_path / "served/run.json").read_text())["convert_actions"] is True
+
+
+def test_a_served_rotation_format_is_refused_and_a_server_whose_suite_declares_otherwise_too(tmp_path, declaring,
+                                                                                              monkeypatch):
+    from dsd_bench.actions.spec import ActionSpec
+    from dsd_bench.harness.spec_check import ActionSpecError
+    from dsd_bench.suites.suite import get_suite
+
+    srv = PolicyServer(f"{declaring}:rotvec", "lighttrack", port=0).start()
+    try:
+        with pytest.raises(ActionSpecError, match=r"declares rotation='rotvec' \(suite: 'rpy'\), gripper="):
+            run(RunConfig("lighttrack", srv.url, episodes=1, env_options=STEPS), tmp_path / "r", execution=QUIET)
+        ignored = run(RunConfig("lighttrack", srv.url, episodes=1, env_options=STEPS, ignore_spec=True),
+                      tmp_path / "i", execution=QUIET)
+        assert ignored["action_spec"]["outcome"] == "ignored"
+        monkeypatch.setitem(srv.metadata, "suite_action_spec", ActionSpec(rotation="rotvec").to_dict())
+        with pytest.raises(RemotePolicyError, match=r"its suite 'lighttrack' declares other action conventions than "
+                                                    r"this one's \(\['arms', 'control_hz', .*'rotation'"):
+            RemotePolicy(srv.url, suite=get_suite("lighttrack"))
+        monkeypatch.setitem(srv.metadata, "action_spec", {"rotation": "quaternion"})
+        with pytest.raises(RemotePolicyError, match=r"its metadata's action spec is malformed \(action spec: rotation"):
+            RemotePolicy(srv.url)
+    finally:
+        srv.stop()

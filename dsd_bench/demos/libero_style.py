@@ -102,7 +102,7 @@ def _buffer(i: int, d: LiberoDemo):
 def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks=None, image_size: int | None = None,
                             dataset_id: str | None = None, overwrite: bool = False, progress: bool = True,
                             split: str = "eval", successes_per_task: int | None = None,
-                            action_grid: float | None = ACTION_GRID) -> tuple[Path, int, int]:
+                            action_grid: float | None = ACTION_GRID, first_state: int = 0) -> tuple[Path, int, int]:
     """Scripted demos of ``suite`` (successful episodes only) under ``out``.
 
     ``split``: start from the evaluation initial states (``"eval"``: the 50 fixed ones,
@@ -110,7 +110,9 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
     ``successes_per_task``: instead of a fixed number of tries, try training states
     0, 1, 2, ... of each task until that many episodes succeed (at most twice as many
     tries, plus 10). ``action_grid``: the scripted actions are snapped to it before they are
-    executed (:mod:`dsd_bench.demos.content`). Returns ``(dataset directory, episodes kept,
+    executed (:mod:`dsd_bench.demos.content`). ``first_state``: the first state index tried (default 0),
+    so that demo sets from ``first_state=k`` and from 0 start from different states (a study's other demo
+    seeds; ``generation.json`` records it when it is not 0). Returns ``(dataset directory, episodes kept,
     episodes tried)``; the content hash is in the statistics' ``"content"`` block.
     """
     import gymnasium as gym
@@ -123,6 +125,7 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
     check_choice(suite, "suite", _IDS)
     check_choice(split, "split", ("eval", "train"))
     check_int(states_per_task, "states_per_task", minimum=1)
+    check_int(first_state, "first_state", minimum=0)
     if successes_per_task is not None:
         check_int(successes_per_task, "successes_per_task", minimum=1)
         if split != "train":
@@ -146,7 +149,7 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
         envs[task_id] = gym.make(_IDS[suite], task_id=task_id, **kwargs)
         limit = states_per_task if successes_per_task is None else 2 * successes_per_task + 10
         kept = 0
-        for state in range(limit):
+        for state in range(first_state, first_state + limit):
             if successes_per_task is not None and kept == successes_per_task:
                 break
             d = rollout_libero(envs[task_id], suite, task_id, state, split, action_grid=action_grid)
@@ -169,7 +172,7 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
                 algorithm_name="dsd_bench.experts.libero (scripted primitives)", author="dsd-bench",
                 code_permalink="https://github.com/dsd-bench/dsd-bench", data_format="hdf5",
                 description=f"Scripted demos of libero-{suite} ({_IDS[suite]}), tasks {tasks}, init states "
-                            f"0..{states_per_task - 1}; "
+                            f"{first_state}..{first_state + states_per_task - 1}; "
                             f"successful episodes only ({len(demos)} of {tried}).")
         stats = DatasetStatistics.from_actions(np.concatenate([d.actions for d in demos]), name=dataset_id,
                                                num_trajectories=len(demos),
@@ -178,7 +181,8 @@ def generate_libero_dataset(out, suite: str, states_per_task: int = 10, *, tasks
         (tmp / dataset_id / "generation.json").write_text(json.dumps(
             {"suite": suite, "env_id": _IDS[suite], "tasks": tasks, "states_per_task": states_per_task,
              "image_size": image_size, "split": split, "successes_per_task": successes_per_task,
-             "kept": len(demos), "tried": tried, "action_grid": action_grid}, indent=1))
+             "kept": len(demos), "tried": tried, "action_grid": action_grid,
+             **({"first_state": first_state} if first_state else {})}, indent=1))
         record_content(tmp / dataset_id, dataset_id)
         if final.exists():
             shutil.rmtree(final)

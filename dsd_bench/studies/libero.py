@@ -1,16 +1,21 @@
 """The LIBERO-style representation study (paper, Table 2): ``dsd-bench study libero``.
 
-For every suite (Spatial, Object, Goal, Long), codec (BIN, DSD-BIN, BEAST,
-DSD-BEAST) and training seed: one **multi-task** reference policy trained on the
-suite's scripted demos, evaluated through the harness on the suite's 10 tasks x 50
-fixed initial states = 500 trials, with **each decoding** in ``decodings`` (default
-argmax and median) on the same checkpoint.
+For every suite (Spatial, Object, Goal, Long), method (default BIN, BIN[minmax],
+DSD-BIN, BEAST, DSD-BEAST; a training variant such as ``DSD-BIN/w_min=1``, the
+direction-loss weighting off, is accepted too) and training seed: one **multi-task**
+reference policy trained on the suite's scripted demos, evaluated through the
+harness on the suite's 10 tasks x 50 fixed initial states = 500 trials, with **each
+decoding** in ``decodings`` (default argmax and median) on the same checkpoint.
 
 * **Demos**: the scripted experts (:mod:`dsd_bench.experts.libero`), ``demos`` successful
   episodes per task (default 50, as LIBERO ships 50 human demos per task), started
   from the task's *training* initial states, which are disjoint from the 50
   evaluation states (:func:`dsd_bench.envs.libero_style.init_states` with
   ``split="train"``).
+* **Seeds** (:data:`SEED_PROTOCOL`): training seed ``s`` varies what a rerun varies, the
+  policy's training seed and the demo set: demo set ``s`` starts from training state
+  ``s * DEMO_SEED_STRIDE`` (seed 0 from state 0: the demos and folders of the runs made
+  before demo seeds, which resume as they are).
 * **Training**: protocol v2 (:data:`STUDY_PRESET`): state observations
   (proprioception + the objects vector + the instruction;
   :mod:`dsd_bench.baselines.vla.libero_samples`), the light MLP trunk, padding ``mask``,
@@ -22,18 +27,25 @@ argmax and median) on the same checkpoint.
   50 --decode D``: episode ``e`` of every task starts from initial state ``e``, so
   trials of two methods are matched on (training seed, task, initial state).
 * **Statistics** (:mod:`dsd_bench.studies.libero_tables`): Wilson intervals per
-  cell, paired McNemar and bootstrap comparisons DSD vs raw per tokenizer, suite and
-  decoding, Holm over every row; the paper's numbers beside ours; per-task appendix.
+  cell; paired comparisons of DSD against each raw rival (BIN and BIN[minmax]) and of
+  each training variant against its default, per suite and decoding, with the
+  two-level bootstrap over training seeds (one seed: over trials), the between-seed
+  SD, the MDE for the design as run and McNemar, Holm over every row; the paper's
+  numbers beside ours; per-task appendix.
 
 Layout of ``out`` (default ``leaderboard/libero_study/``)::
 
-    data/<suite>/                    scripted demos (Minari; git-ignored)
-    checkpoints/<suite>/<codec>/seed<s>/  dsd-bench train checkpoints (git-ignored)
-    runs/<suite>/<codec>/<decoding>/seed<s>/  harness records
+    data/<suite>/                    demo set 0 (Minari; git-ignored)
+    data/<suite>/seed<s>/            demo set s > 0
+    checkpoints/<suite>/<method>/seed<s>/  dsd-bench train checkpoints (git-ignored; DSD-BIN+w_min=1 for
+                                           DSD-BIN/w_min=1)
+    runs/<suite>/<method>/<decoding>/seed<s>/  harness records
     study.md, study.json, success.png
 
-Resumable per (suite, codec, seed): a rerun keeps finished demos, checkpoints and
-evaluations and continues the unfinished ones, so the study can run in parts.
+Resumable per (suite, method, seed): a rerun keeps finished demos, checkpoints and
+evaluations (:func:`~dsd_bench.studies.jobs.finished_run`) and continues the
+unfinished ones, so the study can run in parts and grow by seeds or methods; the
+tables are recomputed from every finished run.
 
 >>> STUDY_PRESET["trunk"], STUDY_PRESET["pad"], STUDY_PRESET["chunk_len"]
 ('mlp', 'mask', 20)
@@ -49,7 +61,7 @@ from pathlib import Path
 
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
 from dsd_bench.provenance import environment
-from dsd_bench.studies.common import check_study_codecs
+from dsd_bench.studies.common import check_study_codecs, parse_method
 from dsd_bench.studies.config import TrainedStudyConfig, study_call
 from dsd_bench.studies.jobs import JobPool, finished_run, seed_list
 from dsd_bench.studies.libero_tables import SUITE_COLUMNS, SUITES, label, libero_table, render_tables
@@ -57,7 +69,24 @@ from dsd_bench.studies.libero_tables import SUITE_COLUMNS, SUITES, label, libero
 __all__ = ["LiberoStudyConfig", "STUDY_CODECS", "STUDY_DECODINGS", "STUDY_PRESET", "IMAGE_PRESET", "run_libero_study",
            "render_markdown"]
 
-STUDY_CODECS = ("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")
+STUDY_CODECS = ("BIN", "BIN[minmax]", "DSD-BIN", "BEAST", "DSD-BEAST")
+#: Demo seed ``s`` tries the training initial states from ``s * DEMO_SEED_STRIDE`` on (seed 0: from 0, the demos of
+#: every run before demo seeds existed), so that demo sets of different seeds share no initial state as long as one
+#: set tries fewer states than the stride (:data:`MAX_DEMOS_PER_TASK`).
+DEMO_SEED_STRIDE = 10_000
+#: At most ``2 * demos_per_task + 10`` states are tried per task (generate_libero_dataset): within the stride.
+MAX_DEMOS_PER_TASK = (DEMO_SEED_STRIDE - 10) // 2
+#: What a training seed varies in this study (recorded in study.json and study.md).
+SEED_PROTOCOL = {
+    "training_seed": "TrainConfig.seed = s: the policy's initialization, the held-out split of the demos and the "
+                     "order of the batches",
+    "demo_seed": f"demo set s: the successful scripted demos from the training initial states s * "
+                 f"{DEMO_SEED_STRIDE}, s * {DEMO_SEED_STRIDE} + 1, ... of each task (seed 0: from state 0, "
+                 f"data/<suite>/; seed s > 0: data/<suite>/seed<s>/), so no two seeds share a demo",
+    "fixed": "the evaluation: the same 50 fixed initial states per task for every seed and method (matched trials)",
+    "why": "a rerun of the study with another seed draws both a new policy initialization and a new demo set, so "
+           "the spread between training seeds is the spread a reader would see between reruns, and the two-level "
+           "interval over seeds is a claim about the method, not about one training run or one demo set"}
 STUDY_DECODINGS = ("argmax", "median")
 #: The training preset of the study (overrides of TrainConfig's defaults), sized for 2 CPU cores.
 #: No early stopping: on the Bridge study's small datasets the held-out token loss bottoms out long before the
@@ -79,14 +108,15 @@ class LiberoStudyConfig(TrainedStudyConfig):
 
     suites: tuple = field(default=SUITES, metadata={"choices": SUITES})
     """LIBERO-style suites"""
-    codecs: tuple = field(default=STUDY_CODECS, metadata={"metavar": "CODEC"})
-    """codecs compared, raw ones optionally with bounds, e.g. BIN[minmax]"""
+    codecs: tuple = field(default=STUDY_CODECS, metadata={"metavar": "METHOD"})
+    """methods compared: codecs, raw ones optionally with bounds (BIN[minmax]), and training variants
+    CODEC/field=value (pad, w_min, tau), e.g. DSD-BIN/w_min=1 (compared with DSD-BIN)"""
     seeds: int = 1
-    """training seeds per suite and codec, 0..N-1"""
+    """training seeds per suite and method, 0..N-1; seed s trains with TrainConfig seed s on demo set s"""
     decodings: tuple = STUDY_DECODINGS
     """decodings evaluated on every checkpoint"""
     demos_per_task: int = 50
-    """successful scripted demos per task, from training initial states"""
+    """successful scripted demos per task, from training initial states (demo set s per training seed s)"""
     states: int = 50
     """fixed initial states evaluated per task, 1..50"""
     image: bool = False
@@ -106,19 +136,42 @@ class LiberoStudyConfig(TrainedStudyConfig):
         for s in self.suites:
             if s not in SUITES:
                 raise UnknownNameError(f"suites: expected names among {list(SUITES)}, received {s!r}")
-        object.__setattr__(self, "decodings", tuple(check_study_codecs(self.codecs, self.decodings)))
+        decodings = check_study_codecs([str(m).split("/")[0] for m in self.codecs], self.decodings)
+        object.__setattr__(self, "decodings", tuple(decodings))
+        for m in self.codecs:
+            parse_method(m)       # the options of a training variant
+        if len(set(self.codecs)) != len(self.codecs):
+            raise OutOfRangeError(f"codecs: expected distinct methods, received {list(self.codecs)}")
         if not 1 <= int(self.states) <= N_INIT_STATES:
             raise OutOfRangeError(f"states: expected 1..{N_INIT_STATES}, received {self.states!r}")
-        if int(self.demos_per_task) < 1:
-            raise OutOfRangeError(f"demos: expected >= 1 successful demos per task, received "
+        if not 1 <= int(self.demos_per_task) <= MAX_DEMOS_PER_TASK:
+            raise OutOfRangeError(f"demos_per_task: expected 1..{MAX_DEMOS_PER_TASK} successful demos per task "
+                                  f"(demo sets of different seeds must not overlap), received "
                                   f"{self.demos_per_task!r}")
 
 
-def _train_config(codec: str, seed: int, image: bool, overrides: dict | None):
+def _train_config(method: str, seed: int, image: bool, overrides: dict | None):
+    """The TrainConfig of ``method`` (``CODEC[/field=value ...]``) and training seed ``seed``."""
     from dsd_bench.baselines.vla.config import TrainConfig
 
-    return TrainConfig(**{**STUDY_PRESET, **(IMAGE_PRESET if image else {}), **(overrides or {}), "codec": codec,
-                          "seed": seed})
+    codec, options = parse_method(method)
+    return TrainConfig(**{**STUDY_PRESET, **(IMAGE_PRESET if image else {}), **(overrides or {}), **options,
+                          "codec": codec, "seed": seed})
+
+
+def demo_folder(suite: str, seed: int) -> str:
+    """The data folder (under ``out/data``) of demo set ``seed``: ``spatial`` for seed 0 (the folder of every run
+    before demo seeds), ``spatial/seed1`` for seed 1.
+
+    >>> demo_folder("spatial", 0), demo_folder("spatial", 2)
+    ('spatial', 'spatial/seed2')
+    """
+    return suite if seed == 0 else f"{suite}/seed{seed}"
+
+
+def method_folder(method: str) -> str:
+    """A method's folder name: ``DSD-BIN/w_min=1`` -> ``DSD-BIN+w_min=1`` (a codec's name is its folder)."""
+    return method.replace("/", "+")
 
 
 def _data_job(job: dict) -> dict:
@@ -127,13 +180,17 @@ def _data_job(job: dict) -> dict:
 
     root = Path(job["root"])
     info_file = root / "study_data.json"
+    # demo set 0 keeps the request of the runs made before demo seeds, so that they resume without regenerating
     want = {k: job[k] for k in ("suite", "demos", "tasks", "image_size")}
+    if job["demo_seed"]:
+        want["demo_seed"] = job["demo_seed"]
     if info_file.exists() and json.loads(info_file.read_text()).get("request") == want:
         return json.loads(info_file.read_text())
     t0 = time.perf_counter()
     path, kept, tried = generate_libero_dataset(root, job["suite"], successes_per_task=job["demos"],
                                                 tasks=job["tasks"], split="train", image_size=job["image_size"],
-                                                overwrite=True, progress=False)
+                                                overwrite=True, progress=False,
+                                                first_state=job["demo_seed"] * DEMO_SEED_STRIDE)
     info = {"request": want, "path": str(path), "kept": kept, "tried": tried,
             "seconds": round(time.perf_counter() - t0, 1)}
     info_file.write_text(json.dumps(info, indent=1))
@@ -168,7 +225,8 @@ def _policy_job(job: dict) -> dict:
     cfg = TrainConfig.from_dict(job["config"])
     trained_before = _trained(Path(job["checkpoint"]))
     t0 = time.perf_counter()
-    samples = load_libero_samples(job["data"], chunk_len=cfg.chunk_len, pad=cfg.pad)
+    # a finished checkpoint needs no demos: train() returns its state before reading them
+    samples = None if trained_before else load_libero_samples(job["data"], chunk_len=cfg.chunk_len, pad=cfg.pad)
     state = train(cfg, job["checkpoint"], demos=(samples, None), progress=False, log=lambda *a: None,
                   state_keys=STATE_KEYS)
     t_train = time.perf_counter() - t0
@@ -212,13 +270,15 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
     command = command or config.to_command()
     t_start = time.perf_counter()
     image_size = 128 if image else None
-    data_jobs = [{"root": str(out / "data" / s), "suite": s, "demos": int(demos), "image_size": image_size,
-                  "tasks": None if tasks is None else [int(t) for t in tasks]} for s in suites]
+    data_jobs = [{"key": demo_folder(s, seed), "root": str(out / "data" / demo_folder(s, seed)), "suite": s,
+                  "demo_seed": seed, "demos": int(demos), "image_size": image_size,
+                  "tasks": None if tasks is None else [int(t) for t in tasks]} for seed in seeds_list for s in suites]
     todo = [{"suite": s, "codec": c, "seed": seed, "states": int(states), "decodings": decodings,
              "env_overrides": dict(env_overrides or {}),
              "config": _train_config(c, seed, image, train_overrides).to_dict(),
-             "checkpoint": str(out / "checkpoints" / s / c / f"seed{seed}"),
-             "runs": {d: str(out / "runs" / s / c / d / f"seed{seed}") for d in decodings}}
+             "data_key": demo_folder(s, seed),
+             "checkpoint": str(out / "checkpoints" / s / method_folder(c) / f"seed{seed}"),
+             "runs": {d: str(out / "runs" / s / method_folder(c) / d / f"seed{seed}") for d in decodings}}
             for seed in seeds_list for s in suites for c in codecs]      # seed-major, then suite-major
     data: dict = {}
     records: dict = {}
@@ -245,7 +305,7 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
                "codecs": codecs, "decodings": decodings, "seeds": seeds_list, "demos_per_task": demos,
                "states": states, "image": image, "reduction": reduction, "notes": notes,
                "train_preset": {**STUDY_PRESET, **(IMAGE_PRESET if image else {}), **(train_overrides or {})},
-               "env_overrides": dict(env_overrides or {}), "data": data,
+               "env_overrides": dict(env_overrides or {}), "data": data, "seed_protocol": SEED_PROTOCOL,
                "policies": sorted(policies, key=lambda p: (p["seed"], suites.index(p["suite"]),
                                                            codecs.index(p["codec"]))),
                "wall_seconds": round(prior_wall + time.perf_counter() - t_start, 1),
@@ -260,13 +320,13 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
     bar = tqdm(total=len(data_jobs) + len(todo), desc="study libero", unit="job", disable=not progress)
     try:
         with JobPool(jobs) as pool:
-            for info in pool.map(_data_job, data_jobs):
-                data[info["request"]["suite"]] = info
+            for job, info in zip(data_jobs, pool.map(_data_job, data_jobs)):
+                data[job["key"]] = info
                 bar.update(1)
-                log(f"[{time.strftime('%H:%M:%S')}] libero-{info['request']['suite']} demos: {info['kept']} kept "
-                    f"of {info['tried']} tried")
+                log(f"[{time.strftime('%H:%M:%S')}] libero-{job['suite']} demo set {job['demo_seed']}: "
+                    f"{info['kept']} kept of {info['tried']} tried")
             for job in todo:
-                job["data"] = data[job["suite"]]["path"]
+                job["data"] = data[job["data_key"]]["path"]
             for _, result in pool.as_completed(_policy_job, todo):
                 finished(result)
                 bar.update(1)
@@ -303,21 +363,22 @@ def _setup(suites, codecs, decodings, seeds_list, demos, states, image, override
             f"{'early stopping with patience %d' % preset['patience'] if preset['patience'] else 'no early stopping'}"
             f"), one {preset['chunk_len']}-step chunk per observation "
             f"decoded in parallel, {preset['horizon']} actions executed per chunk. Demos: {demos} successful scripted "
-            f"episodes per task from training initial states disjoint from the evaluation states. Evaluation: "
+            f"episodes per task from training initial states disjoint from the evaluation states, a demo set of "
+            f"its own per training seed (seed s: TrainConfig seed s and demo set s). Evaluation: "
             f"{states} fixed initial states x 10 tasks per suite x {len(seeds_list)} training "
             f"seed(s), decodings {', '.join(decodings)} on the same checkpoints. Suites: "
-            f"{', '.join(SUITE_COLUMNS[s] for s in suites)}; codecs: {', '.join(codecs)}. Recorded in study.json: "
+            f"{', '.join(SUITE_COLUMNS[s] for s in suites)}; methods: {', '.join(codecs)}. Recorded in study.json: "
             + json.dumps(preset))
 
 
 def render_markdown(doc: dict) -> str:
     """The study page: setup, the paper's layout with our numbers and the paper's, comparisons, appendix."""
-    from dsd_bench.studies.common import study_header
+    from dsd_bench.studies.common import seed_protocol_lines, study_header
 
     lines = study_header("LIBERO-style representation study", doc)
     lines += [f"Wall time: {doc['wall_seconds'] / 60:.1f} min on this machine (every call of the command together).", ""]
     lines += render_tables(doc["table"], [s for s in doc["suites"]])
-    lines += ["## Policies", "", "| suite | codec | seed | steps (best) | train s | eval s | held-out token acc |",
+    lines += ["## Policies", "", "| suite | method | seed | steps (best) | train s | eval s | held-out token acc |",
               "|---|---|---|---|---|---|---|"]
     for p in doc["policies"]:
         best = p.get("best") or {}
@@ -325,7 +386,8 @@ def render_markdown(doc: dict) -> str:
         lines.append(f"| {p['suite']} | {p['codec']} | {p['seed']} | {p.get('steps')} ({best.get('step', '-')}) | "
                      f"{p['train_seconds'] or 0:.0f} | {sum(p['eval_seconds'].values()):.0f} | "
                      f"{'-' if acc is None else f'{acc:.3f}'} |")
-    lines += ["", "## Demos", "", "| suite | kept / tried | seconds |", "|---|---|---|"]
+    lines += ["", *seed_protocol_lines(doc.get("seed_protocol"))]
+    lines += ["## Demos", "", "| demo set (data/...) | kept / tried | seconds |", "|---|---|---|"]
     lines += [f"| {s} | {d['kept']} / {d['tried']} | {d['seconds']} |" for s, d in doc["data"].items()]
     lines += ["", "![success rates](success.png)", ""]
     if doc.get("notes"):

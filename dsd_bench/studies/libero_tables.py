@@ -8,13 +8,19 @@ the harness starts episode ``e`` of every task from fixed initial state ``e``.
 * A cell is the success rate over the suite's trials (pooled over training seeds)
   with its Wilson 95 % interval; *Average* is the mean of the four suites' rates, as
   the paper reports it.
-* A comparison ``DSD-X vs X`` (same decoding; also against ``X[bounds]`` rivals such
-  as ``BIN[minmax]`` when they are run) is the paired difference over matched
-  trials, per suite and pooled over the suites (the pooled difference equals the
-  mean of the per-suite differences when every suite has the same trials), with a
-  paired bootstrap interval stratified by task, the exact McNemar p-value and the
-  minimum detectable difference at 80 % power; every p-value of the study is
-  Holm-adjusted in one family.
+* A comparison (:func:`comparison_pairs`, same decoding) is ``DSD-X`` against each raw
+  rival: ``X`` and ``X[bounds]`` such as ``BIN[minmax]`` when they are run; and each
+  training variant such as ``DSD-BIN/w_min=1`` against its default method
+  (``DSD-BIN``). It is the paired difference over matched trials, per suite and,
+  when there is more than one suite, pooled over the suites (the pooled difference
+  equals the mean of the per-suite differences when every suite has the same
+  trials). With more than one training seed its interval is the two-level paired
+  bootstrap (training seeds, then matched trials within them); with one, the paired
+  bootstrap over trials stratified by task. Each row also has the between-seed
+  standard deviation of the per-seed differences, the minimum detectable difference
+  at 80 % power for the design as run (seeds x trials) and the exact McNemar
+  p-value; every p-value of the study is Holm-adjusted in one family, each test
+  counted once.
 
 >>> label("DSD-BIN", "median")
 'DSD-BIN [median]'
@@ -29,7 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dsd_bench.studies.common import RAW_OF, paired_rows, pct
+from dsd_bench.studies.common import DESIGN_NOTE, baseline_of, design_cells, paired_rows, pct, raw_rivals, scaled
 
 __all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "label", "libero_table", "render_tables"]
 
@@ -67,22 +73,26 @@ def _pooled(records: dict, name: str) -> dict:
 
 
 def comparison_pairs(names) -> list[tuple[str, str]]:
-    """``(DSD method, raw rival)`` for every raw rival present with the same decoding: the DSD codec's raw
-    counterpart, then that codec with other bounds (``BIN[minmax]``) in the order given.
+    """``(b, a)`` pairs with the same decoding, each once: every DSD method against its raw rivals
+    (:func:`~dsd_bench.studies.common.raw_rivals`: its raw counterpart, then that codec with other bounds such as
+    ``BIN[minmax]``, in the order given), then every training variant (``METHOD/field=value``) against its
+    default method. Names whose codec is unknown (a plugin's label) are not compared.
 
     >>> comparison_pairs(["BIN [argmax]", "DSD-BIN [argmax]", "BIN[minmax] [argmax]", "DSD-BIN [median]"])
     [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN [argmax]', 'BIN[minmax] [argmax]')]
+    >>> comparison_pairs(["DSD-BIN [argmax]", "DSD-BIN/w_min=1 [argmax]", "BIN [argmax]"])
+    [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN/w_min=1 [argmax]', 'DSD-BIN [argmax]')]
     """
-    names = list(names)
+    from dsd_bench.codecs import is_codec_name
+
+    split = [_split(n) for n in dict.fromkeys(names)]
+    known = [(m, d) for m, d in split if is_codec_name(m.split("/")[0])]
     out = []
-    for n in names:
-        codec, decoding = _split(n)
-        raw = RAW_OF.get(codec)
-        if raw is None:
-            continue
-        rivals = [m for m in names if _split(m)[1] == decoding and _split(m)[0].startswith(raw + "[")]
-        out += [(n, m) for m in ([label(raw, decoding)] if label(raw, decoding) in names else []) + rivals]
-    return out
+    for m, d in known:
+        methods = [x for x, e in known if e == d]
+        variant = [baseline_of(m)] if "/" in m and baseline_of(m) in methods else []
+        out += [(label(m, d), label(r, d)) for r in raw_rivals(m, methods) + variant]
+    return list(dict.fromkeys(out))
 
 
 def libero_table(records: dict, n_boot: int = 10000, seed: int = 0) -> dict:
@@ -111,9 +121,7 @@ def libero_table(records: dict, n_boot: int = 10000, seed: int = 0) -> dict:
         recs = {n: (_pooled(records, n) if scope == "all" else records[scope].get(n, {})) for n in names}
         for row in paired_rows({n: v for n, v in recs.items() if v}, pairs, "success", n_boot=n_boot, seed=seed):
             row.pop("p_holm", None)
-            rows.append({**row, "scope": scope, "difference": 100 * row["difference"], "low": 100 * row["low"],
-                         "high": 100 * row["high"],
-                         "mde80": None if row["mde80"] is None else 100 * row["mde80"]})
+            rows.append({**scaled(row, 100.0), "scope": scope})
     if rows:
         for row, p in zip(rows, holm([r["p"] for r in rows])):
             row["p_holm"] = float(p)
@@ -133,17 +141,18 @@ def render_tables(table: dict, suites, show_paper: bool = True) -> list[str]:
         lines += ["", "The paper's Table 2 (real LIBERO, Florence-2 policies, 500 trials per suite):", "",
                   "| Method | Spatial | Object | Goal | Long | Average |", "|---|---|---|---|---|---|"]
         lines += [f"| {m} (paper) | " + " | ".join(f"{x:.1f}" for x in v) + " |" for m, v in PAPER.items()]
-    lines += ["", "## Paired comparisons (DSD minus raw, same tokenizer and decoding; percentage points)", "",
-              "Matched trials share training seed, task and initial state; 95 % interval: paired bootstrap "
-              "stratified by task (10,000 replicates); p: exact McNemar, Holm-adjusted over every row; MDE: the "
-              "smallest difference these trials detect with 80 % power.", "",
-              "| B vs. A | scope | Δ [95 % CI] | only B / only A | pairs | MDE | p | p (Holm) |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += ["", "## Paired comparisons (percentage points, same decoding)", "",
+              "DSD minus each raw rival (the raw codec and its other bounds), and each training variant minus its "
+              "default method. Matched trials share training seed, task and initial state. " + DESIGN_NOTE +
+              " With one training seed the trial-level bootstrap is stratified by task. p (Holm): adjusted over "
+              "every row of the study, each test counted once (a one-suite study has no pooled scope).", "",
+              "| B vs. A | scope | Δ [95 % CI] | seeds x trials | seed SD | only B / only A | MDE | p | p (Holm) |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for c in table["comparisons"]:
         scope = "all suites" if c["scope"] == "all" else SUITE_COLUMNS.get(c["scope"], c["scope"])
-        mde = "-" if c["mde80"] is None else f"{c['mde80']:.1f}"
+        design, sd, mde = design_cells(c)
         lines.append(f"| {c['b']} vs. {c['a']} | {scope} | {c['difference']:+.1f} [{c['low']:+.1f}, "
-                     f"{c['high']:+.1f}] | {c['b_only']} / {c['a_only']} | {c['n_pairs']} | {mde} | {c['p']:.4f} | "
+                     f"{c['high']:+.1f}] | {design} | {sd} | {c['b_only']} / {c['a_only']} | {mde} | {c['p']:.4f} | "
                      f"{c['p_holm']:.4f} |")
     lines += ["", "## Appendix: success per task (%)", ""]
     for s in suites:

@@ -94,6 +94,76 @@ def test_a_raw_rival_with_other_bounds_is_compared_too_and_joins_the_holm_family
     assert "| DSD-BIN [argmax] vs. BIN[minmax] [argmax] | Spatial | -25.0" in md
 
 
+def test_comparison_pairs_are_dsd_against_both_bounds_and_the_ablation_against_dsd_each_once():
+    methods = ["BIN", "BIN[minmax]", "DSD-BIN", "DSD-BIN/w_min=1", "BEAST", "DSD-BEAST", "my-plugin"]
+    names = [LT.label(m, d) for d in ("argmax", "median") for m in methods]
+    pairs = LT.comparison_pairs(names + names[:3])          # a repeated name adds no test
+    want = [(f"{b} [{d}]", f"{a} [{d}]") for d in ("argmax", "median")
+            for b, a in (("DSD-BIN", "BIN"), ("DSD-BIN", "BIN[minmax]"), ("DSD-BIN/w_min=1", "DSD-BIN"),
+                         ("DSD-BEAST", "BEAST"))]
+    assert pairs == want
+    # the ablation without its default, or across decodings, is not compared
+    assert LT.comparison_pairs(["DSD-BIN/w_min=1 [argmax]", "DSD-BIN [median]", "BIN [median]"]) == [
+        ("DSD-BIN [median]", "BIN [median]")]
+
+
+def _seed_records(per_seed_rates, tasks=2, states=8, rng=None):
+    return {s: _records(rng.random((tasks, states)) < p) for s, p in enumerate(per_seed_rates)}
+
+
+@pytest.mark.parametrize("suites", [("spatial", "goal"), ("spatial",)])
+def test_three_seeds_use_the_two_level_interval_with_the_seed_spread_and_one_holm_family(suites):
+    from dsd_bench.metrics.stats import holm
+    from dsd_bench.studies.common import cluster_bootstrap
+
+    rng = np.random.default_rng(7)
+    rates = {"BIN": (0.3, 0.5, 0.4), "BIN[minmax]": (0.5, 0.6, 0.5), "DSD-BIN": (0.7, 0.5, 0.8),
+             "DSD-BIN/w_min=1": (0.6, 0.6, 0.6)}
+    rec = {suite: {LT.label(m, "argmax"): _seed_records(r, rng=rng) for m, r in rates.items()} for suite in suites}
+    t = LT.libero_table(rec, n_boot=2000)
+    rows = t["comparisons"]
+    scopes = list(suites) + (["all"] if len(suites) > 1 else [])
+    assert sorted((r["b"], r["a"], r["scope"]) for r in rows) == sorted(
+        (f"{b} [argmax]", f"{a} [argmax]", sc) for sc in scopes
+        for b, a in (("DSD-BIN", "BIN"), ("DSD-BIN", "BIN[minmax]"), ("DSD-BIN/w_min=1", "DSD-BIN")))
+    np.testing.assert_allclose([r["p_holm"] for r in rows], holm([r["p"] for r in rows]))   # each test once
+    for row in rows:
+        here = list(suites) if row["scope"] == "all" else [row["scope"]]
+        per_seed = {s: np.array([r["success"] for su in here for r in rec[su][row["b"]][s]], float)
+                    - np.array([r["success"] for su in here for r in rec[su][row["a"]][s]], float) for s in range(3)}
+        means = [100 * per_seed[s].mean() for s in range(3)]
+        assert (row["interval"], row["seeds"], row["n_pairs"]) == ("two-level", 3, 3 * 16 * len(here))
+        assert [row["by_seed"][str(s)] for s in range(3)] == pytest.approx(means)
+        assert row["seed_sd"] == pytest.approx(np.std(means, ddof=1))
+        d = np.concatenate([per_seed[s] for s in range(3)])
+        _, low, high = cluster_bootstrap(d, np.repeat([0, 1, 2], [len(per_seed[s]) for s in range(3)]), n_boot=2000)
+        assert (row["low"], row["high"]) == pytest.approx((100 * low, 100 * high))
+    md = "\n".join(LT.render_tables(t, list(suites)))
+    assert "| DSD-BIN/w_min=1 [argmax] vs. DSD-BIN [argmax] | Spatial |" in md and "| 3 x 16 (two-level) |" in md
+    assert "two-level paired bootstrap (resample the training seeds" in md
+
+
+def test_one_seed_says_so_in_the_table():
+    rec = {"spatial": {"BIN [argmax]": {0: _records([[1, 0, 1, 0]])}, "DSD-BIN [argmax]": {0: _records([[1, 1, 1, 0]])}}}
+    t = LT.libero_table(rec, n_boot=100)
+    (row,) = t["comparisons"]
+    assert (row["interval"], row["seeds"], row["seed_sd"], row["by_seed"]) == ("trials", 1, None, {"0": 25.0})
+    assert "| one training seed x 4 | - |" in "\n".join(LT.render_tables(t, ["spatial"]))
+
+
+def test_the_default_methods_and_the_direction_weighting_ablation():
+    from dsd_bench.studies.libero import STUDY_PRESET, LiberoStudyConfig, _train_config, method_folder
+
+    assert LiberoStudyConfig().codecs == ("BIN", "BIN[minmax]", "DSD-BIN", "BEAST", "DSD-BEAST")
+    config = LiberoStudyConfig(codecs=["DSD-BIN", "DSD-BIN/w_min=1"])
+    assert config.to_command() == "dsd-bench study libero --codecs DSD-BIN DSD-BIN/w_min=1"
+    ablation, default = _train_config("DSD-BIN/w_min=1", 2, False, None), _train_config("DSD-BIN", 2, False, None)
+    assert (ablation.codec, ablation.w_min, ablation.seed, default.w_min) == ("DSD-BIN", 1.0, 2, 0.1)
+    assert {k: v for k, v in ablation.to_dict().items() if k != "w_min"} == {
+        k: v for k, v in default.to_dict().items() if k != "w_min"}
+    assert ablation.steps == STUDY_PRESET["steps"] and method_folder("DSD-BIN/w_min=1") == "DSD-BIN+w_min=1"
+
+
 def test_study_rejects_bad_arguments(tmp_path):
     from dsd_bench.studies.libero import LiberoStudyConfig, run_libero_study
 
@@ -104,8 +174,18 @@ def test_study_rejects_bad_arguments(tmp_path):
         run_libero_study(LiberoStudyConfig(suites=["goal"], codecs=["BIM"]), tmp_path)
     with pytest.raises(OutOfRangeError, match="states: expected 1..50, received 51"):
         run_libero_study(LiberoStudyConfig(suites=["goal"], states=51), tmp_path)
-    with pytest.raises(OutOfRangeError, match="demos: expected >= 1 successful demos per task, received 0"):
-        run_libero_study(LiberoStudyConfig(suites=["goal"], demos_per_task=0), tmp_path)
+    for bad in (0, 4996):    # the field is named; above the stride, two seeds' demo sets would overlap
+        with pytest.raises(OutOfRangeError, match=rf"demos_per_task: expected 1\.\.4995 successful demos per task "
+                                                  rf"\(demo sets of different seeds must not overlap\), received {bad}"):
+            run_libero_study(LiberoStudyConfig(suites=["goal"], demos_per_task=bad), tmp_path)
+    with pytest.raises(UnknownNameError, match=r"method 'DSD-BIN/lr=3': expected options field=value with field in "
+                                               r"\['pad', 'tau', 'w_min'\], received 'lr=3'"):
+        LiberoStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN/lr=3"])
+    with pytest.raises(UnknownNameError, match="codecs: expected names among .* received 'BIM'"):
+        LiberoStudyConfig(suites=["goal"], codecs=["BIM/w_min=1"])
+    with pytest.raises(OutOfRangeError, match=r"codecs: expected distinct methods, received \['BIN', 'DSD-BIN', "
+                                              r"'BIN'\]"):
+        LiberoStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN", "BIN"])
     from dsd_bench.tokenizers.decoding import DecodingError
 
     with pytest.raises(DecodingError, match="codec 'FAST' has non-ordinal tokens .* so 'median' does not apply"):
@@ -155,11 +235,31 @@ def test_demos_from_training_states_until_enough_succeed(tmp_path):
         generate_libero_dataset(tmp_path / "b", "goal", tasks=[7], successes_per_task=2, progress=False)
 
 
-def _tiny_study(jobs: int):
+def test_demos_of_another_demo_seed_start_from_other_training_states(tmp_path):
+    import minari
+
+    from dsd_bench.demos.lighttrack import _minari_root
+    from dsd_bench.demos.libero_style import generate_libero_dataset
+
+    path, kept, _ = generate_libero_dataset(tmp_path, "goal", tasks=[7], split="train", successes_per_task=2,
+                                            progress=False, first_state=10_000)
+    assert kept == 2 and json.loads((path / "generation.json").read_text())["first_state"] == 10_000
+    with _minari_root(path.parent):
+        episodes = list(minari.load_dataset(path.name).iterate_episodes())
+    assert [int(e.infos["init_state"][0]) for e in episodes] == [10_000, 10_001]
+    path0, _, _ = generate_libero_dataset(tmp_path / "zero", "goal", tasks=[7], split="train", successes_per_task=1,
+                                          progress=False)
+    assert "first_state" not in json.loads((path0 / "generation.json").read_text())   # seed 0: as before
+    with pytest.raises(OutOfRangeError, match="first_state: expected an integer >= 0, received -1"):
+        generate_libero_dataset(tmp_path / "b", "goal", tasks=[7], split="train", successes_per_task=1,
+                                progress=False, first_state=-1)
+
+
+def _tiny_study(jobs: int, codecs=("BIN", "DSD-BIN"), seeds=1):
     """The whole study at toy size: one suite, demos of one task, two initial states, a few optimizer steps."""
     from dsd_bench.studies.libero import LiberoStudyConfig
 
-    return LiberoStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN"], seeds=1, demos_per_task=2, states=2,
+    return LiberoStudyConfig(suites=["goal"], codecs=codecs, seeds=seeds, demos_per_task=2, states=2,
                              tasks=[7], jobs=jobs, env_overrides={"max_steps": 12},
                              train_overrides=dict(steps=4, batch_size=16, val_every=2, save_every=2, d_model=16,
                                                   chunk_len=8, horizon=4))
@@ -214,3 +314,46 @@ def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
         assert p["job_train_seconds"] == first[key(p)]["job_train_seconds"]
     assert again["wall_seconds"] >= doc["wall_seconds"]
     assert "every call of the command together" in (out / "study.md").read_text()
+
+
+def test_a_study_grown_by_a_seed_and_a_method_reuses_every_finished_cell(libero_smoke, monkeypatch):
+    """Runs last on the smoke's folder: the first call's seed-0 cells are reused as they are, demo set 1 is new."""
+    from dsd_bench.studies.libero import SEED_PROTOCOL, run_libero_study
+
+    doc, out = libero_smoke
+    kept = {p: p.read_bytes() for p in [out / "data/goal/study_data.json", *out.glob("runs/goal/*/*/seed0/*"),
+                                        *out.glob("checkpoints/goal/*/seed0/*.json"),
+                                        *out.glob("checkpoints/goal/*/seed0/model.safetensors")]}
+    names = [p.name for p in kept]
+    assert (names.count("episodes.jsonl"), names.count("trainer_state.json"), names.count("model.safetensors")) == (
+        4, 2, 2)
+    import dsd_bench.harness.runner as runner
+
+    calls = []
+    real_run = runner.run
+    monkeypatch.setattr(runner, "run", lambda config, run_dir, **k: calls.append(str(run_dir)) or
+                        real_run(config, run_dir, **k))
+    grown = run_libero_study(_tiny_study(jobs=1, codecs=("BIN", "DSD-BIN", "DSD-BIN/w_min=1"), seeds=2), out,
+                             progress=False, log=lambda *a: None)
+    assert all(p.read_bytes() == b for p, b in kept.items())              # finished cells untouched
+    assert sorted(c.split("/runs/")[1] for c in calls) == sorted(
+        f"goal/{m}/{d}/seed{s}" for d in ("argmax", "median") for m, s in
+        (("BIN", 1), ("DSD-BIN", 1), ("DSD-BIN+w_min=1", 0), ("DSD-BIN+w_min=1", 1)))
+    # demo set 1: a folder of its own, from training state 10000 on; demo set 0 keeps its request
+    assert grown["data"]["goal"] == doc["data"]["goal"] and "demo_seed" not in grown["data"]["goal"]["request"]
+    assert grown["data"]["goal/seed1"]["request"]["demo_seed"] == 1
+    (gen,) = (out / "data/goal/seed1").glob("*/generation.json")
+    assert json.loads(gen.read_text())["first_state"] == 10_000
+    ck = json.loads((out / "checkpoints/goal/DSD-BIN+w_min=1/seed1/config.json").read_text())["train"]
+    assert (ck["codec"], ck["w_min"], ck["seed"]) == ("DSD-BIN", 1.0, 1)
+    first = {(p["suite"], p["codec"], p["seed"]): p for p in doc["policies"]}
+    for p in grown["policies"]:
+        if (p["suite"], p["codec"], p["seed"]) in first:
+            assert p["eval_seconds"] == first[p["suite"], p["codec"], p["seed"]]["eval_seconds"]
+    rows = {(r["b"], r["a"]): r for r in grown["table"]["comparisons"]}
+    assert set(rows) == {(f"{b} [{d}]", f"{a} [{d}]") for d in ("argmax", "median")
+                         for b, a in (("DSD-BIN", "BIN"), ("DSD-BIN/w_min=1", "DSD-BIN"))}
+    assert all((r["seeds"], r["interval"], r["n_pairs"]) == (2, "two-level", 40) for r in rows.values())
+    assert grown["seed_protocol"] == SEED_PROTOCOL and grown["seeds"] == [0, 1]
+    md = (out / "study.md").read_text()
+    assert "## What a training seed varies" in md and "| goal/seed1 | 2 /" in md

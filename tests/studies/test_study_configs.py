@@ -25,7 +25,9 @@ COMMITTED = {
                                                  "3, to fit the session: 100 matched trials per task and method "
                                                  "instead of 300"), None, True),
     "libero_study": (LiberoStudyConfig(), None, True),
-    "libero_study_spatial_seeds": (LiberoStudyConfig(suites=("spatial",), seeds=2, reduction=SPATIAL), None, True),
+    # the four codecs of the study's default before BIN[minmax] joined it (issue 31), written out in its command
+    "libero_study_spatial_seeds": (LiberoStudyConfig(suites=("spatial",), seeds=2, reduction=SPATIAL,
+                                                     codecs=("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")), None, True),
     "lighttrack_study": (LighttrackStudyConfig(codecs=("BIN", "DSD-BIN", "BEAST", "DSD-BEAST"), seeds=3), None,
                          True),
     "lighttrack_study_v2": (LighttrackStudyConfig(), "leaderboard/lighttrack_study_v2", False),

@@ -47,7 +47,8 @@ def test_tokenizers_stays_below_1_whose_bindings_have_no_bpe_trainer():
     assert not req.specifier.contains("1.0.0") and req.specifier.contains("0.23.3")
 
 
-@pytest.mark.parametrize("lock, extras", [(MAIN_LOCK, ["torch", "dev", "sim", "rl", "serve", "ray", "video", "browser"]),
+@pytest.mark.parametrize("lock, extras", [(MAIN_LOCK, ["torch", "dev", "sim", "rl", "serve", "ray", "video", "browser",
+                                                        "vla-eval"]),
                                           (LIBERO_LOCK, ["torch", "libero", "serve", "ray"])],
                          ids=["main", "libero"])
 def test_each_lock_pins_every_requirement_within_its_range(lock, extras):

@@ -15,7 +15,9 @@
 Each declares its action conventions (:data:`RAW_DELTA_EEF`, :data:`LIBERO_NATIVE`): the simulated suites
 consume dsd-bench's raw delta end-effector action (world frame, metres, RPY radians, gripper -1 open / +1 close)
 at 20 Hz (LightTrack, LIBERO-style) or 5 Hz (Bridge); the real LIBERO consumes LIBERO's own normalized OSC_POSE
-input (rotation vector, 0.05 m and 0.5 rad per unit) at 20 Hz.
+input (rotation vector, 0.05 m and 0.5 rad per unit) at 20 Hz. ``dsd-bench run --video`` films the simulated
+suites from their env's own camera (``render_camera``: LightTrack ``front``, LIBERO-style ``agentview``, Bridge
+``3rd_view``); the real LIBERO is not filmed.
 
 Only plain task data is imported here (no mujoco, no expert, no LIBERO).
 
@@ -60,7 +62,7 @@ LIGHTTRACK = Suite(
     scorer="dsd_bench.suites.suite:LightTrackScorer",
     env_kwargs={"obs_mode": "state"},  # image policies ask for images through their env_overrides
     demos=DemoSource(f"{_DEMOS}:lighttrack_demos", "lighttrack", episodes=50, images=True),
-    action_spec=RAW_DELTA_EEF)
+    action_spec=RAW_DELTA_EEF, render_camera="front")
 
 
 def _libero(name: str, tasks) -> Suite:
@@ -69,7 +71,7 @@ def _libero(name: str, tasks) -> Suite:
         default_episodes=50, scripted=f"dsd_bench.experts.libero:Libero{name.capitalize()}ScriptedPolicy",
         env_kwargs={"obs_mode": "state"}, init_states=LIBERO_STATES, train_split=True,
         demos=DemoSource(f"{_DEMOS}:libero_demos", "libero-style", episodes=50, options={"suite": name}),
-        action_spec=RAW_DELTA_EEF)
+        action_spec=RAW_DELTA_EEF, render_camera="agentview")
 
 
 _LIBERO = {name: _libero(name, tasks) for name, tasks in libero_suites().items()}
@@ -81,7 +83,7 @@ BRIDGE = Suite(
     scripted="dsd_bench.experts.bridge:BridgeScriptedPolicy", env_kwargs={"obs_mode": "state"},
     demos=DemoSource(f"{_DEMOS}:mixture_demos", "mixture", episodes=100, options={"datasets": ("bridge",)},
                      datasets=("bridge",), target="bridge"),
-    action_spec=dataclasses.replace(RAW_DELTA_EEF, control_hz=BRIDGE_HZ))
+    action_spec=dataclasses.replace(RAW_DELTA_EEF, control_hz=BRIDGE_HZ), render_camera="3rd_view")
 
 OXE5 = dataclasses.replace(
     BRIDGE, name="oxe5",

@@ -123,6 +123,9 @@ class Suite:
     train_split: bool = False
     rl: bool = True
     action_spec: ActionSpec = ActionSpec()
+    render_camera: str | None = None
+    """the camera of the env's MuJoCo model that ``dsd-bench run --video`` films (:mod:`dsd_bench.harness.video`),
+    whatever the policy observes; ``None``: the suite is not filmed"""
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or self.name != self.name.strip():
@@ -144,6 +147,9 @@ class Suite:
                 raise OutOfRangeError(f"suite {self.name!r}: {attr}: expected an integer >= {low}, received {v!r}")
         _check_ref(self.scripted, f"suite {self.name!r}: scripted")
         _check_ref(self.scorer, f"suite {self.name!r}: scorer", optional=True)
+        if self.render_camera is not None and (not isinstance(self.render_camera, str) or not self.render_camera):
+            raise ArgumentTypeError(f"suite {self.name!r}: render_camera: expected a camera name or None, received "
+                                    f"{self.render_camera!r}")
         for attr, kind in (("demos", DemoSource), ("layout", ActionLayout), ("action_spec", ActionSpec)):
             v = getattr(self, attr)
             if not isinstance(v, kind) and not (attr == "demos" and v is None):

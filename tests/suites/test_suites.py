@@ -241,3 +241,10 @@ def test_a_suite_with_callables_and_its_demos(tmp_path):
     assert s.cached_demos(progress=False).parent.name == f"s-state-{source_fingerprint(*suites.REFERENCE_SOURCES)}"
     with pytest.raises(UnknownNameError, match=r"task_id: expected 0..0 for suite 's', received 1"):
         s.make_env(1)
+
+
+def test_a_render_camera_is_a_camera_name_or_none():
+    assert get_suite("lighttrack").render_camera == "front" and get_suite("libero-real-10").render_camera is None
+    with pytest.raises(ArgumentTypeError, match=r"suite 'lighttrack': render_camera: expected a camera name or None, "
+                                                r"received ''"):
+        dataclasses.replace(get_suite("lighttrack"), render_camera="")

@@ -36,7 +36,7 @@ Each renders as markdown, CSV rows and a JSON-able dict; :func:`write_outputs` w
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +65,8 @@ class Run:
     label: str
     source: Path
     records: list
+    homes: list = field(default_factory=list)
+    """the directory of each record's file (what a record's relative ``video`` path starts from)"""
 
 
 def _episode_files(path: Path) -> list[Path]:
@@ -96,7 +98,8 @@ def load_run(path) -> Run:
     else :class:`~dsd_bench.harness.records.RunMismatchError`.
     """
     path = Path(path)
-    records = [r for f in _episode_files(path) for r in _read_run_file(f)]
+    located = [(r, f.parent) for f in _episode_files(path) for r in _read_run_file(f)]
+    records = [r for r, _ in located]
     if not records:
         raise RecordError(f"{path}: no episode records")
     name = path.parent.name if path.is_file() and path.name == EPISODES_FILE else (path.stem or str(path))
@@ -107,7 +110,7 @@ def load_run(path) -> Run:
     if len(policies) == 1 and len(codecs) == 1 and None not in policies:
         (policy,), (codec,) = policies, codecs
         label = policy if codec is None else f"{policy}/{codec}"
-    return Run(label, path, records)
+    return Run(label, path, records, [home for _, home in located])
 
 
 def load_runs(paths) -> list[Run]:

@@ -5,6 +5,7 @@ Thin over :mod:`dsd_bench.analysis.report`, :mod:`dsd_bench.analysis.plots` and 
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -40,13 +41,55 @@ def _reference(suite: str, file=None):
     return getattr(scorer, "reference", None)
 
 
+def _page_or_dir_arg(text: str) -> str:
+    """``--out`` of ``report``/``compare``: a directory, or with ``--html`` the page itself (a path ending in .html)."""
+    from dsd_bench.cli.common import out_dir_arg
+
+    if text.lower().endswith(".html"):
+        out_dir_arg(str(Path(text).parent))
+        if Path(text).is_dir():
+            raise argparse.ArgumentTypeError(f"expected a page file FILE.html, received the directory {text!r}")
+        return text
+    return out_dir_arg(text)
+
+
+def _html_target(args, first, stem: str) -> tuple[Path, Path | None]:
+    """``(output directory, page path or None)``: ``--out FILE.html`` names the page (its tables' files go beside
+    it), else the page is ``<out>/<stem>.html`` with ``--html``."""
+    from dsd_bench.errors import UsageError
+
+    if args.out and args.out.lower().endswith(".html"):
+        if not args.html:
+            raise UsageError(f"--out {args.out!r}: a page file needs --html; expected a directory without it")
+        return Path(args.out).parent, Path(args.out)
+    out = _out_dir(args, first)
+    return out, (out / f"{stem}.html" if args.html else None)
+
+
+def _cmd_study_page(args) -> int:
+    from dsd_bench.analysis.html_report import write_page
+    from dsd_bench.analysis.html_study import study_page
+    from dsd_bench.errors import UsageError
+
+    if not args.html:
+        raise UsageError(f"{args.results[0]!r} is a study folder: its tables are its study.md; pass --html for its "
+                         "page, or give run directories")
+    page_path = Path(args.out) if args.out and args.out.lower().endswith(".html") else \
+        (Path(args.out) if args.out else Path(args.results[0])) / "study.html"
+    print(f"written: {write_page(study_page(args.results[0], page_path), page_path)}")
+    return 0
+
+
 def _cmd_report(args) -> int:
     from dsd_bench.analysis import report as rep
+    from dsd_bench.analysis.html_study import is_study_dir
 
+    if len(args.results) == 1 and is_study_dir(args.results[0]):
+        return _cmd_study_page(args)
     runs = rep.load_runs(args.results)
     data = rep.report(runs)
     text = rep.render_report(data)
-    out = _out_dir(args, args.results[0])
+    out, page_path = _html_target(args, args.results[0], "report")
     written = rep.write_outputs(out, "report", text, rep.report_rows(data), data)
     if args.plots:
         from dsd_bench.analysis.plots import plot_paths, plot_success_rates
@@ -58,6 +101,13 @@ def _cmd_report(args) -> int:
             if ref is not None:
                 per_run = [(run.label, [r for r in run.records if r.get("suite") == suite]) for run in runs]
                 written.append(plot_paths(per_run, ref, out / f"paths-{suite}.png", title=suite))
+    if page_path is not None:
+        from dsd_bench.analysis.html_report import report_page, write_page
+
+        path_suites = sorted({r["suite"] for run in runs for r in run.records if r.get("path")})
+        # the path figure needs one reference: --reference, else the path suite's own (one path suite only)
+        reference = _reference(path_suites[0], args.reference) if len(path_suites) == 1 else None
+        written.append(write_page(report_page(runs, page_path, reference=reference), page_path))
     print(text)
     print("written: " + ", ".join(str(p) for p in written))
     return 0
@@ -69,7 +119,12 @@ def _cmd_compare(args) -> int:
     a, b = rep.load_runs([args.a, args.b])
     data = rep.compare(a, b, n_boot=args.n_boot, seed=args.seed)
     text = rep.render_compare(data)
-    written = rep.write_outputs(_out_dir(args, args.a), "compare", text, rep.compare_rows(data), data)
+    out, page_path = _html_target(args, args.a, "compare")
+    written = rep.write_outputs(out, "compare", text, rep.compare_rows(data), data)
+    if page_path is not None:
+        from dsd_bench.analysis.html_report import compare_page, write_page
+
+        written.append(write_page(compare_page(a, b, data, page_path), page_path))
     print(text)
     print("written: " + ", ".join(str(p) for p in written))
     return 0
@@ -110,6 +165,11 @@ def _cmd_build(args) -> int:
     _check_board(args.dir)
     build(args.dir, plots=not args.no_plots)
     print(f"wrote {Path(args.dir) / 'README.md'}")
+    if args.html:
+        from dsd_bench.leaderboard.html import build_html
+
+        pages = build_html(args.dir)
+        print(f"wrote {pages[0]} and {len(pages) - 1} study pages")
     return 0
 
 
@@ -170,16 +230,22 @@ def _usage(parser):
 
 
 def add_parser(subparsers) -> None:
-    from dsd_bench.cli.common import int_arg, out_dir_arg
+    from dsd_bench.cli.common import int_arg
 
     p = subparsers.add_parser(
         "report", help="success rates (Wilson 95 %% CI) and LightTrack DTW/Score tables of finished runs",
         description="Tables over one or more runs: success rate per task and suite with Wilson 95 %% intervals; "
                     "for LightTrack the paper's DTW (x1e-2) and Score averages and bests, one row per run. "
                     "Prints markdown and writes report.md, report.csv and report.json.")
-    p.add_argument("results", nargs="+", metavar="RESULTS", help=_RESULTS_HELP)
-    p.add_argument("--out", default=None, type=out_dir_arg,
-                   help="output directory (default: the first run's directory)")
+    p.add_argument("results", nargs="+", metavar="RESULTS", help=_RESULTS_HELP + ", or one study folder (with "
+                   "--html: its page)")
+    p.add_argument("--out", default=None, type=_page_or_dir_arg,
+                   help="output directory (default: the first run's directory); with --html a path ending in .html "
+                        "names the page (the tables' files go beside it)")
+    p.add_argument("--html", action="store_true",
+                   help="also write one self-contained HTML page (report.html; for a study folder study.html): "
+                        "summary, Wilson intervals, per-task table, LightTrack metrics, figures, paired "
+                        "comparisons of several runs, the rollout videos grouped by task and outcome")
     p.add_argument("--plots", action="store_true",
                    help="also write success.png and, for path suites, paths-<suite>.png against the reference")
     p.add_argument("--reference", default=None, metavar="FILE",
@@ -195,7 +261,11 @@ def add_parser(subparsers) -> None:
                     "Writes compare.md, compare.csv and compare.json.")
     p.add_argument("a", metavar="A", help=_RESULTS_HELP)
     p.add_argument("b", metavar="B", help=_RESULTS_HELP)
-    p.add_argument("--out", default=None, type=out_dir_arg, help="output directory (default: A's directory)")
+    p.add_argument("--out", default=None, type=_page_or_dir_arg,
+                   help="output directory (default: A's directory); with --html a path ending in .html names the page")
+    p.add_argument("--html", action="store_true",
+                   help="also write compare.html: the paired table, both runs' tasks, the trials filmed in both "
+                        "side by side")
     p.add_argument("--n-boot", type=int, default=10000, help="bootstrap resamples (default 10000)")
     p.add_argument("--seed", type=int_arg(0), default=0, help="bootstrap seed (default 0)")
     p.set_defaults(func=_cmd_compare)
@@ -223,6 +293,9 @@ def add_parser(subparsers) -> None:
     s.set_defaults(func=_cmd_submit)
     s = sub.add_parser("build", help="regenerate README.md and plots/ from submissions/")
     s.add_argument("--no-plots", action="store_true", help="only README.md")
+    s.add_argument("--html", action="store_true",
+                   help="also write index.html (every table, status, provenance, links to the studies) and each "
+                        "study's study.html: the page the Pages workflow publishes")
     s.set_defaults(func=_cmd_build)
     s = sub.add_parser("check", help="validate every submission and check README.md is up to date (exit 1 if not)")
     s.set_defaults(func=_cmd_check)

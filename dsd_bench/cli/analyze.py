@@ -22,6 +22,14 @@ demos are ``--demos DIR`` (a dataset directory written by ``dsd-bench demos``) o
 50 generated ones (5 speeds x 10 repetitions, ``--seed``) with ``--profile`` (default
 ``constant``). Prints the table and writes ``OUT/replay.md`` and ``OUT/replay.json``.
 
+``--replay --suite S --demos-per-task N --held-out M`` measures it on held-out demos, for every suite of
+:data:`~dsd_bench.analysis.ceiling.CEILING_SUITES` (:func:`dsd_bench.analysis.ceiling.held_out_ceiling`): per task
+(``--tasks``, default all), the scripted expert's first ``N`` successful demos fit every codec and the next ``M``
+(never fitted on) are replayed (``--in-sample`` replays the fitting ones); success % per codec, then each codec's
+reconstruction of the executed steps. The LIBERO-style suites and Bridge always replay held-out demos (``N``, ``M``
+default 20 and 5); LightTrack does when ``--demos-per-task`` or ``--held-out`` is given. ``--json FILE`` also
+writes the JSON there (any analysis).
+
 Files of an earlier analysis in ``OUT`` are replaced, with a ``note:`` line on stderr
 before the analysis starts (the README runs two analyses into each default folder).
 
@@ -34,6 +42,9 @@ before the analysis starts (the README runs two analyses into each default folde
 >>> args = parser.parse_args(["analyze", "--replay", "--suite", "lighttrack", "--profile", "corners"])
 >>> args.replay, args.suite, args.profile, args.horizon, args.demos
 (True, 'lighttrack', 'corners', None, None)
+>>> args = parser.parse_args(["analyze", "--replay", "--suite", "bridge", "--held-out", "2", "--tasks", "0", "1"])
+>>> args.suite, args.demos_per_task, args.held_out, args.tasks, args.in_sample, args.json
+('bridge', None, 2, [0, 1], False, None)
 """
 
 from __future__ import annotations
@@ -83,13 +94,15 @@ def _notice_replaced(out, stem: str = "analysis") -> None:
               "to keep them)", file=sys.stderr)
 
 
-def _write(out, text: str, payload: dict, stem: str = "analysis") -> None:
+def _write(out, text: str, payload: dict, stem: str = "analysis", json_file=None) -> None:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for name, content in ((f"{stem}.md", text), (f"{stem}.json", json.dumps(payload, indent=2))):
-        tmp = out / (name + ".tmp")
-        tmp.write_text(content)
-        os.replace(tmp, out / name)
+    content = json.dumps(payload, indent=2)
+    targets = [(out / f"{stem}.md", text), (out / f"{stem}.json", content)]
+    for path, body in targets + ([(Path(json_file), content)] if json_file else []):
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(body)
+        os.replace(tmp, path)
 
 
 def _cmd_mixture(args) -> int:
@@ -121,7 +134,7 @@ def _cmd_mixture(args) -> int:
         pairs[f"{a}|{b}"] = rows
         lines += ["", f"## A = `{a}`, B = `{b}`", "", format_markdown(rows), "", format_tokenizer_markdown(rows)]
     text = "\n".join(lines) + "\n"
-    _write(args.out, text, {"data": str(args.mixture), "statistics": stats, "pairs": pairs})
+    _write(args.out, text, {"data": str(args.mixture), "statistics": stats, "pairs": pairs}, json_file=args.json)
     print(text)
     print(f"written: {Path(args.out) / 'analysis.md'}, {Path(args.out) / 'analysis.json'}")
     return 0
@@ -148,15 +161,48 @@ def _replay_demos(args):
     return load_demos(path), f"`{path}` (profile `{settings['profile']}`)"
 
 
-def _cmd_replay(args) -> int:
+def _cmd_held_out(args) -> int:
+    from dsd_bench.analysis.ceiling import _describe, format_held_out, held_out_ceiling
     from dsd_bench.errors import UsageError
+
+    if args.demos is not None:
+        raise UsageError("--demos: not with the held-out ceiling (it makes its demos with the suite's scripted "
+                         "expert); pass --demos DIR without --demos-per-task / --held-out for LightTrack's replay")
+    if args.profile is not None and args.suite != "lighttrack":
+        raise UsageError(f"--profile: only LightTrack's demos have a speed profile, received --suite {args.suite}")
+    _notice_replaced(args.out, "replay")
+    table = held_out_ceiling(args.suite, args.codecs, demos_per_task=20 if args.demos_per_task is None else
+                             args.demos_per_task, held_out=5 if args.held_out is None else args.held_out,
+                             tasks=args.tasks, chunk_len=args.chunk_len, horizon=args.horizon or 10,
+                             in_sample=args.in_sample, seed=args.seed, profile=args.profile, progress=not args.quiet,
+                             log=None if args.quiet else print)
+    st = table["settings"]
+    text = (f"# Codec ceiling: open-loop replay of the {args.suite} demos\n\nTasks {st['tasks']}"
+            + (f"; tasks with fewer successful demos than asked: {st['short']}" if st["short"] else "")
+            + f". {_describe({args.suite: table})}\n\n{format_held_out(table)}\n")
+    _write(args.out, text, table, stem="replay", json_file=args.json)
+    out = Path(args.out)
+    print(text)
+    print(f"written: {out / 'replay.md'}, {out / 'replay.json'}" + (f", {args.json}" if args.json else ""))
+    return 0
+
+
+def _cmd_replay(args) -> int:
+    from dsd_bench.analysis.ceiling import CEILING_SUITES
     from dsd_bench.analysis.replay import format_ceiling, replay_ceiling
+    from dsd_bench.errors import UsageError
 
     for flag, value in (("--data", args.data), ("--mixture", args.mixture), ("--datasets", args.datasets)):
         if value is not None:
             raise UsageError(f"{flag}: not used with --replay (it replays the suite's demos; see --demos)")
     if args.suite is None:
-        raise UsageError("--replay: expected --suite lighttrack (the suite whose demos are replayed)")
+        raise UsageError(f"--replay: expected --suite lighttrack or another of {list(CEILING_SUITES[1:])} (the "
+                         "suite whose demos are replayed)")
+    if args.suite != "lighttrack" or args.demos_per_task is not None or args.held_out is not None:
+        return _cmd_held_out(args)
+    for flag, value in (("--tasks", args.tasks), ("--in-sample", args.in_sample or None)):
+        if value is not None:
+            raise UsageError(f"{flag}: only with the held-out ceiling (--demos-per-task N / --held-out M)")
     demos, source = _replay_demos(args)
     _notice_replaced(args.out, "replay")
     table = replay_ceiling(demos, args.codecs, chunk_len=args.chunk_len, horizon=args.horizon or 10,
@@ -168,7 +214,7 @@ def _cmd_replay(args) -> int:
             f"action) is encoded and decoded (codecs fitted on all the demos' chunks as dataset `{st['dataset']}`) "
             f"and its first {st['horizon']} actions executed; `none` replays the raw actions. Scored like the "
             "harness (reference: the 50 constant-speed demos).\n\n" + format_ceiling(table) + "\n")
-    _write(args.out, text, {"demos": source, **table}, stem="replay")
+    _write(args.out, text, {"demos": source, **table}, stem="replay", json_file=args.json)
     out = Path(args.out)
     print(text)
     print(f"written: {out / 'replay.md'}, {out / 'replay.json'}")
@@ -188,7 +234,10 @@ def cmd_analyze(args) -> int:
     if getattr(args, "replay", False):
         return _cmd_replay(args)
     for flag, value in (("--suite", getattr(args, "suite", None)), ("--demos", getattr(args, "demos", None)),
-                        ("--profile", getattr(args, "profile", None)), ("--horizon", getattr(args, "horizon", None))):
+                        ("--profile", getattr(args, "profile", None)), ("--horizon", getattr(args, "horizon", None)),
+                        ("--demos-per-task", getattr(args, "demos_per_task", None)),
+                        ("--held-out", getattr(args, "held_out", None)), ("--tasks", getattr(args, "tasks", None)),
+                        ("--in-sample", getattr(args, "in_sample", False) or None)):
         if value is not None:
             raise UsageError(f"{flag}: only with --replay")
     if getattr(args, "mixture", None):
@@ -215,7 +264,7 @@ def cmd_analyze(args) -> int:
             f"BLAS thread.\n\n"
             f"{table}\n")
     _write(args.out, text, {"data": str(args.data) if args.data else "synthetic", "seed": args.seed,
-                            "holdout": args.holdout, "rows": rows})
+                            "holdout": args.holdout, "rows": rows}, json_file=args.json)
     out = Path(args.out)
     print(table)
     print(f"written: {out / 'analysis.md'}, {out / 'analysis.json'}")
@@ -231,6 +280,7 @@ def _holdout(text: str) -> float:
 
 def add_parser(subparsers) -> None:
     """Register the ``analyze`` sub-command."""
+    from dsd_bench.analysis.ceiling import CEILING_SUITES
     from dsd_bench.cli.common import int_arg, out_dir_arg
     from dsd_bench.codecs import codec_name_arg
     from dsd_bench.experts.tracker import PROFILES
@@ -260,7 +310,16 @@ def add_parser(subparsers) -> None:
                         "with a note")
     p.add_argument("--replay", action="store_true",
                    help="the codec ceiling: replay the suite's demos open-loop through each codec (and none)")
-    p.add_argument("--suite", choices=("lighttrack",), default=None, help="with --replay: whose demos")
+    p.add_argument("--suite", choices=CEILING_SUITES, default=None, help="with --replay: whose demos")
+    p.add_argument("--demos-per-task", type=int_arg(1), default=None, metavar="N",
+                   help="with --replay: the held-out ceiling's fitting demos per task (default 20)")
+    p.add_argument("--held-out", type=int_arg(1), default=None, metavar="M",
+                   help="with --replay: held-out demos per task, replayed (default 5)")
+    p.add_argument("--tasks", nargs="+", type=int_arg(0), default=None, metavar="TASK",
+                   help="with --replay: the held-out ceiling's tasks (default: all of the suite's)")
+    p.add_argument("--in-sample", action="store_true",
+                   help="with --replay: the held-out ceiling replays its fitting demos instead")
+    p.add_argument("--json", default=None, metavar="FILE", help="also write the analysis's JSON to FILE")
     p.add_argument("--demos", default=None, metavar="DIR",
                    help="with --replay: a dataset directory from `dsd-bench demos` (default: 50 generated demos)")
     p.add_argument("--profile", choices=PROFILES, default=None,

@@ -31,26 +31,23 @@ from each other dataset with an equal share of the rest.
 
 Layout of ``out`` (default ``leaderboard/bridge_mix_study_v2/``)::
 
-    data/                        the generated oxe5 mixture (not meant for git)
+    data/                        the generated oxe5 mixture of training seed 0 (not meant for git)
+    data/seed<s>/                that of training seed s > 0 (mixture seed data_seed + s)
     checkpoints/<method>/seed<s>/  dsd-bench train checkpoints (method = codec-training)
     runs/<method>/<decoding>/seed<s>/  harness records (episodes.jsonl, summary.json)
     study.md, study.json, success.png
 
-Resumable: finished checkpoints and evaluations are kept, unfinished ones resume.
+Resumable: finished mixtures, checkpoints and evaluations
+(:func:`~dsd_bench.studies.jobs.finished_run`) are kept, unfinished ones resume, and
+the tables are recomputed from every finished run, so the study grows by seeds.
 
-**Statistics.** A cell of the table is the success rate over its trials pooled over
-seeds. A comparison ``B vs A`` takes the matched trials of both methods: the
-difference of success rates (B minus A, percentage points) with a paired
-bootstrap interval stratified by task (:func:`~dsd_bench.metrics.stats.paired_bootstrap`),
-and the exact McNemar p-value (:func:`~dsd_bench.metrics.stats.mcnemar_exact`);
-p-values are Holm-adjusted (:func:`~dsd_bench.metrics.stats.holm`) over the family of
-comparisons of the study: for every decoding, DSD vs raw per training set and mix
-vs bridge per codec; and every other decoding against the first per method.
+Each training seed ``s`` varies what a rerun varies (:func:`seed_protocol`): the
+policy's training seed and the mixture's generation seed (``data_seed + s``).
+
+Tables, comparisons and the page: :mod:`dsd_bench.studies.bridge_mix_tables`.
 
 >>> comparisons(["BIN", "DSD-BIN"])[0]
 ('DSD-BIN-mix', 'BIN-mix')
->>> method_name("DSD-BIN", "mix")
-'DSD-BIN-mix'
 """
 
 from __future__ import annotations
@@ -62,7 +59,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dsd_bench.studies.common import RAW_OF, check_study_codecs, paired_rows, pct, study_header, trial_key
+from dsd_bench.studies.bridge_mix_tables import (PAPER, TASK_COLUMNS, bridge_mix_table, comparisons, decoded,
+                                                  method_name, render_markdown, study_tables)
+from dsd_bench.studies.common import check_study_codecs
 from dsd_bench.studies.config import TrainedStudyConfig, study_call
 from dsd_bench.studies.jobs import JobPool, finished_run, seed_list
 from dsd_bench.errors import OutOfRangeError, UnknownNameError
@@ -70,15 +69,11 @@ from dsd_bench.provenance import environment
 
 __all__ = ["BridgeMixStudyConfig", "STUDY_CODECS", "STUDY_DECODINGS", "TRAININGS", "PAPER", "STUDY_MLP", "method_name", "decoded",
            "comparisons", "bridge_mix_table", "study_tables", "render_markdown", "run_bridge_mix_study",
-           "default_train_config"]
+           "default_train_config", "demo_folder", "seed_protocol"]
 
 STUDY_CODECS = ("BIN", "DSD-BIN")
 STUDY_DECODINGS = ("argmax", "median")
 TRAININGS = ("bridge", "mix")
-TASK_COLUMNS = ("Carrot", "Spoon", "Stack", "Eggplant")
-#: The paper's SimplerEnv table (success %, Carrot, Spoon, Stack, Eggplant, Overall).
-PAPER = {"BIN-bridge": (20.0, 40.0, 4.0, 96.0, 40.0), "BIN-mix": (12.0, 49.3, 12.0, 58.7, 33.0),
-         "DSD-BIN-bridge": (45.3, 41.3, 9.3, 66.7, 40.7), "DSD-BIN-mix": (49.3, 40.0, 4.0, 80.0, 43.3)}
 #: Observations and chunking of every study policy (overrides of the training preset).
 STUDY_POLICY = dict(obs="state", chunk_len=10, horizon=5, pad="mask")
 #: Held-out demos (protocol v2), for every preset: the held-out loss is recorded; ``mlp`` also stops on it.
@@ -107,7 +102,7 @@ class BridgeMixStudyConfig(TrainedStudyConfig):
     episodes_per_dataset: int = 100
     """scripted tries per mixture dataset"""
     data_seed: int = field(default=0, metadata={"cli": False})
-    """seed of the mixture's generation"""
+    """seed of the mixture's generation for training seed 0 (seed s: data_seed + s)"""
     bridge_weight: float = 0.5
     """share of bridge samples in a mixture batch, in (0, 1)"""
     configs: int = 25
@@ -127,25 +122,6 @@ class BridgeMixStudyConfig(TrainedStudyConfig):
             raise OutOfRangeError(f"bridge_weight: expected a fraction in (0, 1), received {self.bridge_weight!r}")
         if not 1 <= self.configs <= N_INIT_STATES:
             raise OutOfRangeError(f"configs: expected 1..{N_INIT_STATES}, received {self.configs!r}")
-
-
-def method_name(codec: str, training: str) -> str:
-    return f"{codec}-{training}"
-
-
-def decoded(method: str, decoding: str) -> str:
-    """A method evaluated with one decoding: ``decoded("BIN-mix", "median") == "BIN-mix [median]"``."""
-    return f"{method} [{decoding}]"
-
-
-def comparisons(codecs) -> list[tuple[str, str]]:
-    """``(b, a)`` pairs compared (b minus a): DSD vs raw under mix then bridge, then mix vs bridge per codec."""
-    out = []
-    for training in ("mix", "bridge"):
-        out += [(method_name(c, training), method_name(RAW_OF[c], training)) for c in codecs
-                if c in RAW_OF and RAW_OF[c] in codecs]
-    out += [(method_name(c, "mix"), method_name(c, "bridge")) for c in codecs]
-    return out
 
 
 def default_train_config(codec: str, seed: int, config: str = "small", **overrides):
@@ -168,137 +144,28 @@ def default_train_config(codec: str, seed: int, config: str = "small", **overrid
     return TrainConfig(**study) if config == "mlp" else TrainConfig.preset(config, **study)
 
 
-def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed: int = 0) -> dict:
-    """Success table and comparisons from ``records[method][train seed] = [harness records]``.
+def demo_folder(seed: int) -> str:
+    """The mixture of training seed ``seed`` under ``out``: ``data`` for seed 0 (the folder of every run before
+    demo seeds), ``data/seed<s>`` for another.
 
-    Returns ``{"methods": {method: {"tasks": [rate per task], "overall": rate, "n": trials, "seeds": [...]}},
-    "comparisons": [{"b", "a", "difference", "low", "high", "n_pairs", "p", "p_holm", "tasks": [...]}]}``
-    with rates and differences in percent; a comparison uses the trials both methods have.
+    >>> demo_folder(0), demo_folder(2)
+    ('data', 'data/seed2')
     """
-    methods = {}
-    for m, by_seed in records.items():
-        trials = [r for s in sorted(by_seed) for r in by_seed[s]]
-        per_task = [[bool(r["success"]) for r in trials if r["task_id"] == t] for t in range(n_tasks)]
-        methods[m] = {"tasks": [100.0 * np.mean(v) if v else None for v in per_task],
-                      "overall": 100.0 * np.mean([bool(r["success"]) for r in trials]) if trials else None,
-                      "n": len(trials), "n_per_task": [len(v) for v in per_task], "seeds": sorted(by_seed)}
-    codecs = sorted({m.rsplit("-", 1)[0] for m in records}, key=lambda c: (c.startswith("DSD-"), c))
-    rows = _percent_rows(paired_rows(records, comparisons(codecs), "success", n_boot=n_boot, seed=seed,
-                                     by_stratum=True), n_tasks)
-    return {"methods": methods, "comparisons": rows, "interactions": _interactions(records, codecs, n_boot, seed)}
+    return "data" if seed == 0 else f"data/seed{seed}"
 
 
-def _interactions(records: dict, codecs, n_boot: int, seed: int) -> list[dict]:
-    """What co-training does to a DSD codec minus what it does to its raw counterpart, per matched trial:
-    ``(dsd_mix - dsd_bridge) - (raw_mix - raw_bridge)`` (percentage points, paired bootstrap by task)."""
-    from dsd_bench.metrics.stats import paired_bootstrap
-
-    out = []
-    for dsd in codecs:
-        raw = RAW_OF.get(dsd)
-        names = [method_name(c, t) for c in (dsd, raw) for t in ("mix", "bridge")]
-        if raw not in codecs or any(m not in records for m in names):
-            continue
-        values, strata = [], []
-        for s in sorted(set.intersection(*(set(records[m]) for m in names))):
-            tables = [{trial_key(r): float(bool(r["success"])) for r in records[m][s]} for m in names]
-            for k in sorted(set.intersection(*(set(t) for t in tables))):
-                dm, db, rm, rb = (t[k] for t in tables)
-                values.append((dm - db) - (rm - rb))
-                strata.append(k[0])
-        if values:
-            res = paired_bootstrap(np.zeros(len(values)), values, strata, n_boot=n_boot, seed=seed)
-            out.append({"dsd": dsd, "raw": raw, "difference": 100 * res.difference, "low": 100 * res.low,
-                        "high": 100 * res.high, "n_trials": res.n_pairs})
-    return out
-
-
-def _percent_rows(rows: list[dict], n_tasks: int) -> list[dict]:
-    for row in rows:
-        per_task = row.pop("by_stratum")
-        row["tasks"] = [100.0 * per_task[t] if t in per_task else None for t in range(n_tasks)]
-        row.update(difference=100 * row["difference"], low=100 * row["low"], high=100 * row["high"])
-    return rows
-
-
-def study_tables(records_by_decoding: dict, n_tasks: int = 4, n_boot: int = 10000, seed: int = 0) -> dict:
-    """The study's tables from ``records_by_decoding[decoding][method][train seed] = [harness records]``.
-
-    ``{"by_decoding": {decoding: bridge_mix_table(...)}, "decoding_comparisons": [rows]}``: one
-    :func:`bridge_mix_table` per decoding, then each later decoding against the first, per method
-    (``decoded(method, decoding)`` names), on matched trials. Every success comparison of the study
-    is one Holm family: ``p_holm`` is adjusted over all of them (``p_holm_within`` keeps a table's own).
-    """
-    from dsd_bench.metrics.stats import holm
-
-    tables = {d: bridge_mix_table(recs, n_tasks, n_boot, seed) for d, recs in records_by_decoding.items()}
-    decodings = list(records_by_decoding)
-    flat = {decoded(m, d): v for d, recs in records_by_decoding.items() for m, v in recs.items()}
-    pairs = [(decoded(m, d), decoded(m, decodings[0])) for d in decodings[1:] for m in records_by_decoding[d]
-             if m in records_by_decoding[decodings[0]]]
-    rows = _percent_rows(paired_rows(flat, pairs, "success", n_boot=n_boot, seed=seed, by_stratum=True), n_tasks)
-    family = [r for t in tables.values() for r in t["comparisons"]] + rows
-    if family:
-        for r, p in zip(family, holm([r["p"] for r in family])):
-            r["p_holm_within"], r["p_holm"] = r["p_holm"], float(p)
-    return {"by_decoding": tables, "decoding_comparisons": rows}
-
-
-def _comparison_lines(rows: list[dict]) -> list[str]:
-    lines = ["| B vs. A | Δ overall [95 % CI] | " + " | ".join(f"Δ {c}" for c in TASK_COLUMNS) +
-             " | only B / only A | pairs | p | p (Holm) |", "|---" * (len(TASK_COLUMNS) + 6) + "|"]
-    for c in rows:
-        lines.append(f"| {c['b']} vs. {c['a']} | {c['difference']:+.1f} [{c['low']:+.1f}, {c['high']:+.1f}] | " +
-                     " | ".join("-" if x is None else f"{x:+.1f}" for x in c["tasks"]) +
-                     f" | {c['b_only']} / {c['a_only']} | {c['n_pairs']} | {c['p']:.4f} | {c['p_holm']:.4f} |")
-    return lines
-
-
-def render_markdown(doc: dict) -> str:
-    """The study page: setup, per decoding the paper's table layout with our numbers and the comparisons, the
-    decodings against each other, the paper's numbers."""
-    tables = doc["tables"]
-    lines = study_header("Bridge co-training study (bridge-only vs. oxe5 mixture), protocol v2", doc)
-    for decoding, t in tables["by_decoding"].items():
-        lines += [f"## Success rate (%), {decoding} decoding", "",
-                  "| Method | " + " | ".join(TASK_COLUMNS) + " | Overall | trials |",
-                  "|---" * (len(TASK_COLUMNS) + 3) + "|"]
-        for m in doc["methods"]:
-            if m in t["methods"]:
-                row = t["methods"][m]
-                lines.append(f"| {m} | " + " | ".join(pct(x) for x in row["tasks"]) +
-                             f" | {pct(row['overall'])} | {row['n']} |")
-        lines += ["", f"Paired comparisons, {decoding} decoding (B minus A, percentage points). Matched trials share "
-                      "training seed, task and initial configuration; 95 % interval: paired bootstrap stratified by "
-                      "task (10,000 replicates); p: exact McNemar, Holm-adjusted over every comparison of the "
-                      "study.", ""]
-        lines += _comparison_lines(t["comparisons"])
-        for i in t.get("interactions", []):
-            lines += ["", f"Co-training gain of {i['dsd']} minus that of {i['raw']} (per matched trial, "
-                          f"{i['n_trials']} trials): {i['difference']:+.1f} points [{i['low']:+.1f}, "
-                          f"{i['high']:+.1f}] (paper: +2.7 - (-7.0) = +9.7)."]
-        lines.append("")
-    if tables["decoding_comparisons"]:
-        lines += ["## Decodings against each other (same checkpoints)", ""]
-        lines += _comparison_lines(tables["decoding_comparisons"])
-    lines += ["", "## The paper's table (SimplerEnv, real OXE data, 75 trials per task)", "",
-              "| Method | " + " | ".join(TASK_COLUMNS) + " | Overall |", "|---" * (len(TASK_COLUMNS) + 2) + "|"]
-    lines += [f"| {m} | " + " | ".join(f"{x:.1f}" for x in v) + " |" for m, v in PAPER.items()]
-    lines += ["", "Paper: DSD-BIN-mix minus BIN-mix +10.3 points (CI 5.0-15.7), Holm-adjusted McNemar p = 0.003.", "",
-              "## Policies", "", "| method | seed | decoding | trials | success % | train s | steps (best) | "
-                                 "held-out token acc |", "|---|---|---|---|---|---|---|---|"]
-    for p in doc["policies"]:
-        acc = (p.get("final_metrics") or {}).get("val_token_acc")
-        best = p.get("best") or {}
-        lines.append(f"| {p['method']} | {p['seed']} | {p['decoding']} | {p['n']} | {100 * p['success_rate']:.1f} | "
-                     f"{p['train_seconds'] or 0:.0f} | {p.get('steps', '-')} ({best.get('step', '-')}) | "
-                     f"{'-' if acc is None else f'{acc:.3f}'} |")
-    lines += ["", "## Data", "", "| dataset | episodes kept / tried | transitions |", "|---|---|---|"]
-    lines += [f"| {d['name']} | {d['kept']} / {d['tried']} | {d['transitions']} |" for d in doc["data"]]
-    lines += ["", "![success rates](success.png)", ""]
-    if doc.get("notes"):
-        lines += ["## Notes", "", doc["notes"], ""]
-    return "\n".join(lines)
+def seed_protocol(data_seed: int) -> dict:
+    """What a training seed varies in this study (recorded in study.json and study.md)."""
+    return {"training_seed": "TrainConfig.seed = s: the policy's initialization, the held-out split and the batch "
+                             "order",
+            "demo_seed": f"the oxe5 mixture generated with seed {data_seed} + s (seed 0: data/, the mixture of "
+                         f"every run before demo seeds; seed s > 0: data/seed<s>/): every dataset's scripted tries "
+                         f"differ between seeds",
+            "fixed": "the evaluation: the same fixed initial configurations of the four Bridge-like tasks for every "
+                     "seed and method (matched trials)",
+            "why": "a rerun with another seed draws both a new policy initialization and new demos, so the spread "
+                   "between training seeds is the spread between reruns, and the two-level interval over seeds is "
+                   "a claim about the method, not about one training run or one demo set"}
 
 
 def _mixture(root: Path, episodes: int, seed: int, progress: bool) -> list[dict]:
@@ -358,12 +225,7 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
     out = Path(out)
     seeds_list = seed_list(config.seeds)
     command = command or config.to_command()
-    data = out / "data"
-    t_data = time.perf_counter()
-    data_info = _mixture(data, episodes_per_dataset, data_seed, progress)
-    log(f"[{time.strftime('%H:%M:%S')}] mixture ready in {data}: "
-        + ", ".join(f"{d['name']} {d['kept']}/{d['tried']}" for d in data_info)
-        + f" ({time.perf_counter() - t_data:.0f} s)")
+    data_info: list = []
     datasets = {"bridge": ["bridge"], "mix": [d.name for d in OXE5]}
     methods = [method_name(c, t) for c in codecs for t in TRAININGS]
     base = default_train_config(codecs[0], 0, preset, **(train_overrides or {}))
@@ -377,7 +239,7 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
                "methods": methods, "decodings": decodings, "seeds": seeds_list, "config": preset, "configs": configs,
                "bridge_weight": bridge_weight, "episodes_per_dataset": episodes_per_dataset, "data_seed": data_seed,
                "data": data_info, "train_config": {k: v for k, v in base.to_dict().items() if k not in ("codec", "seed")},
-               "reduction": reduction, "notes": notes,
+               "reduction": reduction, "notes": notes, "seed_protocol": seed_protocol(data_seed),
                "setup": _setup(base, preset, configs, seeds_list, bridge_weight, episodes_per_dataset, decodings),
                "tables": tables, "policies": policies}
         out.mkdir(parents=True, exist_ok=True)
@@ -396,6 +258,12 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
         return doc
 
     for seed in seeds_list:  # seed-major: a partial study already compares every method
+        data, t_data = out / demo_folder(seed), time.perf_counter()
+        rows = _mixture(data, episodes_per_dataset, data_seed + seed, progress)
+        data_info += [{"seed": seed, **d} for d in rows]
+        log(f"[{time.strftime('%H:%M:%S')}] seed {seed}: mixture ready in {data}: "
+            + ", ".join(f"{d['name']} {d['kept']}/{d['tried']}" for d in rows)
+            + f" ({time.perf_counter() - t_data:.0f} s)")
         jobs_list = [{"method": method_name(c, t), "data": str(data), "datasets": datasets[t],
                       "bridge_weight": bridge_weight, "out": str(out / "checkpoints" / method_name(c, t) / f"seed{seed}"),
                       "config": default_train_config(c, seed, preset, **(train_overrides or {})).to_dict()}
@@ -432,7 +300,7 @@ def _setup(base, config: str, configs: int, seeds_list, bridge_weight: float, ep
             f"parallel decoding of one {base.chunk_len}-step "
             f"chunk, decoded with {' and '.join(decodings)} on the same checkpoints, executing {base.horizon} actions "
             f"per chunk. Data: `dsd-bench demos --mixture oxe5` with {episodes} scripted "
-            f"tries per dataset (seed 0; failed tries dropped); -bridge trains on its bridge dataset, -mix on all "
+            f"tries per dataset (mixture seed data_seed + s for training seed s; failed tries dropped); -bridge trains on its bridge dataset, -mix on all "
             f"five (a batch sample comes from bridge with probability {bridge_weight}). Evaluation: the 4 "
             f"Bridge-like tasks from each of {configs} fixed initial configurations x {len(seeds_list)} training "
             f"seeds = {configs * len(seeds_list)} matched trials per task.")

@@ -83,6 +83,39 @@ def test_one_holm_family_over_every_decoding_and_the_decoding_comparisons():
     assert row["difference"] == pytest.approx(100 * (b - a).mean()) and row["n_pairs"] == 32
 
 
+def test_three_seeds_give_two_level_intervals_and_the_seed_spread_for_comparisons_and_the_interaction():
+    from dsd_bench.studies.common import cluster_bootstrap
+
+    rng = np.random.default_rng(11)
+    rates = {"BIN-bridge": (0.4, 0.3, 0.5), "BIN-mix": (0.3, 0.3, 0.2), "DSD-BIN-bridge": (0.4, 0.5, 0.4),
+             "DSD-BIN-mix": (0.7, 0.4, 0.6)}
+    records = {m: {s: _records(rng.random((4, 5)) < p) for s, p in enumerate(r)} for m, r in rates.items()}
+    t = B.bridge_mix_table(records, n_boot=2000)
+    flags = {m: {s: np.array([r["success"] for r in records[m][s]], float) for s in range(3)} for m in records}
+    for row in t["comparisons"]:
+        means = [100 * (flags[row["b"]][s] - flags[row["a"]][s]).mean() for s in range(3)]
+        assert (row["interval"], row["seeds"], row["n_pairs"]) == ("two-level", 3, 60)
+        assert [row["by_seed"][str(s)] for s in range(3)] == pytest.approx(means)
+        assert row["seed_sd"] == pytest.approx(np.std(means, ddof=1))
+        d = np.concatenate([flags[row["b"]][s] - flags[row["a"]][s] for s in range(3)])
+        _, low, high = cluster_bootstrap(d, np.repeat([0, 1, 2], 20), n_boot=2000)
+        assert (row["low"], row["high"]) == pytest.approx((100 * low, 100 * high))
+    (i,) = t["interactions"]
+    gain = {s: (flags["DSD-BIN-mix"][s] - flags["DSD-BIN-bridge"][s]) - (flags["BIN-mix"][s] - flags["BIN-bridge"][s])
+            for s in range(3)}
+    means = [100 * gain[s].mean() for s in range(3)]
+    assert (i["interval"], i["seeds"], i["n_trials"]) == ("two-level", 3, 60)
+    assert i["difference"] == pytest.approx(np.mean(means)) and i["seed_sd"] == pytest.approx(np.std(means, ddof=1))
+    _, low, high = cluster_bootstrap(np.concatenate([gain[s] for s in range(3)]), np.repeat([0, 1, 2], 20), n_boot=2000)
+    assert (i["low"], i["high"]) == pytest.approx((100 * low, 100 * high))
+    doc = {"command": "c", "setup": "s", "methods": list(records), "tables": B.study_tables({"argmax": records},
+                                                                                          n_boot=200),
+           "policies": [], "data": [], "seed_protocol": B.seed_protocol(0)}
+    md = B.render_markdown(doc)
+    assert "| 3 x 20 (two-level) |" in md and "(per matched trial, 3 x 20 (two-level))" in md
+    assert "## What a training seed varies" in md and "the oxe5 mixture generated with seed 0 + s" in md
+
+
 def test_table_pairs_only_matching_trials():
     a = {0: _records([[1, 0, 1]])}
     b = {0: _records([[1, 1]])}  # configuration 2 missing: 2 pairs
@@ -162,9 +195,9 @@ def test_draw_probabilities_give_each_dataset_its_share():
         _draw_probabilities(groups, 10, {"bridge": -1.0, "viola": 1.0})
 
 
-def _tiny_study(jobs: int) -> B.BridgeMixStudyConfig:
+def _tiny_study(jobs: int, seeds: int = 1) -> B.BridgeMixStudyConfig:
     """The whole study at toy size: 2 tries per dataset, 2 optimizer steps, 1 configuration per task."""
-    return B.BridgeMixStudyConfig(codecs=["BIN", "DSD-BIN"], seeds=1, episodes_per_dataset=2, configs=1, jobs=jobs,
+    return B.BridgeMixStudyConfig(codecs=["BIN", "DSD-BIN"], seeds=seeds, episodes_per_dataset=2, configs=1, jobs=jobs,
                                   workers=1, train_overrides=dict(steps=2, batch_size=8, val_every=2, save_every=2,
                                                                   d_model=16, n_heads=2, n_layers=1))
 
@@ -182,6 +215,8 @@ def test_study_end_to_end_smoke(smoke):
     doc, out = smoke
     assert doc["methods"] == ["BIN-bridge", "BIN-mix", "DSD-BIN-bridge", "DSD-BIN-mix"]
     assert doc["decodings"] == ["argmax", "median"] and doc["version"] == 2
+    assert {d["seed"] for d in doc["data"]} == {0} and doc["seed_protocol"] == B.seed_protocol(0)
+    assert (out / "data" / "mixture.json").exists() and not (out / "data" / "seed1").exists()
     for table in doc["tables"]["by_decoding"].values():
         for m in doc["methods"]:
             row = table["methods"][m]
@@ -237,3 +272,33 @@ def test_cli_reports_bad_arguments(capsys, tmp_path):
     assert "configs: expected 1..25, received 26" in capsys.readouterr().err
     assert main(["study", "bridge-mix", "--bridge-weight", "0", "--out", str(tmp_path), "--quiet"]) == 2
     assert "bridge_weight: expected a fraction in (0, 1), received 0.0" in capsys.readouterr().err
+
+
+def test_a_study_grown_by_a_seed_reuses_seed_zero_and_trains_seed_one_on_a_mixture_of_its_own(smoke, monkeypatch):
+    """Runs last on the smoke's folder."""
+    doc, out = smoke
+    kept = {p: p.read_bytes() for p in [*out.glob("runs/*/*/seed0/*"), *out.glob("checkpoints/*/seed0/*.json"),
+                                        *(out / "data").glob("*.json")]}
+    assert [p.name for p in kept].count("episodes.jsonl") == 4 * 2
+    import dsd_bench.harness.runner as runner
+
+    calls = []
+    real_run = runner.run
+    monkeypatch.setattr(runner, "run", lambda config, run_dir, **k: calls.append(str(run_dir)) or
+                        real_run(config, run_dir, **k))
+    grown = B.run_bridge_mix_study(_tiny_study(jobs=1, seeds=2), out, progress=False, log=lambda *a: None)
+    assert all(p.read_bytes() == b for p, b in kept.items())
+    assert sorted(c.split("/runs/")[1] for c in calls) == sorted(f"{m}/{d}/seed1" for m in doc["methods"]
+                                                                 for d in ("argmax", "median"))
+    assert json.loads((out / "data/seed1/study_generation.json").read_text()) == {"episodes": 2, "seed": 1}
+    from dsd_bench.demos.content import recorded_content
+    from dsd_bench.demos.mixture import OXE5, dataset_id
+
+    for spec in OXE5:       # every dataset's tries differ between the demo seeds
+        assert (recorded_content(out / "data" / dataset_id(spec))["sha256"]
+                != recorded_content(out / "data/seed1" / dataset_id(spec))["sha256"])
+    assert [d for d in grown["data"] if d["seed"] == 0] == doc["data"]
+    ck = json.loads((out / "checkpoints/BIN-mix/seed1/config.json").read_text())["train"]
+    assert ck["seed"] == 1
+    for table in grown["tables"]["by_decoding"].values():
+        assert all((c["seeds"], c["interval"], c["n_pairs"]) == (2, "two-level", 8) for c in table["comparisons"])

@@ -260,6 +260,8 @@ DESIGN_NOTE = ("95 % interval: with more than one training seed, the two-level p
                "at the two-sided 5 % level, (z_0.975 + z_0.8) x SE, with SE^2 = s_w^2 / N + s_b^2 / S for N pairs "
                "over S seeds (s_w^2 the pooled within-seed variance of the paired differences, s_b^2 = max(0, "
                "seed SD^2 - s_w^2 / (N / S)) the between-seed variance) and SE = sd / sqrt(N) with one seed. "
+               "With few seeds (3) the between-seed spread is itself poorly known, and the interval and the MDE "
+               "(normal z, not Student's t with S - 1 degrees of freedom) are on the optimistic side. "
                "p: exact McNemar over the pooled matched trials (a trial-level test: it does not carry the "
                "between-seed spread, which the interval does).")
 

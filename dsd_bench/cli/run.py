@@ -22,7 +22,8 @@ def config_from_args(args):
     return RunConfig(args.suite, args.policy, codec=args.codec, decode=args.decode, temperature=args.temperature,
                      seed=args.seed, episodes=args.episodes, tasks=args.tasks, env_options=env_options,
                      shard=args.shard, dataset=getattr(args, "dataset", None),
-                     convert_actions=args.convert_actions, ignore_spec=args.ignore_spec)
+                     convert_actions=args.convert_actions, ignore_spec=args.ignore_spec, latency=args.latency,
+                     transition=args.transition)
 
 
 def execution_from_args(args, argv=None):
@@ -58,6 +59,7 @@ def add_parser(subparsers) -> None:
     from dsd_bench.cli.common import int_arg, out_dir_arg
     from dsd_bench.errors import DSDBenchError
     from dsd_bench.harness.config import parse_env_option
+    from dsd_bench.harness.timing import TRANSITIONS
 
     def env_option_arg(text):
         import argparse
@@ -117,6 +119,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--ignore-spec", action="store_true",
                    help="play a policy whose declared action spec disagrees with the suite's as it is (a mismatch "
                         "is otherwise refused before the first episode); recorded in run.json")
+    p.add_argument("--latency", type=int_arg(0), default=0, metavar="K",
+                   help="inference latency in control steps: a chunk computed from the observation at step t first "
+                        "acts at t + K while the previous one continues (default 0: at once)")
+    p.add_argument("--transition", default="switch", choices=TRANSITIONS,
+                   help="how a late chunk takes over: switch (its first action at t + K), skip (its first K actions "
+                        "dropped) or ensemble (ACT temporal ensembling, the policy asked every step); default switch")
     p.add_argument("--dataset", default=None,
                    help="dataset whose statistics a token policy's codec decodes with (default: the codec's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

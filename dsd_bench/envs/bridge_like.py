@@ -274,9 +274,11 @@ class BridgeLikeEnv(gym.Env):
     ## Arguments
 
     ``gym.make("DSD/Bridge-v0", task_id=0, obs_mode="image", width=128, height=128,
-    max_steps=None, render_mode=None, instruction=True, reward_type="sparse")``.
+    max_steps=None, render_mode=None, instruction=True, reward_type="sparse", perturb=None)``.
     ``instruction=False`` drops the ``"instruction"`` observation; ``reward_type`` is
-    ``"sparse"`` or ``"dense"`` (see *Rewards*).
+    ``"sparse"`` or ``"dense"`` (see *Rewards*). ``perturb={axis: level}`` perturbs each episode along the
+    robustness axes of :mod:`dsd_bench.envs.perturb` (every one but ``distractor``; levels 0-3, 0 = none), from
+    the same configuration and seed as the unperturbed env.
 
     >>> import gymnasium as gym, numpy as np
     >>> import dsd_bench
@@ -293,14 +295,16 @@ class BridgeLikeEnv(gym.Env):
 
     * v0: initial release (primitive objects, 25 configurations per task). Added within v0
       for RL, default unchanged: ``instruction`` (default ``True``) and ``reward_type``
-      (default ``"sparse"``).
+      (default ``"sparse"``). Added within v0, default unchanged: ``perturb`` (default ``None``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
 
     def __init__(self, task_id: int = 0, *, render_mode: str | None = None, obs_mode: str = "image",
                  width: int = 128, height: int = 128, max_steps: int | None = None, instruction: bool = True,
-                 reward_type: str = "sparse"):
+                 reward_type: str = "sparse", perturb=None):
+        from dsd_bench.envs.perturb import check_perturb
+
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
@@ -314,10 +318,20 @@ class BridgeLikeEnv(gym.Env):
         self.width = check_int(width, "width", minimum=1)
         self.height = check_int(height, "height", minimum=1)
         self.max_steps = self.task.max_steps if max_steps is None else check_int(max_steps, "max_steps", minimum=1)
+        self.perturb = check_perturb(perturb, "DSD/Bridge-v0")
         self.instruction = self.task.instruction
         self._scene = _Scene(self.task, offscreen=(max(640, self.width), max(480, self.height)))
         self.model, self.data = self._scene.model, self._scene.data
         self.controller = self._scene.controller
+        self._perturbation = None   # None unless perturbed: the step's only extra work is that test
+        if self.perturb:
+            from dsd_bench.envs.perturb_scene import ScenePerturbation, bridge_hooks
+
+            self._perturbation = ScenePerturbation(self.perturb, bridge_hooks(self))
+            if self.perturb.get("language"):
+                from dsd_bench.envs.paraphrases import paraphrase
+
+                self.instruction = paraphrase(self.task.instruction, self.perturb["language"])
         self._renderer = None
         self.action_space = delta_eef_action_space()
         obs = {"state": proprio_space(), "objects": spaces.Box(-10.0, 10.0, (14,), np.float32)}
@@ -344,7 +358,7 @@ class BridgeLikeEnv(gym.Env):
             obs["instruction"] = self.instruction
         if self.obs_mode == "image":
             obs["3rd_view"] = self._render()
-        return obs
+        return obs if self._perturbation is None else self._perturbation.observe(obs)
 
     def _info(self, status: dict, unstable: bool = False) -> dict:
         info = {"is_success": status["success"] and not unstable,
@@ -358,7 +372,10 @@ class BridgeLikeEnv(gym.Env):
         super().reset(seed=seed)
         index = init_state_option(options, N_INIT_STATES, self.np_random)
         self._init_index = int(index)
-        self._scene.set_state(self.init_states[self._init_index])
+        if self._perturbation is None:
+            self._scene.set_state(self.init_states[self._init_index])
+        else:   # the same configuration, then the perturbation's own streams (never self.np_random)
+            self._perturbation.reset(self.init_states[self._init_index], seed)
         self._steps = 0
         self._instabilities = instability_count(self._scene.data)
         info = self._info(self._scene.status())
@@ -367,6 +384,8 @@ class BridgeLikeEnv(gym.Env):
 
     def step(self, action):
         a = check_delta_action(action, self._steps, self.max_steps)
+        if self._perturbation is not None:
+            a = self._perturbation.action(a)
         self._scene.step(np.clip(a, self.action_space.low, self.action_space.high))
         self._steps += 1
         unstable = instability_count(self._scene.data) > self._instabilities

@@ -28,7 +28,7 @@ from dsd_bench.errors import OutOfRangeError
 
 import mujoco  # noqa: E402,I001
 
-__all__ = ["LiberoScene"]
+__all__ = ["LiberoScene", "footprint_radius"]
 
 _CONTROL_HZ, _TIMESTEP = 20, 0.005
 _SUBSTEPS = round(1 / (_CONTROL_HZ * _TIMESTEP))
@@ -39,12 +39,25 @@ _FINGER_RATE = 0.008  # most a finger's servo target moves per control step (m):
 _WORKSPACE = ((0.25, -0.45, 0.005), (0.85, 0.45, 0.6))
 
 
+def footprint_radius(o) -> float:
+    """Radius (m) of a circle around an object's footprint that placements keep apart (a bowl's or basket's
+    corners included)."""
+    return (float(np.hypot(o.size[0], o.half_width)) if o.kind == "box" else
+            float(o.size[0] * (1.42 if o.kind in ("bowl", "basket") else 1.0)))
+
+
 class LiberoScene:
     """Compiled model + data + controller + predicates of one task."""
 
-    def __init__(self, spec: TaskSpec, offscreen=(640, 480), fixture_joints=FIXTURE_JOINTS["spatial"]):
+    def __init__(self, spec: TaskSpec, offscreen=(640, 480), fixture_joints=FIXTURE_JOINTS["spatial"],
+                 extra_objects=()):
+        """``extra_objects``: :class:`~dsd_bench.envs.manipulation.ObjectSpec` s added after the task's (the
+        ``distractor`` perturbation's, :mod:`dsd_bench.envs.perturb_scene`); their free joints come after every
+        other joint, and :meth:`objects_vector` shows them in the empty slots (as many as there are)."""
         self.spec = spec
-        self.model = mujoco.MjModel.from_xml_string(scene_xml(spec.objects, spec.fixtures, regions=spec.regions,
+        self.extra_objects = tuple(extra_objects)
+        self.model = mujoco.MjModel.from_xml_string(scene_xml(tuple(spec.objects) + self.extra_objects,
+                                                              spec.fixtures, regions=spec.regions,
                                                               offscreen=offscreen, timestep=_TIMESTEP))
         self.data = mujoco.MjData(self.model)
         self.controller = DeltaEEFController(self.model, self.data, workspace=_WORKSPACE)
@@ -56,12 +69,14 @@ class LiberoScene:
         self.predicates = Predicates(self.model, self.data, spec.objects)
         m = self.model
         self.obj_qpos = [m.joint(f"{o.name}_joint").qposadr[0] for o in spec.objects]
+        self.extra_qpos = [m.joint(f"{o.name}_joint").qposadr[0] for o in self.extra_objects]
         self.fixture_joints = []
         for name in fixture_joints:
             jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
             self.fixture_joints.append(m.jnt_qposadr[jid] if jid >= 0 else -1)
         # objects_vector as one gather: out[dst] = qpos[src] (each object's 7 values, then the fixture joints)
-        pairs = [(7 * i + j, a + j) for i, a in enumerate(self.obj_qpos) for j in range(7)]
+        shown = (self.obj_qpos + self.extra_qpos)[:MAX_OBJECTS]
+        pairs = [(7 * i + j, a + j) for i, a in enumerate(shown) for j in range(7)]
         pairs += [(7 * MAX_OBJECTS + k, a) for k, a in enumerate(self.fixture_joints) if a >= 0]
         self._gather_dst, self._gather_src = (np.array(v, np.int64) for v in zip(*pairs))
         self._n_objects_vector = MAX_OBJECTS * 7 + len(self.fixture_joints)
@@ -95,8 +110,7 @@ class LiberoScene:
             d.qpos[m.joint(name).qposadr[0]] = v
         mujoco.mj_forward(m, d)
         placed: dict[str, np.ndarray] = {}
-        radius = {o.name: float(np.hypot(o.size[0], o.half_width)) if o.kind == "box" else
-                  float(o.size[0] * (1.42 if o.kind in ("bowl", "basket") else 1.0)) for o in self.spec.objects}
+        radius = {o.name: footprint_radius(o) for o in self.spec.objects}
         for p in self.spec.placements:
             for _ in range(100):
                 xy = np.asarray(p.xy, float) + rng.uniform(-p.jitter, p.jitter, 2)

@@ -18,8 +18,8 @@ from dsd_bench.envs.core.shaping import REWARD_TYPES, shaped_reward
 from dsd_bench.envs.core.stability import InstabilityCounter
 from dsd_bench.envs.libero_scene import _CONTROL_HZ, _FINGER_RATE, _SUBSTEPS, LiberoScene
 from dsd_bench.envs.libero_tasks import (FIXTURE_JOINTS, INIT_STATE_SEED, INSTRUCTION_CHARSET, MAX_OBJECTS,
-                                         N_INIT_STATES, SUITE_MAX_STEPS, Placement, SpecError, TaskSpec, get_task,
-                                         objects_dim, suite_tasks, suites)
+                                         N_INIT_STATES, SUITE_ENV_IDS, SUITE_MAX_STEPS, Placement, SpecError,
+                                         TaskSpec, get_task, objects_dim, suite_tasks, suites)
 from dsd_bench.envs.manipulation import DRAWERS
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, UnknownNameError
 
@@ -177,8 +177,14 @@ class LiberoStyleEnv(gym.Env):
 
     ``gym.make("DSD/LIBERO-Spatial-v0", task_id=0, obs_mode="image", cameras=("agentview",
     "wrist"), width=128, height=128, max_steps=None, render_mode=None, instruction=True,
-    reward_type="sparse")``; ``suite=`` is set by the id. ``instruction=False`` drops the
+    reward_type="sparse", perturb=None)``; ``suite=`` is set by the id. ``instruction=False`` drops the
     ``"instruction"`` observation; ``reward_type`` is ``"sparse"`` or ``"dense"`` (see *Rewards*).
+    ``perturb={axis: level}`` (e.g. ``{"layout": 2, "dynamics": 1}``) perturbs each episode along the robustness
+    axes of :mod:`dsd_bench.envs.perturb` (layout, robot-init, distractor, language, obs-noise, camera, lighting,
+    dynamics, action-noise; levels 0-3, 0 = none): from the same initial state and seed as the unperturbed env,
+    each axis drawing from a stream of its own; ``"language"`` replaces the ``"instruction"`` observation by a
+    paraphrase (:mod:`dsd_bench.envs.paraphrases`), ``"distractor"`` adds objects, shown in the empty slots of
+    ``"objects"``.
 
     >>> import gymnasium as gym, numpy as np
     >>> import dsd_bench
@@ -209,13 +215,18 @@ class LiberoStyleEnv(gym.Env):
       evaluation states and every episode from them are unchanged.
     * Added within v0/v1 for RL, default unchanged: ``instruction`` (default ``True``) and
       ``reward_type`` (default ``"sparse"``).
+    * Added within v0/v1, default unchanged: ``perturb`` (default ``None``: no perturbation, the same
+      episodes bit for bit).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": _CONTROL_HZ}
 
     def __init__(self, suite: str = "spatial", task_id: int = 0, *, render_mode: str | None = None,
                  obs_mode: str = "image", cameras=("agentview", "wrist"), width: int = 128, height: int = 128,
-                 max_steps: int | None = None, instruction: bool = True, reward_type: str = "sparse"):
+                 max_steps: int | None = None, instruction: bool = True, reward_type: str = "sparse",
+                 perturb=None):
+        from dsd_bench.envs.perturb import check_perturb
+
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
@@ -233,12 +244,27 @@ class LiberoStyleEnv(gym.Env):
         self.width = check_int(width, "width", minimum=1)
         self.height = check_int(height, "height", minimum=1)
         self.max_steps = self.spec_task.max_steps if max_steps is None else check_int(max_steps, "max_steps", minimum=1)
+        self.perturb = check_perturb(perturb, SUITE_ENV_IDS[self.suite])
         self.instruction = self.spec_task.instruction
+        extra = ()
+        if self.perturb.get("distractor"):
+            from dsd_bench.envs.perturb_scene import distractor_objects
+
+            extra = distractor_objects(self.suite, self.task_id, self.perturb["distractor"])
         self._scene = LiberoScene(self.spec_task, offscreen=(max(640, self.width), max(480, self.height)),
-                             fixture_joints=FIXTURE_JOINTS[self.suite])
+                                  fixture_joints=FIXTURE_JOINTS[self.suite], extra_objects=extra)
         self.model, self.data = self._scene.model, self._scene.data
         self.controller = self._scene.controller
         self._instability_count = InstabilityCounter(self.data)
+        self._perturbation = None   # None unless perturbed: the step's only extra work is that test
+        if self.perturb:
+            from dsd_bench.envs.perturb_scene import ScenePerturbation, libero_hooks
+
+            self._perturbation = ScenePerturbation(self.perturb, libero_hooks(self))
+            if self.perturb.get("language"):
+                from dsd_bench.envs.paraphrases import paraphrase
+
+                self.instruction = paraphrase(self.spec_task.instruction, self.perturb["language"])
         self._renderers: dict = {}
         self.action_space = delta_eef_action_space()
         obs = {
@@ -271,7 +297,7 @@ class LiberoStyleEnv(gym.Env):
         if self.obs_mode == "image":
             for c in self.cameras:
                 obs[c] = self._render(c)
-        return obs
+        return obs if self._perturbation is None else self._perturbation.observe(obs)
 
     def _info(self, goal: list, unstable: bool = False) -> dict:
         info = {"is_success": all(goal) and not unstable, "init_state": self._init_index,
@@ -298,7 +324,11 @@ class LiberoStyleEnv(gym.Env):
             raise OutOfRangeError(f"init_state: expected an integer in {f'0..{top - 1}' if top else '0, 1, ...'} "
                                   f"for split {split!r}, received {index!r}")
         self._init_index, self._init_split = int(index), split
-        self._scene.set_state(_init_state(self.suite, self.task_id, self._init_index, split))
+        qpos = _init_state(self.suite, self.task_id, self._init_index, split)
+        if self._perturbation is None:
+            self._scene.set_state(qpos)
+        else:   # the same initial state, then the perturbation's own streams (never self.np_random)
+            self._perturbation.reset(qpos, seed)
         self._steps = 0
         self._instabilities = self._instability_count()
         info = self._info(self._scene.goal_status())
@@ -307,6 +337,8 @@ class LiberoStyleEnv(gym.Env):
 
     def step(self, action):
         a = check_delta_action(action, self._steps, self.max_steps)
+        if self._perturbation is not None:
+            a = self._perturbation.action(a)
         # clipped to the bounds; each finger's servo target moves by at most _FINGER_RATE
         self.controller.apply_action(a, self.action_space.low, self.action_space.high, _FINGER_RATE)
         mujoco.mj_step(self.model, self.data, nstep=_SUBSTEPS)

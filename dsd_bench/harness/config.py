@@ -28,6 +28,7 @@ from typing import Callable
 
 from dsd_bench.errors import ArgumentTypeError, UnknownNameError
 from dsd_bench.harness.run_config import RunConfigError, check_tasks
+from dsd_bench.harness.timing import check_latency, check_transition
 
 __all__ = ["RunConfig", "Execution", "BACKENDS", "ENV_OPTION_FLAGS", "env_option_text", "parse_env_option"]
 
@@ -73,7 +74,10 @@ def parse_env_option(text: str) -> tuple[str, object]:
     except ValueError:
         return key, raw
 _RUN_JSON_KEYS = ("suite", "env_id", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset",
-                  "decode", "temperature", "tasks", "convert_actions", "ignore_spec")
+                  "decode", "temperature", "tasks", "convert_actions", "ignore_spec", "latency", "transition")
+#: settings written to run.json (and so covered by the hash) only when not at their default, so that every run
+#: from before they existed keeps its hash and resumes
+_OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch"}
 
 
 def _text(name: str, value, *, optional: bool = False):
@@ -170,6 +174,13 @@ class RunConfig:
     """play a policy whose declared action spec disagrees with the suite's as it is, unconverted (refused where
     nothing disagrees)"""
 
+    latency: int = 0
+    """inference latency in control steps: the chunk computed from the observation at step t first acts at t + K;
+    the previous chunk continues meanwhile (dsd_bench.harness.timing)"""
+    transition: str = "switch"
+    """how a late chunk takes over: switch (its first action at t + K), skip (its first K actions dropped) or
+    ensemble (ACT's temporal ensembling, the policy asked every step)"""
+
     def __post_init__(self):
         from dsd_bench.suites.suite import get_suite
         from dsd_bench.tokenizers.decoding import check_decoding, check_temperature
@@ -182,7 +193,8 @@ class RunConfig:
                   "dataset": _text("dataset", self.dataset, optional=True), "temperature": temperature,
                   "decode": check_decoding(self.decode, temperature=temperature), "seed": _count("seed", self.seed, 0),
                   "episodes": episodes, "env_options": _env_options(self.env_options), "shard": _shard(self.shard),
-                  "tasks": None if tasks in (None, list(range(len(suite.tasks)))) else tuple(tasks)}
+                  "tasks": None if tasks in (None, list(range(len(suite.tasks)))) else tuple(tasks),
+                  "latency": check_latency(self.latency), "transition": check_transition(self.transition)}
         for name, value in values.items():
             object.__setattr__(self, name, value)
         for name in ("convert_actions", "ignore_spec"):
@@ -216,6 +228,7 @@ class RunConfig:
         if self.tasks is not None:
             settings["tasks"] = list(self.tasks)
         settings.update({name: True for name in ("convert_actions", "ignore_spec") if getattr(self, name)})
+        settings.update({k: getattr(self, k) for k, default in _OMITTED_AT_DEFAULT.items() if getattr(self, k) != default})
         return settings
 
     @classmethod
@@ -239,7 +252,8 @@ class RunConfig:
                      episodes=settings.get("episodes_per_task"), tasks=settings.get("tasks"),
                      env_options=settings.get("env_overrides") or {}, shard=shard,
                      convert_actions=settings.get("convert_actions", False),
-                     ignore_spec=settings.get("ignore_spec", False))
+                     ignore_spec=settings.get("ignore_spec", False),
+                     **{k: settings.get(k, default) for k, default in _OMITTED_AT_DEFAULT.items()})
         env_id = config.to_dict()["env_id"]
         if settings.get("env_id", env_id) != env_id:
             raise RunConfigError(f"run settings: played on env {settings['env_id']!r}, but suite {config.suite!r} "
@@ -282,6 +296,8 @@ class RunConfig:
         args += ["--tasks", *map(str, self.tasks)] if self.tasks is not None else []
         args += ["--seed", str(self.seed)] if self.seed != 0 else []
         args += ["--shard", self.shard] if self.shard is not None else []
+        args += ["--latency", str(self.latency)] if self.latency else []
+        args += ["--transition", self.transition] if self.transition != "switch" else []
         args += ["--convert-actions"] if self.convert_actions else []
         args += ["--ignore-spec"] if self.ignore_spec else []
         for name, value in sorted(self.env_options.items()):

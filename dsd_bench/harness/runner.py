@@ -98,7 +98,8 @@ class _Plan:
         env_options = {**getattr(self.probe, "env_overrides", {}), **c.env_options}
         return EpisodeSpec(self.suite, self.requested.policy, codec=c.codec, dataset=c.dataset, decode=c.decode,
                            temperature=c.temperature, env_options=env_options,
-                           conversion=getattr(self.spec_check, "conversion", None))
+                           conversion=getattr(self.spec_check, "conversion", None), latency=c.latency,
+                           transition=c.transition)
 
 
 def _served(config: RunConfig):
@@ -116,7 +117,7 @@ def _served(config: RunConfig):
                      decode=served["decode"], temperature=served["temperature"], seed=config.seed,
                      episodes=config.episodes, tasks=config.tasks, env_options=config.env_options,
                      shard=config.shard, convert_actions=config.convert_actions,
-                     ignore_spec=config.ignore_spec), probe
+                     ignore_spec=config.ignore_spec, latency=config.latency, transition=config.transition), probe
 
 
 def _planned(config: RunConfig) -> list:
@@ -151,7 +152,8 @@ def _plan(requested: RunConfig, out: Path, resume: bool) -> _Plan:
             probe.close()
         raise
     meta = {"policy": config.policy, "codec": recorded_codec(config.codec, probe),
-            "settings_hash": settings_hash(settings), **recorded_decoding(probe, config.decode, config.temperature)}
+            "settings_hash": settings_hash(settings), **recorded_decoding(probe, config.decode, config.temperature),
+            **{k: settings[k] for k in ("latency", "transition") if k in settings}}
     plan = _Plan(requested, config, settings, planned, existing, tail, probe, meta)
     try:   # before anything is written: a policy whose declared conventions disagree runs only as the flags say
         plan.spec_check = check_action_spec(plan.suite, probe, convert=config.convert_actions,
@@ -198,7 +200,8 @@ def _record(plan: _Plan, scorer, item, res: dict) -> dict:
         steps=res["steps"], termination=why, policy=meta["policy"], codec=meta["codec"],
         wall_time_s=res["wall_time_s"], init_state=info.get("init_state"), **{"return": res["return"]}, **extra)
     # the decoding is a setting of the episode, beside its policy and codec; the hash names the run
-    return {**record, "decode": meta["decode"], "temperature": meta["temperature"],
+    timing = {k: meta[k] for k in ("latency", "transition") if k in meta}   # only when not the synchronous default
+    return {**record, "decode": meta["decode"], "temperature": meta["temperature"], **timing,
             "settings_hash": meta["settings_hash"]}
 
 

@@ -24,7 +24,6 @@ the harness records it apart (``failed.jsonl``), to be played on ``--resume``.
 from __future__ import annotations
 
 import time
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +31,7 @@ import numpy as np
 from dsd_bench._threads import one_torch_thread
 from dsd_bench.errors import DSDBenchError, ShapeError
 from dsd_bench.harness.policies import PolicyCallError, TaskInfo, load_policy
+from dsd_bench.harness.timing import ChunkSchedule, null_action
 
 __all__ = ["play_episode", "play_episodes", "EpisodeWorker", "EpisodeSpec", "EPISODE_ATTEMPTS", "EPISODE_SLOTS",
            "check_chunk", "task_info"]
@@ -75,11 +75,14 @@ def _next_chunk(policy, obs, codec, dataset, dim: int, label: str):
     return check_chunk(out, dim, label)
 
 
-def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None, label: str | None = None) -> dict:
+def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None, label: str | None = None, *,
+                 latency: int = 0, transition: str = "switch") -> dict:
     """Run one episode of ``env`` with ``policy`` (reset with ``task.seed``); return what a record needs.
 
-    A chunk that is not ``(k, action_dim)`` raises :class:`~dsd_bench.errors.ShapeError`
-    naming the policy (``label``, default its ``name``), before any action is clipped.
+    ``latency`` and ``transition`` say when each chunk's actions run (:class:`~dsd_bench.harness.timing.ChunkSchedule`;
+    the defaults: each chunk at once, when the last is used up). A chunk that is not ``(k, action_dim)`` raises
+    :class:`~dsd_bench.errors.ShapeError` naming the policy (``label``, default its ``name``), before any action is
+    clipped.
     """
     t0 = time.perf_counter()
     space = env.action_space
@@ -87,19 +90,21 @@ def play_episode(env, policy, task: TaskInfo, codec=None, dataset=None, label: s
     label = label or str(getattr(policy, "name", type(policy).__name__))
     policy.reset(task)
     obs, info = env.reset(seed=task.seed, options=task.options)
-    steps, ret, queue = 0, 0.0, deque()
+    schedule = ChunkSchedule(latency, transition, null_action(space))
+    steps, ret = 0, 0.0
     terminated = truncated = False
     while not (terminated or truncated):
-        if not queue:
-            queue.extend(_next_chunk(policy, obs, codec, dataset, dim, label))
-        obs, reward, terminated, truncated, info = env.step(np.clip(queue.popleft(), space.low, space.high))
+        if schedule.wants_chunk():
+            schedule.submit(_next_chunk(policy, obs, codec, dataset, dim, label))
+        obs, reward, terminated, truncated, info = env.step(np.clip(schedule.next_action(), space.low, space.high))
         steps += 1
         ret += float(reward)
     return {"steps": steps, "return": ret, "terminated": bool(terminated), "info": info,
             "wall_time_s": round(time.perf_counter() - t0, 4)}
 
 
-def play_episodes(envs, policy, tasks, codec=None, dataset=None, label: str | None = None) -> list[dict]:
+def play_episodes(envs, policy, tasks, codec=None, dataset=None, label: str | None = None, *, latency: int = 0,
+                  transition: str = "switch") -> list[dict]:
     """Play ``len(tasks)`` episodes side by side, episode ``i`` in ``envs[i]`` (reset with ``tasks[i].seed``), with
     one ``policy.act_batch(observations, rngs)`` call for every step at which some need a chunk; what
     :func:`play_episode` returns for each (the policy's ``act_batch`` must give each observation the chunk its
@@ -112,17 +117,18 @@ def play_episodes(envs, policy, tasks, codec=None, dataset=None, label: str | No
     for i, (env, task) in enumerate(zip(envs, tasks)):
         obs[i], _ = env.reset(seed=task.seed, options=task.options)
     rngs = [np.random.default_rng(task.seed) for task in tasks]
-    queues, steps, returns = [deque() for _ in tasks], [0] * len(tasks), [0.0] * len(tasks)
+    schedules = [ChunkSchedule(latency, transition, null_action(space)) for space in spaces]
+    steps, returns = [0] * len(tasks), [0.0] * len(tasks)
     live = list(range(len(tasks)))
     while live:
-        need = [i for i in live if not queues[i]]
+        need = [i for i in live if schedules[i].wants_chunk()]
         if need:
             chunks = policy.act_batch([obs[i] for i in need], [rngs[i] for i in need])
             for i, chunk in zip(need, chunks):
-                queues[i].extend(check_chunk(chunk, dims[i], label))
+                schedules[i].submit(check_chunk(chunk, dims[i], label))
         for i in list(live):
             space = spaces[i]
-            obs[i], reward, terminated, truncated, info = envs[i].step(np.clip(queues[i].popleft(), space.low,
+            obs[i], reward, terminated, truncated, info = envs[i].step(np.clip(schedules[i].next_action(), space.low,
                                                                                space.high))
             steps[i] += 1
             returns[i] += float(reward)
@@ -163,6 +169,10 @@ class EpisodeSpec:
     conversion: object = None
     """an :class:`~dsd_bench.actions.spec.ActionConversion` of the policy's chunks to the suite's conventions
     (``--convert-actions``), or ``None``"""
+    latency: int = 0
+    """the run's inference latency in control steps (:mod:`dsd_bench.harness.timing`)"""
+    transition: str = "switch"
+    """the run's chunk transition (:data:`~dsd_bench.harness.timing.TRANSITIONS`)"""
 
     def make_env(self, task_id: int):
         """The env of task ``task_id`` with :attr:`env_options`."""
@@ -220,7 +230,8 @@ class EpisodeWorker:
                     counts[item[0]] = counts.get(item[0], 0) + 1
                 tasks = [task_info(self.spec.suite, item, env.action_space) for item, env in zip(items, envs)]
                 return play_episodes(envs, self._policy, tasks, self.spec.codec, self.spec.dataset,
-                                     label=self.spec.policy)
+                                     label=self.spec.policy, latency=self.spec.latency,
+                                     transition=self.spec.transition)
         except PolicyCallError:
             return [self.play(item) for item in items]
         except DSDBenchError as exc:
@@ -238,7 +249,8 @@ class EpisodeWorker:
                         self._policy = self.spec.load_policy()
                     with one_torch_thread():
                         return play_episode(env, self._policy, task, self.spec.codec, self.spec.dataset,
-                                            label=self.spec.policy)
+                                            label=self.spec.policy, latency=self.spec.latency,
+                                            transition=self.spec.transition)
                 except PolicyCallError as exc:
                     last = exc
             return {"failed_to_run": str(last)}

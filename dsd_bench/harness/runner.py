@@ -96,6 +96,8 @@ class _Plan:
         """What every worker plays with: the run's env options on top of the policy's own (e.g. 64x64 images)."""
         c = self.config
         env_options = {**getattr(self.probe, "env_overrides", {}), **c.env_options}
+        if c.perturb:   # the env's own option; a setting of the run (run.json, every record), not an env override
+            env_options["perturb"] = dict(c.perturb)
         return EpisodeSpec(self.suite, self.requested.policy, codec=c.codec, dataset=c.dataset, decode=c.decode,
                            temperature=c.temperature, env_options=env_options,
                            conversion=getattr(self.spec_check, "conversion", None), latency=c.latency,
@@ -117,7 +119,8 @@ def _served(config: RunConfig):
                      decode=served["decode"], temperature=served["temperature"], seed=config.seed,
                      episodes=config.episodes, tasks=config.tasks, env_options=config.env_options,
                      shard=config.shard, convert_actions=config.convert_actions,
-                     ignore_spec=config.ignore_spec, latency=config.latency, transition=config.transition), probe
+                     ignore_spec=config.ignore_spec, latency=config.latency, transition=config.transition,
+                     perturb=config.perturb), probe
 
 
 def _planned(config: RunConfig) -> list:
@@ -153,7 +156,7 @@ def _plan(requested: RunConfig, out: Path, resume: bool) -> _Plan:
         raise
     meta = {"policy": config.policy, "codec": recorded_codec(config.codec, probe),
             "settings_hash": settings_hash(settings), **recorded_decoding(probe, config.decode, config.temperature),
-            **{k: settings[k] for k in ("latency", "transition") if k in settings}}
+            **{k: settings[k] for k in ("latency", "transition", "perturb") if k in settings}}
     plan = _Plan(requested, config, settings, planned, existing, tail, probe, meta)
     try:   # before anything is written: a policy whose declared conventions disagree runs only as the flags say
         plan.spec_check = check_action_spec(plan.suite, probe, convert=config.convert_actions,
@@ -201,6 +204,7 @@ def _record(plan: _Plan, scorer, item, res: dict) -> dict:
         wall_time_s=res["wall_time_s"], init_state=info.get("init_state"), **{"return": res["return"]}, **extra)
     # the decoding is a setting of the episode, beside its policy and codec; the hash names the run
     timing = {k: meta[k] for k in ("latency", "transition") if k in meta}   # only when not the synchronous default
+    timing.update({"perturb": dict(meta["perturb"])} if "perturb" in meta else {})   # a perturbed run's axes, levels
     return {**record, "decode": meta["decode"], "temperature": meta["temperature"], **timing,
             "settings_hash": meta["settings_hash"]}
 

@@ -23,7 +23,7 @@ def config_from_args(args):
                      seed=args.seed, episodes=args.episodes, tasks=args.tasks, env_options=env_options,
                      shard=args.shard, dataset=getattr(args, "dataset", None),
                      convert_actions=args.convert_actions, ignore_spec=args.ignore_spec, latency=args.latency,
-                     transition=args.transition, perturb=getattr(args, "perturb", None) or [])
+                     transition=args.transition)
 
 
 def execution_from_args(args, argv=None):
@@ -33,7 +33,8 @@ def execution_from_args(args, argv=None):
 
     argv = sys.argv[1:] if argv is None else argv
     return Execution(workers=args.workers, backend=args.backend, ray_address=args.ray_address,
-                     progress=not args.quiet, command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in argv]))
+                     progress=not args.quiet, command=" ".join(["dsd-bench"] + [shlex.quote(a) for a in argv]),
+                     video=getattr(args, "video", 0), video_size=getattr(args, "video_size", 256))
 
 
 def _cmd_run(args) -> int:
@@ -45,6 +46,9 @@ def _cmd_run(args) -> int:
     summary = run(config_from_args(args), args.out, resume=args.resume, execution=execution_from_args(args))
     print(format_overall(summary))
     print(f"results: {args.out}/episodes.jsonl, {args.out}/summary.json")
+    filmed = sum(1 for r in summary.get("episodes") or [] if r.get("video"))
+    if filmed:
+        print(f"videos: {filmed} in {args.out}/videos (see them with `dsd-bench report {args.out} --html`)")
     if args.json:
         print(json.dumps(summary["overall"], indent=2))
     failed = summary.get("failed_to_run") or []
@@ -119,11 +123,6 @@ def add_parser(subparsers) -> None:
     p.add_argument("--ignore-spec", action="store_true",
                    help="play a policy whose declared action spec disagrees with the suite's as it is (a mismatch "
                         "is otherwise refused before the first episode); recorded in run.json")
-    p.add_argument("--perturb", action="append", default=None, metavar="AXIS:LEVEL",
-                   help="perturb every episode of the LIBERO-style or Bridge suites along a robustness axis (layout, "
-                        "robot-init, distractor, language, obs-noise, camera, lighting, dynamics, action-noise; level "
-                        "0-3, 0 = none; dsd_bench.envs.perturb): episode e starts from the same initial state and seed "
-                        "as episode e of the unperturbed run; recorded in run.json and every record; repeatable")
     p.add_argument("--latency", type=int_arg(0), default=0, metavar="K",
                    help="inference latency in control steps: a chunk computed from the observation at step t first "
                         "acts at t + K while the previous one continues (default 0: at once)")
@@ -134,4 +133,11 @@ def add_parser(subparsers) -> None:
                    help="dataset whose statistics a token policy's codec decodes with (default: the codec's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="also print the overall block as JSON")
+    p.add_argument("--video", type=int_arg(0), default=0, metavar="N",
+                   help="film the first N episodes of every task from the suite's render camera (also for state-only "
+                        "policies): MP4s in OUT/videos with task, episode, step and outcome overlaid, each named in "
+                        "its record's video field; a resumed run does not film finished episodes again; needs "
+                        "dsd-bench[video] (default 0: none)")
+    p.add_argument("--video-size", type=int, default=256, metavar="PX",
+                   help="width and height of the filmed camera image in pixels (even, 64..480; default 256)")
     p.set_defaults(func=_cmd_run, interrupted="interrupted; rerun with --resume to continue")

@@ -6,8 +6,9 @@ is exactly what ``run.json`` holds (the settings that :func:`~dsd_bench.harness.
 ``dsd-bench leaderboard verify`` replays), and :meth:`RunConfig.to_command` is the ``dsd-bench run`` command line
 that plays it again. ``shard`` is not a setting: the shards of one run share its ``run.json`` and its hash.
 
-An :class:`Execution` (workers, backend, Ray address, progress bar, log, command) never changes a record, so it
-is neither in ``run.json`` nor in the hash. Each field's docstring is its ``--help`` (CleanRL style, as
+An :class:`Execution` (workers, backend, Ray address, progress bar, log, command, videos) never changes what a
+record measures (a filmed episode's record only adds its ``video`` path), so it is neither in ``run.json`` nor in
+the hash. Each field's docstring is its ``--help`` (CleanRL style, as
 :class:`~dsd_bench.baselines.vla.config.TrainConfig`).
 
 >>> config = RunConfig("lighttrack", "random", episodes=2, env_options={"max_steps": 5})
@@ -28,7 +29,6 @@ from typing import Callable
 
 from dsd_bench.errors import ArgumentTypeError, UnknownNameError
 from dsd_bench.harness.run_config import RunConfigError, check_tasks
-from dsd_bench.envs.perturb import check_perturb, perturb_args
 from dsd_bench.harness.timing import check_latency, check_transition
 
 __all__ = ["RunConfig", "Execution", "BACKENDS", "ENV_OPTION_FLAGS", "env_option_text", "parse_env_option"]
@@ -75,11 +75,10 @@ def parse_env_option(text: str) -> tuple[str, object]:
     except ValueError:
         return key, raw
 _RUN_JSON_KEYS = ("suite", "env_id", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset",
-                  "decode", "temperature", "tasks", "convert_actions", "ignore_spec", "latency", "transition",
-                  "perturb")
+                  "decode", "temperature", "tasks", "convert_actions", "ignore_spec", "latency", "transition")
 #: settings written to run.json (and so covered by the hash) only when not at their default, so that every run
 #: from before they existed keeps its hash and resumes
-_OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch", "perturb": {}}
+_OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch"}
 
 
 def _text(name: str, value, *, optional: bool = False):
@@ -132,14 +131,6 @@ def _flag(name: str, value) -> bool:
     return value
 
 
-def _perturb(perturb, env_id: str, env_options) -> dict:
-    """The canonical ``{axis: level}`` (:func:`~dsd_bench.envs.perturb.check_perturb`); never an env option too."""
-    if isinstance(env_options, dict) and "perturb" in env_options:
-        raise RunConfigError("env_options: 'perturb' is a setting of its own; expected RunConfig(perturb={axis: "
-                             "level}) (dsd-bench run --perturb AXIS:LEVEL), received it as an env option")
-    return check_perturb(perturb, env_id)
-
-
 def _shard(shard):
     from dsd_bench.harness.shards import parse_shard
 
@@ -190,9 +181,6 @@ class RunConfig:
     transition: str = "switch"
     """how a late chunk takes over: switch (its first action at t + K), skip (its first K actions dropped) or
     ensemble (ACT's temporal ensembling, the policy asked every step)"""
-    perturb: dict = field(default_factory=dict)
-    """robustness perturbation {axis: level} of the suite's env (dsd_bench.envs.perturb: layout, robot-init, ...,
-    levels 0-3): episode e starts from the same initial state and seed as episode e of the unperturbed run"""
 
     def __post_init__(self):
         from dsd_bench.suites.suite import get_suite
@@ -207,8 +195,7 @@ class RunConfig:
                   "decode": check_decoding(self.decode, temperature=temperature), "seed": _count("seed", self.seed, 0),
                   "episodes": episodes, "env_options": _env_options(self.env_options), "shard": _shard(self.shard),
                   "tasks": None if tasks in (None, list(range(len(suite.tasks)))) else tuple(tasks),
-                  "latency": check_latency(self.latency), "transition": check_transition(self.transition),
-                  "perturb": _perturb(self.perturb, suite.env_id, self.env_options)}
+                  "latency": check_latency(self.latency), "transition": check_transition(self.transition)}
         for name, value in values.items():
             object.__setattr__(self, name, value)
         for name in ("convert_actions", "ignore_spec"):
@@ -314,8 +301,6 @@ class RunConfig:
         args += ["--transition", self.transition] if self.transition != "switch" else []
         args += ["--convert-actions"] if self.convert_actions else []
         args += ["--ignore-spec"] if self.ignore_spec else []
-        for text in perturb_args(self.perturb):
-            args += ["--perturb", text]
         for name, value in sorted(self.env_options.items()):
             args += [ENV_OPTION_FLAGS[name], str(value)] if name in ENV_OPTION_FLAGS else [
                 "--env-option", env_option_text(name, value)]
@@ -325,7 +310,8 @@ class RunConfig:
 
 @dataclass(frozen=True)
 class Execution:
-    """How a run is played; nothing here changes a record (each field's docstring is its ``--help``)."""
+    """How a run is played; nothing here changes a record but ``video``, which adds the ``video`` path of each
+    filmed episode (each field's docstring is its ``--help``)."""
 
     workers: int = 1
     """parallel workers (process backend: AsyncVectorEnv sub-envs when > 1; ray: actors)"""
@@ -339,9 +325,15 @@ class Execution:
     """where one-line notices go (None: stderr)"""
     command: str | None = None
     """the command line kept in the summary (None: the config's own, RunConfig.to_command, where it has one)"""
+    video: int = 0
+    """film the first N episodes of every task (MP4s in videos/, each record's video field; needs dsd-bench[video]);
+    0: none"""
+    video_size: int = 256
+    """width and height in pixels of the filmed camera image (even, 64..480)"""
 
     def __post_init__(self):
         object.__setattr__(self, "workers", _count("workers", self.workers, 1))
+        object.__setattr__(self, "video", _count("video", self.video, 0))
         if self.backend not in BACKENDS or (self.ray_address is not None and self.backend != "ray"):
             raise RunConfigError(f"backend: expected one of {list(BACKENDS)} (ray_address only with 'ray'), received "
                                  f"backend={self.backend!r}, ray_address={self.ray_address!r}")

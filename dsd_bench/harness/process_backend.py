@@ -39,7 +39,7 @@ def _make_vector_env(spec: EpisodeSpec, first_task: int, workers: int):
 
         def play_pending(self):
             items, self.pending = self.pending, []
-            return (self._worker.play_many(items) if items else []), self._worker.slots
+            return (self._worker.play_batch(items) if items else []), self._worker.slots
 
         def close(self):
             self._worker.close()

@@ -81,7 +81,7 @@ class _EpisodeActor:
         return ray.get_runtime_context().get_node_id()
 
     def play(self, item):
-        return self._worker.play(item)
+        return self._worker.play_batch([item])[0]
 
     def close(self) -> None:
         self._worker.close()

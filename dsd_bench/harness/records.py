@@ -12,7 +12,9 @@ LightTrack records also carry ``dtw``/``score`` of the whole executed path,
 to the start or at one reference lap of arc length: see
 :class:`~dsd_bench.suites.suite.LightTrackScorer`), and ``termination_rule``, the
 env's episode-end rule (``"coverage"`` or ``"paper"``). ``path`` is the executed
-marker path in the camera image plane (LightTrack) as a list of ``[u, v]`` pairs.
+marker path in the camera image plane (LightTrack) as a list of ``[u, v]`` pairs. A filmed episode's record
+(``dsd-bench run --video``) also has ``video``, its MP4's path relative to the run directory; the others have no
+such key, so a run records the same with and without videos but for it.
 
 Records are self-describing: the harness writes ``settings_hash`` into each one, a
 hash of the run's settings (:func:`settings_hash` of what ``run.json`` holds: suite,
@@ -56,7 +58,7 @@ _KEY_FIELDS = ("task_id", "episode", "seed")
 _REQUIRED = (*_KEY_FIELDS, "success", "termination")
 _OPTIONAL_INT = ("steps",)
 _OPTIONAL_NUMBER = ("return", "dtw", "score", "first_lap_dtw", "first_lap_score", "wall_time_s", "temperature")
-_OPTIONAL_STR = ("suite", "task", "policy", "codec", "decode", "termination_rule", "settings_hash")
+_OPTIONAL_STR = ("suite", "task", "policy", "codec", "decode", "termination_rule", "settings_hash", "video")
 _MAX_INT = 2 ** 63
 
 

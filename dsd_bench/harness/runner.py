@@ -31,6 +31,7 @@ prepare the directory (:func:`_prepare`), execute (:func:`_execute`) and summari
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import warnings
 from dataclasses import dataclass, fields
@@ -192,6 +193,22 @@ def _backend(spec: EpisodeSpec, pending: list, execution: Execution):
     return ProcessBackend(spec, pending, workers)
 
 
+def write_video(out: Path, item, data: bytes) -> str:
+    """Write the MP4 ``data`` of episode ``item`` under ``out`` (atomically: a video is whole or absent); return its
+    path relative to ``out`` (:func:`~dsd_bench.harness.video.video_name`), what its record names."""
+    import os
+
+    from dsd_bench.harness.video import video_name
+
+    name = video_name(item[0], item[1])
+    path = out / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_suffix(".mp4.part")
+    part.write_bytes(data)
+    os.replace(part, path)
+    return name
+
+
 def _record(plan: _Plan, scorer, item, res: dict) -> dict:
     """The record of episode ``item`` from its worker's result ``res``."""
     task_id, episode, seed = item
@@ -217,7 +234,13 @@ def _execute(plan: _Plan, pending: list, execution: Execution, writer: RecordWri
     for scorer in scorers.values():
         if scorer is not None and hasattr(scorer, "reference"):
             scorer.reference  # build cached reference data before the workers start
-    runner = _backend(plan.episode_spec(), pending, execution)
+    spec = plan.episode_spec()
+    if execution.video:
+        from dsd_bench.harness.video import check_filmable
+
+        video = check_filmable(suite, execution.video, execution.video_size).filming(pending)
+        spec = dataclasses.replace(spec, video=video)
+    runner = _backend(spec, pending, execution)
     in_a_row = 0
     try:
         for item, res in runner.results():
@@ -232,7 +255,10 @@ def _execute(plan: _Plan, pending: list, execution: Execution, writer: RecordWri
                                           "once the policy can be called")
                 continue
             in_a_row = 0
-            writer.write(_record(plan, scorers[item[0]], item, res))
+            record = _record(plan, scorers[item[0]], item, res)
+            if res.get("video_mp4") is not None:   # the file first: a record never names a video that is not there
+                record["video"] = write_video(writer.path.parent, item, res["video_mp4"])
+            writer.write(record)
             bar.update(1)
     except KeyboardInterrupt:
         runner.close(terminate=True)
@@ -356,6 +382,10 @@ def run(config: RunConfig, out=None, /, *, resume: bool = False, execution: Exec
     if isinstance(config, str):
         return _run_keywords(config, out, resume=resume, **keywords)
     out, execution = _arguments(config, out, execution, keywords)
+    if execution.video:   # the encoder and the suite's camera, before anything is written
+        from dsd_bench.harness.video import check_filmable
+
+        check_filmable(get_suite(config.suite), execution.video, execution.video_size)
     plan = _plan(config, out, resume)
     # one writer per run directory: a second `run` on the same --out (a stray process) would duplicate episodes
     with exclusive_directory(out, "--out") as release_lock:

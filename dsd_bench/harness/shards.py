@@ -18,8 +18,10 @@ with its own ``environment``: shards may run on other machines). The merged
 shard (``now``) differs from the first (``recorded``). It
 refuses, with a :class:`MergeError` naming the directories, shards of different
 settings or code (any summary field but the per-shard ones), an episode recorded
-in two shards, a shard with episodes that failed to run or an unfinished one, and
-a set of shards that misses episodes of the manifest.
+in two shards, a shard with episodes that failed to run or an unfinished one, a
+record whose video is not in its shard, and a set of shards that misses episodes of
+the manifest. The filmed episodes' videos (``run --video``) are copied to the same
+paths under the merged directory.
 
 >>> parse_shard("1/4")
 (1, 4)
@@ -33,6 +35,7 @@ dsd_bench.harness.shards.MergeError: --shard '4/4': expected I/N with integers 0
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 from dsd_bench.harness.records import RecordError, episode_key
@@ -136,8 +139,16 @@ def merge_runs(run_dirs, out, command: str | None = None) -> dict:
         raise MergeError(f"merge: {len(missing)} of the run's {len(manifest)} episodes are in none of the shards "
                          f"(first: (task_id, episode, seed) = {missing[0]}; shards given: {given}): merge every "
                          "shard I/N of the run")
+    videos = [(d / r["video"], r["video"]) for d, _, recs, _ in shards for r in recs if r.get("video")]
+    gone = [str(src) for src, _ in videos if not src.is_file()]
+    if gone:
+        raise MergeError(f"merge: {len(gone)} videos the shards' records name are not there (first: {gone[0]}); "
+                         "expected every shard's videos/ beside its episodes.jsonl")
     records = sorted((r for _, _, recs, _ in shards for r in recs), key=episode_key)
     out.mkdir(parents=True, exist_ok=True)
+    for src, name in videos:   # the records keep their paths: each video goes to the same place under --out
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src, out / name)
     write_json_atomic(out / RUN_FILE, settings)
     with RecordWriter(out / EPISODES_FILE) as writer:
         for rec in records:

@@ -27,15 +27,17 @@ from __future__ import annotations
 
 import os
 import tempfile
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 from dsd_bench.errors import ArgumentTypeError, DSDBenchError, MissingDependencyError, OutOfRangeError, UsageError
 
-__all__ = ["VideoSpec", "Film", "VideoError", "video_name", "encode_mp4", "require_encoder", "check_filmable",
-           "VIDEO_DIR", "HEADER", "FOOTER"]
+__all__ = ["VideoSpec", "Film", "FilmedEnv", "VideoError", "video_name", "encode_mp4", "require_encoder",
+           "check_filmable", "VIDEO_DIR", "HEADER", "FOOTER"]
 
 VIDEO_DIR = "videos"
 HEADER, FOOTER = 34, 20
@@ -75,6 +77,8 @@ class VideoSpec:
     """the camera of the env's MuJoCo model that is filmed"""
     size: int = 256
     """width and height of the camera image in pixels (even, 64..480); the frame adds the header and footer rows"""
+    planned: tuple = ()
+    """the run's ``(task_id, episode, seed)`` to film (:meth:`filming`): those of its episodes below ``episodes``"""
 
     def __post_init__(self):
         if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or self.episodes < 1:
@@ -91,6 +95,14 @@ class VideoSpec:
     def films(self, item) -> bool:
         """Whether episode ``item = (task_id, episode, seed)`` is filmed."""
         return item[1] < self.episodes
+
+    def filming(self, planned) -> "VideoSpec":
+        """This spec with :attr:`planned` the items of ``planned`` that it films."""
+        return dataclasses.replace(self, planned=tuple(tuple(p) for p in planned if self.films(p)))
+
+    def episode_of(self, task_id: int, seed) -> int | None:
+        """The episode index of the planned item of task ``task_id`` reset with ``seed``, else ``None``."""
+        return next((e for t, e, s in self.planned if t == task_id and s == seed), None)
 
 
 def check_filmable(suite, episodes: int, size: int = 256) -> VideoSpec:
@@ -157,12 +169,15 @@ class Film:
         require_encoder()
         self.spec, self.item = spec, tuple(item)
         task_id, episode, seed = self.item
-        self.head = f"{suite.name} · task {task_id} · episode {episode} · seed {seed}"
+        # the first that fits the frame's width: small videos get the short forms
+        self.heads = (f"{suite.name} · task {task_id} · episode {episode} · seed {seed}",
+                      f"task {task_id} · episode {episode} · seed {seed}", f"task {task_id} · ep {episode}")
         self.instruction = str(suite.tasks[task_id])
         self.width, self.height = spec.size, spec.size + HEADER + FOOTER
         self._renderer = self._writer = self._path = self._last = None
         self._fps = 20.0
-        self._fonts = (_font(11), _font(10))
+        scale = max(0.75, min(1.0, spec.size / 256))
+        self._fonts = (_font(round(11 * scale)), _font(round(10 * scale)))
 
     def _open(self, env) -> None:
         from dsd_bench.envs.core.render import CameraRenderer, camera_intrinsics
@@ -216,7 +231,8 @@ class Film:
             xy = [(float(x), float(y) + HEADER) for x, y in points]
             if len(xy) > 1:
                 draw.line(xy + xy[:1] if closed else xy, fill=colour, width=2 if closed else 1)
-        draw.text((6, 3), self.head, font=big, fill=_COLOURS["text"])
+        head = next((h for h in self.heads if draw.textlength(h, font=big) <= self.width - 12), self.heads[-1])
+        draw.text((6, 3), self._fitted(draw, head, big), font=big, fill=_COLOURS["text"])
         draw.text((6, 19), self._fitted(draw, self.instruction, small), font=small, fill=_COLOURS["dim"])
         foot = self.height - FOOTER + 3
         draw.text((6, foot), f"step {step}", font=big, fill=_COLOURS["text"])
@@ -263,3 +279,47 @@ class Film:
         if self._path is not None:
             Path(self._path).unlink(missing_ok=True)
             self._path = None
+
+
+class FilmedEnv(gym.Wrapper):
+    """``env`` (of task ``task_id``), filming each episode that :attr:`VideoSpec.planned` names: a reset with a
+    planned item's seed starts its :class:`Film`, every step adds a frame, and the step that ends the episode
+    finishes it into ``finished[(task_id, seed)]`` (the MP4's bytes). A reset with another seed films nothing; an
+    episode played again from its start (a policy that could not be called) starts its film again. Observations,
+    rewards and infos pass through unchanged."""
+
+    def __init__(self, env, video: VideoSpec, suite, task_id: int, finished: dict):
+        super().__init__(env)
+        self.video, self.suite, self.task_id, self.finished = video, suite, int(task_id), finished
+        self._film, self._key, self._steps = None, None, 0
+
+    def _drop(self) -> None:
+        if self._film is not None:
+            self._film.close()
+        self._film = None
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._drop()
+        episode = self.video.episode_of(self.task_id, seed)
+        if episode is not None:
+            self._film, self._key, self._steps = Film(self.video, self.suite, (self.task_id, episode, seed)), \
+                (self.task_id, seed), 0
+            self._film.frame(self.env, 0)
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if self._film is not None:
+            self._steps += 1
+            self._film.frame(self.env, self._steps)
+            if terminated or truncated:
+                from dsd_bench.harness.workers import _termination
+
+                film, self._film = self._film, None
+                self.finished[self._key] = film.finish(*_termination(terminated, info))
+        return obs, reward, terminated, truncated, info
+
+    def close(self):
+        self._drop()
+        return super().close()

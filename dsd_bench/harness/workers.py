@@ -166,6 +166,8 @@ class EpisodeSpec:
     """the requested temperature, passed to :func:`~dsd_bench.harness.policies.load_policy`"""
     env_options: dict = field(default_factory=dict)
     """``gym.make`` keywords of every env: the run's on top of the policy's own ``env_overrides``"""
+    video: object = None
+    """a :class:`~dsd_bench.harness.video.VideoSpec`: the episodes to film (``dsd-bench run --video``), or ``None``"""
     conversion: object = None
     """an :class:`~dsd_bench.actions.spec.ActionConversion` of the policy's chunks to the suite's conventions
     (``--convert-actions``), or ``None``"""
@@ -196,15 +198,39 @@ class EpisodeWorker:
 
     def __init__(self, spec: EpisodeSpec, envs: dict | None = None):
         self.spec = spec
-        self._envs = dict(envs or {})
+        self._films: dict = {}   # (task_id, seed) -> the MP4 of a filmed episode that ended, until play_batch takes it
+        self._envs = {task: self._filmed(task, env) for task, env in (envs or {}).items()}
         self._policy = None
+
+    def _filmed(self, task_id: int, env):
+        """``env``, wrapped to film the planned episodes when the run films (:attr:`EpisodeSpec.video`)."""
+        if self.spec.video is None:
+            return env
+        from dsd_bench.harness.video import FilmedEnv
+
+        return FilmedEnv(env, self.spec.video, self.spec.suite, task_id, self._films)
 
     def env(self, task_id: int, slot: int = 0):
         """This worker's env of task ``task_id`` for side-by-side slot ``slot`` (made on first use)."""
         key = task_id if slot == 0 else (task_id, slot)
         if key not in self._envs:
-            self._envs[key] = self.spec.make_env(task_id)
+            self._envs[key] = self._filmed(task_id, self.spec.make_env(task_id))
         return self._envs[key]
+
+    def play_batch(self, items) -> list[dict]:
+        """:meth:`play_many` (what the backends call), each filmed episode's result with its MP4 as ``video_mp4``
+        (bytes: a Ray actor on another machine needs no shared disk); the films of episodes that did not finish
+        are dropped."""
+        items = list(items)
+        results = self.play_many(items)
+        if self.spec.video is None:
+            return results
+        out = []
+        for (task_id, _, seed), res in zip(items, results):
+            data = self._films.pop((task_id, seed), None)
+            out.append({**res, "video_mp4": data} if data is not None and "steps" in res else res)
+        self._films.clear()
+        return out
 
     @property
     def slots(self) -> int:

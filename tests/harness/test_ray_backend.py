@@ -131,3 +131,13 @@ def test_a_missing_ray_names_the_extra(monkeypatch):
     with pytest.raises(MissingExtraError, match=r"--backend ray needs the 'ray' package: "
                                                 r"pip install 'dsd-bench\[ray\]'"):
         RayBackend(None, [], 1)
+
+
+def test_ray_actors_film_what_the_process_backend_films(ray_session, tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    config = RunConfig("lighttrack", "scripted", episodes=3, env_options=STEPS)
+    run(config, tmp_path / "process", execution=Execution(progress=False, video=2, video_size=64))
+    run(config, tmp_path / "ray", execution=Execution(progress=False, workers=2, backend="ray", video=2, video_size=64))
+    assert comparable(tmp_path / "ray") == comparable(tmp_path / "process")
+    filmed = [r["video"] for r in comparable(tmp_path / "ray") if r.get("video")]
+    assert len(filmed) == 2 and all((tmp_path / "ray" / name).stat().st_size > 1000 for name in filmed)

@@ -113,3 +113,115 @@ def test_a_film_refuses_an_env_without_a_mujoco_model():
 def test_video_names_sort_by_task_and_episode():
     names = [video.video_name(t, e) for t, e in ((1, 0), (0, 10), (0, 2))]
     assert sorted(names) == [video.video_name(0, 2), video.video_name(0, 10), video.video_name(1, 0)]
+
+
+# ----------------------------------------------------------------------------- filmed runs
+
+from dsd_bench.harness.config import Execution, RunConfig  # noqa: E402
+from dsd_bench.harness.records import episode_key, read_records  # noqa: E402
+from dsd_bench.harness.runner import RunConfigError, run  # noqa: E402
+
+STEPS = {"max_steps": 30}
+
+
+def records(out, drop=("wall_time_s",)):
+    return [{k: v for k, v in r.items() if k not in drop}
+            for r in sorted(read_records(out / "episodes.jsonl"), key=episode_key)]
+
+
+def filmed_run(out, episodes=3, video=2, policy="scripted", **execution):
+    run(RunConfig("lighttrack", policy, episodes=episodes, env_options=STEPS), out,
+        execution=Execution(progress=False, video=video, video_size=64, **execution))
+    return records(out)
+
+
+def test_a_filmed_run_records_what_an_unfilmed_one_does_but_the_video_paths(tmp_path):
+    filmed = filmed_run(tmp_path / "filmed")
+    plain = filmed_run(tmp_path / "plain", video=0)
+    assert [{k: v for k, v in r.items() if k != "video"} for r in filmed] == plain
+    assert [r.get("video") for r in filmed] == [video.video_name(0, 0), video.video_name(0, 1), None]
+    for rec in filmed[:2]:
+        meta, frames = decode((tmp_path / "filmed" / rec["video"]).read_bytes(), tmp_path)
+        assert len(frames) == rec["steps"] + 1 + 20 and meta["size"] == (64, 64 + HEADER + FOOTER)
+    assert sorted(p.name for p in (tmp_path / "filmed" / "videos").iterdir()) == [
+        "task000-episode0000.mp4", "task000-episode0001.mp4"]
+
+
+def test_a_resumed_run_does_not_film_finished_episodes_again(tmp_path):
+    out = tmp_path / "run"
+    filmed_run(out, video=3)
+    first = [(out / video.video_name(0, e)).stat().st_mtime_ns for e in range(2)]
+    lines = (out / "episodes.jsonl").read_text().splitlines(keepends=True)
+    (out / "episodes.jsonl").write_text("".join(lines[:2]))   # episode 2 unfinished: played and filmed again
+    (out / video.video_name(0, 2)).unlink()
+    run(RunConfig("lighttrack", "scripted", episodes=3, env_options=STEPS), out, resume=True,
+        execution=Execution(progress=False, video=3, video_size=64))
+    assert [(out / video.video_name(0, e)).stat().st_mtime_ns for e in range(2)] == first
+    assert (out / video.video_name(0, 2)).is_file() and len(records(out)) == 3
+
+
+def test_two_workers_film_what_one_films(tmp_path):
+    two = filmed_run(tmp_path / "two", workers=2)
+    assert two == filmed_run(tmp_path / "one")
+    assert (tmp_path / "two" / two[1]["video"]).is_file()
+
+
+def test_episodes_played_side_by_side_are_filmed_each(tmp_path):
+    pytest.importorskip("torch")
+    from pathlib import Path
+
+    ckpt = str(Path(__file__).resolve().parents[1] / "golden" / "checkpoints" / "dsd-bin")
+    filmed = filmed_run(tmp_path / "filmed", episodes=3, video=2, policy=ckpt)
+    plain = filmed_run(tmp_path / "plain", episodes=3, video=0, policy=ckpt)
+    assert [{k: v for k, v in r.items() if k != "video"} for r in filmed] == plain
+    for rec in filmed[:2]:
+        assert len(decode((tmp_path / "filmed" / rec["video"]).read_bytes(), tmp_path)[1]) == rec["steps"] + 21
+
+
+def test_shards_film_their_episodes_and_merge_copies_the_videos(tmp_path):
+    from dsd_bench.harness.shards import MergeError, merge_runs
+
+    for i in range(2):
+        run(RunConfig("lighttrack", "scripted", episodes=3, env_options=STEPS, shard=f"{i}/2"), tmp_path / f"s{i}",
+            execution=Execution(progress=False, video=2, video_size=64))
+    merge_runs([tmp_path / "s0", tmp_path / "s1"], tmp_path / "merged")
+    merged = records(tmp_path / "merged")
+    assert merged == filmed_run(tmp_path / "whole")
+    assert all((tmp_path / "merged" / r["video"]).is_file() for r in merged if r.get("video"))
+    (tmp_path / "s1" / video.video_name(0, 1)).unlink()
+    with pytest.raises(MergeError, match=r"merge: 1 videos the shards' records name are not there \(first: .*s1/"):
+        merge_runs([tmp_path / "s0", tmp_path / "s1"], tmp_path / "again")
+
+
+def test_a_served_policy_is_filmed_where_the_env_runs(tmp_path):
+    pytest.importorskip("websockets")
+    from dsd_bench.serving.serve import PolicyServer
+
+    server = PolicyServer("scripted", "lighttrack", port=0).start()
+    try:
+        served = filmed_run(tmp_path / "served", policy=server.url)
+    finally:
+        server.stop()
+    assert [r.get("video") for r in served] == [video.video_name(0, 0), video.video_name(0, 1), None]
+    assert all((tmp_path / "served" / r["video"]).is_file() for r in served[:2])
+
+
+def test_without_the_encoder_a_filmed_run_stops_before_writing_anything(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    with pytest.raises(MissingDependencyError, match=r"pip install 'dsd-bench\[video\]'"):
+        filmed_run(tmp_path / "run")
+    assert not (tmp_path / "run" / "run.json").exists()
+
+
+def test_execution_video_and_the_cli_flags(tmp_path, capsys):
+    from dsd_bench.cli import main
+
+    with pytest.raises(RunConfigError, match=r"video: expected >= 0, received video=-1"):
+        Execution(video=-1)
+    with pytest.raises(OutOfRangeError, match=r"video size: expected an even number of pixels in 64..480"):
+        run(RunConfig("lighttrack", "scripted", episodes=1, env_options=STEPS), tmp_path / "odd",
+            execution=Execution(progress=False, video=1, video_size=65))
+    assert not (tmp_path / "odd" / "run.json").exists()
+    assert main(["run", "--suite", "lighttrack", "--policy", "scripted", "--episodes", "2", "--max-steps", "20",
+                 "--video", "1", "--video-size", "64", "--out", str(tmp_path / "cli"), "--quiet"]) == 0
+    assert f"videos: 1 in {tmp_path / 'cli'}/videos" in capsys.readouterr().out

@@ -244,6 +244,8 @@ def _cases(p):
         ("rl", ["rl", "--suite", "nosuch", "--algo", "ppo", "--action", "raw", "--out", str(root / "rl")],
          r"argument --suite: unknown suite 'nosuch': expected one of \["),
         ("suites", ["suites", "--bogus"], r"unrecognized arguments: --bogus"),
+        ("export", ["export", "/nonexistent", "--format", "vla-eval", "--out", str(root / "ex")],
+         r"RUN '/nonexistent': expected a dsd-bench run directory \(run.json and episodes.jsonl"),
         ("verdicts", ["verdicts"], r"--studies-dir 'leaderboard': not a directory; expected the leaderboard/ folder"),
         ("codecs", ["codecs", "--bogus"], r"unrecognized arguments: --bogus"),
         ("rl", ["rl", "--suite", "lighttrack", "--algo", "ppo", "--action", "polar", "--out", str(root / "rl")],

@@ -1,7 +1,7 @@
 """The package's layers import one way (DESIGN.md): actions <- tokenizers <- codecs <- wrappers, envs <- metrics
-<- experts <- demos <- suites <- harness <- serving, analysis <- leaderboard, baselines <- studies <- cli. Inside
-baselines, the reference VLA (baselines/vla) never imports the RL baselines (baselines/rl). Every import is checked,
-at module level and inside functions."""
+<- experts <- demos <- suites <- harness <- serving, analysis <- leaderboard, baselines <- studies <- interop <- cli.
+Inside baselines, the reference VLA (baselines/vla) never imports the RL baselines (baselines/rl). Every import is
+checked, at module level and inside functions."""
 
 import ast
 from pathlib import Path
@@ -33,6 +33,7 @@ ALLOWED["analysis"] = ALLOWED["harness"] | {"harness"}
 ALLOWED["leaderboard"] = ALLOWED["serving"] | {"serving", "analysis"}
 ALLOWED["baselines"] = ALLOWED["serving"] | {"serving", "analysis"}
 ALLOWED["studies"] = ALLOWED["baselines"] | {"baselines", "leaderboard"}
+ALLOWED["interop"] = ALLOWED["studies"] | {"studies"}   # the field's tools (vla-eval): the top layer below cli
 # rooms inside a layer that one of its siblings must not import
 SIBLINGS_FORBIDDEN = {("baselines", "vla"): {"dsd_bench.baselines.rl"}}
 TOP = {"", "__init__"}  # dsd_bench/__init__.py registers the env ids

@@ -69,6 +69,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "dsd_bench.cli.run",
     "dsd_bench.cli.serve",
     "dsd_bench.cli.merge",
+    "dsd_bench.cli.export",
     "dsd_bench.cli.report",
     "dsd_bench.cli.train",
     "dsd_bench.cli.study",

@@ -1,4 +1,6 @@
-"""``dsd-bench serve``: serve a policy over a websocket in openpi's protocol (see :mod:`dsd_bench.serving.serve`)."""
+"""``dsd-bench serve``: serve a policy over a websocket in openpi's protocol (see :mod:`dsd_bench.serving.serve`), or
+with ``--protocol vla-eval`` in vla-eval's (:mod:`dsd_bench.interop.vla_eval_server`: the bridge, which also serves
+a ``ws://`` policy of another ``dsd-bench serve`` to vla-eval's runner)."""
 
 from __future__ import annotations
 
@@ -16,10 +18,39 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
+def _serve_vla_eval(args) -> int:
+    from dsd_bench.cli.common import restore_ctrl_c
+    from dsd_bench.errors import UsageError
+    from dsd_bench.harness.extras import require
+
+    given = [flag for flag, on in (("--api-key", args.api_key is not None), ("--max-batch", args.max_batch != 16),
+                                   ("--max-wait-ms", args.max_wait_ms != 2.0)) if on]
+    if given:
+        raise UsageError(f"--protocol vla-eval: {', '.join(given)} do not apply (vla-eval's protocol has no API key "
+                         "and this bridge answers one observation at a time); expected them only with --protocol "
+                         "openpi")
+    require("vla_eval", "vla-eval", "dsd-bench serve --protocol vla-eval")
+    from dsd_bench.interop.vla_eval_server import DSDBenchModelServer, serve
+
+    server = DSDBenchModelServer(args.policy, args.suite, codec=args.codec, decode=args.decode,
+                                 temperature=args.temperature)
+
+    def ready(port):
+        print(f"serving {args.policy!r} (suite {server.suite}) to vla-eval at ws://{args.host}:{port} (vla-eval's "
+              "model-server protocol); Ctrl-C stops", flush=True)
+
+    restore_ctrl_c()
+    serve(server, args.host, args.port, on_ready=ready)
+    return 0
+
+
 def _cmd_serve(args) -> int:
     import os
 
     from dsd_bench.cli.common import debug_requested, restore_ctrl_c
+
+    if args.protocol == "vla-eval":
+        return _serve_vla_eval(args)
     from dsd_bench.serving.remote import API_KEY_ENV
     from dsd_bench.serving.serve import PolicyServer
 
@@ -59,9 +90,16 @@ def add_parser(subparsers) -> None:
         description="Serve POLICY for SUITE over a websocket with msgpack-encoded numpy arrays, in the protocol of "
                     "openpi's WebsocketClientPolicy: metadata on connect, one observation per request, "
                     "{'actions': (k, D) raw actions} per reply. `dsd-bench run --policy ws://HOST:PORT` plays "
-                    "episodes against it. Requests of many clients to the reference VLA are batched.")
+                    "episodes against it. Requests of many clients to the reference VLA are batched. With "
+                    "--protocol vla-eval it speaks vla-eval's model-server protocol instead (vla-eval run --config "
+                    "examples/vla-eval/SUITE.yaml plays against it), and POLICY may be ws://HOST:PORT, a policy "
+                    "another `dsd-bench serve` serves: the bridge between the two protocols.")
     p.add_argument("--policy", required=True,
-                   help=f"one of {list(BUILTIN_POLICIES)}, a checkpoint directory, or module:factory")
+                   help=f"one of {list(BUILTIN_POLICIES)}, a checkpoint directory, or module:factory (with --protocol "
+                        "vla-eval also ws://HOST:PORT)")
+    p.add_argument("--protocol", default="openpi", choices=("openpi", "vla-eval"),
+                   help="openpi (default: openpi-client's WebsocketClientPolicy, `dsd-bench run --policy ws://...`) "
+                        "or vla-eval (its runner's model-server protocol; needs dsd-bench[vla-eval])")
     p.add_argument("--suite", default="lighttrack", help=f"suite name: one of {sorted(SUITES)} (default lighttrack)")
     p.add_argument("--codec", default=None, help="codec name (BIN, DSD-BIN, ...) for token-emitting policies")
     p.add_argument("--decode", default=DECODINGS[0], choices=DECODINGS,

@@ -23,7 +23,7 @@ def config_from_args(args):
                      seed=args.seed, episodes=args.episodes, tasks=args.tasks, env_options=env_options,
                      shard=args.shard, dataset=getattr(args, "dataset", None),
                      convert_actions=args.convert_actions, ignore_spec=args.ignore_spec, latency=args.latency,
-                     transition=args.transition)
+                     transition=args.transition, perturb=getattr(args, "perturb", None) or [])
 
 
 def execution_from_args(args, argv=None):
@@ -123,6 +123,11 @@ def add_parser(subparsers) -> None:
     p.add_argument("--ignore-spec", action="store_true",
                    help="play a policy whose declared action spec disagrees with the suite's as it is (a mismatch "
                         "is otherwise refused before the first episode); recorded in run.json")
+    p.add_argument("--perturb", action="append", default=None, metavar="AXIS:LEVEL",
+                   help="perturb every episode of the LIBERO-style or Bridge suites along a robustness axis (layout, "
+                        "robot-init, distractor, language, obs-noise, camera, lighting, dynamics, action-noise; level "
+                        "0-3, 0 = none; dsd_bench.envs.perturb): episode e starts from the same initial state and seed "
+                        "as episode e of the unperturbed run; recorded in run.json and every record; repeatable")
     p.add_argument("--latency", type=int_arg(0), default=0, metavar="K",
                    help="inference latency in control steps: a chunk computed from the observation at step t first "
                         "acts at t + K while the previous one continues (default 0: at once)")

@@ -29,6 +29,7 @@ from typing import Callable
 
 from dsd_bench.errors import ArgumentTypeError, UnknownNameError
 from dsd_bench.harness.run_config import RunConfigError, check_tasks
+from dsd_bench.envs.perturb import check_perturb, perturb_args
 from dsd_bench.harness.timing import check_latency, check_transition
 
 __all__ = ["RunConfig", "Execution", "BACKENDS", "ENV_OPTION_FLAGS", "env_option_text", "parse_env_option"]
@@ -75,10 +76,11 @@ def parse_env_option(text: str) -> tuple[str, object]:
     except ValueError:
         return key, raw
 _RUN_JSON_KEYS = ("suite", "env_id", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset",
-                  "decode", "temperature", "tasks", "convert_actions", "ignore_spec", "latency", "transition")
+                  "decode", "temperature", "tasks", "convert_actions", "ignore_spec", "latency", "transition",
+                  "perturb")
 #: settings written to run.json (and so covered by the hash) only when not at their default, so that every run
 #: from before they existed keeps its hash and resumes
-_OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch"}
+_OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch", "perturb": {}}
 
 
 def _text(name: str, value, *, optional: bool = False):
@@ -131,6 +133,14 @@ def _flag(name: str, value) -> bool:
     return value
 
 
+def _perturb(perturb, env_id: str, env_options) -> dict:
+    """The canonical ``{axis: level}`` (:func:`~dsd_bench.envs.perturb.check_perturb`); never an env option too."""
+    if isinstance(env_options, dict) and "perturb" in env_options:
+        raise RunConfigError("env_options: 'perturb' is a setting of its own; expected RunConfig(perturb={axis: "
+                             "level}) (dsd-bench run --perturb AXIS:LEVEL), received it as an env option")
+    return check_perturb(perturb, env_id)
+
+
 def _shard(shard):
     from dsd_bench.harness.shards import parse_shard
 
@@ -181,6 +191,9 @@ class RunConfig:
     transition: str = "switch"
     """how a late chunk takes over: switch (its first action at t + K), skip (its first K actions dropped) or
     ensemble (ACT's temporal ensembling, the policy asked every step)"""
+    perturb: dict = field(default_factory=dict)
+    """robustness perturbation {axis: level} of the suite's env (dsd_bench.envs.perturb: layout, robot-init, ...,
+    levels 0-3): episode e starts from the same initial state and seed as episode e of the unperturbed run"""
 
     def __post_init__(self):
         from dsd_bench.suites.suite import get_suite
@@ -195,7 +208,8 @@ class RunConfig:
                   "decode": check_decoding(self.decode, temperature=temperature), "seed": _count("seed", self.seed, 0),
                   "episodes": episodes, "env_options": _env_options(self.env_options), "shard": _shard(self.shard),
                   "tasks": None if tasks in (None, list(range(len(suite.tasks)))) else tuple(tasks),
-                  "latency": check_latency(self.latency), "transition": check_transition(self.transition)}
+                  "latency": check_latency(self.latency), "transition": check_transition(self.transition),
+                  "perturb": _perturb(self.perturb, suite.env_id, self.env_options)}
         for name, value in values.items():
             object.__setattr__(self, name, value)
         for name in ("convert_actions", "ignore_spec"):
@@ -301,6 +315,8 @@ class RunConfig:
         args += ["--transition", self.transition] if self.transition != "switch" else []
         args += ["--convert-actions"] if self.convert_actions else []
         args += ["--ignore-spec"] if self.ignore_spec else []
+        for text in perturb_args(self.perturb):
+            args += ["--perturb", text]
         for name, value in sorted(self.env_options.items()):
             args += [ENV_OPTION_FLAGS[name], str(value)] if name in ENV_OPTION_FLAGS else [
                 "--env-option", env_option_text(name, value)]

@@ -27,7 +27,9 @@ jobs:
         with:
           python-version: "3.11"
       - name: Headless rendering libraries
-        run: sudo apt-get update -qq && sudo apt-get install -y -qq $(grep -v '^#' .ci/apt-packages)
+        # .ci/apt-packages less Debian's chromium (Ubuntu has it only as a snap; its runners ship Google Chrome
+        # and chromedriver, which tests/browser finds on PATH)
+        run: sudo apt-get update -qq && sudo apt-get install -y -qq $(grep -v -e '^#' -e '^chromium' .ci/apt-packages)
       - name: Install dsd-bench (no torch)
         run: |
           python -m pip install --upgrade pip

@@ -61,8 +61,8 @@ border-radius:3px}.ci-point{position:absolute;top:0;width:3px;height:10px;backgr
 figure{margin:10px 0}figure img{max-width:100%;height:auto;border:1px solid var(--line);border-radius:6px}
 figcaption{font-size:13px;color:var(--dim)}
 .videos{display:grid;grid-template-columns:repeat(auto-fill,minmax(230px,1fr));gap:14px}
-.videos figure{margin:0;background:var(--panel);border:1px solid var(--line);border-radius:8px;padding:8px}
-.videos video{width:100%;height:auto;border-radius:4px;background:#111;display:block}
+.videos figure,.pair figure{margin:0;background:var(--panel);border:1px solid var(--line);border-radius:8px;
+padding:8px}.videos video,.pair video{width:100%;height:auto;border-radius:4px;background:#111;display:block}
 .pair{display:grid;grid-template-columns:repeat(auto-fit,minmax(230px,1fr));gap:12px;margin-bottom:16px;
 max-width:760px}
 details{background:var(--panel);border:1px solid var(--line);border-radius:6px;padding:4px 10px;margin:4px 0}

@@ -82,10 +82,11 @@ def _summary_section(data, runs) -> str:
     for run in runs:
         meta = _summary_of(run)
         rec = run.records[0]
-        rows.append([run.label, str(run.source), meta.get("suite", rec.get("suite")), meta.get("policy", rec.get("policy")),
-                     meta.get("codec", rec.get("codec")) or "-", meta.get("decode", rec.get("decode")) or "-",
-                     len(run.records), Cell(f"<code>{esc(meta['command'])}</code>" if meta.get("command") else "-",
-                                            raw=True)])
+        rows.append([run.label, Cell(str(run.source), cls="wide"), meta.get("suite", rec.get("suite")),
+                     meta.get("policy", rec.get("policy")), meta.get("codec", rec.get("codec")) or "-",
+                     meta.get("decode", rec.get("decode")) or "-", len(run.records),
+                     Cell(f"<code>{esc(meta['command'])}</code>" if meta.get("command") else "-", raw=True,
+                          cls="wide")])
     runs_table = table(["run", "source", "suite", "policy", "codec", "decode", ("episodes", "num"), "command"], rows,
                        caption="the runs on this page")
     return f'<div class="cards">{"".join(cards)}</div>{runs_table}'
@@ -97,9 +98,10 @@ def _task_rows(data) -> list:
         for s in run["suites"]:
             for t in [*s["tasks"], {**s["overall"], "task_id": "all", "task": "all tasks (pooled)"}]:
                 terms = t["terminations"]
-                rows.append([run["label"], s["suite"], Cell(t["task_id"], -1 if t["task_id"] == "all" else t["task_id"]),
-                             t["task"], t["n"], t["successes"], _pct(t["success_rate"]), _interval(t),
-                             _num(t["mean_steps"], digits=1), terms["safety_stop"], terms["truncated"]])
+                task_id = Cell(t["task_id"], -1 if t["task_id"] == "all" else t["task_id"])
+                rows.append([run["label"], s["suite"], task_id, Cell(t["task"], cls="wide"), t["n"], t["successes"],
+                             _pct(t["success_rate"]), _interval(t), _num(t["mean_steps"], digits=1),
+                             terms["safety_stop"], terms["truncated"]])
     return rows
 
 

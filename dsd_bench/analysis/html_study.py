@@ -9,7 +9,7 @@ each ``##`` part of ``study.md`` into a section of the page (tables sortable, fi
 >>> import tempfile, pathlib
 >>> d = pathlib.Path(tempfile.mkdtemp())
 >>> _ = (d / "study.json").write_text("{}")
->>> _ = (d / "study.md").write_text("# Toy study\\n\\nCommand: `x`\\n\\n## Table\\n\\n| a | b |\\n|---|---|\\n| 1 | 2 |\\n")
+>>> _ = (d / "study.md").write_text("# Toy\\n\\nCommand: `x`\\n\\n## Table\\n\\n| a | b |\\n|---|---|\\n| 1 | 2 |\\n")
 >>> is_study_dir(d), study_page(d, d / "study.html").count("<section")
 (True, 3)
 """

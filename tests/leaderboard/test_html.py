@@ -58,3 +58,10 @@ def test_build_html_refuses_an_invalid_submission_and_writes_nothing(tmp_path, b
     with pytest.raises(SubmissionError, match=r"cannot build the leaderboard page: submissions/bad.json"):
         build_html(board)
     assert not (board / "index.html").exists()
+
+
+def test_the_pages_workflow_builds_the_page_and_publishes_the_folder_as_a_pages_artifact():
+    workflow = (BOARD.parent / ".github" / "workflows" / "pages.yml").read_text()
+    assert "dsd-bench leaderboard build --html" in workflow
+    assert "actions/upload-pages-artifact@v3" in workflow and "path: leaderboard" in workflow
+    assert "actions/deploy-pages@v4" in workflow and "pages: write" in workflow

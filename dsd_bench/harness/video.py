@@ -174,7 +174,7 @@ class Film:
                       f"task {task_id} · episode {episode} · seed {seed}", f"task {task_id} · ep {episode}")
         self.instruction = str(suite.tasks[task_id])
         self.width, self.height = spec.size, spec.size + HEADER + FOOTER
-        self._renderer = self._writer = self._path = self._last = None
+        self._renderer = self._writer = self._path = self._last = self._header = None
         self._fps = 20.0
         scale = max(0.75, min(1.0, spec.size / 256))
         self._fonts = (_font(round(11 * scale)), _font(round(10 * scale)))
@@ -223,17 +223,20 @@ class Film:
     def _compose(self, image: np.ndarray, paths, step: int, outcome: tuple | None) -> np.ndarray:
         from PIL import Image, ImageDraw
 
-        canvas = Image.new("RGB", (self.width, self.height), _COLOURS["band"])
+        big, small = self._fonts
+        if self._header is None:   # the same for every frame: drawn once
+            self._header = Image.new("RGB", (self.width, self.height), _COLOURS["band"])
+            draw = ImageDraw.Draw(self._header)
+            head = next((h for h in self.heads if draw.textlength(h, font=big) <= self.width - 12), self.heads[-1])
+            draw.text((6, 3), self._fitted(draw, head, big), font=big, fill=_COLOURS["text"])
+            draw.text((6, 19), self._fitted(draw, self.instruction, small), font=small, fill=_COLOURS["dim"])
+        canvas = self._header.copy()
         canvas.paste(Image.fromarray(image), (0, HEADER))
         draw = ImageDraw.Draw(canvas)
-        big, small = self._fonts
         for points, colour, closed in paths:
             xy = [(float(x), float(y) + HEADER) for x, y in points]
             if len(xy) > 1:
                 draw.line(xy + xy[:1] if closed else xy, fill=colour, width=2 if closed else 1)
-        head = next((h for h in self.heads if draw.textlength(h, font=big) <= self.width - 12), self.heads[-1])
-        draw.text((6, 3), self._fitted(draw, head, big), font=big, fill=_COLOURS["text"])
-        draw.text((6, 19), self._fitted(draw, self.instruction, small), font=small, fill=_COLOURS["dim"])
         foot = self.height - FOOTER + 3
         draw.text((6, foot), f"step {step}", font=big, fill=_COLOURS["text"])
         if outcome is not None:

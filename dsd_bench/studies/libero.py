@@ -133,21 +133,27 @@ class LiberoStudyConfig(TrainedStudyConfig):
         super().__post_init__()
         from dsd_bench.envs.libero_tasks import N_INIT_STATES
 
-        for s in self.suites:
-            if s not in SUITES:
-                raise UnknownNameError(f"suites: expected names among {list(SUITES)}, received {s!r}")
-        decodings = check_study_codecs([str(m).split("/")[0] for m in self.codecs], self.decodings)
-        object.__setattr__(self, "decodings", tuple(decodings))
-        for m in self.codecs:
-            parse_method(m)       # the options of a training variant
-        if len(set(self.codecs)) != len(self.codecs):
-            raise OutOfRangeError(f"codecs: expected distinct methods, received {list(self.codecs)}")
+        object.__setattr__(self, "decodings", check_suites_and_methods(self.suites, self.codecs, self.decodings))
         if not 1 <= int(self.states) <= N_INIT_STATES:
             raise OutOfRangeError(f"states: expected 1..{N_INIT_STATES}, received {self.states!r}")
         if not 1 <= int(self.demos_per_task) <= MAX_DEMOS_PER_TASK:
             raise OutOfRangeError(f"demos_per_task: expected 1..{MAX_DEMOS_PER_TASK} successful demos per task "
                                   f"(demo sets of different seeds must not overlap), received "
                                   f"{self.demos_per_task!r}")
+
+
+def check_suites_and_methods(suites, codecs, decodings) -> tuple:
+    """The checked decodings of a LIBERO-style study's suites, methods (codecs and training variants, distinct) and
+    decodings (every decoding applies to every codec), else the error that names what was received."""
+    for s in suites:
+        if s not in SUITES:
+            raise UnknownNameError(f"suites: expected names among {list(SUITES)}, received {s!r}")
+    checked = check_study_codecs([str(m).split("/")[0] for m in codecs], decodings)
+    for m in codecs:
+        parse_method(m)       # the options of a training variant
+    if len(set(codecs)) != len(codecs):
+        raise OutOfRangeError(f"codecs: expected distinct methods, received {list(codecs)}")
+    return tuple(checked)
 
 
 def _train_config(method: str, seed: int, image: bool, overrides: dict | None):

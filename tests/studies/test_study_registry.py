@@ -62,9 +62,9 @@ def test_a_study_registered_in_process_is_a_sub_command_with_its_own_flags(count
     out = capsys.readouterr().out
     assert out.splitlines()[-1] == "1 2 3 4"
     assert json.loads((tmp_path / "c" / "study.json").read_text())["config"] == "dsd-bench study count --upto 4"
-    with pytest.raises(SystemExit, match="2"):   # a flag of the libero study: argparse's usage exit
+    with pytest.raises(SystemExit, match="2"):   # a flag of the libero and robustness studies: a usage exit
         main(["study", "count", "--states", "3"])
-    assert "error: --states is a flag of `dsd-bench study libero`, not of `dsd-bench study count`" in \
+    assert "error: --states is a flag of `dsd-bench study libero | robustness`, not of `dsd-bench study count`" in \
         capsys.readouterr().err
 
 

@@ -223,6 +223,14 @@ def test_obs_noise_has_the_levels_std_on_the_observed_channels_only():
     assert not objects[7 * n:].any()   # empty slots, and an object scene's absent fixtures: no noise
 
 
+def test_obs_noise_reaches_the_fixture_joints_a_scene_has():
+    base, env, _, _ = _pair({"obs-noise": 3}, "DSD/LIBERO-Goal-v0", task_id=0)
+    d = np.array([(env._obs()["objects"] - base._obs()["objects"]).astype(float) for _ in range(200)])
+    std, frac = d[:, 56:].std(axis=0), P.OBS_NOISE[3]
+    assert np.allclose(std[:3], frac * P.CHANNEL_SPREAD["slide"], rtol=0.2)        # the three drawers
+    assert np.allclose(std[3], frac * P.CHANNEL_SPREAD["hinge"], rtol=0.2)         # the stove knob
+
+
 def test_obs_noise_on_images():
     base, env, ref, obs = _pair({"obs-noise": 2}, obs_mode="image", cameras=("agentview",), width=24, height=24)
     diff = obs["agentview"].astype(float) - ref["agentview"]

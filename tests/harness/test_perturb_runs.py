@@ -89,6 +89,17 @@ def test_every_record_of_a_perturbed_run_names_its_axes_and_pairs_with_the_contr
     assert summary["settings"]["perturb"] == config.perturb and "--perturb layout:2" in summary["command"]
 
 
+def test_a_perturbed_run_records_the_same_with_two_workers(tmp_path):
+    config = RunConfig("libero-object", "scripted", episodes=3, tasks=[3], env_options={"max_steps": 6},
+                       perturb={"dynamics": 2, "obs-noise": 1})
+    out = {}
+    for workers in (1, 2):
+        run(config, tmp_path / str(workers), execution=Execution(workers=workers, progress=False, log=lambda *a: None))
+        out[workers] = [{k: v for k, v in r.items() if k != "wall_time_s"}
+                        for r in sorted(read_records(tmp_path / str(workers) / "episodes.jsonl"), key=episode_key)]
+    assert out[1] == out[2] and len(out[1]) == 3
+
+
 def test_resume_refuses_a_run_of_another_perturbation(tmp_path):
     _records(tmp_path / "r", perturb={"layout": 1})
     with pytest.raises(RunConfigError, match="settings"):

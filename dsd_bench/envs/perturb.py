@@ -4,9 +4,9 @@ A perturbation is the env option ``perturb={AXIS: LEVEL, ...}`` (``gym.make(id, 
 ``dsd-bench run --perturb layout:2``). Level 0 is no perturbation (the unperturbed env, bit for bit); levels 1-3
 grow in strength. What each level means physically:
 
-=============  ==========================================================================  ======  ======  ======
+=============  ==========================================================================  ======  ======  =======
 axis           what changes (per episode unless said)                                      1       2       3
-=============  ==========================================================================  ======  ======  ======
+=============  ==========================================================================  ======  ======  =======
 layout         every object standing on the table moved by this distance in a random        3 cm    5 cm    8 cm
                direction from its initial state (an object stacked on it moves along;
                those on fixtures stay); beyond the 50 states' +-1.5 cm jitter
@@ -16,8 +16,8 @@ distractor     extra objects (the suite's kinds, not the task's own; fixed per t
                level) placed collision-free on the table; shown in ``objects``' empty slots
 language       the instruction replaced by the level's paraphrase (fixed per task,         light   synon.  new
                :mod:`dsd_bench.envs.paraphrases`); the original never reaches the obs                        words
-obs-noise      Gaussian noise on every observed state channel, std = this fraction of      1 %     2 %     5 %
-               the channel's spread (:data:`CHANNEL_SPREAD`: 1, 2, 5 mm on positions),
+obs-noise      Gaussian noise on every observed state channel, std = this fraction of      1 %     2 %     3.5 %
+               the channel's spread (:data:`CHANNEL_SPREAD`: 1, 2, 3.5 mm on positions),
                and on camera images (std 3, 6, 12 gray levels), every step
 camera         the fixed camera (``agentview``, Bridge's ``3rd_view``) moved by this and    2 cm,   5 cm,   10 cm,
                turned by this, random directions (image observations)                       2 deg   5 deg   10 deg
@@ -26,9 +26,9 @@ lighting       the scene light moved by this (LIBERO-style), every light's inten
 dynamics       each object's mass (and inertia), and the friction of every surface (one    x1.25   x1.5    x2
                factor: MuJoCo takes the larger of two surfaces'), log-uniform within
 action-noise   Gaussian noise on the commanded translation / rotation of every step         1 mm,   2 mm,   4 mm,
-               (gripper untouched)                                                          0.01    0.02    0.04
-                                                                                            rad     rad     rad
-=============  ==========================================================================  ======  ======  ======
+               (gripper untouched; the rotation noise is kept small: the goal integrates    0.002   0.005   0.01
+               it, and a policy that steers only the yaw never takes back a roll drift)     rad     rad     rad
+=============  ==========================================================================  ======  ======  =======
 
 Inference latency is not an axis here: it is the harness's ``--latency`` (:mod:`dsd_bench.harness.timing`).
 ``DSD/Bridge-v0`` takes every axis but ``distractor`` (its ``objects`` observation has no free slot); its

@@ -78,6 +78,8 @@ def parse_env_option(text: str) -> tuple[str, object]:
 _RUN_JSON_KEYS = ("suite", "env_id", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset",
                   "decode", "temperature", "tasks", "convert_actions", "ignore_spec", "latency", "transition",
                   "perturb")
+RUN_JSON_KEYS = _RUN_JSON_KEYS
+"""every key ``run.json`` may hold: what :meth:`RunConfig.from_dict` reads and ``leaderboard verify`` re-runs"""
 #: settings written to run.json (and so covered by the hash) only when not at their default, so that every run
 #: from before they existed keeps its hash and resumes
 _OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch", "perturb": {}}
@@ -184,7 +186,6 @@ class RunConfig:
     ignore_spec: bool = False
     """play a policy whose declared action spec disagrees with the suite's as it is, unconverted (refused where
     nothing disagrees)"""
-
     latency: int = 0
     """inference latency in control steps: the chunk computed from the observation at step t first acts at t + K;
     the previous chunk continues meanwhile (dsd_bench.harness.timing)"""
@@ -311,10 +312,10 @@ class RunConfig:
         args += ["--tasks", *map(str, self.tasks)] if self.tasks is not None else []
         args += ["--seed", str(self.seed)] if self.seed != 0 else []
         args += ["--shard", self.shard] if self.shard is not None else []
-        args += ["--latency", str(self.latency)] if self.latency else []
-        args += ["--transition", self.transition] if self.transition != "switch" else []
         args += ["--convert-actions"] if self.convert_actions else []
         args += ["--ignore-spec"] if self.ignore_spec else []
+        args += ["--latency", str(self.latency)] if self.latency else []
+        args += ["--transition", self.transition] if self.transition != "switch" else []
         for text in perturb_args(self.perturb):
             args += ["--perturb", text]
         for name, value in sorted(self.env_options.items()):

@@ -43,6 +43,7 @@ from pathlib import Path
 
 from dsd_bench.leaderboard.schema import (DEFAULT_DIR, DTW_TOLERANCE, SubmissionError, policy_kind, slugify,
                                           validate_submission)
+from dsd_bench.harness.config import RUN_JSON_KEYS
 from dsd_bench.leaderboard.submit import checkpoint_files
 
 __all__ = ["VerifyResult", "verify_submission", "episode_differences", "record_verification", "required_extras",
@@ -50,8 +51,7 @@ __all__ = ["VerifyResult", "verify_submission", "episode_differences", "record_v
 
 FORMAT_EXTRAS = {"dsd-bench-vla": "torch"}
 """the pip extra of dsd-bench that loading each checkpoint format needs"""
-_SETTINGS = ("suite", "env_id", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset",
-             "decode", "temperature")
+_SETTINGS = tuple(k for k in RUN_JSON_KEYS if k != "tasks")   # a submission plays every task
 _OUTCOMES = ("matched", "mismatch", "not run")
 
 

@@ -403,3 +403,13 @@ def test_the_committed_submissions_stay_valid_without_an_environment():
         data = _load(path)
         assert "environment" not in data["provenance"]
         validate_submission(data, REPO_BOARD)
+
+
+def test_a_late_run_is_rerun_with_its_latency(tmp_path, board):
+    """Every run.json key RunConfig writes (here latency and transition) is one verify re-runs."""
+    out = tmp_path / "runs" / "late"
+    config = RunConfig("lighttrack", "scripted", episodes=2, env_options={"max_steps": 30}, latency=2)
+    run(config, out, execution=Execution(progress=False, command=config.to_command(out=out)))
+    sub = _load(lb.submit(out, "late", leaderboard_dir=board))
+    assert sub["provenance"]["settings"]["latency"] == 2
+    assert verify_submission(sub, leaderboard_dir=board).outcome == "matched"

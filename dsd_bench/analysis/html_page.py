@@ -58,7 +58,7 @@ border-radius:3px}.ci-point{position:absolute;top:0;width:3px;height:10px;backgr
 .badge{display:inline-block;padding:1px 8px;border-radius:10px;font-size:12px;font-weight:600;background:#e8ebf0}
 .badge.ok{background:#dcf3e5;color:var(--ok)}.badge.bad{background:#fbe2df;color:var(--bad)}
 .badge.warn{background:#fdf0d8;color:var(--warn)}
-figure{margin:10px 0}figure img{max-width:100%;height:auto;border:1px solid var(--line);border-radius:6px}
+.figs{display:flex;flex-wrap:wrap;gap:8px 20px;align-items:flex-start}figure{margin:10px 0;max-width:100%}figure img{max-width:100%;height:auto;border:1px solid var(--line);border-radius:6px}
 figcaption{font-size:13px;color:var(--dim)}
 .videos{display:grid;grid-template-columns:repeat(auto-fill,minmax(230px,1fr));gap:14px}
 .videos figure,.pair figure{margin:0;background:var(--panel);border:1px solid var(--line);border-radius:8px;

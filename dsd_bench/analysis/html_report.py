@@ -142,7 +142,7 @@ def _figures(runs, reference) -> str:
             png = plot_paths(per_run, reference, Path(tmp) / f"paths-{suite}.png", title=suite)
             out.append(image(png.read_bytes(), f"{suite}: executed paths against the reference",
                              f"{suite}: executed image-plane paths (normalized) against the reference, dashed"))
-    return "".join(out)
+    return f'<div class="figs">{"".join(out)}</div>'
 
 
 def paired_rows(data) -> list:

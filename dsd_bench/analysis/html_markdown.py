@@ -5,8 +5,11 @@ right-aligned and every table sortable), and inline ``code``, ``**bold**``, ``*e
 Everything else is text, escaped. An image whose target is a file beside the Markdown (``![a](success.png)``) is
 inlined as a ``data:`` URI, so the page needs nothing else.
 
->>> print(markdown_html("## Results\\n\\n| codec | success |\\n|---|---|\\n| BIN | 74.7 |\\n\\nSee `study.json`."))
-<h3>Results</h3><div class="table-wrap"><table class="data sortable"><thead><tr><th scope="col"><button class="sort" type="button">codec</button></th><th scope="col" class="num"><button class="sort" type="button">success</button></th></tr></thead><tbody><tr><td>BIN</td><td class="num" data-v="74.7">74.7</td></tr></tbody></table></div><p>See <code>study.json</code>.</p>
+>>> html = markdown_html("## Results\\n\\n| codec | success |\\n|---|---|\\n| BIN | 74.7 |\\n\\nSee `study.json`.")
+>>> html.startswith("<h3>Results</h3>"), '<td class="num" data-v="74.7">74.7</td>' in html
+(True, True)
+>>> html.endswith("<p>See <code>study.json</code>.</p>"), html.count('<button class="sort"')
+(True, 2)
 """
 
 from __future__ import annotations
@@ -70,7 +73,9 @@ def _table(lines: list[str], base) -> str:
         cells = []
         for i, text in enumerate(r):
             lead = _LEADING.match(text.replace(",", "")) if i < len(numeric) and numeric[i] else None
-            cells.append(Cell(inline_html(text, base), float(lead.group()) if lead else None, raw=True))
+            label = i == 0 and not numeric[0]   # the row's label: wide enough that a phone scrolls the table
+            cells.append(Cell(inline_html(text, base), float(lead.group()) if lead else None, raw=True,
+                              cls="wide" if label else None))
         rows.append(cells)
     names = [re.sub(r"[`*]", "", h) for h in head]   # header names are plain text
     return table([(h, "num") if numeric[i] else h for i, h in enumerate(names)], rows)

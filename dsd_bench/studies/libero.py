@@ -254,6 +254,14 @@ def _policy_job(job: dict) -> dict:
             "best": state.get("best"), "val_token_acc": (state.get("metrics") or {}).get("val_token_acc")}
 
 
+def _evaluated_only(job: dict) -> dict:
+    """What the study records of a cell found evaluated but with no record of its training (a study folder that
+    kept its runs and lost its study.json)."""
+    return {"suite": job["suite"], "codec": job["codec"], "seed": job["seed"], "train_seconds": None,
+            "job_train_seconds": None, "eval_seconds": {d: None for d in job["decodings"]}, "steps": None,
+            "stopped_early": None, "best": None, "val_token_acc": None}
+
+
 def run_libero_study(config=None, *args, progress: bool = True, command: str | None = None,
                      notes: str | None = None, log=print, **legacy) -> dict:
     """Generate, train, evaluate and tabulate a :class:`LiberoStudyConfig` into ``out`` (default
@@ -323,7 +331,16 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
         _plot(doc, out / "success.png")
         return doc
 
-    bar = tqdm(total=len(data_jobs) + len(todo), desc="study libero", unit="job", disable=not progress)
+    # a cell whose every evaluation is finished needs neither its checkpoint nor its demos (so a study copied
+    # without them, e.g. its committed runs on a fresh machine, resumes with only the missing cells)
+    pending = [j for j in todo if not all(finished_run(j["runs"][d], 10 * j["states"]) for d in decodings)]
+    needed = {j["data_key"] for j in pending}
+    data.update({k: v for k, v in (prior.get("data") or {}).items() if k not in needed})
+    data_jobs = [j for j in data_jobs if j["key"] in needed]
+    for job in todo:
+        if job not in pending:
+            finished(prior_policies.get((job["suite"], job["codec"], job["seed"])) or _evaluated_only(job))
+    bar = tqdm(total=len(data_jobs) + len(pending), desc="study libero", unit="job", disable=not progress)
     try:
         with JobPool(jobs) as pool:
             for job, info in zip(data_jobs, pool.map(_data_job, data_jobs)):
@@ -331,9 +348,9 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
                 bar.update(1)
                 log(f"[{time.strftime('%H:%M:%S')}] libero-{job['suite']} demo set {job['demo_seed']}: "
                     f"{info['kept']} kept of {info['tried']} tried")
-            for job in todo:
+            for job in pending:
                 job["data"] = data[job["data_key"]]["path"]
-            for _, result in pool.as_completed(_policy_job, todo):
+            for _, result in pool.as_completed(_policy_job, pending):
                 finished(result)
                 bar.update(1)
                 p = policies[-1]

@@ -316,6 +316,30 @@ def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
     assert "every call of the command together" in (out / "study.md").read_text()
 
 
+def test_a_study_of_committed_runs_resumes_without_its_checkpoints_and_demos(libero_smoke, tmp_path, monkeypatch):
+    """A study folder as git holds it (runs and study.json; checkpoints and demos are not committed): a rerun on
+    a fresh machine trains nothing, generates nothing and plays nothing."""
+    import shutil
+
+    import dsd_bench.baselines.vla.train as train_module
+    import dsd_bench.demos.libero_style as demos_module
+    from dsd_bench.studies.libero import run_libero_study
+
+    doc, out = libero_smoke
+    copy = tmp_path / "committed"
+    shutil.copytree(out / "runs", copy / "runs")
+    shutil.copy(out / "study.json", copy / "study.json")
+    refuse = lambda *a, **k: pytest.fail("a finished cell was trained, generated or played again")   # noqa: E731
+    monkeypatch.setattr(train_module, "train", refuse)
+    monkeypatch.setattr(demos_module, "generate_libero_dataset", refuse)
+    import dsd_bench.harness.runner as runner
+
+    monkeypatch.setattr(runner, "run", refuse)
+    again = run_libero_study(_tiny_study(jobs=1), copy, progress=False, log=lambda *a: None)
+    assert again["table"] == doc["table"] and again["data"] == doc["data"]
+    assert not (copy / "checkpoints").exists() and not (copy / "data").exists()
+
+
 def test_a_study_grown_by_a_seed_and_a_method_reuses_every_finished_cell(libero_smoke, monkeypatch):
     """Runs last on the smoke's folder: the first call's seed-0 cells are reused as they are, demo set 1 is new."""
     from dsd_bench.studies.libero import SEED_PROTOCOL, run_libero_study

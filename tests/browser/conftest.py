@@ -21,9 +21,9 @@ def _unavailable(reason: str):
 
 
 def _binaries() -> tuple[str, str]:
-    browser = os.environ.get("DSD_BENCH_CHROMIUM") or next(
-        (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
-    driver = os.environ.get("DSD_BENCH_CHROMEDRIVER") or shutil.which("chromedriver")
+    browser = shutil.which(os.environ.get("DSD_BENCH_CHROMIUM") or "chromium") or next(
+        (p for p in map(shutil.which, ("chromium-browser", "google-chrome")) if p), None)
+    driver = shutil.which(os.environ.get("DSD_BENCH_CHROMEDRIVER") or "chromedriver")
     if browser is None or driver is None:
         _unavailable(f"headless Chromium is not installed (chromium: {browser}, chromedriver: {driver}); "
                      "install Debian's packages: apt-get install chromium chromium-driver (.ci/apt-packages)")

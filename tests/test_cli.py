@@ -447,3 +447,14 @@ def test_int_arg_bounds():
         int_arg(0, 65535)("65536")
     with pytest.raises(argparse.ArgumentTypeError, match=r"expected an integer >= 1, received '1.5'"):
         int_arg(1)("1.5")
+
+
+def test_a_run_started_from_python_records_its_own_command_line(tmp_path):
+    """main([...]) in a process whose sys.argv is another program's (pytest here) records the run's own argv."""
+    import json
+
+    out = tmp_path / "r"
+    assert main(["run", "--suite", "lighttrack", "--policy", "random", "--episodes", "1", "--max-steps", "3",
+                 "--quiet", "--out", str(out)]) == 0
+    command = json.loads((out / "summary.json").read_text())["command"]
+    assert command == f"dsd-bench run --suite lighttrack --policy random --episodes 1 --max-steps 3 --quiet --out {out}"

@@ -43,7 +43,7 @@ def _cmd_run(args) -> int:
     from dsd_bench.harness.summary import format_overall
 
     restore_ctrl_c()   # a run started in the background of a shell inherits an ignored SIGINT
-    summary = run(config_from_args(args), args.out, resume=args.resume, execution=execution_from_args(args))
+    summary = run(config_from_args(args), args.out, resume=args.resume, execution=execution_from_args(args, getattr(args, "argv", None)))
     print(format_overall(summary))
     print(f"results: {args.out}/episodes.jsonl, {args.out}/summary.json")
     filmed = sum(1 for r in summary.get("episodes") or [] if r.get("video"))

@@ -236,6 +236,8 @@ def _cases(p):
          r"states: expected 1\.\.50, received 51"),
         ("study rl", ["study", "rl", "--jobs", "0", "--out", str(root / "st")],
          r"jobs: expected an integer >= 1, received 0"),
+        ("study latency", ["study", "latency", "--latencies", "0", "--out", str(root / "st")],
+         r"latencies: expected at least one K > 0 \(K = 0 is the reference\), received \[0\]"),
         ("study", ["study", "nosuch"], r"argument STUDY: invalid choice: 'nosuch'"),
         ("rl", ["rl", "--suite", "lighttrack", "--algo", "sac", "--action", "BIN", "--out", str(root / "rl")],
          r"action: SAC needs a continuous action space"),

@@ -3,11 +3,11 @@
 A :class:`Study` names, as ``"module:attr"`` import strings loaded on first use, its config class (a frozen
 :class:`~dsd_bench.studies.config.StudyConfig` subclass whose field docstrings become ``dsd-bench study NAME
 --help``), its run function ``run(config, out, *, progress, command) -> study document`` and its Markdown
-renderer ``render(document) -> str``. The built-ins (lighttrack, bridge-mix, libero, rl, robustness) are
-declared in dsd-bench's ``pyproject.toml`` as a plugin's would be; :func:`register_study` adds one in process.
+renderer ``render(document) -> str``. The built-ins (lighttrack, bridge-mix, libero, rl, robustness, latency)
+are declared in dsd-bench's ``pyproject.toml`` as a plugin's would be; :func:`register_study` adds one in process.
 
->>> sorted(study_names())[:4]
-['bridge-mix', 'libero', 'lighttrack', 'rl']
+>>> study_names()[:4]
+['lighttrack', 'bridge-mix', 'libero', 'rl']
 >>> get_study("libero").config_class().__name__
 'LiberoStudyConfig'
 """
@@ -56,11 +56,12 @@ BRIDGE_MIX = _module_study("dsd_bench.studies.bridge_mix", "BridgeMixStudyConfig
 LIBERO = _module_study("dsd_bench.studies.libero", "LiberoStudyConfig", "run_libero_study")
 RL = _module_study("dsd_bench.studies.rl", "RLStudyConfig", "run_rl_study")
 ROBUSTNESS = _module_study("dsd_bench.studies.robustness", "RobustnessStudyConfig", "run_robustness_study")
+LATENCY = _module_study("dsd_bench.studies.latency", "LatencyStudyConfig", "run_latency_study")
 
 #: The built-in studies and the objects their entry points name (dsd-bench's pyproject.toml declares the same).
 BUILTIN_STUDIES = {name: f"dsd_bench.studies.registry:{attr}" for name, attr in (
     ("lighttrack", "LIGHTTRACK"), ("bridge-mix", "BRIDGE_MIX"), ("libero", "LIBERO"), ("rl", "RL"),
-    ("robustness", "ROBUSTNESS"))}
+    ("robustness", "ROBUSTNESS"), ("latency", "LATENCY"))}
 
 
 def _check(name: str, obj) -> None:

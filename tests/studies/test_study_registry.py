@@ -62,10 +62,10 @@ def test_a_study_registered_in_process_is_a_sub_command_with_its_own_flags(count
     out = capsys.readouterr().out
     assert out.splitlines()[-1] == "1 2 3 4"
     assert json.loads((tmp_path / "c" / "study.json").read_text())["config"] == "dsd-bench study count --upto 4"
-    with pytest.raises(SystemExit, match="2"):   # a flag of the libero and robustness studies: a usage exit
+    with pytest.raises(SystemExit, match="2"):   # a flag of the libero, robustness and latency studies: a usage exit
         main(["study", "count", "--states", "3"])
-    assert "error: --states is a flag of `dsd-bench study libero | robustness`, not of `dsd-bench study count`" in \
-        capsys.readouterr().err
+    assert ("error: --states is a flag of `dsd-bench study libero | robustness | latency`, not of `dsd-bench study "
+            "count`") in capsys.readouterr().err
 
 
 def test_a_broken_plugin_study_breaks_only_its_sub_command(tmp_path, monkeypatch, capsys):

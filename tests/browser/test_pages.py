@@ -11,7 +11,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from chromium_pages import PLAY_FIRST, ROOT, VIDEO_STATE, WIDTHS, load, screenshot
+from chromium_pages import PLAY_FIRST, ROOT, VIDEO_STATE, WIDTHS, chromium, load, screenshot  # noqa: F401 (chromium: the fixture)
 
 from dsd_bench.analysis.html_markdown import markdown_tables
 from dsd_bench.analysis.html_report import paired_rows

@@ -116,7 +116,7 @@ def test_analyze_replay_argument_errors(tiny_demos, tmp_path, capsys, extra, mes
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--suite", "bridge"], "argument --suite: invalid choice: 'bridge'"),
+    (["--suite", "kitchen"], "argument --suite: invalid choice: 'kitchen'"),
     (["--profile", "sharp"], "argument --profile: invalid choice: 'sharp'"),
     (["--horizon", "0"], "argument --horizon: expected an integer >= 1, received 0"),
 ])
@@ -233,6 +233,8 @@ def _cases(p):
         ("study bridge-mix", ["study", "bridge-mix", "--configs", "26", "--out", str(root / "st"), "--quiet"],
          r"configs: expected 1\.\.25, received 26"),
         ("study libero", ["study", "libero", "--states", "51", "--out", str(root / "st")],
+         r"states: expected 1\.\.50, received 51"),
+        ("study robustness", ["study", "robustness", "--states", "51", "--out", str(root / "st")],
          r"states: expected 1\.\.50, received 51"),
         ("study rl", ["study", "rl", "--jobs", "0", "--out", str(root / "st")],
          r"jobs: expected an integer >= 1, received 0"),

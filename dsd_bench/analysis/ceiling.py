@@ -51,7 +51,7 @@ from dsd_bench.harness.policies import TaskInfo
 from dsd_bench.harness.workers import _termination, play_episode
 from dsd_bench.suites.suite import get_suite
 
-__all__ = ["CEILING_SUITES", "CeilingDemo", "scripted_demos", "reconstruction", "held_out_ceiling",
+__all__ = ["CEILING_SUITES", "CODEC_OPTIONS", "CeilingDemo", "make_ceiling_codec", "scripted_demos", "reconstruction", "held_out_ceiling",
            "format_held_out", "study_ceiling_section"]
 
 #: The suites :func:`held_out_ceiling` makes demos for.
@@ -68,6 +68,37 @@ class CeilingDemo:
     seed: int = 0
     options: dict | None = None
     qpos: np.ndarray | None = None
+
+
+#: The codec options a ceiling's codec name may carry after its name, ``CODEC/field=value`` (the study methods'
+#: syntax): BEAST's control points and degree (``BEAST/degree=2``; the training's ``TrainConfig.n_ctrl``/``degree``).
+CODEC_OPTIONS = {"n_ctrl": int, "degree": int}
+
+
+def make_ceiling_codec(name: str, chunk_len: int = 20):
+    """The unfitted codec of a ceiling row's name: a codec name, optionally followed by ``/field=value`` options of
+    :data:`CODEC_OPTIONS`.
+
+    >>> make_ceiling_codec("BEAST/degree=2").options, make_ceiling_codec("BIN[minmax]").name
+    ({'n_ctrl': 10, 'degree': 2}, 'BIN[minmax]')
+    """
+    from dsd_bench.codecs import make_codec
+
+    base, *opts = str(name).split("/")
+    pairs = [opt.partition("=") for opt in opts]
+    bad = [opt for opt, (key, sep, _) in zip(opts, pairs) if not sep or key not in CODEC_OPTIONS]
+    if bad:
+        raise UnknownNameError(f"codec {name!r}: expected options field=value with field in {sorted(CODEC_OPTIONS)}, "
+                               f"received {bad}")
+    try:
+        options = {key: CODEC_OPTIONS[key](value) for key, _, value in pairs}
+    except ValueError:
+        raise ArgumentTypeError(f"codec {name!r}: {sorted(CODEC_OPTIONS)}: expected integers, received "
+                                f"{[value for _, _, value in pairs]}") from None
+    codec = make_codec(base, chunk_len=chunk_len, **options)
+    if options and "n_ctrl" not in codec.options:
+        raise UnknownNameError(f"codec {name!r}: {sorted(options)} are options of the BEAST codecs only")
+    return codec
 
 
 def _check_suite(suite: str) -> None:
@@ -249,7 +280,8 @@ def held_out_ceiling(suite: str, codecs, *, demos_per_task: int = 20, held_out: 
                      chunk_len: int = 20, horizon: int = 10, in_sample: bool = False, seed: int = 0,
                      profile: str | None = None, include_none: bool = True, scorer=None, progress: bool = False,
                      log=None) -> dict:
-    """The codec ceiling of ``codecs`` (names, raw bounds allowed: ``"BIN[minmax]"``) on ``suite``'s held-out demos
+    """The codec ceiling of ``codecs`` (names, raw bounds allowed: ``"BIN[minmax]"``; BEAST options after a slash:
+    ``"BEAST/degree=2"``, :func:`make_ceiling_codec`) on ``suite``'s held-out demos
     (see the module docstring); ``tasks`` default to all of the suite's. ``scorer``: maps an episode's final info
     to scores (default: the suite's scorer of the task, LightTrack's DTW; the other suites have none). ``log``: a
     callable given one line per stage.
@@ -261,8 +293,6 @@ def held_out_ceiling(suite: str, codecs, *, demos_per_task: int = 20, held_out: 
     ``first_lap_dtw_mean``, ``score_mean``. ``settings`` counts the demos per task (``short``: tasks whose expert
     gave fewer than asked).
     """
-    from dsd_bench.codecs import make_codec
-
     _check_suite(suite)
     if isinstance(codecs, str):
         raise ArgumentTypeError(f"codecs: expected a list of codec names, received the string {codecs!r}")
@@ -275,6 +305,7 @@ def held_out_ceiling(suite: str, codecs, *, demos_per_task: int = 20, held_out: 
     for t in tasks:
         suite_obj.check_task(t)
     names = list(dict.fromkeys(([NO_CODEC] if include_none else []) + list(codecs)))
+    unfitted = {n: None if n == NO_CODEC else make_ceiling_codec(n, chunk_len) for n in names}  # names checked first
     log = log or (lambda line: None)
     t0 = time.perf_counter()
     made = {t: scripted_demos(suite, t, fit_n + (0 if in_sample else held_n), seed=seed, profile=profile)
@@ -285,7 +316,7 @@ def held_out_ceiling(suite: str, codecs, *, demos_per_task: int = 20, held_out: 
         raise ShapeError(f"{suite}: the scripted expert gave {sum(map(len, made.values()))} successful demos for "
                          f"tasks {tasks}; expected fitting and {'fitting' if in_sample else 'held-out'} ones")
     chunks = np.concatenate([demo_chunks(d.actions, chunk_len) for d in fit])
-    fitted = {n: None if n == NO_CODEC else make_codec(n, chunk_len=chunk_len).fit({DATASET: chunks}) for n in names}
+    fitted = {n: None if c is None else c.fit({DATASET: chunks}) for n, c in unfitted.items()}
     log(f"{suite}: {len(fit)} fitting demos ({len(chunks)} chunks), {len(held)} replayed; demos in "
         f"{time.perf_counter() - t0:.0f} s")
     held_chunks = np.concatenate([demo_chunks(d.actions, chunk_len) for d in held])

@@ -161,6 +161,15 @@ def _replay_demos(args):
     return load_demos(path), f"`{path}` (profile `{settings['profile']}`)"
 
 
+def _refuse_codec_options(args) -> None:
+    from dsd_bench.errors import UsageError
+
+    slashed = [c for c in args.codecs if "/" in c]
+    if slashed:
+        raise UsageError(f"--codecs: {slashed}: codec options after a slash are for the held-out ceiling only "
+                         "(--replay with --demos-per-task / --held-out, or a suite other than lighttrack)")
+
+
 def _cmd_held_out(args) -> int:
     from dsd_bench.analysis.ceiling import _describe, format_held_out, held_out_ceiling
     from dsd_bench.errors import UsageError
@@ -200,6 +209,7 @@ def _cmd_replay(args) -> int:
                          "suite whose demos are replayed)")
     if args.suite != "lighttrack" or args.demos_per_task is not None or args.held_out is not None:
         return _cmd_held_out(args)
+    _refuse_codec_options(args)
     for flag, value in (("--tasks", args.tasks), ("--in-sample", args.in_sample or None)):
         if value is not None:
             raise UsageError(f"{flag}: only with the held-out ceiling (--demos-per-task N / --held-out M)")
@@ -240,6 +250,7 @@ def cmd_analyze(args) -> int:
                         ("--in-sample", getattr(args, "in_sample", False) or None)):
         if value is not None:
             raise UsageError(f"{flag}: only with --replay")
+    _refuse_codec_options(args)
     if getattr(args, "mixture", None):
         return _cmd_mixture(args)
     data = load_chunks(args.data, args.datasets) if args.data else None
@@ -286,10 +297,15 @@ def add_parser(subparsers) -> None:
     from dsd_bench.experts.tracker import PROFILES
 
     p = subparsers.add_parser("analyze", help=cmd_analyze.__doc__, description=cmd_analyze.__doc__)
-    p.add_argument("--codecs", nargs="+", type=codec_name_arg, default=list(DEFAULT_CODECS), metavar="CODEC",
+    def codec_arg(text: str) -> str:   # with --replay a BEAST codec may carry /n_ctrl=N, /degree=P
+        base, sep, opts = text.partition("/")
+        return codec_name_arg(base) + sep + opts
+
+    p.add_argument("--codecs", nargs="+", type=codec_arg, default=list(DEFAULT_CODECS), metavar="CODEC",
                    help="codecs to compare: BIN, DSD-BIN, BEAST, DSD-BEAST, FAST, DSD-FAST, FSQ, DSD-FSQ, VQ, DSD-VQ "
                         "(the last four train with torch), raw ones optionally with bounds, e.g. BIN[minmax] "
-                        "(default: BIN DSD-BIN BEAST DSD-BEAST)")
+                        "(default: BIN DSD-BIN BEAST DSD-BEAST); with --replay a BEAST codec may carry options "
+                        "after a slash, BEAST/degree=2, BEAST/n_ctrl=14/degree=3")
     p.add_argument("--data", default=None,
                    help="a .npz file of raw chunks (N, T, 7), one array per dataset (default: synthetic data)")
     p.add_argument("--mixture", default=None, metavar="DIR",

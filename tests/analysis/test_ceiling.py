@@ -12,8 +12,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from dsd_bench.analysis import ceiling  # noqa: E402
-from dsd_bench.analysis.ceiling import (CEILING_SUITES, format_held_out, held_out_ceiling, reconstruction,  # noqa: E402
-                                        scripted_demos, study_ceiling_section)
+from dsd_bench.analysis.ceiling import (CEILING_SUITES, format_held_out, held_out_ceiling,  # noqa: E402
+                                        make_ceiling_codec, reconstruction, scripted_demos, study_ceiling_section)
 from dsd_bench.analysis.replay import NO_CODEC, demo_chunks  # noqa: E402
 from dsd_bench.cli.main import main  # noqa: E402
 from dsd_bench.codecs import make_codec  # noqa: E402
@@ -175,3 +175,31 @@ def test_cli_parser_errors(capsys):
     with pytest.raises(SystemExit):
         main(["analyze", "--replay", "--suite", "bridge", "--held-out", "0"])
     assert "argument --held-out: expected an integer >= 1, received 0" in capsys.readouterr().err
+
+
+def test_beast_options_after_a_slash():
+    assert make_ceiling_codec("BEAST/n_ctrl=6/degree=2").options == {"n_ctrl": 6, "degree": 2}
+    assert make_ceiling_codec("DSD-BEAST[hold,fitdir]/degree=1").name == "DSD-BEAST[hold,fitdir]"
+    table = held_out_ceiling("bridge", ["BEAST/degree=2", "BEAST"], demos_per_task=2, held_out=1, tasks=[0],
+                             include_none=False)
+    low, default = table["rows"]
+    assert (low["codec"], low["codec_name"], default["codec"]) == ("BEAST/degree=2", "BEAST", "BEAST")
+    assert low["recon"] != default["recon"]
+    with pytest.raises(UnknownNameError, match=r"codec 'BEAST/deg=2': expected options field=value with field in "
+                                               r"\['degree', 'n_ctrl'\], received \['deg=2'\]"):
+        make_ceiling_codec("BEAST/deg=2")
+    with pytest.raises(ArgumentTypeError, match=r"codec 'BEAST/degree=x': \['degree', 'n_ctrl'\]: expected "
+                                                r"integers, received \['x'\]"):
+        make_ceiling_codec("BEAST/degree=x")
+    with pytest.raises(UnknownNameError, match=r"codec 'BIN/degree=2': \['degree'\] are options of the BEAST codecs"):
+        held_out_ceiling("bridge", ["BIN/degree=2"])   # refused before any demo is made
+    with pytest.raises(ShapeError, match=r"degree: expected degree < n_ctrl \(3\), received 3"):
+        make_ceiling_codec("BEAST/n_ctrl=3/degree=3")
+
+
+@pytest.mark.parametrize("extra", [["--codecs", "BEAST/degree=2"],
+                                   ["--replay", "--suite", "lighttrack", "--codecs", "BEAST/degree=2"]])
+def test_cli_slash_options_only_for_the_held_out_ceiling(tmp_path, capsys, extra):
+    assert main(["analyze", "--out", str(tmp_path), "--quiet"] + extra) == 2
+    assert re.match(r"error: --codecs: \['BEAST/degree=2'\]: codec options after a slash are for the held-out "
+                    "ceiling only", capsys.readouterr().err)

@@ -229,7 +229,8 @@ def _cases(p):
         ("study lighttrack", ["study", "lighttrack", "--codecs", "FOO", "--out", str(root / "st")],
          r"method 'FOO': codec: expected one of"),
         ("study lighttrack", ["study", "lighttrack", "--states", "3"],
-         r"--states is a flag of `dsd-bench study libero`, not of `dsd-bench study lighttrack`"),
+         r"--states is a flag of `dsd-bench study libero \| robustness \| latency`, not of `dsd-bench study "
+         r"lighttrack`"),
         ("study bridge-mix", ["study", "bridge-mix", "--configs", "26", "--out", str(root / "st"), "--quiet"],
          r"configs: expected 1\.\.25, received 26"),
         ("study libero", ["study", "libero", "--states", "51", "--out", str(root / "st")],

@@ -56,6 +56,12 @@ class TrainConfig:
     pad: str = "mask"
     """chunk padding past a demo's end: mask (no loss on padded steps), last (repeat the last action) or zero
     (zero motion, the behaviour before protocol v2)"""
+    n_ctrl: int = 0
+    """BEAST codecs (BEAST, DSD-BEAST): B-spline control points per chunk (0: the codec's default, min(10,
+    chunk_len)); recorded in the codec JSON"""
+    degree: int = -1
+    """BEAST codecs: B-spline degree (-1: the codec's default, min(4, n_ctrl - 1)); a lower degree makes each
+    control point shape fewer steps and overshoot less, so one token moves the executed steps less"""
     tau: float = 0.005
     """scale threshold (fraction of the full scale range) below which direction tokens get w_min"""
     w_min: float = 0.1
@@ -108,6 +114,9 @@ class TrainConfig:
         if self.loss_kernel not in LOSS_KERNELS:
             raise UnknownNameError(f"loss_kernel: expected one of {list(LOSS_KERNELS)}, received "
                                    f"{self.loss_kernel!r}")
+        if int(self.n_ctrl) < 0 or int(self.degree) < -1:
+            raise OutOfRangeError(f"n_ctrl, degree: expected n_ctrl >= 0 (0: the codec's default) and degree >= -1 "
+                                  f"(-1: the codec's default), received {self.n_ctrl!r} and {self.degree!r}")
         if int(self.patience) < 0:
             raise OutOfRangeError(f"patience: expected an integer >= 0, received {self.patience!r}")
         if self.obs not in OBS_MODES:
@@ -122,6 +131,16 @@ class TrainConfig:
         if self.lr <= 0:
             raise OutOfRangeError(f"lr: expected > 0, received {self.lr}")
         self.model_config()  # checks the architecture
+
+    def codec_options(self) -> dict:
+        """The :func:`~dsd_bench.codecs.make_codec` options of :attr:`n_ctrl` and :attr:`degree` that are set
+        (none by default).
+
+        >>> TrainConfig(codec="BEAST", degree=2).codec_options(), TrainConfig().codec_options()
+        ({'degree': 2}, {})
+        """
+        return {k: int(v) for k, v in (("n_ctrl", self.n_ctrl), ("degree", self.degree))
+                if v != {"n_ctrl": 0, "degree": -1}[k]}
 
     def model_config(self) -> ModelConfig:
         return ModelConfig(obs=self.obs, image_size=self.image_size, cnn_channels=self.cnn_channels,

@@ -176,7 +176,12 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
     if resume:
         codec = codec_from_json(out / CODEC_FILE)
     else:
-        codec = make_codec(cfg.codec, chunk_len=cfg.chunk_len).fit(
+        options = cfg.codec_options()
+        codec = make_codec(cfg.codec, chunk_len=cfg.chunk_len, **options)
+        if options and "n_ctrl" not in codec.options:
+            raise OutOfRangeError(f"n_ctrl, degree: only the BEAST codecs have B-spline control points; {cfg.codec} "
+                                  f"takes the defaults (n_ctrl 0, degree -1), received {options}")
+        codec = codec.fit(
             {name: train_set.chunks[idx] for name, idx in groups.items()},
             scale_factors={k: v for k, v in (scale_factors or {}).items() if k in groups})
     draw_p = _draw_probabilities(groups, len(train_set), dataset_weights)

@@ -29,7 +29,7 @@ __all__ = ["RAW_OF", "trial_key", "matched", "paired_rows", "difference_stats", 
            "check_study_codecs"]
 
 #: Training options a method name may set (``CODEC/field=value``) and their types.
-METHOD_OPTIONS = {"pad": str, "w_min": float, "tau": float}
+METHOD_OPTIONS = {"pad": str, "w_min": float, "tau": float, "degree": int, "n_ctrl": int}
 
 
 class _RawOf(Mapping):
@@ -291,6 +291,8 @@ def parse_method(method: str) -> tuple[str, dict]:
 
     >>> parse_method("DSD-BIN/w_min=1/pad=zero")
     ('DSD-BIN', {'w_min': 1.0, 'pad': 'zero'})
+    >>> parse_method("BEAST/degree=2")
+    ('BEAST', {'degree': 2})
     """
     from dsd_bench.codecs import CODEC_NAMES, is_codec_name
     from dsd_bench.errors import UnknownNameError

@@ -18,7 +18,7 @@ def test_method_names_parse_to_codec_and_training_overrides():
     with pytest.raises(UnknownNameError, match="termination: expected one of \\['coverage', 'paper'\\], received 'x'"):
         S.run_study(S.LighttrackStudyConfig(codecs=["BIN"], seeds=1, termination="x", demos="unused", ceiling=False),
                     "unused")
-    with pytest.raises(UnknownNameError, match="expected options field=value with field in \\['pad', 'tau', 'w_min'\\]"
+    with pytest.raises(UnknownNameError, match="expected options field=value with field in \\['degree', 'n_ctrl', 'pad', 'tau', 'w_min'\\]"
                                                ", received 'lr=3'"):
         S.parse_method("BIN/lr=3")
     from dsd_bench.tokenizers.decoding import DecodingError

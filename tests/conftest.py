@@ -28,3 +28,24 @@ def board(tmp_path):
     (d / "submissions").mkdir(parents=True)
     shutil.copy(REPO_BOARD / "schema.json", d / "schema.json")
     return d
+
+
+@pytest.fixture(scope="session")
+def robustness_smoke(tmp_path_factory):
+    """A toy robustness study, end to end: ``(study document, root, its config)``; the study folder is
+    ``root / "out"``, its toy LIBERO-style checkpoints ``root / "libero"`` (tests/studies, tests/leaderboard)."""
+    pytest.importorskip("torch")
+    from dsd_bench.studies.libero import LiberoStudyConfig, run_libero_study
+    from dsd_bench.studies.robustness import RobustnessStudyConfig, run_robustness_study
+
+    root = tmp_path_factory.mktemp("robust")
+    libero = LiberoStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN"], decodings=["argmax"], demos_per_task=2,
+                               states=1, tasks=[7], jobs=1, env_overrides={"max_steps": 4},
+                               train_overrides=dict(steps=4, batch_size=16, val_every=2, save_every=2, d_model=16,
+                                                    chunk_len=8, horizon=4))
+    run_libero_study(libero, root / "libero", progress=False, log=lambda *a: None)
+    config = RobustnessStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN"], decodings=["argmax"],
+                                   axes=["layout", "action-noise"], levels=[1], states=2, tasks=[7], jobs=1,
+                                   checkpoints=str(root / "libero"), env_overrides={"max_steps": 12})
+    doc = run_robustness_study(config, root / "out", progress=False, log=lambda *a: None, n_boot=100)
+    return doc, root, config

@@ -132,27 +132,7 @@ def test_missing_checkpoints_stop_the_study_before_any_work(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-# -- end to end at toy size ---------------------------------------------------------------------------------
-def _toy(checkpoints, **kw):
-    return RobustnessStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN"], decodings=["argmax"],
-                                 axes=["layout", "action-noise"], levels=[1], states=2, tasks=[7], jobs=1,
-                                 checkpoints=str(checkpoints), env_overrides={"max_steps": 12}, **kw)
-
-
-@pytest.fixture(scope="module")
-def robustness_smoke(tmp_path_factory):
-    pytest.importorskip("torch")
-    from dsd_bench.studies.libero import LiberoStudyConfig, run_libero_study
-    from dsd_bench.studies.robustness import run_robustness_study
-
-    root = tmp_path_factory.mktemp("robust")
-    libero = LiberoStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN"], decodings=["argmax"], demos_per_task=2,
-                               states=1, tasks=[7], jobs=1, env_overrides={"max_steps": 4},
-                               train_overrides=dict(steps=4, batch_size=16, val_every=2, save_every=2, d_model=16,
-                                                    chunk_len=8, horizon=4))
-    run_libero_study(libero, root / "libero", progress=False, log=lambda *a: None)
-    doc = run_robustness_study(_toy(root / "libero"), root / "out", progress=False, log=lambda *a: None, n_boot=100)
-    return doc, root
+# -- end to end at toy size (the study's fixture, robustness_smoke, is in tests/conftest.py) ---------------------
 
 
 def _read(folder):
@@ -160,7 +140,7 @@ def _read(folder):
 
 
 def test_the_study_plays_every_arm_on_the_controls_trials(robustness_smoke):
-    doc, root = robustness_smoke
+    doc, root, _ = robustness_smoke
     out = root / "out"
     assert doc["arms"] == ["control", "layout:1", "action-noise:1"]
     pair = lambda r: (r["task_id"], r["episode"], r["seed"], r["init_state"])  # noqa: E731
@@ -185,14 +165,14 @@ def test_a_rerun_plays_only_what_is_unfinished(robustness_smoke, monkeypatch):
     from dsd_bench.harness import runner
     from dsd_bench.studies.robustness import run_robustness_study
 
-    doc, root = robustness_smoke
+    doc, root, config = robustness_smoke
     out = root / "out"
     (out / "runs/goal/BIN/argmax/seed0/layout-L1/summary.json").unlink()
     played = []
     real = runner.run
     monkeypatch.setattr(runner, "run", lambda config, folder, **kw: played.append(str(folder)) or real(config, folder,
                                                                                                       **kw))
-    again = run_robustness_study(_toy(root / "libero"), out, progress=False, log=lambda *a: None, n_boot=100)
+    again = run_robustness_study(config, out, progress=False, log=lambda *a: None, n_boot=100)
     assert played == [str(out / "runs/goal/BIN/argmax/seed0/layout-L1")]
     assert again["table"]["cells"] == doc["table"]["cells"]
     assert again["wall_seconds"] >= doc["wall_seconds"]

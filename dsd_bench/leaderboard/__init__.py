@@ -28,6 +28,10 @@ policies, which decode no tokens). The tables show them in a ``decode`` column (
 for ``"n/a"``; ``sample T=0.5`` where the temperature is not 1), and each row's status
 with a link to its command and provenance.
 
+A committed robustness study (``leaderboard/robustness_study/study.json``, ``dsd-bench study robustness``) adds
+its table (:mod:`~dsd_bench.leaderboard.robustness_table`): one row per method, one column per perturbation axis,
+the drop against the control with the study's interval; without one there is no such section.
+
 >>> import json, tempfile, pathlib
 >>> board = pathlib.Path(tempfile.mkdtemp())
 >>> (board / "schema.json").write_text(SCHEMA_PATH.read_text()) > 0
@@ -44,6 +48,7 @@ submission $
 from __future__ import annotations
 
 from dsd_bench.leaderboard.readme import build, check, decode_cell, find_studies, read_submissions, render_readme
+from dsd_bench.leaderboard.robustness_table import StudyFileError, read_robustness, render_robustness
 from dsd_bench.leaderboard.schema import (DEFAULT_DIR, DTW_TOLERANCE, SCHEMA_PATH, SCHEMA_VERSION, STATUSES,
                                           SubmissionError, files_digest, load_schema, policy_kind, slugify,
                                           validate_submission)
@@ -54,5 +59,5 @@ from dsd_bench.leaderboard.verify import (VerifyResult, episode_differences, rec
 __all__ = ["SubmissionError", "SCHEMA_PATH", "SCHEMA_VERSION", "DEFAULT_DIR", "STATUSES", "DTW_TOLERANCE", "slugify",
            "load_schema", "validate_submission", "policy_kind", "files_digest", "make_submission", "submit",
            "checkpoint_files", "render_readme", "build", "check", "find_studies", "decode_cell", "read_submissions",
-           "VerifyResult", "verify_submission", "episode_differences", "record_verification", "required_extras",
+           "StudyFileError", "read_robustness", "render_robustness", "VerifyResult", "verify_submission", "episode_differences", "record_verification", "required_extras",
            "resolve_submission"]

@@ -1,7 +1,8 @@
 """``dsd-bench leaderboard build --html``: the leaderboard as one page, ``leaderboard/index.html``, and its studies'.
 
 The page has every table of the Markdown leaderboard (:func:`~dsd_bench.leaderboard.readme.render_readme`): the
-``libero-style`` table across suites, then one table per suite with the same rows in the same order, each row's
+``libero-style`` table across suites, the robustness table when ``robustness_study/study.json`` is committed
+(:mod:`~dsd_bench.leaderboard.robustness_table`), then one table per suite with the same rows in the same order, each row's
 status (``reproduced`` / ``reported``) as a badge, its command on hover of its name and its whole provenance
 (command, commit, settings hash, weights and their rebuild command, verification, the submission file) in a
 collapsed block that a click or Enter expands; each suite's figure inline; and links to the studies' pages,
@@ -22,6 +23,7 @@ from dsd_bench.analysis.html_page import Cell, ci_bar, details, esc, image, page
 from dsd_bench.leaderboard.libero_table import LIBERO_STYLE_SUITES, _TITLES, method_rows
 from dsd_bench.leaderboard.readme import (_sort_key, decode_cell, find_studies, read_submissions, rebuild_text,
                                           row_anchor)
+from dsd_bench.leaderboard.robustness_table import HEADING, read_robustness, robustness_html
 from dsd_bench.leaderboard.schema import DEFAULT_DIR, SubmissionError, slugify
 
 __all__ = ["render_html", "build_html", "STUDY_PAGE", "INDEX"]
@@ -115,9 +117,11 @@ def _libero_section(submissions) -> str | None:
             "submitted.</p>" + table(head, body))
 
 
-def render_html(submissions, studies=(), board=None) -> str:
+def render_html(submissions, studies=(), board=None, robustness=None) -> str:
     """The page for a list of (valid) submission dicts and ``studies`` (``(title, study.md path relative to the
-    board)``); ``board``: the leaderboard folder, for its figures (``plots/<suite>.png``, inlined)."""
+    board)``); ``board``: the leaderboard folder, for its figures (``plots/<suite>.png``, inlined); ``robustness``:
+    the robustness study document (:func:`~dsd_bench.leaderboard.robustness_table.read_robustness`), its table
+    after the ``libero-style`` one."""
     board = None if board is None else Path(board)
     intro = ('<p class="note">Success rates are over all episodes with Wilson 95 % intervals; rows are sorted by '
              "mean Score where the suite has one, else by success rate. <strong>reproduced</strong> rows were re-run "
@@ -128,6 +132,9 @@ def render_html(submissions, studies=(), board=None) -> str:
     libero = _libero_section(submissions)
     if libero is not None:
         sections.append(("libero-style", "libero-style", libero))
+    robust = robustness_html(robustness)
+    if robust is not None:
+        sections.append(("robustness", HEADING, robust))
     by_suite: dict = {}
     for s in submissions:
         by_suite.setdefault(s["suite"], []).append(s)
@@ -160,7 +167,7 @@ def build_html(leaderboard_dir=None) -> list[Path]:
     if problems:
         raise SubmissionError("cannot build the leaderboard page: " + "; ".join(problems))
     studies = [(t, p) for t, p in find_studies(board) if is_study_dir(board / Path(p).parent)]
-    written = [write_page(render_html(subs, studies, board), board / INDEX)]
+    written = [write_page(render_html(subs, studies, board, read_robustness(board)), board / INDEX)]
     for _, rel in studies:
         folder = board / Path(rel).parent
         written.append(write_page(study_page(folder, folder / STUDY_PAGE), folder / STUDY_PAGE))

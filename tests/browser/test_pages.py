@@ -17,7 +17,7 @@ from dsd_bench.analysis.html_markdown import markdown_tables
 from dsd_bench.analysis.html_report import paired_rows
 from dsd_bench.analysis.report import compare, load_runs, report
 from dsd_bench.cli import main
-from dsd_bench.leaderboard import find_studies, read_submissions, render_readme
+from dsd_bench.leaderboard import find_studies, read_robustness, read_submissions, render_readme
 
 pytest.importorskip("imageio_ffmpeg")
 SIZE = 128
@@ -132,7 +132,7 @@ def test_the_leaderboard_page_has_every_table_of_the_readme_and_expands_provenan
     board = site / "leaderboard"
     _check_page(chromium, board / "index.html", site, "leaderboard")
     subs, _ = read_submissions(board)
-    tables = markdown_tables(render_readme(subs, find_studies(board)))
+    tables = markdown_tables(render_readme(subs, find_studies(board), read_robustness(board)))
     assert _rows(chromium) == [len(rows) for _, rows in tables]
     badges = chromium.execute_script("return Array.from(document.querySelectorAll('td .badge'))"
                                      ".map(b => b.textContent)")

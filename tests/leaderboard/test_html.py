@@ -9,7 +9,8 @@ import pytest
 
 from dsd_bench.analysis.html_markdown import markdown_tables
 from dsd_bench.cli import main
-from dsd_bench.leaderboard import SubmissionError, find_studies, read_submissions, render_readme, slugify
+from dsd_bench.leaderboard import (SubmissionError, find_studies, read_robustness, read_submissions, render_readme,
+                                   slugify)
 from dsd_bench.leaderboard.html import build_html, render_html
 
 BOARD = Path(__file__).resolve().parents[2] / "leaderboard"
@@ -23,8 +24,9 @@ def test_the_page_has_every_table_of_the_markdown_leaderboard_row_for_row():
     subs, problems = read_submissions(BOARD)
     assert not problems
     studies = find_studies(BOARD)
-    md_tables = markdown_tables(render_readme(subs, studies))
-    html = render_html(subs, studies, BOARD)
+    robustness = read_robustness(BOARD)   # the robustness table, when its study is committed
+    md_tables = markdown_tables(render_readme(subs, studies, robustness))
+    html = render_html(subs, studies, BOARD, robustness)
     assert _body_rows(html) == [len(rows) for _, rows in md_tables]
     names = re.findall(r'<span id="[^"]+">(.*?)</span>', html)
     md_names = [row[1] for head, rows in md_tables if head[1] == "name" for row in rows]

@@ -389,12 +389,13 @@ def _describe(tables: dict) -> str:
 
 def study_ceiling_section(suites, codecs, *, cache=None, demos_per_task: int = 20, held_out: int = 5, tasks=None,
                           chunk_len: int = 20, horizon: int = 10, title: str = "## Codec ceiling (held-out demos)",
-                          progress: bool = False, log=None) -> str:
+                          progress: bool = False, log=None, measure: bool = True) -> str | None:
     """The markdown section of a study's ``study.md``: :func:`held_out_ceiling` of ``codecs`` on each of ``suites``
     under a ``title`` heading, a sentence saying how it was measured, and :func:`format_held_out`'s tables.
 
     ``cache``: a JSON file (a study's folder holds it, say ``ceiling.json``) of the suites already measured with the
     same settings; a suite found there is not measured again (a study resumes), a new one is added to it.
+    ``measure=False`` measures nothing: the section from the cache alone, or ``None`` while a suite is missing.
     """
     if isinstance(suites, str):
         raise ArgumentTypeError(f"suites: expected a list of suite names, received the string {suites!r}")
@@ -406,6 +407,8 @@ def study_ceiling_section(suites, codecs, *, cache=None, demos_per_task: int = 2
     if cache is not None and Path(cache).is_file():
         held = json.loads(Path(cache).read_text())
         saved = held.get("tables", {}) if held.get("request") == request else {}
+    if not measure and any(s not in saved for s in suites):
+        return None
     tables = {}
     for s in suites:
         if s not in saved:

@@ -325,11 +325,11 @@ def baseline_of(method: str) -> str | None:
 def raw_counterpart(method: str) -> str | None:
     """The raw-codec method with the same options as a DSD method (None for a raw one).
 
-    >>> raw_counterpart("DSD-BIN/pad=zero"), raw_counterpart("BIN")
-    ('BIN/pad=zero', None)
+    >>> raw_counterpart("DSD-BIN/pad=zero"), raw_counterpart("BIN"), raw_counterpart("DSD-BEAST[hold,fitdir]")
+    ('BIN/pad=zero', None, 'BEAST')
     """
     codec, _ = parse_method(method)
-    raw = RAW_OF.get(codec)
+    raw = RAW_OF.get(codec.split("[")[0])   # a DSD codec's options (DSD-BEAST[hold]) have the same raw rival
     return None if raw is None else "/".join([raw] + method.split("/")[1:])
 
 

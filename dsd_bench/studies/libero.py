@@ -110,7 +110,7 @@ class LiberoStudyConfig(TrainedStudyConfig):
     """LIBERO-style suites"""
     codecs: tuple = field(default=STUDY_CODECS, metadata={"metavar": "METHOD"})
     """methods compared: codecs, raw ones optionally with bounds (BIN[minmax]), and training variants
-    CODEC/field=value (pad, w_min, tau), e.g. DSD-BIN/w_min=1 (compared with DSD-BIN)"""
+    CODEC/field=value (pad, w_min, tau; BEAST: degree, n_ctrl), e.g. DSD-BIN/w_min=1 (compared with DSD-BIN)"""
     seeds: int = 1
     """training seeds per suite and method, 0..N-1; seed s trains with TrainConfig seed s on demo set s"""
     decodings: tuple = STUDY_DECODINGS
@@ -128,6 +128,9 @@ class LiberoStudyConfig(TrainedStudyConfig):
     """task ids whose demos are generated (default all ten; the evaluation always covers the ten)"""
     env_overrides: dict = field(default_factory=dict, metadata={"cli": False})
     """options of every evaluation env, e.g. max_steps for a smoke run"""
+    ceiling: bool = True
+    """the codec ceiling on held-out scripted demos of every suite and codec in study.md (ceiling.json caches it;
+    --no-ceiling skips it)"""
 
     def __post_init__(self):
         super().__post_init__()
@@ -324,6 +327,7 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
                                                            codecs.index(p["codec"]))),
                "wall_seconds": round(prior_wall + time.perf_counter() - t_start, 1),
                "setup": _setup(suites, codecs, decodings, seeds_list, demos, states, image, train_overrides),
+               "ceiling": ceiling,
                "table": libero_table(ordered)}
         out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(out / "study.json", doc)
@@ -340,6 +344,7 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
     for job in todo:
         if job not in pending:
             finished(prior_policies.get((job["suite"], job["codec"], job["seed"])) or _evaluated_only(job))
+    ceiling = _ceiling(config, out, measure=False)   # at once where ceiling.json holds it, else after the cells
     bar = tqdm(total=len(data_jobs) + len(pending), desc="study libero", unit="job", disable=not progress)
     try:
         with JobPool(jobs) as pool:
@@ -359,7 +364,29 @@ def run_libero_study(config=None, *args, progress: bool = True, command: str | N
                 write()
     finally:
         bar.close()
+    if config.ceiling and ceiling is None:
+        ceiling = _ceiling(config, out, measure=True, progress=progress)
     return write()
+
+
+def _ceiling(config: LiberoStudyConfig, out: Path, *, measure: bool, progress: bool = False) -> str | None:
+    """The study's codec-ceiling section (:func:`~dsd_bench.analysis.ceiling.study_ceiling_section`): each codec of
+    its methods (a training variant's codec once; BEAST's degree and n_ctrl kept) fitted on up to 20 scripted demos
+    per task and replayed on up to 5 held-out ones (a toy study: fewer), cached in ``out/ceiling.json``."""
+    from dsd_bench.analysis.ceiling import CODEC_OPTIONS, study_ceiling_section
+
+    if not config.ceiling:
+        return None
+    codecs = []
+    for m in config.codecs:
+        codec, options = parse_method(m)
+        codecs.append("/".join([codec] + [f"{k}={v}" for k, v in options.items() if k in CODEC_OPTIONS]))
+    fit, preset = min(20, int(config.demos_per_task)), {**STUDY_PRESET, **config.overrides()}
+    return study_ceiling_section([f"libero-{s}" for s in config.suites], list(dict.fromkeys(codecs)),
+                                 cache=out / "ceiling.json", demos_per_task=fit, held_out=min(5, max(1, fit // 4)),
+                                 tasks=None if config.tasks is None else [int(t) for t in config.tasks],
+                                 chunk_len=preset["chunk_len"], horizon=preset["horizon"],
+                                 progress=progress, measure=measure)
 
 
 def _plot(doc: dict, path: Path) -> None:
@@ -410,6 +437,8 @@ def render_markdown(doc: dict) -> str:
                      f"{p['train_seconds'] or 0:.0f} | {sum(p['eval_seconds'].values()):.0f} | "
                      f"{'-' if acc is None else f'{acc:.3f}'} |")
     lines += ["", *seed_protocol_lines(doc.get("seed_protocol"))]
+    if doc.get("ceiling"):
+        lines += [doc["ceiling"], ""]
     lines += ["## Demos", "", "| demo set (data/...) | kept / tried | seconds |", "|---|---|---|"]
     lines += [f"| {s} | {d['kept']} / {d['tried']} | {d['seconds']} |" for s, d in doc["data"].items()]
     lines += ["", "![success rates](success.png)", ""]

@@ -35,7 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dsd_bench.studies.common import DESIGN_NOTE, baseline_of, design_cells, paired_rows, pct, raw_rivals, scaled
+from dsd_bench.studies.common import (DESIGN_NOTE, baseline_of, design_cells, paired_rows, pct, raw_counterpart,
+                                      raw_rivals, scaled)
 
 __all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "label", "libero_table", "render_tables"]
 
@@ -76,12 +77,15 @@ def comparison_pairs(names) -> list[tuple[str, str]]:
     """``(b, a)`` pairs with the same decoding, each once: every DSD method against its raw rivals
     (:func:`~dsd_bench.studies.common.raw_rivals`: its raw counterpart, then that codec with other bounds such as
     ``BIN[minmax]``, in the order given), then every training variant (``METHOD/field=value``) against its
-    default method. Names whose codec is unknown (a plugin's label) are not compared.
+    default method, and every DSD codec with options (``DSD-BEAST[hold,fitdir]``) against the DSD codec's default
+    as well. Names whose codec is unknown (a plugin's label) are not compared.
 
     >>> comparison_pairs(["BIN [argmax]", "DSD-BIN [argmax]", "BIN[minmax] [argmax]", "DSD-BIN [median]"])
     [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN [argmax]', 'BIN[minmax] [argmax]')]
     >>> comparison_pairs(["DSD-BIN [argmax]", "DSD-BIN/w_min=1 [argmax]", "BIN [argmax]"])
     [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN/w_min=1 [argmax]', 'DSD-BIN [argmax]')]
+    >>> comparison_pairs(["BEAST [median]", "DSD-BEAST [median]", "DSD-BEAST[hold] [median]"])[1:]
+    [('DSD-BEAST[hold] [median]', 'BEAST [median]'), ('DSD-BEAST[hold] [median]', 'DSD-BEAST [median]')]
     """
     from dsd_bench.codecs import is_codec_name
 
@@ -90,7 +94,8 @@ def comparison_pairs(names) -> list[tuple[str, str]]:
     out = []
     for m, d in known:
         methods = [x for x, e in known if e == d]
-        variant = [baseline_of(m)] if "/" in m and baseline_of(m) in methods else []
+        dsd_options = "[" in m.split("/")[0] and raw_counterpart(m) is not None
+        variant = [baseline_of(m)] if ("/" in m or dsd_options) and baseline_of(m) in methods else []
         out += [(label(m, d), label(r, d)) for r in raw_rivals(m, methods) + variant]
     return list(dict.fromkeys(out))
 

@@ -77,7 +77,7 @@ class LighttrackStudyConfig(TrainedStudyConfig):
 
     codecs: tuple = field(default=STUDY_METHODS, metadata={"metavar": "METHOD"})
     """methods compared: codecs, raw ones optionally with bounds (BIN[minmax]), and training variants
-    CODEC/field=value (pad, w_min, tau), e.g. BIN/pad=zero DSD-BIN/w_min=1"""
+    CODEC/field=value (pad, w_min, tau; BEAST: degree, n_ctrl), e.g. BIN/pad=zero DSD-BIN/w_min=1"""
     seeds: int = 5
     """training seeds per method, 0..N-1"""
     decodings: tuple = STUDY_DECODINGS

@@ -179,7 +179,7 @@ def test_study_rejects_bad_arguments(tmp_path):
                                                   rf"\(demo sets of different seeds must not overlap\), received {bad}"):
             run_libero_study(LiberoStudyConfig(suites=["goal"], demos_per_task=bad), tmp_path)
     with pytest.raises(UnknownNameError, match=r"method 'DSD-BIN/lr=3': expected options field=value with field in "
-                                               r"\['pad', 'tau', 'w_min'\], received 'lr=3'"):
+                                               r"\['degree', 'n_ctrl', 'pad', 'tau', 'w_min'\], received 'lr=3'"):
         LiberoStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN/lr=3"])
     with pytest.raises(UnknownNameError, match="codecs: expected names among .* received 'BIM'"):
         LiberoStudyConfig(suites=["goal"], codecs=["BIM/w_min=1"])
@@ -293,6 +293,12 @@ def test_libero_study_end_to_end_smoke(libero_smoke):
     md = (out / "study.md").read_text()
     assert "| Method | Goal | Average |" in md and "DSD-BIN [argmax] vs. BIN [argmax]" in md
     assert (out / "success.png").read_bytes()[:4] == b"\x89PNG"
+    # the codec ceiling: both codecs fitted on the 2 demos of task 7, replayed on 1 held-out one, 8-step chunks
+    ceiling = json.loads((out / "ceiling.json").read_text())
+    assert ceiling["request"]["chunk_len"] == 8 and ceiling["request"]["held_out"] == 1
+    rows = ceiling["tables"]["libero-goal"]["rows"]
+    assert [r["codec"] for r in rows] == ["none", "BIN", "DSD-BIN"] and all(r["n"] == 1 for r in rows)
+    assert "## Codec ceiling (held-out demos)" in md and doc["ceiling"] in md
 
 
 def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
@@ -304,8 +310,11 @@ def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
     calls = []
     real_run = runner.run
     monkeypatch.setattr(runner, "run", lambda *a, **k: calls.append(a) or real_run(*a, **k))
+    import dsd_bench.analysis.ceiling as ceiling_module
+
+    monkeypatch.setattr(ceiling_module, "held_out_ceiling", lambda *a, **k: pytest.fail("ceiling measured again"))
     again = run_libero_study(_tiny_study(jobs=1), out, progress=False, log=lambda *a: None)
-    assert again["table"] == doc["table"]
+    assert again["table"] == doc["table"] and again["ceiling"] == doc["ceiling"]
     # the rerun found everything done: it keeps the times the first call recorded and adds its own wall time
     key = lambda p: (p["suite"], p["codec"], p["seed"])   # noqa: E731
     first = {key(p): p for p in doc["policies"]}

@@ -63,6 +63,7 @@ def add_parser(subparsers) -> None:
     from dsd_bench.cli.common import int_arg, out_dir_arg
     from dsd_bench.errors import DSDBenchError
     from dsd_bench.harness.config import parse_env_option
+    from dsd_bench.harness.measured_latency import MEASURED
     from dsd_bench.harness.timing import TRANSITIONS
 
     def env_option_arg(text):
@@ -72,6 +73,17 @@ def add_parser(subparsers) -> None:
             return parse_env_option(text)
         except DSDBenchError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from exc
+
+    def latency_arg(text):
+        import argparse
+
+        if text == MEASURED:
+            return MEASURED
+        try:
+            return int_arg(0)(text)
+        except argparse.ArgumentTypeError:
+            raise argparse.ArgumentTypeError(f"expected an integer >= 0 or {MEASURED!r}, received {text!r}") from None
+
     from dsd_bench.harness.policies import BUILTIN_POLICIES
     from dsd_bench.suites.suite import SUITES
     from dsd_bench.tokenizers.decoding import DECODINGS
@@ -128,9 +140,11 @@ def add_parser(subparsers) -> None:
                         "robot-init, distractor, language, obs-noise, camera, lighting, dynamics, action-noise; level "
                         "0-3, 0 = none; dsd_bench.envs.perturb): episode e starts from the same initial state and seed "
                         "as episode e of the unperturbed run; recorded in run.json and every record; repeatable")
-    p.add_argument("--latency", type=int_arg(0), default=0, metavar="K",
+    p.add_argument("--latency", type=latency_arg, default=0, metavar="K|measured",
                    help="inference latency in control steps: a chunk computed from the observation at step t first "
-                        "acts at t + K while the previous one continues (default 0: at once)")
+                        "acts at t + K while the previous one continues (default 0: at once); measured: a served "
+                        "policy's median round trip, timed before the first episode, as K = ceil(seconds x the "
+                        "suite's control rate), recorded in run.json (--resume keeps it; --latency K replays it)")
     p.add_argument("--transition", default="switch", choices=TRANSITIONS,
                    help="how a late chunk takes over: switch (its first action at t + K), skip (its first K actions "
                         "dropped) or ensemble (ACT temporal ensembling, the policy asked every step); default switch")

@@ -30,7 +30,8 @@ from typing import Callable
 from dsd_bench.errors import ArgumentTypeError, UnknownNameError
 from dsd_bench.harness.run_config import RunConfigError, check_tasks
 from dsd_bench.envs.perturb import check_perturb, perturb_args
-from dsd_bench.harness.timing import check_latency, check_transition
+from dsd_bench.harness.measured_latency import check_measurement, check_run_latency, suite_control_hz
+from dsd_bench.harness.timing import check_transition
 
 __all__ = ["RunConfig", "Execution", "BACKENDS", "ENV_OPTION_FLAGS", "env_option_text", "parse_env_option"]
 
@@ -77,12 +78,12 @@ def parse_env_option(text: str) -> tuple[str, object]:
         return key, raw
 _RUN_JSON_KEYS = ("suite", "env_id", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset",
                   "decode", "temperature", "tasks", "convert_actions", "ignore_spec", "latency", "transition",
-                  "perturb")
+                  "perturb", "latency_measured")
 RUN_JSON_KEYS = _RUN_JSON_KEYS
 """every key ``run.json`` may hold: what :meth:`RunConfig.from_dict` reads and ``leaderboard verify`` re-runs"""
 #: settings written to run.json (and so covered by the hash) only when not at their default, so that every run
 #: from before they existed keeps its hash and resumes
-_OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch", "perturb": {}}
+_OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch", "perturb": {}, "latency_measured": None}
 
 
 def _text(name: str, value, *, optional: bool = False):
@@ -186,15 +187,20 @@ class RunConfig:
     ignore_spec: bool = False
     """play a policy whose declared action spec disagrees with the suite's as it is, unconverted (refused where
     nothing disagrees)"""
-    latency: int = 0
+    latency: int | str = 0
     """inference latency in control steps: the chunk computed from the observation at step t first acts at t + K;
-    the previous chunk continues meanwhile (dsd_bench.harness.timing)"""
+    the previous chunk continues meanwhile (dsd_bench.harness.timing); measured: a served policy's median round
+    trip before the first episode, ceil(seconds x the suite's control_hz), recorded as K
+    (dsd_bench.harness.measured_latency)"""
     transition: str = "switch"
     """how a late chunk takes over: switch (its first action at t + K), skip (its first K actions dropped) or
     ensemble (ACT's temporal ensembling, the policy asked every step)"""
     perturb: dict = field(default_factory=dict)
     """robustness perturbation {axis: level} of the suite's env (dsd_bench.envs.perturb: layout, robot-init, ...,
     levels 0-3): episode e starts from the same initial state and seed as episode e of the unperturbed run"""
+    latency_measured: dict | None = None
+    """the round trip that chose latency under latency=measured, as run.json records it (round_trip_s,
+    round_trips_s, warmup_calls, calls, control_hz, rule); None: the latency was given"""
 
     def __post_init__(self):
         from dsd_bench.suites.suite import get_suite
@@ -209,8 +215,11 @@ class RunConfig:
                   "decode": check_decoding(self.decode, temperature=temperature), "seed": _count("seed", self.seed, 0),
                   "episodes": episodes, "env_options": _env_options(self.env_options), "shard": _shard(self.shard),
                   "tasks": None if tasks in (None, list(range(len(suite.tasks)))) else tuple(tasks),
-                  "latency": check_latency(self.latency), "transition": check_transition(self.transition),
+                  "latency": check_run_latency(self.latency), "transition": check_transition(self.transition),
                   "perturb": _perturb(self.perturb, suite.env_id, self.env_options)}
+        if self.latency_measured is not None:
+            values["latency_measured"] = check_measurement(self.latency_measured, values["latency"],
+                                                           suite_control_hz(suite))
         for name, value in values.items():
             object.__setattr__(self, name, value)
         for name in ("convert_actions", "ignore_spec"):
@@ -303,6 +312,9 @@ class RunConfig:
         >>> RunConfig("lighttrack", "ckpt", episodes=5, env_options={"termination": "coverage"}).to_command()
         'dsd-bench run --suite lighttrack --policy ckpt --episodes 5 --env-option termination=coverage'
         """
+        if self.latency_measured is not None:
+            raise RunConfigError(f"latency_measured: no flag sets a recorded measurement; expected --latency "
+                                 f"{self.latency} (the same K) or --latency measured (measured again)")
         args = ["--suite", self.suite, "--policy", self.policy]
         args += ["--codec", self.codec] if self.codec is not None else []
         args += ["--dataset", self.dataset] if self.dataset is not None else []

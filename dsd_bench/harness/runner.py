@@ -96,13 +96,17 @@ class _Plan:
     def episode_spec(self) -> EpisodeSpec:
         """What every worker plays with: the run's env options on top of the policy's own (e.g. 64x64 images)."""
         c = self.config
-        env_options = {**getattr(self.probe, "env_overrides", {}), **c.env_options}
-        if c.perturb:   # the env's own option; a setting of the run (run.json, every record), not an env override
-            env_options["perturb"] = dict(c.perturb)
         return EpisodeSpec(self.suite, self.requested.policy, codec=c.codec, dataset=c.dataset, decode=c.decode,
-                           temperature=c.temperature, env_options=env_options,
+                           temperature=c.temperature, env_options=_env_options(c, self.probe),
                            conversion=getattr(self.spec_check, "conversion", None), latency=c.latency,
                            transition=c.transition)
+
+
+def _env_options(config: RunConfig, probe) -> dict:
+    """``gym.make`` keywords of every env: the run's on top of the policy's own (``probe.env_overrides``), and a
+    perturbed run's ``perturb`` (the env's own option; a setting of the run, in run.json and every record)."""
+    perturb = {"perturb": dict(config.perturb)} if config.perturb else {}
+    return {**getattr(probe, "env_overrides", {}), **config.env_options, **perturb}
 
 
 def _served(config: RunConfig):
@@ -121,7 +125,7 @@ def _served(config: RunConfig):
                      episodes=config.episodes, tasks=config.tasks, env_options=config.env_options,
                      shard=config.shard, convert_actions=config.convert_actions,
                      ignore_spec=config.ignore_spec, latency=config.latency, transition=config.transition,
-                     perturb=config.perturb), probe
+                     perturb=config.perturb, latency_measured=config.latency_measured), probe
 
 
 def _planned(config: RunConfig) -> list:
@@ -140,13 +144,17 @@ def _planned(config: RunConfig) -> list:
     return mine
 
 
-def _plan(requested: RunConfig, out: Path, resume: bool) -> _Plan:
-    """Everything decided before the directory is touched: the settings, the episodes, what is already recorded,
-    and the policy (a run that cannot start leaves nothing behind)."""
+def _plan(requested: RunConfig, out: Path, resume: bool, log) -> _Plan:
+    """Everything decided before the directory is touched: the settings (a ``--latency measured`` resolved to K),
+    the episodes, what is already recorded, and the policy (a run that cannot start leaves nothing behind)."""
+    from dsd_bench.harness.measured_latency import resolve_latency
+
     check_out_dir(out)
     config, probe = _served(requested)
     try:
         planned = _planned(config)
+        config = resolve_latency(config, out, resume, probe=probe, first=planned[0],
+                                 env_options=_env_options(config, probe), log=log)
         settings = resumed_settings(out, config.to_dict(), resume)   # a run from before env_id keeps its hash
         existing, tail = previous_records(out, settings, resume, set(planned))
         if probe is None:
@@ -386,7 +394,7 @@ def run(config: RunConfig, out=None, /, *, resume: bool = False, execution: Exec
         from dsd_bench.harness.video import check_filmable
 
         check_filmable(get_suite(config.suite), execution.video, execution.video_size)
-    plan = _plan(config, out, resume)
+    plan = _plan(config, out, resume, execution.say)
     # one writer per run directory: a second `run` on the same --out (a stray process) would duplicate episodes
     with exclusive_directory(out, "--out") as release_lock:
         new_run = not (out / RUN_FILE).exists()

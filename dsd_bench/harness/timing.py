@@ -3,7 +3,8 @@
 A chunked policy on a robot keeps moving while its next chunk is computed. With latency ``K`` the chunk computed
 from the observation at step ``t`` first acts at step ``t + K``; meanwhile the previous chunk continues, and before
 the first chunk arrives the env's null action holds (zero motion, gripper open). ``K = 0`` is the synchronous
-protocol every run used before. A chunk is asked for when the active one has ``K`` actions left, so that it
+protocol every run used before (``--latency measured`` sets ``K`` from a served policy's timed round trip:
+:mod:`dsd_bench.harness.measured_latency`). A chunk is asked for when the active one has ``K`` actions left, so that it
 arrives as the old one runs out; three transitions say what happens then (``TRANSITIONS``):
 
 * ``switch``: the new chunk's first action runs at ``t + K`` (it was predicted for ``t``: stale by ``K`` steps);

@@ -27,9 +27,9 @@ What ``measured`` does not cover, each refused in one line naming what was recei
 that runs in this process (``scripted``, a checkpoint, ``module:factory``): its call time depends on where the
 workers run (this machine's processes, Ray actors elsewhere) and on what shares their CPU, so the probe in this
 process would time another call than the episodes make; time it there and give ``--latency K``. A ``--shard``:
-each shard would measure its own K; measure once (an unsharded run) and give every shard that ``--latency K``. The round trip is
-that of one client alone, before the workers connect (a server that batches several workers' requests may answer
-them later).
+each shard would measure its own K; measure once (an unsharded run) and give every shard that ``--latency K``.
+The round trip is that of one client alone, before the workers connect (a server that batches several workers'
+requests may answer them later).
 
 >>> steps_of(0.0, 20), steps_of(0.05, 20), steps_of(0.0501, 20), steps_of(0.26, 5.0)
 (0, 1, 2, 2)

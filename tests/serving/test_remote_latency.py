@@ -47,7 +47,8 @@ def server():
 
 def _run(url, out, lines=None, resume=False, **kwargs):
     config = RunConfig("lighttrack", url, episodes=2, env_options=STEPS, **{"latency": "measured", **kwargs})
-    return run(config, out, resume=resume, execution=Execution(progress=False, log=([] if lines is None else lines).append))
+    log = ([] if lines is None else lines).append
+    return run(config, out, resume=resume, execution=Execution(progress=False, log=log))
 
 
 def _outcomes(out):
@@ -60,7 +61,8 @@ def test_the_measured_round_trip_becomes_k_in_run_json_and_every_record(server, 
     summary = _run(server.url, tmp_path / "measured", lines)
     settings = json.loads((tmp_path / "measured/run.json").read_text())
     k, measured = settings["latency"], settings["latency_measured"]
-    assert measured["calls"] == TIMED_CALLS == len(measured["round_trips_s"]) and measured["warmup_calls"] == WARMUP_CALLS
+    assert measured["calls"] == TIMED_CALLS == len(measured["round_trips_s"])
+    assert measured["warmup_calls"] == WARMUP_CALLS
     assert measured["control_hz"] == 20.0 and measured["rule"] == RULE
     assert min(measured["round_trips_s"]) >= SLEEP_S and k == steps_of(measured["round_trip_s"], 20.0) >= 2
     assert summary["settings"] == settings and summary["command"].endswith(f"--latency measured --max-steps 8 --out "

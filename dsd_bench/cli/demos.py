@@ -17,15 +17,22 @@ default) or ``corners`` (slows into every vertex, speeds up after it; the defaul
 dataset id is then ``lighttrack-<shape>-corners-v0``); it is recorded in
 ``generation.json`` and the statistics' ``generation`` block.
 
+``--format lerobot`` also writes each dataset as a LeRobotDataset v3 under ``OUT/lerobot/<dataset-id>/``
+(:mod:`dsd_bench.interop.lerobot_export`: lerobot's own writer, in the lerobot environment that
+``--lerobot-python`` or ``$DSD_BENCH_LEROBOT_PYTHON`` names, default ``.venv-lerobot/bin/python``; fps the suite's
+control rate, a mixture part's own), read back there and checked against the Minari copy bit for bit.
+
 >>> import argparse
 >>> parser = argparse.ArgumentParser(prog="dsd-bench")
 >>> add_parser(parser.add_subparsers(dest="command"))
 >>> args = parser.parse_args(["demos", "--suite", "lighttrack", "--speeds", "5", "--reps", "10", "--out", "d"])
->>> args.speeds, args.reps, args.shape, args.image_size, args.profile
-(5, 10, 'triangle', None, 'constant')
+>>> args.speeds, args.reps, args.shape, args.image_size, args.profile, args.format
+(5, 10, 'triangle', None, 'constant', 'minari')
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 #: suites whose demos have flags of their own (--speeds, --reps, --shape, --profile); the others take --episodes
 OWN_FLAGS = ("lighttrack", "libero-spatial", "libero-object", "libero-goal", "libero-long")
@@ -43,6 +50,22 @@ def _print_content(path, indent: str = "") -> None:
     print(f"{indent}content sha256: {content['sha256']} (actions on a {content['action_grid']:g} grid)")
 
 
+def _export(args, paths) -> None:
+    """``--format lerobot``: each Minari dataset of ``paths`` as a LeRobotDataset v3 under ``OUT/lerobot/``."""
+    if getattr(args, "format", "minari") != "lerobot":
+        return
+    from dsd_bench.interop.lerobot_export import export_lerobot, lerobot_python, recorded_control_hz
+    from dsd_bench.suites.suite import get_suite
+
+    python = lerobot_python(args.lerobot_python)
+    for path in paths:
+        fps = recorded_control_hz(path) or get_suite(args.suite).action_spec.control_hz
+        result = export_lerobot(path, Path(args.out) / "lerobot", fps=fps, python=python, overwrite=args.overwrite)
+        print(f"lerobot: {result.root} (repo id {result.repo_id}, {result.episodes} episodes, {result.frames} "
+              f"frames at {result.fps} fps, videos {list(result.video_keys)}); LeRobotDataset reads the actions "
+              "back equal to the Minari copy bit for bit")
+
+
 def _cmd_libero(args) -> int:
     from dsd_bench.demos.libero_style import generate_libero_dataset
 
@@ -53,6 +76,7 @@ def _cmd_libero(args) -> int:
     print(f"episodes: {kept} successful of {tried} scripted ({args.reps} initial states per task)")
     print(f"statistics: {path / 'dataset_statistics.json'}")
     _print_content(path)
+    _export(args, [path])
     return 0
 
 
@@ -67,6 +91,7 @@ def _cmd_suite(args) -> int:
         else [path]
     for part in parts:
         _print_content(part, "" if part == path else f"{part.name}: ")
+    _export(args, parts)
     return 0
 
 
@@ -97,7 +122,14 @@ def cmd_demos(args) -> int:
         raise UsageError(f"--profile {profile}: only for --suite lighttrack without --mixture (the LightTrack "
                          "tracker's speed profile)")
     if getattr(args, "mixture", None):
+        if getattr(args, "format", "minari") != "minari":
+            raise UsageError(f"--format {args.format}: not with --mixture (use --suite oxe5, whose parts each "
+                             "become a LeRobot dataset)")
         return _cmd_mixture(args)
+    if getattr(args, "format", "minari") == "lerobot":   # before generating: a missing environment fails at once
+        from dsd_bench.interop.lerobot_export import lerobot_python
+
+        lerobot_python(args.lerobot_python)
     if args.suite not in OWN_FLAGS:
         return _cmd_suite(args)
     if args.suite.startswith("libero-"):
@@ -121,6 +153,7 @@ def cmd_demos(args) -> int:
     if ds.total_episodes >= 2:
         d_demo = demo_distance(dataset_paths(ds, "pixels"))
         print(f"d_demo (camera image plane): {d_demo:.6f}  (paper, real robot: {PAPER_D_DEMO})")
+    _export(args, [path])
     return 0
 
 
@@ -150,6 +183,12 @@ def add_parser(subparsers) -> None:
                    help="Minari dataset id (default lighttrack-<shape>-v0; lighttrack-<shape>-<profile>-v0)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset of that id")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--format", choices=("minari", "lerobot"), default="minari",
+                   help="minari (default), or lerobot: also a LeRobotDataset v3 of each dataset in OUT/lerobot/, "
+                        "through lerobot's own writer in the lerobot environment (README, 'LeRobot datasets')")
+    p.add_argument("--lerobot-python", default=None, metavar="PYTHON",
+                   help="with --format lerobot: the lerobot environment's Python (default "
+                        "$DSD_BENCH_LEROBOT_PYTHON, else .venv-lerobot/bin/python; bash .ci/lerobot-venv builds it)")
     p.add_argument("--mixture", choices=("oxe5",), default=None,
                    help="write a heterogeneous multi-dataset mixture instead of one suite's demos")
     p.add_argument("--episodes", type=int_arg(1), default=None,

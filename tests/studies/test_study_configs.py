@@ -25,8 +25,11 @@ COMMITTED = {
                                                  "3, to fit the session: 100 matched trials per task and method "
                                                  "instead of 300"), None, True),
     "libero_study": (LiberoStudyConfig(), None, True),
-    # issue 31's powered study, seed 0 first (run in a worktree, its --out written as the folder it is committed in)
-    "libero_study_v3": (LiberoStudyConfig(), "leaderboard/libero_study_v3", True),
+    # issue 31's powered study, seed-major (run in a worktree, its --out written as the folder it is committed in)
+    "libero_study_v3": (LiberoStudyConfig(codecs=("BIN", "BIN[minmax]", "DSD-BIN", "BEAST", "DSD-BEAST",
+                                                  "DSD-BIN/w_min=1", "BEAST/degree=2", "DSD-BEAST[hold,fitdir]"),
+                                          seeds=3),
+                        "leaderboard/libero_study_v3", True),
     # the four codecs of the study's default before BIN[minmax] joined it (issue 31), written out in its command
     "libero_study_spatial_seeds": (LiberoStudyConfig(suites=("spatial",), seeds=2, reduction=SPATIAL,
                                                      codecs=("BIN", "DSD-BIN", "BEAST", "DSD-BEAST")), None, True),

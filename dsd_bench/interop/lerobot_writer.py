@@ -10,9 +10,9 @@ environment has numpy 2 and no dsd-bench), only the standard library, numpy and 
   ``read`` does, in the same process;
 * ``read ROOT REPO_ID OUT.npz [--videos]``: loads the dataset with ``LeRobotDataset(repo_id, root=ROOT)`` from disk
   (no hub) and writes every non-video column as lerobot loaded it (``hf_dataset`` as arrow: the stored dtype),
-  the task of every frame, and, with ``--videos``, each camera's frames decoded with PyAV (the library
-  lerobot encoded them with) from the file and time range lerobot's episode metadata gives; ``OUT.json`` beside
-  it holds the metadata lerobot loaded (fps, features, counts, codebase version).
+  the task of every frame, and, with ``--videos``, each camera's frames as ``ds[i]`` decodes them (lerobot's
+  video decoder, torchcodec) back to uint8; ``OUT.json`` beside it holds the metadata lerobot loaded (fps,
+  features, counts, codebase version).
 
 >>> import subprocess, sys
 >>> subprocess.run([sys.executable, __file__, "read"], capture_output=True, text=True).returncode
@@ -57,18 +57,6 @@ def _column(column) -> np.ndarray:
     return column.to_numpy(zero_copy_only=False)
 
 
-def _decode(path: Path, start: float, stop: float, fps: int) -> np.ndarray:
-    """The RGB frames of ``path`` whose presentation time lies in ``[start, stop)`` (half a frame of slack)."""
-    import av
-
-    frames = []
-    with av.open(str(path)) as container:
-        for frame in container.decode(video=0):
-            if start - 0.5 / fps <= frame.time < stop - 0.5 / fps:
-                frames.append(frame.to_ndarray(format="rgb24"))
-    return np.asarray(frames, np.uint8)
-
-
 def read(root: Path, repo_id: str, out: Path, *, videos: bool = False) -> dict:
     """Load ``root`` with ``LeRobotDataset`` and write its columns to ``out`` (npz) and its metadata beside it."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -79,14 +67,11 @@ def read(root: Path, repo_id: str, out: Path, *, videos: bool = False) -> dict:
     arrays = {k: _column(table.column(k)) for k in table.column_names}
     tasks = list(meta.tasks.sort_values("task_index").index)
     arrays["task"] = np.asarray([tasks[i] for i in arrays["task_index"].reshape(-1)])
-    if videos:
-        for key in meta.video_keys:
-            parts = []
-            for ep in range(meta.total_episodes):
-                row = meta.episodes[ep]
-                parts.append(_decode(root / meta.get_video_file_path(ep, key), row[f"videos/{key}/from_timestamp"],
-                                     row[f"videos/{key}/to_timestamp"], meta.fps))
-            arrays[f"video:{key}"] = np.concatenate(parts)
+    if videos and meta.video_keys:   # ds[i] decodes each camera's frame at the frame's timestamp (torchcodec)
+        items = [ds[i] for i in range(len(ds))]
+        for key in meta.video_keys:   # (C, H, W) floats in [0, 1] -> (H, W, C) uint8, as the Minari copy stores them
+            frames = np.stack([item[key].numpy() for item in items])
+            arrays[f"video:{key}"] = np.rint(frames.transpose(0, 2, 3, 1) * 255).astype(np.uint8)
     np.savez(out, **arrays)
     info = {"fps": meta.fps, "features": meta.features, "total_episodes": meta.total_episodes,
             "total_frames": meta.total_frames, "video_keys": list(meta.video_keys), "tasks": tasks,

@@ -78,7 +78,7 @@ def test_lerobot_loads_the_minari_actions_bit_for_bit(venv_python, lighttrack, t
     dsd = info["features"]["dsd.action"]
     assert dsd["layout"] == layout.to_dict() and dsd["names"] == list(layout.dsd_names)
     assert info["features"]["action"]["names"] == list(layout.raw_names)
-    # the camera as video (lossy: AV1 of JPEG-decoded 32x32 frames), one decoded frame per step
+    # the camera as video (lossy: AV1 of JPEG-decoded 32x32 frames), as ds[i] decodes it, one frame per step
     video = cols["video:observation.images.image"]
     images = np.concatenate([ep.observations["image"][:-1] for ep in episodes])
     assert info["features"]["observation.images.image"]["dtype"] == "video" and video.shape == images.shape

@@ -64,7 +64,9 @@ from dsd_bench.provenance import environment
 from dsd_bench.studies.common import check_study_codecs, parse_method
 from dsd_bench.studies.config import TrainedStudyConfig, study_call
 from dsd_bench.studies.jobs import JobPool, finished_run, seed_list
-from dsd_bench.studies.libero_tables import SUITE_COLUMNS, SUITES, label, libero_table, render_tables
+from dsd_bench.studies.libero_tables import SUITE_COLUMNS, SUITES, label, libero_table
+from dsd_bench.studies.libero_tables import plot_success as _plot
+from dsd_bench.studies.libero_tables import render_markdown
 
 __all__ = ["LiberoStudyConfig", "STUDY_CODECS", "STUDY_DECODINGS", "STUDY_PRESET", "IMAGE_PRESET", "run_libero_study",
            "render_markdown"]
@@ -219,9 +221,12 @@ def _keep_recorded_times(meta: dict, prior: dict | None) -> dict:
     """A resumed job's times: those its first run recorded, for the parts this call found done (``None``)."""
     if prior is None:
         return meta
-    evals = {d: prior.get("eval_seconds", {}).get(d) if v is None else v for d, v in meta["eval_seconds"].items()}
-    job_train = prior.get("job_train_seconds") if meta["job_train_seconds"] is None else meta["job_train_seconds"]
-    return {**meta, "eval_seconds": evals, "job_train_seconds": job_train}
+    out = dict(meta)
+    for key in ("eval_seconds", "eval_cpu_seconds"):
+        out[key] = {d: (prior.get(key) or {}).get(d) if v is None else v for d, v in (meta.get(key) or {}).items()}
+    for key in ("job_train_seconds", "train_cpu_seconds"):
+        out[key] = prior.get(key) if meta.get(key) is None else meta[key]
+    return out
 
 
 def _policy_job(job: dict) -> dict:
@@ -233,26 +238,27 @@ def _policy_job(job: dict) -> dict:
 
     cfg = TrainConfig.from_dict(job["config"])
     trained_before = _trained(Path(job["checkpoint"]))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()   # CPU time: the 2-core budget whatever else shares the cores
     # a finished checkpoint needs no demos: train() returns its state before reading them
     samples = None if trained_before else load_libero_samples(job["data"], chunk_len=cfg.chunk_len, pad=cfg.pad)
     state = train(cfg, job["checkpoint"], demos=(samples, None), progress=False, log=lambda *a: None,
                   state_keys=STATE_KEYS)
-    t_train = time.perf_counter() - t0
-    eval_seconds = {}
+    t_train, c_train = time.perf_counter() - t0, time.process_time() - c0
+    eval_seconds, eval_cpu = {}, {}
     for d in job["decodings"]:
         if finished_run(job["runs"][d], 10 * job["states"]):
-            eval_seconds[d] = None   # finished by an earlier call: the study keeps the time it recorded then
+            eval_seconds[d] = eval_cpu[d] = None   # finished by an earlier call: the study keeps its recorded times
             continue
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         run(RunConfig(f"libero-{job['suite']}", job["checkpoint"], episodes=job["states"], seed=0, decode=d,
                       env_options=job["env_overrides"]), job["runs"][d], resume=True,
             execution=Execution(progress=False, command=f"dsd-bench run --suite libero-{job['suite']} --policy "
                                 f"{shlex.quote(job['checkpoint'])} --episodes {job['states']} --decode {d}"))
-        eval_seconds[d] = round(time.perf_counter() - t1, 1)
+        eval_seconds[d], eval_cpu[d] = round(time.perf_counter() - t1, 1), round(time.process_time() - c1, 1)
     return {"suite": job["suite"], "codec": job["codec"], "seed": job["seed"],
             "train_seconds": state.get("train_seconds"),
             "job_train_seconds": None if trained_before else round(t_train, 1),
+            "train_cpu_seconds": None if trained_before else round(c_train, 1), "eval_cpu_seconds": eval_cpu,
             "eval_seconds": eval_seconds, "steps": state.get("step"), "stopped_early": state.get("stopped_early"),
             "best": state.get("best"), "val_token_acc": (state.get("metrics") or {}).get("val_token_acc")}
 
@@ -389,20 +395,6 @@ def _ceiling(config: LiberoStudyConfig, out: Path, *, measure: bool, progress: b
                                  progress=progress, measure=measure)
 
 
-def _plot(doc: dict, path: Path) -> None:
-    from dsd_bench.analysis.plots import bar_chart
-
-    t = doc["table"]["methods"]
-    suites = [s for s in doc["suites"] if any(s in row["suites"] for row in t.values())]
-    if not suites:
-        return
-    series = {n: [None if s not in row["suites"] else
-                  (row["suites"][s]["rate"] / 100, row["suites"][s]["low"] / 100, row["suites"][s]["high"] / 100)
-                  for s in suites] for n, row in t.items()}
-    bar_chart([SUITE_COLUMNS[s] for s in suites], series, path,
-              title="LIBERO-style success rate (Wilson 95 % intervals)")
-
-
 def _setup(suites, codecs, decodings, seeds_list, demos, states, image, overrides) -> str:
     preset = {**STUDY_PRESET, **(IMAGE_PRESET if image else {}), **(overrides or {})}
     obs = "agentview + wrist cameras and proprioception" if image else \
@@ -419,29 +411,3 @@ def _setup(suites, codecs, decodings, seeds_list, demos, states, image, override
             f"seed(s), decodings {', '.join(decodings)} on the same checkpoints. Suites: "
             f"{', '.join(SUITE_COLUMNS[s] for s in suites)}; methods: {', '.join(codecs)}. Recorded in study.json: "
             + json.dumps(preset))
-
-
-def render_markdown(doc: dict) -> str:
-    """The study page: setup, the paper's layout with our numbers and the paper's, comparisons, appendix."""
-    from dsd_bench.studies.common import seed_protocol_lines, study_header
-
-    lines = study_header("LIBERO-style representation study", doc)
-    lines += [f"Wall time: {doc['wall_seconds'] / 60:.1f} min on this machine (every call of the command together).", ""]
-    lines += render_tables(doc["table"], [s for s in doc["suites"]])
-    lines += ["## Policies", "", "| suite | method | seed | steps (best) | train s | eval s | held-out token acc |",
-              "|---|---|---|---|---|---|---|"]
-    for p in doc["policies"]:
-        best = p.get("best") or {}
-        acc = p.get("val_token_acc")
-        lines.append(f"| {p['suite']} | {p['codec']} | {p['seed']} | {p.get('steps')} ({best.get('step', '-')}) | "
-                     f"{p['train_seconds'] or 0:.0f} | {sum(p['eval_seconds'].values()):.0f} | "
-                     f"{'-' if acc is None else f'{acc:.3f}'} |")
-    lines += ["", *seed_protocol_lines(doc.get("seed_protocol"))]
-    if doc.get("ceiling"):
-        lines += [doc["ceiling"], ""]
-    lines += ["## Demos", "", "| demo set (data/...) | kept / tried | seconds |", "|---|---|---|"]
-    lines += [f"| {s} | {d['kept']} / {d['tried']} | {d['seconds']} |" for s, d in doc["data"].items()]
-    lines += ["", "![success rates](success.png)", ""]
-    if doc.get("notes"):
-        lines += ["## Notes", "", doc["notes"], ""]
-    return "\n".join(lines)

@@ -38,7 +38,7 @@ import numpy as np
 from dsd_bench.studies.common import (DESIGN_NOTE, baseline_of, design_cells, paired_rows, pct, raw_counterpart,
                                       raw_rivals, scaled)
 
-__all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "label", "libero_table", "render_tables"]
+__all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "label", "libero_table", "render_tables", "render_markdown", "plot_success"]
 
 SUITES = ("spatial", "object", "goal", "long")
 SUITE_COLUMNS = {"spatial": "Spatial", "object": "Object", "goal": "Goal", "long": "Long"}
@@ -170,3 +170,56 @@ def render_tables(table: dict, suites, show_paper: bool = True) -> list[str]:
         lines += [f"| {n} | " + " | ".join(pct(tasks.get(t)) for t in ids) + " |" for n, tasks in have]
         lines.append("")
     return lines
+
+
+def plot_success(doc: dict, path) -> None:
+    """``success.png``: each method's success rate per suite with its Wilson interval."""
+    from dsd_bench.analysis.plots import bar_chart
+
+    t = doc["table"]["methods"]
+    suites = [s for s in doc["suites"] if any(s in row["suites"] for row in t.values())]
+    if not suites:
+        return
+    series = {n: [None if s not in row["suites"] else
+                  (row["suites"][s]["rate"] / 100, row["suites"][s]["low"] / 100, row["suites"][s]["high"] / 100)
+                  for s in suites] for n, row in t.items()}
+    bar_chart([SUITE_COLUMNS[s] for s in suites], series, path,
+              title="LIBERO-style success rate (Wilson 95 % intervals)")
+
+
+def _cpu_lines(policies) -> list[str]:
+    """The CPU time of the jobs that recorded it (calls since 2026-12-23): the 2-core time, whatever shared the cores."""
+    train = [p["train_cpu_seconds"] for p in policies if p.get("train_cpu_seconds") is not None]
+    evals = [v for p in policies for v in (p.get("eval_cpu_seconds") or {}).values() if v is not None]
+    if not train and not evals:
+        return []
+    return [f"CPU time of the jobs that recorded it: training {sum(train) / 60:.1f} min ({len(train)} policies), "
+            f"evaluation {sum(evals) / 60:.1f} min ({len(evals)} runs); on 2 cores, "
+            f"{(sum(train) + sum(evals)) / 120:.1f} min of wall time.", ""]
+
+
+def render_markdown(doc: dict) -> str:
+    """The study page: setup, the paper's layout with our numbers and the paper's, comparisons, appendix."""
+    from dsd_bench.studies.common import seed_protocol_lines, study_header
+
+    lines = study_header("LIBERO-style representation study", doc)
+    lines += [f"Wall time: {doc['wall_seconds'] / 60:.1f} min on this machine (every call of the command together).",
+              "", *_cpu_lines(doc["policies"])]
+    lines += render_tables(doc["table"], [s for s in doc["suites"]])
+    lines += ["## Policies", "", "| suite | method | seed | steps (best) | train s | eval s | held-out token acc |",
+              "|---|---|---|---|---|---|---|"]
+    for p in doc["policies"]:
+        best = p.get("best") or {}
+        acc = p.get("val_token_acc")
+        lines.append(f"| {p['suite']} | {p['codec']} | {p['seed']} | {p.get('steps')} ({best.get('step', '-')}) | "
+                     f"{p['train_seconds'] or 0:.0f} | {sum(p['eval_seconds'].values()):.0f} | "
+                     f"{'-' if acc is None else f'{acc:.3f}'} |")
+    lines += ["", *seed_protocol_lines(doc.get("seed_protocol"))]
+    if doc.get("ceiling"):
+        lines += [doc["ceiling"], ""]
+    lines += ["## Demos", "", "| demo set (data/...) | kept / tried | seconds |", "|---|---|---|"]
+    lines += [f"| {s} | {d['kept']} / {d['tried']} | {d['seconds']} |" for s, d in doc["data"].items()]
+    lines += ["", "![success rates](success.png)", ""]
+    if doc.get("notes"):
+        lines += ["## Notes", "", doc["notes"], ""]
+    return "\n".join(lines)

@@ -299,6 +299,11 @@ def test_libero_study_end_to_end_smoke(libero_smoke):
     rows = ceiling["tables"]["libero-goal"]["rows"]
     assert [r["codec"] for r in rows] == ["none", "BIN", "DSD-BIN"] and all(r["n"] == 1 for r in rows)
     assert "## Codec ceiling (held-out demos)" in md and doc["ceiling"] in md
+    # every job's CPU time (the 2-core budget whatever shares the cores), and the page's sum of it
+    for p in doc["policies"]:
+        assert p["train_cpu_seconds"] > 0 and set(p["eval_cpu_seconds"]) == {"argmax", "median"}
+    total = sum(p["train_cpu_seconds"] + sum(p["eval_cpu_seconds"].values()) for p in doc["policies"])
+    assert f"on 2 cores, {total / 120:.1f} min of wall time" in md
 
 
 def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
@@ -321,6 +326,8 @@ def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
     for p in again["policies"]:
         assert p["eval_seconds"] == first[key(p)]["eval_seconds"] and None not in p["eval_seconds"].values()
         assert p["job_train_seconds"] == first[key(p)]["job_train_seconds"]
+        assert (p["train_cpu_seconds"], p["eval_cpu_seconds"]) == (first[key(p)]["train_cpu_seconds"],
+                                                                    first[key(p)]["eval_cpu_seconds"])
     assert again["wall_seconds"] >= doc["wall_seconds"]
     assert "every call of the command together" in (out / "study.md").read_text()
 

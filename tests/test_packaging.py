@@ -99,3 +99,22 @@ def test_check_lock_compares_pep440_versions_and_names_a_mismatch(tmp_path):
     bad.write_text("numpy==0.0.1\n")
     done = subprocess.run([sys.executable, ROOT / ".ci" / "check-lock.py", bad], capture_output=True, text=True)
     assert done.returncode == 1 and f"installed versions differ from {bad}: numpy {numpy} (lock: 0.0.1)" in done.stderr
+
+
+def test_the_lerobot_environment_installs_through_its_own_lock():
+    """The lerobot environment's requirements (requirements/lerobot-py311.in) are each pinned within range by its
+    lock, which `.ci/lerobot-venv` installs (and checks) before lerobot itself goes in with --no-deps."""
+    lock = ROOT / "requirements" / "lock-lerobot-py311.txt"
+    pins = _pins(lock)
+    wanted = [Requirement(line.split("#")[0].strip()) for line in
+              (ROOT / "requirements" / "lerobot-py311.in").read_text().splitlines() if line.split("#")[0].strip()]
+    assert wanted, "requirements/lerobot-py311.in names no requirement"
+    for req in wanted:
+        name = canonicalize_name(req.name)
+        assert name in pins, f"{lock.name} pins no {req.name} (re-run bash requirements/compile.sh)"
+        assert req.specifier.contains(pins[name], prereleases=True), f"{lock.name}: {name}=={pins[name]} outside {req}"
+    assert pins["numpy"] >= Version("2") and "lerobot" not in pins and "dsd-bench" not in pins
+    script = (ROOT / ".ci" / "lerobot-venv").read_text()
+    assert 'install -q -r requirements/lock-lerobot-py311.txt' in script and "--no-deps" in script
+    assert "python\" .ci/check-lock.py requirements/lock-lerobot-py311.txt" in script
+    assert "bash .ci/lerobot-venv .venv-lerobot" in (ROOT / ".ci" / "run").read_text()

@@ -15,6 +15,8 @@ Run:
   [--backends process ray]``: episodes per minute with 1 and 2 workers, process and Ray backends. Every run
   evaluates the same episodes (same seeds) and the script checks that their records are identical; the
   ratios are against ``--backend process --workers 1`` (target >= 1.7x for 2 process workers on 2 cores).
+  A policy with ``act_batch`` plays its episodes side by side on both backends (a Ray call carries a batch of
+  up to ``EPISODE_SLOTS`` episodes, :mod:`dsd_bench.harness.ray_backend`); the scripted default has none.
   Ray is started once before the timing (as a running cluster would be); each timed Ray run includes
   starting its actors, as each process run includes starting its worker processes.
 """

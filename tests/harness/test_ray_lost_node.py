@@ -136,19 +136,6 @@ def deadline():
     signal.signal(signal.SIGALRM, old)
 
 
-@pytest.fixture
-def backends(monkeypatch):
-    """The :class:`RayBackend` objects the runs made, kept for inspection after the run."""
-    made, close = [], ray_backend.RayBackend.close
-
-    def keep(self, terminate=False):
-        made.append(self)
-        close(self, terminate)
-
-    monkeypatch.setattr(ray_backend.RayBackend, "close", keep)
-    return made
-
-
 def test_a_lost_node_s_episodes_are_played_again_on_a_live_worker(cluster, add_node, reference, backends, deadline,
                                                                   tmp_path):
     nodes = [add_node(), add_node()]

@@ -30,11 +30,11 @@ alone, and the episodes that shared its batch are replayed, one per call, and re
 that has killed its actor :data:`MAX_WORKER_DEATHS` times (on a node that stays alive) stops the run
 with a :class:`RayWorkerError` naming it, and so does an actor that fails to start that many times. A
 lost node (or an actor that is only unavailable) blames no episode and marks none suspect.
-When no actor is left (every one lost,
-and the live nodes have no CPU for a new one, or none has started within
-:data:`WORKER_START_TIMEOUT_S` seconds), the run stops with a
-:class:`RayWorkersLostError` that names the lost nodes and the episodes not
-recorded (``--resume`` plays them).
+
+When no actor is left (every one lost, and the live nodes have no CPU for a new one, or none has
+started within :data:`WORKER_START_TIMEOUT_S` seconds), the run stops with a
+:class:`RayWorkersLostError` that names the lost nodes and the episodes not recorded (``--resume``
+plays them).
 
 Ray is started on demand (``ray.init``: a local instance with at least ``workers``
 CPUs, or a connection to the cluster at ``address``: ``"auto"``, ``"HOST:PORT"``) and

@@ -212,7 +212,7 @@ def render_markdown(doc: dict) -> str:
         best = p.get("best") or {}
         acc = p.get("val_token_acc")
         lines.append(f"| {p['suite']} | {p['codec']} | {p['seed']} | {p.get('steps')} ({best.get('step', '-')}) | "
-                     f"{p['train_seconds'] or 0:.0f} | {sum(p['eval_seconds'].values()):.0f} | "
+                     f"{p['train_seconds'] or 0:.0f} | {sum(v for v in p['eval_seconds'].values() if v is not None):.0f} | "
                      f"{'-' if acc is None else f'{acc:.3f}'} |")
     lines += ["", *seed_protocol_lines(doc.get("seed_protocol"))]
     if doc.get("ceiling"):

@@ -397,3 +397,15 @@ def test_a_study_grown_by_a_seed_and_a_method_reuses_every_finished_cell(libero_
     assert grown["seed_protocol"] == SEED_PROTOCOL and grown["seeds"] == [0, 1]
     md = (out / "study.md").read_text()
     assert "## What a training seed varies" in md and "| goal/seed1 | 2 /" in md
+
+
+def test_the_page_renders_a_cell_whose_first_evaluation_went_unrecorded(libero_smoke):
+    """A study stopped after a cell's first evaluation finished but before the cell was recorded resumes with that
+    evaluation's time unknown (None): the page sums the times it knows."""
+    from dsd_bench.studies.libero import render_markdown
+
+    doc, _ = libero_smoke
+    p = {**doc["policies"][0], "eval_seconds": {"argmax": None, "median": 7.0}}
+    md = render_markdown({**doc, "policies": [p]})
+    assert f"| {p['suite']} | {p['codec']} | {p['seed']} |" in md and "| 7 |" in md
+

@@ -394,29 +394,41 @@ def study_ceiling_section(suites, codecs, *, cache=None, demos_per_task: int = 2
     under a ``title`` heading, a sentence saying how it was measured, and :func:`format_held_out`'s tables.
 
     ``cache``: a JSON file (a study's folder holds it, say ``ceiling.json``) of the suites already measured with the
-    same settings; a suite found there is not measured again (a study resumes), a new one is added to it.
-    ``measure=False`` measures nothing: the section from the cache alone, or ``None`` while a suite is missing.
+    same settings: a codec found there for a suite is not measured again (a study resumes, or grows by a codec:
+    each codec is fitted and replayed on its own, so only the new ones are measured), a new one is added to it.
+    ``measure=False`` measures nothing: the section from the cache alone, or ``None`` while a codec is missing.
     """
     if isinstance(suites, str):
         raise ArgumentTypeError(f"suites: expected a list of suite names, received the string {suites!r}")
     for s in suites:
         _check_suite(s)
-    request = {"codecs": list(codecs), "demos_per_task": demos_per_task, "held_out": held_out, "tasks": tasks,
-               "chunk_len": chunk_len, "horizon": horizon}
+    codecs = list(codecs)
+    request = {"demos_per_task": demos_per_task, "held_out": held_out, "tasks": tasks, "chunk_len": chunk_len,
+               "horizon": horizon}
     saved = {}
     if cache is not None and Path(cache).is_file():
         held = json.loads(Path(cache).read_text())
-        saved = held.get("tables", {}) if held.get("request") == request else {}
-    if not measure and any(s not in saved for s in suites):
+        same = {k: v for k, v in held.get("request", {}).items() if k != "codecs"} == request   # "codecs": before
+        saved = held.get("tables", {}) if same else {}
+
+    def missing(suite: str) -> list:
+        have = {r["codec"] for r in saved.get(suite, {}).get("rows", [])}
+        return [c for c in [NO_CODEC, *codecs] if c not in have]
+
+    if not measure and any(missing(s) for s in suites):
         return None
     tables = {}
     for s in suites:
-        if s not in saved:
-            saved[s] = held_out_ceiling(s, codecs, demos_per_task=demos_per_task, held_out=held_out, tasks=tasks,
-                                        chunk_len=chunk_len, horizon=horizon, progress=progress, log=log)
+        new = [c for c in missing(s) if c != NO_CODEC]
+        if missing(s):
+            got = held_out_ceiling(s, new, demos_per_task=demos_per_task, held_out=held_out, tasks=tasks,
+                                   chunk_len=chunk_len, horizon=horizon, progress=progress, log=log,
+                                   include_none=NO_CODEC in missing(s))
+            saved[s] = {**got, "rows": saved.get(s, {}).get("rows", []) + got["rows"]}
             if cache is not None:
                 tmp = Path(str(cache) + ".tmp")
                 tmp.write_text(json.dumps({"request": request, "tables": saved}, indent=1))
                 tmp.replace(cache)
-        tables[s] = saved[s]
+        rows = {r["codec"]: r for r in saved[s]["rows"]}
+        tables[s] = {**saved[s], "rows": [rows[c] for c in [NO_CODEC, *codecs]]}
     return f"{title}\n\n{_describe(tables)}\n\n{format_held_out(tables)}\n"

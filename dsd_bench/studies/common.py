@@ -316,10 +316,12 @@ def baseline_of(method: str) -> str | None:
 
     >>> baseline_of("BIN/pad=zero"), baseline_of("BIN[minmax]"), baseline_of("BIN")
     ('BIN', 'BIN', None)
+    >>> baseline_of("DSD-BEAST[hold,fitdir]/degree=2")   # a training variant: the same codec, default training
+    'DSD-BEAST[hold,fitdir]'
     """
     codec, overrides = parse_method(method)
     base = codec.split("[")[0]
-    return None if (not overrides and base == codec) else base
+    return codec if overrides else None if base == codec else base
 
 
 def raw_counterpart(method: str) -> str | None:

@@ -75,13 +75,15 @@ def _claims() -> tuple[Claim, ...]:
     t1 = "Table 1 (tab:triangle), Sec. 6.1"
     out = [Claim("a", f"LightTrack mean DTW, {d} vs {r}", "lighttrack", d, r, "dtw", p, t1)
            for d, r, p in (("DSD-BIN", "BIN", -0.409), ("DSD-BEAST", "BEAST", -0.278))]
-    # DSD-BEAST[hold,fitdir]: the recorded fix of DSD-BEAST's codec ceiling (issue 31), held to the paper's DSD-BEAST
+    # DSD-BEAST[hold,fitdir]: the recorded fix of DSD-BEAST's codec ceiling (issue 31), held to the paper's DSD-BEAST;
+    # /degree=2 against BEAST/degree=2: both with the recorded fix of BEAST's closed loop (each codec at its strength)
     for i, scope in [(4, "all"), *enumerate(SUITES)]:
-        for d, r, p in (("DSD-BIN", "BIN", "DSD-BIN"), ("DSD-BEAST", "BEAST", "DSD-BEAST"),
-                        ("DSD-BEAST[hold,fitdir]", "BEAST", "DSD-BEAST")):
+        for d, r in (("DSD-BIN", "BIN"), ("DSD-BEAST", "BEAST"), ("DSD-BEAST[hold,fitdir]", "BEAST"),
+                     ("DSD-BEAST[hold,fitdir]/degree=2", "BEAST/degree=2")):
+            pd, pr = ("DSD-BEAST", "BEAST") if "BEAST" in d else (d, r)   # the paper's methods of the same claim
             out.append(Claim("b", f"LIBERO {SUITE_NAMES[scope]} success, {d} vs {r}", "libero", d, r, "success",
-                             round(PAPER[p][i] - PAPER[r][i], 1), "Table 2 (tab:libero), Sec. 6.2"
-                             + ("" if d == p else f": {p} vs {r}"), scope=scope))
+                             round(PAPER[pd][i] - PAPER[pr][i], 1), "Table 2 (tab:libero), Sec. 6.2"
+                             + ("" if (d, r) == (pd, pr) else f": {pd} vs {pr}"), scope=scope))
     t3 = "Table 3 (tab:simplerenv), Sec. 6.3"
     out += [Claim("c", "Bridge co-training gain of DSD-BIN (mix vs bridge-only)", "bridge", "DSD-BIN-mix",
                   "DSD-BIN-bridge", "success", 2.7, t3 + " text"),

@@ -97,7 +97,8 @@ def test_study_section_caches_each_suite(tmp_path, monkeypatch):
                              "chunk_len": kw["chunk_len"], "horizon": kw["horizon"],
                              "demos_per_task": kw["demos_per_task"]},
                 "rows": [{"codec": c, "success_rate": 1.0, "recon": {"trans_mm": 0, "dir_p95_deg": 0, "rot_flip": 0,
-                                                                      "yaw_mrad": 0}} for c in ["none", *codecs]]}
+                                                                      "yaw_mrad": 0}}
+                         for c in ["none"] * kw.get("include_none", True) + list(codecs)]}
 
     monkeypatch.setattr(ceiling, "held_out_ceiling", fake)
     cache = tmp_path / "ceiling.json"
@@ -109,6 +110,16 @@ def test_study_section_caches_each_suite(tmp_path, monkeypatch):
     assert set(json.loads(cache.read_text())["tables"]) == {"libero-spatial", "bridge"}
     study_ceiling_section(["bridge"], ["BIN"], cache=cache, demos_per_task=4, held_out=2)  # another request
     assert made == ["libero-spatial", "bridge", "bridge"]
+    # a study grown by a codec measures only that codec, and the cache answers any subset without measuring
+    made.clear()
+    grown = study_ceiling_section(["bridge"], ["DSD-BIN", "BIN"], cache=cache, demos_per_task=4, held_out=2)
+    assert made == ["bridge"] and [r["codec"] for r in json.loads(cache.read_text())["tables"]["bridge"]["rows"]] \
+        == ["none", "BIN", "DSD-BIN"]
+    assert grown.index("| DSD-BIN |") < grown.index("| BIN |")   # the rows in the order asked for
+    assert study_ceiling_section(["bridge"], ["DSD-BIN"], cache=cache, demos_per_task=4, held_out=2,
+                                 measure=False) is not None and made == ["bridge"]
+    assert study_ceiling_section(["bridge"], ["FAST"], cache=cache, demos_per_task=4, held_out=2,
+                                 measure=False) is None
 
 
 def test_errors():

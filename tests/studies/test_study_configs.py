@@ -27,7 +27,8 @@ COMMITTED = {
     "libero_study": (LiberoStudyConfig(), None, True),
     # issue 31's powered study, seed-major (run in a worktree, its --out written as the folder it is committed in)
     "libero_study_v3": (LiberoStudyConfig(codecs=("BIN", "BIN[minmax]", "DSD-BIN", "BEAST", "DSD-BEAST",
-                                                  "DSD-BIN/w_min=1", "BEAST/degree=2", "DSD-BEAST[hold,fitdir]"),
+                                                  "DSD-BIN/w_min=1", "BEAST/degree=2", "DSD-BEAST[hold,fitdir]",
+                                                  "DSD-BEAST[hold,fitdir]/degree=2"),
                                           seeds=3),
                         "leaderboard/libero_study_v3", True),
     # the four codecs of the study's default before BIN[minmax] joined it (issue 31), written out in its command

@@ -27,6 +27,13 @@ def _requirements(extras=None) -> list[Requirement]:
     return [r for r in reqs if canonicalize_name(r.name) != "dsd-bench"]
 
 
+def _assert_pinned(lock: Path, pins: dict, requirements) -> None:
+    for req in requirements:
+        name = canonicalize_name(req.name)
+        assert name in pins, f"{lock.name} pins no {req.name} (re-run bash requirements/compile.sh)"
+        assert req.specifier.contains(pins[name], prereleases=True), f"{lock.name}: {name}=={pins[name]} outside {req}"
+
+
 def _pins(lock: Path) -> dict[str, Version]:
     pins = {}
     for line in lock.read_text().splitlines():
@@ -53,10 +60,7 @@ def test_tokenizers_stays_below_1_whose_bindings_have_no_bpe_trainer():
                          ids=["main", "libero"])
 def test_each_lock_pins_every_requirement_within_its_range(lock, extras):
     pins = _pins(lock)
-    for req in _requirements(extras):
-        name = canonicalize_name(req.name)
-        assert name in pins, f"{lock.name} pins no {req.name} (re-run bash requirements/compile.sh)"
-        assert req.specifier.contains(pins[name], prereleases=True), f"{lock.name}: {name}=={pins[name]} outside {req}"
+    _assert_pinned(lock, pins, _requirements(extras))
     assert pins["tokenizers"] < Version("1") and pins["mujoco"] == Version("3.3.0") and pins["numpy"] < Version("2")
 
 
@@ -109,10 +113,7 @@ def test_the_lerobot_environment_installs_through_its_own_lock():
     wanted = [Requirement(line.split("#")[0].strip()) for line in
               (ROOT / "requirements" / "lerobot-py311.in").read_text().splitlines() if line.split("#")[0].strip()]
     assert wanted, "requirements/lerobot-py311.in names no requirement"
-    for req in wanted:
-        name = canonicalize_name(req.name)
-        assert name in pins, f"{lock.name} pins no {req.name} (re-run bash requirements/compile.sh)"
-        assert req.specifier.contains(pins[name], prereleases=True), f"{lock.name}: {name}=={pins[name]} outside {req}"
+    _assert_pinned(lock, pins, wanted)
     assert pins["numpy"] >= Version("2") and "lerobot" not in pins and "dsd-bench" not in pins
     script = (ROOT / ".ci" / "lerobot-venv").read_text()
     assert 'install -q -r requirements/lock-lerobot-py311.txt' in script and "--no-deps" in script

@@ -419,11 +419,11 @@ def study_ceiling_section(suites, codecs, *, cache=None, demos_per_task: int = 2
         return None
     tables = {}
     for s in suites:
-        new = [c for c in missing(s) if c != NO_CODEC]
-        if missing(s):
-            got = held_out_ceiling(s, new, demos_per_task=demos_per_task, held_out=held_out, tasks=tasks,
-                                   chunk_len=chunk_len, horizon=horizon, progress=progress, log=log,
-                                   include_none=NO_CODEC in missing(s))
+        todo = missing(s)
+        if todo:
+            got = held_out_ceiling(s, [c for c in todo if c != NO_CODEC], demos_per_task=demos_per_task,
+                                   held_out=held_out, tasks=tasks, chunk_len=chunk_len, horizon=horizon,
+                                   progress=progress, log=log, include_none=NO_CODEC in todo)
             saved[s] = {**got, "rows": saved.get(s, {}).get("rows", []) + got["rows"]}
             if cache is not None:
                 tmp = Path(str(cache) + ".tmp")

@@ -25,7 +25,7 @@ Layout of ``out`` (default ``leaderboard/robustness_study/``)::
 
     runs/<suite>/<method>/<decoding>/seed<s>/<arm>/   harness records (arm: control, layout-L1, ...)
     runs/<suite>/scripted/<arm>/                      the scripted reference
-    study.md, study.json
+    study.md, study.json, analysis.md                 the tables; the verdicts per axis and the choices
 
 Resumable: a rerun keeps every finished run (:func:`~dsd_bench.studies.jobs.finished_run`), continues unfinished
 ones (``--resume``), and recomputes the tables from every run.
@@ -47,7 +47,8 @@ from dsd_bench.studies.jobs import JobPool, finished_run, seed_list
 from dsd_bench.studies.libero import (STUDY_CODECS, STUDY_DECODINGS, _trained, check_suites_and_methods,
                                       method_folder)
 from dsd_bench.studies.libero_tables import SUITES, label
-from dsd_bench.studies.robustness_tables import CONTROL, SCRIPTED, levels_lines, render_tables, robustness_table
+from dsd_bench.studies.robustness_tables import (CONTROL, SCRIPTED, levels_lines, render_analysis, render_tables,
+                                                 robustness_table)
 
 __all__ = ["RobustnessStudyConfig", "STATE_AXES", "IMAGE_AXES", "run_robustness_study", "render_markdown",
            "arm_names", "arm_folder"]
@@ -101,7 +102,7 @@ class RobustnessStudyConfig(StudyConfig):
     states: int = 10
     """fixed initial states played per task and arm, 1..50 (the same in every arm)"""
     scripted: bool = True
-    """play the scripted expert in every arm too, the reference row"""
+    """the scripted expert plays every arm too, the reference row (--no-scripted skips it)"""
     image: bool = False
     """the checkpoints take camera images (dsd-bench study libero --image): allows the camera and lighting axes"""
     tasks: tuple | None = field(default=None, metadata={"cli": False})
@@ -237,6 +238,7 @@ def run_robustness_study(config: RobustnessStudyConfig, out=None, *, progress: b
         out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(out / "study.json", doc)
         (out / "study.md").write_text(render_markdown(doc))
+        (out / "analysis.md").write_text(render_analysis(doc))
         return doc
 
     bar = tqdm(total=len(jobs), desc="study robustness", unit="policy", disable=not progress)

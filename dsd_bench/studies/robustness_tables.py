@@ -31,10 +31,13 @@ import numpy as np
 from dsd_bench.studies.common import DESIGN_NOTE, design_cells, difference_stats, paired_rows, scaled
 from dsd_bench.studies.libero_tables import SUITE_COLUMNS, _cell, comparison_pairs
 
-__all__ = ["CONTROL", "SCRIPTED", "robustness_table", "render_tables", "levels_lines"]
+__all__ = ["CONTROL", "SCRIPTED", "FEASIBLE", "robustness_table", "render_tables", "levels_lines", "render_analysis",
+           "verdict"]
 
 CONTROL = "control"
 SCRIPTED = "scripted"
+#: The scripted expert must still solve a perturbed arm at levels 1-2 this often (%) for the arm to be feasible.
+FEASIBLE = 80.0
 
 
 def _scopes(records: dict) -> list[str]:
@@ -165,3 +168,103 @@ def render_tables(table: dict, arms) -> list[str]:
         lines.append(f"| {b} vs. {a} | {_scope_name(scope)} | " + " | ".join(
             _interval(keyed[(b, a, scope, x)]) if (b, a, scope, x) in keyed else "-" for x in perturbed) + " |")
     return lines + [""]
+
+
+def verdict(row: dict) -> int:
+    """+1: the interval of a DSD-minus-raw row lies above 0 (DSD loses less), -1: below (DSD loses more), 0: it
+    covers 0 (no detectable difference).
+
+    >>> verdict({"low": 0.5, "high": 9.0}), verdict({"low": -9.0, "high": -0.5}), verdict({"low": -1.0, "high": 2.0})
+    (1, -1, 0)
+    """
+    return 1 if row["low"] > 0 else -1 if row["high"] < 0 else 0
+
+
+def _axis(arm: str) -> str:
+    return arm.split(":")[0]
+
+
+def _feasibility_lines(table: dict, arms) -> list[str]:
+    perturbed = [a for a in arms if a != CONTROL]
+    lines = ["## Is every perturbed arm still solvable? (the scripted expert)", ""]
+    scopes = [s for s in table["cells"] if SCRIPTED in table["cells"][s]]
+    if not scopes:
+        return lines + ["The scripted expert was not played (`--no-scripted`): feasibility is not measured here.", ""]
+    lines += [f"Success of the scripted expert per arm (%); an arm at level 1-2 below {FEASIBLE:.0f} % would make the "
+              "perturbation, not the policy, the cause of a drop.", "",
+              "| scope | control | " + " | ".join(perturbed) + " |", "|---|---" + "|---" * len(perturbed) + "|"]
+    short = []
+    for scope in scopes:
+        cells = table["cells"][scope][SCRIPTED]
+        lines.append(f"| {_scope_name(scope)} | " + " | ".join(
+            "-" if cells.get(a) is None else f"{cells[a]['rate']:.1f}" for a in [CONTROL, *perturbed]) + " |")
+        short += [f"{a} ({_scope_name(scope)}: {cells[a]['rate']:.1f} %)" for a in perturbed
+                  if cells.get(a) and int(a.split(":")[1]) <= 2 and cells[a]["rate"] < FEASIBLE]
+    lines += ["", "Every arm at level 1-2 is solved by the expert at least this often." if not short else
+              f"Below {FEASIBLE:.0f} % at level 1-2: {', '.join(short)}; read those arms' drops with care.", ""]
+    return lines
+
+
+def render_analysis(doc: dict) -> str:
+    """``analysis.md``: does any representation degrade less? Per axis and level, every DSD method against its raw
+    rival (same decoding), the verdict of the difference of the drops, counted; then the expert's feasibility check
+    and every choice the verdicts rest on."""
+    table, arms = doc["table"], doc["arms"]
+    words = {1: "DSD loses less", -1: "DSD loses more", 0: "no detectable difference"}
+    seeds = len(doc.get("seeds") or [0])
+    lines = ["# Robustness study: does any representation degrade less?", "",
+             f"Source: `study.json` in this folder (`{doc['command']}`). A setting is one DSD method against its raw "
+             "rival (same decoding) in one perturbed arm. Its statistic is, per trial, the DSD method's (perturbed - "
+             "control) minus the raw rival's, in points; positive: DSD loses less. Its verdict is the 95 % interval: "
+             "above 0 DSD loses less, below 0 it loses more, else no detectable difference (the MDE says how small a "
+             "difference the design could have seen).", ""]
+    if doc.get("reduction"):
+        lines += [f"**Reduced run:** {doc['reduction']}", ""]
+    if seeds == 1:
+        lines += ["**One training seed:** the intervals cover the trials of one training run, not the spread between "
+                  "training runs, so a verdict here is about these checkpoints, not yet about the method.", ""]
+    rows = table["dsd_vs_raw"]
+    scopes = list(dict.fromkeys(r["scope"] for r in rows))
+    for scope in scopes:
+        mine = [r for r in rows if r["scope"] == scope]
+        count = {v: sum(verdict(r) == v for r in mine) for v in (1, -1, 0)}
+        lines += [f"## {_scope_name(scope)}", "",
+                  f"Of {len(mine)} settings, DSD loses less in {count[1]}, loses more in {count[-1]}, and shows no "
+                  f"detectable difference in {count[0]}.", ""]
+        by_axis = {}
+        for r in mine:
+            by_axis.setdefault(_axis(r["arm"]), []).append(r)
+        lines += ["| axis | settings | DSD loses less | DSD loses more | no detectable difference |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {ax} | {len(rs)} | {sum(verdict(r) == 1 for r in rs)} | {sum(verdict(r) == -1 for r in rs)} | "
+                  f"{sum(verdict(r) == 0 for r in rs)} |" for ax, rs in by_axis.items()]
+        lines += ["", "| DSD vs. raw | arm | difference of drops [95 % CI] | MDE (80 %) | verdict |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {r['dsd']} vs. {r['raw']} | {r['arm']} | {_interval(r)} | "
+                  f"{'-' if r.get('mde80') is None else format(r['mde80'], '.1f')} | {words[verdict(r)]} |" for r in mine]
+        lines.append("")
+    if not rows:
+        lines += ["No DSD method and raw rival were both played in the control and a perturbed arm: nothing to "
+                  "compare.", ""]
+    hurt = [r for r in table["drops"] if r["method"] != SCRIPTED and r["p_holm"] < 0.05]
+    lines += ["## Which perturbations hurt at all", "",
+              f"{len(hurt)} of {sum(r['method'] != SCRIPTED for r in table['drops'])} policy drops differ from the "
+              "control at Holm-adjusted p < 0.05 (exact McNemar over every drop of the study in one family): "
+              + (", ".join(f"{r['method']} {r['arm']} ({_interval(r)})" for r in hurt) or "none") + ".", ""]
+    lines += _feasibility_lines(table, arms)
+    lines += ["## Choices these verdicts rest on", "",
+              f"* Policies: the checkpoints in `{doc['checkpoints']}` (trained on unperturbed demos), "
+              f"{', '.join(doc['codecs'])} x {seeds} training seed(s); decodings {', '.join(doc['decodings'])}.",
+              f"* Trials: {doc['states']} fixed initial states per task"
+              f"{'' if doc.get('tasks') is None else ' (tasks ' + ', '.join(map(str, doc['tasks'])) + ')'}, the same "
+              "in every arm; the control is played by this study on those trials.",
+              f"* Axes and levels: {', '.join(doc['axes'])} at levels {', '.join(map(str, doc['levels']))} "
+              "(their physical meaning: study.md).",
+              "* Rivals: each DSD codec against the raw codec of the same family and decoding "
+              "(dsd_bench.studies.libero_tables.comparison_pairs).",
+              "* Intervals: " + DESIGN_NOTE,
+              "* No multiplicity correction on the DSD-minus-raw verdicts (an interval per setting): with many "
+              "settings, expect about 1 in 20 to exclude 0 by chance.",
+              f"* Observations: {'camera images' if doc.get('image') else 'state'}; env overrides: "
+              f"{doc.get('env_overrides') or 'none'}.", ""]
+    return "\n".join(lines)

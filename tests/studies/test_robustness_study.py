@@ -78,6 +78,45 @@ def test_dsd_minus_raw_is_the_mean_difference_of_the_paired_drops():
     assert "| DSD-BIN [argmax] vs. BIN [argmax] | all suites |" in md and "### Every drop" in md
 
 
+def _doc(table, **extra):
+    return {"command": "dsd-bench study robustness --states 6", "table": table, "arms": list(ARMS), "seeds": [0, 1],
+            "checkpoints": "leaderboard/libero_study_v3", "codecs": ["BIN", "DSD-BIN"], "decodings": ["argmax"],
+            "states": 6, "tasks": None, "axes": ["layout", "dynamics"], "levels": [1, 2], "image": False,
+            "env_overrides": {}, "reduction": None, **extra}
+
+
+def test_the_analysis_counts_every_verdict_by_its_interval():
+    t = RT.robustness_table(_synthetic(), n_boot=200)
+    md = RT.render_analysis(_doc(t))
+    for scope, title in (("spatial", "Spatial"), ("all", "all suites")):
+        mine = [r for r in t["dsd_vs_raw"] if r["scope"] == scope]
+        n = {v: sum((r["low"] > 0) - (r["high"] < 0) == v for r in mine) for v in (1, -1, 0)}
+        assert (f"## {title}\n\nOf {len(mine)} settings, DSD loses less in {n[1]}, loses more in {n[-1]}, and shows "
+                f"no detectable difference in {n[0]}.") in md
+        for r in mine:
+            assert f"| {r['dsd']} vs. {r['raw']} | {r['arm']} | {RT._interval(r)} |" in md
+    hurt = sum(r["p_holm"] < 0.05 for r in t["drops"] if r["method"] != "scripted")
+    assert f"{hurt} of {sum(r['method'] != 'scripted' for r in t['drops'])} policy drops differ" in md
+    assert "One training seed" not in md and "* Trials: 6 fixed initial states per task" in md
+
+
+@pytest.mark.parametrize("rates, flagged", [((1.0, 0.5, 1.0), "Below 80 % at level 1-2: layout:1 (Spatial: 50.0 %)"),
+                                            ((1.0, 1.0, 0.9), "Every arm at level 1-2 is solved by the expert")])
+def test_the_analysis_flags_an_arm_the_expert_cannot_solve(rates, flagged):
+    rec = {"spatial": {"scripted": {arm: {0: [{"task_id": 0, "episode": e, "success": e < 10 * p} for e in range(10)]}
+                                    for arm, p in zip(ARMS, rates)}}}
+    md = RT.render_analysis(_doc(RT.robustness_table(rec, n_boot=50), seeds=[0]))
+    assert flagged in md and "**One training seed:**" in md and "nothing to compare" in md
+    assert "| Spatial | 100.0 | " in md
+
+
+def test_the_analysis_says_when_the_expert_was_not_played():
+    rec = {"spatial": {"BIN [argmax]": {arm: {0: [{"task_id": 0, "episode": e, "success": e < 2} for e in range(4)]}
+                                        for arm in ARMS}}}
+    md = RT.render_analysis(_doc(RT.robustness_table(rec, n_boot=50)))
+    assert "The scripted expert was not played (`--no-scripted`)" in md
+
+
 def test_only_trials_every_run_shares_are_paired():
     rec = {"goal": {"BIN [argmax]": {"control": {0: [{"task_id": 0, "episode": e, "success": True} for e in range(3)]},
                                      "layout:1": {0: [{"task_id": 0, "episode": e, "success": e == 0}
@@ -159,6 +198,8 @@ def test_the_study_plays_every_arm_on_the_controls_trials(robustness_smoke):
     for part in ("## Perturbation levels", "| layout:1 | each standing object moved 3 cm |", "## Drop against the control",
                  "## DSD minus raw", "## Choices this table rests on"):
         assert part in md, part
+    analysis = (out / "analysis.md").read_text()
+    assert "Of 2 settings, DSD loses less in" in analysis and "**One training seed:**" in analysis
 
 
 def test_a_rerun_plays_only_what_is_unfinished(robustness_smoke, monkeypatch):

@@ -46,6 +46,7 @@ def robustness_smoke(tmp_path_factory):
     run_libero_study(libero, root / "libero", progress=False, log=lambda *a: None)
     config = RobustnessStudyConfig(suites=["goal"], codecs=["BIN", "DSD-BIN"], decodings=["argmax"],
                                    axes=["layout", "action-noise"], levels=[1], states=2, tasks=[7], jobs=1,
+                                   state_clips=["none", "range"],
                                    checkpoints=str(root / "libero"), env_overrides={"max_steps": 12})
     doc = run_robustness_study(config, root / "out", progress=False, log=lambda *a: None, n_boot=100)
     return doc, root, config

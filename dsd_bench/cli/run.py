@@ -23,7 +23,8 @@ def config_from_args(args):
                      seed=args.seed, episodes=args.episodes, tasks=args.tasks, env_options=env_options,
                      shard=args.shard, dataset=getattr(args, "dataset", None),
                      convert_actions=args.convert_actions, ignore_spec=args.ignore_spec, latency=args.latency,
-                     transition=args.transition, perturb=getattr(args, "perturb", None) or [])
+                     transition=args.transition, perturb=getattr(args, "perturb", None) or [],
+                     state_clip=getattr(args, "state_clip", "none"))
 
 
 def execution_from_args(args, argv=None):
@@ -84,7 +85,7 @@ def add_parser(subparsers) -> None:
         except argparse.ArgumentTypeError:
             raise argparse.ArgumentTypeError(f"expected an integer >= 0 or {MEASURED!r}, received {text!r}") from None
 
-    from dsd_bench.harness.policies import BUILTIN_POLICIES
+    from dsd_bench.harness.policies import BUILTIN_POLICIES, STATE_CLIPS
     from dsd_bench.suites.suite import SUITES
     from dsd_bench.tokenizers.decoding import DECODINGS
 
@@ -140,6 +141,10 @@ def add_parser(subparsers) -> None:
                         "robot-init, distractor, language, obs-noise, camera, lighting, dynamics, action-noise; level "
                         "0-3, 0 = none; dsd_bench.envs.perturb): episode e starts from the same initial state and seed "
                         "as episode e of the unperturbed run; recorded in run.json and every record; repeatable")
+    p.add_argument("--state-clip", default="none", choices=STATE_CLIPS,
+                   help="a checkpoint policy's state input: none (as the env gives it, the default) or range (each "
+                        "channel clipped to the training demos' [min, max] before the network sees it, so an input "
+                        "the demos never varied, such as an empty object slot, stays in range); recorded in run.json")
     p.add_argument("--latency", type=latency_arg, default=0, metavar="K|measured",
                    help="inference latency in control steps: a chunk computed from the observation at step t first "
                         "acts at t + K while the previous one continues (default 0: at once); measured: a served "

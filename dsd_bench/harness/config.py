@@ -78,12 +78,13 @@ def parse_env_option(text: str) -> tuple[str, object]:
         return key, raw
 _RUN_JSON_KEYS = ("suite", "env_id", "policy", "codec", "seed", "episodes_per_task", "env_overrides", "dataset",
                   "decode", "temperature", "tasks", "convert_actions", "ignore_spec", "latency", "transition",
-                  "perturb", "latency_measured")
+                  "perturb", "latency_measured", "state_clip")
 RUN_JSON_KEYS = _RUN_JSON_KEYS
 """every key ``run.json`` may hold: what :meth:`RunConfig.from_dict` reads and ``leaderboard verify`` re-runs"""
 #: settings written to run.json (and so covered by the hash) only when not at their default, so that every run
 #: from before they existed keeps its hash and resumes
-_OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch", "perturb": {}, "latency_measured": None}
+_OMITTED_AT_DEFAULT = {"latency": 0, "transition": "switch", "perturb": {}, "latency_measured": None,
+                       "state_clip": "none"}
 
 
 def _text(name: str, value, *, optional: bool = False):
@@ -201,8 +202,12 @@ class RunConfig:
     latency_measured: dict | None = None
     """the round trip that chose latency under latency=measured, as run.json records it (round_trip_s,
     round_trips_s, warmup_calls, calls, control_hz, rule); None: the latency was given"""
+    state_clip: str = "none"
+    """a checkpoint policy's state input: none (as the env gives it) or range (each channel clipped to the training
+    demos' [min, max], so a channel the demos never vary cannot reach the network far outside them)"""
 
     def __post_init__(self):
+        from dsd_bench.harness.policies import check_state_clip
         from dsd_bench.suites.suite import get_suite
         from dsd_bench.tokenizers.decoding import check_decoding, check_temperature
 
@@ -216,7 +221,8 @@ class RunConfig:
                   "episodes": episodes, "env_options": _env_options(self.env_options), "shard": _shard(self.shard),
                   "tasks": None if tasks in (None, list(range(len(suite.tasks)))) else tuple(tasks),
                   "latency": check_run_latency(self.latency), "transition": check_transition(self.transition),
-                  "perturb": _perturb(self.perturb, suite.env_id, self.env_options)}
+                  "perturb": _perturb(self.perturb, suite.env_id, self.env_options),
+                  "state_clip": check_state_clip(self.state_clip)}
         if self.latency_measured is not None:
             values["latency_measured"] = check_measurement(self.latency_measured, values["latency"],
                                                            suite_control_hz(suite))
@@ -292,7 +298,7 @@ class RunConfig:
         from dsd_bench.suites.suite import get_suite
 
         return load_policy(self.policy, get_suite(self.suite), self.codec, decode=self.decode,
-                           temperature=self.temperature)
+                           temperature=self.temperature, state_clip=self.state_clip)
 
     def settings_hash(self) -> str:
         """The hash every record of this run carries (:func:`~dsd_bench.harness.records.settings_hash` of
@@ -330,6 +336,7 @@ class RunConfig:
         args += ["--transition", self.transition] if self.transition != "switch" else []
         for text in perturb_args(self.perturb):
             args += ["--perturb", text]
+        args += ["--state-clip", self.state_clip] if self.state_clip != "none" else []
         for name, value in sorted(self.env_options.items()):
             args += [ENV_OPTION_FLAGS[name], str(value)] if name in ENV_OPTION_FLAGS else [
                 "--env-option", env_option_text(name, value)]

@@ -34,8 +34,8 @@ from dsd_bench.errors import ArgumentTypeError, DSDBenchError, UnknownNameError
 from dsd_bench.experts.protocol import TaskInfo
 from dsd_bench.registry import Registry
 
-__all__ = ["TaskInfo", "RandomPolicy", "load_policy", "BUILTIN_POLICIES", "register_checkpoint_format",
-           "checkpoint_formats", "load_checkpoint", "CheckpointFormatError", "CHECKPOINT_FORMATS_GROUP",
+__all__ = ["TaskInfo", "RandomPolicy", "load_policy", "STATE_CLIPS", "check_state_clip", "BUILTIN_POLICIES",
+           "register_checkpoint_format", "checkpoint_formats", "load_checkpoint", "CheckpointFormatError", "CHECKPOINT_FORMATS_GROUP",
            "PolicyCallError", "is_remote", "CHECKPOINT_FORMATS", "REMOTE_CLIENTS", "REMOTE_CLIENTS_GROUP"]
 
 BUILTIN_POLICIES = ("scripted", "random")
@@ -88,6 +88,26 @@ def checkpoint_formats() -> dict:
     return CHECKPOINT_FORMATS.origins()
 
 
+STATE_CLIPS = ("none", "range")
+"""how a state policy's state input is bounded before the network sees it: ``none`` (as it arrives) or ``range``
+(each channel clipped to the training demos' [min, max], ``dataset_statistics.json``'s ``proprio``)"""
+
+
+def check_state_clip(value) -> str:
+    """``value`` if it is one of :data:`STATE_CLIPS`, else a one-line error naming it.
+
+    >>> check_state_clip("range")
+    'range'
+    >>> check_state_clip("minmax")
+    Traceback (most recent call last):
+    ...
+    dsd_bench.errors.UnknownNameError: state_clip: expected one of ['none', 'range'], received 'minmax'
+    """
+    if not isinstance(value, str) or value not in STATE_CLIPS:
+        raise UnknownNameError(f"state_clip: expected one of {list(STATE_CLIPS)}, received {value!r}")
+    return value
+
+
 def load_checkpoint(path, **kwargs):
     """The policy of a checkpoint directory, by the format its ``config.json`` names."""
     path = Path(path)
@@ -123,7 +143,8 @@ class RandomPolicy:
         return self._rng.uniform(self._low, self._high, (self.chunk_len, self._low.shape[0]))
 
 
-def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temperature: float | None = None):
+def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temperature: float | None = None,
+                state_clip: str | None = None):
     """Build a policy from ``--policy``: ``scripted``, ``random``, a checkpoint directory, ``module:factory`` or
     ``ws://HOST:PORT``.
 
@@ -144,6 +165,9 @@ def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temp
     * ``ws://HOST:PORT``: a :class:`~dsd_bench.serving.remote.RemotePolicy`; the codec and the
       decoding are the server's, and a ``codec`` or a non-default ``decode``/``temperature``
       other than the server's is refused;
+    * ``state_clip``: ``"range"`` clips a checkpoint policy's state input to its training demos' range
+      (:class:`~dsd_bench.baselines.vla.policy.VLAPolicy`); passed to the checkpoint's loader only when
+      ``"range"``, and refused with one line for every other kind of policy (it cannot be applied to them);
     * ``scripted`` and ``random`` emit actions, not tokens: a non-default ``decode``
       or ``temperature`` raises :class:`~dsd_bench.tokenizers.decoding.DecodingError`
       (the harness records their decoding as ``"n/a"``).
@@ -167,6 +191,10 @@ def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temp
         return any(p.kind == p.VAR_KEYWORD for p in params) or set(kwargs) <= names
 
     t = None if temperature is None else check_temperature(temperature)
+    if state_clip is not None and check_state_clip(state_clip) != "none" and not Path(spec).is_dir():
+        raise ArgumentTypeError(f"state_clip: {state_clip!r} clips a checkpoint's state input to its training demos' "
+                                f"range, and policy {spec!r} is not a checkpoint directory; expected "
+                                "state_clip='none' (or --policy CHECKPOINT_DIR)")
     if decode is not None:
         check_decoding(decode, temperature=1.0 if t is None else t)
     given = {k: v for k, v in (("decode", decode), ("temperature", t)) if v is not None}
@@ -183,7 +211,8 @@ def load_policy(spec: str, suite, codec=None, *, decode: str | None = None, temp
     if spec == "scripted":
         return suite.make_scripted_policy()
     if Path(spec).is_dir():
-        return load_checkpoint(spec, **given)
+        return load_checkpoint(spec, **given, **({"state_clip": state_clip} if state_clip not in (None, "none")
+                                                 else {}))
     if ":" in spec:
         module, _, attr = spec.partition(":")
         try:

@@ -99,7 +99,7 @@ class _Plan:
         return EpisodeSpec(self.suite, self.requested.policy, codec=c.codec, dataset=c.dataset, decode=c.decode,
                            temperature=c.temperature, env_options=_env_options(c, self.probe),
                            conversion=getattr(self.spec_check, "conversion", None), latency=c.latency,
-                           transition=c.transition)
+                           transition=c.transition, state_clip=c.state_clip)
 
 
 def _env_options(config: RunConfig, probe) -> dict:

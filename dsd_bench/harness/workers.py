@@ -164,6 +164,8 @@ class EpisodeSpec:
     """the requested decoding, passed to :func:`~dsd_bench.harness.policies.load_policy`"""
     temperature: float = 1.0
     """the requested temperature, passed to :func:`~dsd_bench.harness.policies.load_policy`"""
+    state_clip: str = "none"
+    """the run's state input bound (``RunConfig.state_clip``), passed to :func:`~dsd_bench.harness.policies.load_policy`"""
     env_options: dict = field(default_factory=dict)
     """``gym.make`` keywords of every env: the run's on top of the policy's own ``env_overrides``"""
     video: object = None
@@ -182,7 +184,8 @@ class EpisodeSpec:
 
     def load_policy(self):
         """A new policy of this run (each worker holds its own), its chunks converted by :attr:`conversion`."""
-        policy = load_policy(self.policy, self.suite, self.codec, decode=self.decode, temperature=self.temperature)
+        policy = load_policy(self.policy, self.suite, self.codec, decode=self.decode, temperature=self.temperature,
+                             state_clip=self.state_clip)
         if self.conversion is None:
             return policy
         from dsd_bench.harness.spec_check import ConvertedPolicy

@@ -12,7 +12,12 @@ method and training seed, trained on unperturbed scripted demos) under every per
   each a ``dsd-bench run --suite libero-SUITE --policy CHECKPOINT --episodes STATES --decode D [--perturb
   AXIS:LEVEL]``: episode ``e`` of every task starts from fixed initial state ``e`` with the same seed in every
   arm, and the perturbation draws from its own stream, so trials pair across arms on (training seed, task,
-  initial state). Every decoding in ``decodings`` plays every arm on the same checkpoint.
+  initial state). Every decoding in ``decodings`` plays every arm on the same checkpoint, once per state input in
+  ``state_clips``: ``none`` (as the env gives it) and/or ``range`` (``dsd-bench run --state-clip range``: each
+  state channel clipped to the training demos' [min, max]; labelled ``"argmax, state clipped"``). The reference
+  policy standardizes its state by the demos' std plus 1e-3, so a channel the demos never vary (an empty object
+  slot, a nearly still quaternion) meets a perturbation hundreds of standard deviations out; ``range`` separates
+  that input effect from the representation's.
 * **Reference**: the scripted expert (``scripted``, default on) plays every arm on the same trials.
 * **Statistics** (:mod:`dsd_bench.studies.robustness_tables`): success per arm (Wilson), the paired drop against
   the control (two-level bootstrap over training seeds, then trials; exact McNemar, Holm over every drop), and
@@ -23,7 +28,7 @@ method and training seed, trained on unperturbed scripted demos) under every per
 
 Layout of ``out`` (default ``leaderboard/robustness_study/``)::
 
-    runs/<suite>/<method>/<decoding>/seed<s>/<arm>/   harness records (arm: control, layout-L1, ...)
+    runs/<suite>/<method>/<decoding>[-clipped]/seed<s>/<arm>/   harness records (arm: control, layout-L1, ...)
     runs/<suite>/scripted/<arm>/                      the scripted reference
     study.md, study.json, analysis.md                 the tables; the verdicts per axis and the choices
 
@@ -40,6 +45,7 @@ from pathlib import Path
 
 from dsd_bench.envs.perturb import AXES
 from dsd_bench.errors import ArgumentTypeError, OutOfRangeError, UnknownNameError, UsageError
+from dsd_bench.harness.policies import STATE_CLIPS, check_state_clip
 from dsd_bench.provenance import environment
 from dsd_bench.studies.common import study_header
 from dsd_bench.studies.config import StudyConfig
@@ -48,7 +54,7 @@ from dsd_bench.studies.libero import (STUDY_CODECS, STUDY_DECODINGS, _trained, c
                                       method_folder)
 from dsd_bench.studies.libero_tables import SUITES, label
 from dsd_bench.studies.robustness_tables import (CONTROL, SCRIPTED, levels_lines, render_analysis, render_tables,
-                                                 robustness_table)
+                                                 robustness_table, state_input_line)
 
 __all__ = ["RobustnessStudyConfig", "STATE_AXES", "IMAGE_AXES", "run_robustness_study", "render_markdown",
            "arm_names", "arm_folder"]
@@ -95,6 +101,9 @@ class RobustnessStudyConfig(StudyConfig):
     """training seeds per suite and method, 0..N-1 (the checkpoints' seed<s> folders)"""
     decodings: tuple = STUDY_DECODINGS
     """decodings played on every checkpoint and arm"""
+    state_clips: tuple = field(default=("none",), metadata={"choices": STATE_CLIPS})
+    """state inputs played on every checkpoint and arm: none (as the env gives it) and/or range (each channel
+    clipped to the training demos' [min, max], dsd-bench run --state-clip range; labelled 'state clipped')"""
     axes: tuple = field(default=STATE_AXES, metadata={"choices": AXES})
     """perturbation axes (dsd_bench.envs.perturb); camera and lighting need --image"""
     levels: tuple = (1, 2)
@@ -115,6 +124,11 @@ class RobustnessStudyConfig(StudyConfig):
         from dsd_bench.envs.libero_tasks import N_INIT_STATES
 
         object.__setattr__(self, "decodings", check_suites_and_methods(self.suites, self.codecs, self.decodings))
+        if not self.state_clips or len(set(self.state_clips)) != len(self.state_clips):
+            raise OutOfRangeError(f"state_clips: expected distinct values, at least one, received "
+                                  f"{list(self.state_clips)}")
+        for c in self.state_clips:
+            check_state_clip(c)
         for name, values in (("axes", self.axes), ("levels", self.levels)):
             if not values or len(set(values)) != len(values):
                 raise OutOfRangeError(f"{name}: expected distinct values, at least one, received {list(values)}")
@@ -134,6 +148,30 @@ class RobustnessStudyConfig(StudyConfig):
     @property
     def arms(self) -> list[str]:
         return arm_names(self.axes, self.levels)
+
+    @property
+    def variants(self) -> dict:
+        """``{name: (decoding, state clip)}`` of every way a checkpoint is played, named as the tables label it
+        (``"argmax"``, ``"argmax, state clipped"``)."""
+        return {variant_name(d, c): (d, c) for c in self.state_clips for d in self.decodings}
+
+
+def variant_name(decoding: str, state_clip: str) -> str:
+    """How the tables name a decoding played with a state clip: the decoding alone for ``none``.
+
+    >>> variant_name("median", "none"), variant_name("median", "range")
+    ('median', 'median, state clipped')
+    """
+    return decoding if state_clip == "none" else f"{decoding}, state clipped"
+
+
+def variant_folder(decoding: str, state_clip: str) -> str:
+    """The runs folder of a decoding and state clip: ``argmax``, ``argmax-clipped``.
+
+    >>> variant_folder("argmax", "range")
+    'argmax-clipped'
+    """
+    return decoding if state_clip == "none" else f"{decoding}-clipped"
 
 
 def _checkpoint(config: RobustnessStudyConfig, suite: str, method: str, seed: int) -> Path:
@@ -157,7 +195,8 @@ def _run_job(job: dict) -> dict:
     from dsd_bench.harness.runner import Execution, RunConfig, run
 
     seconds = {}
-    for decoding, arms in job["runs"].items():
+    for name, arms in job["runs"].items():
+        decoding, state_clip = job["variants"].get(name, (None, "none"))
         for arm, folder in arms.items():
             if finished_run(folder, job["episodes"]):
                 continue
@@ -165,9 +204,9 @@ def _run_job(job: dict) -> dict:
             perturb = {} if arm == CONTROL else {arm.split(":")[0]: int(arm.split(":")[1])}
             config = RunConfig(f"libero-{job['suite']}", job["policy"], episodes=job["states"], seed=0,
                                tasks=job["tasks"], env_options=job["env_overrides"], perturb=perturb,
-                               **({} if decoding is None else {"decode": decoding}))
+                               state_clip=state_clip, **({} if decoding is None else {"decode": decoding}))
             run(config, folder, resume=True, execution=Execution(progress=False, log=lambda *a: None))
-            seconds[f"{decoding}/{arm}"] = round(time.perf_counter() - t0, 1)
+            seconds[f"{name}/{arm}"] = round(time.perf_counter() - t0, 1)
     return {"key": job["key"], "seconds": seconds}
 
 
@@ -179,14 +218,15 @@ def _jobs(config: RobustnessStudyConfig, out: Path) -> list[dict]:
     jobs = []
     for s in config.suites:
         if config.scripted:
-            jobs.append({**common, "key": [s, SCRIPTED, None], "suite": s, "policy": "scripted",
+            jobs.append({**common, "key": [s, SCRIPTED, None], "suite": s, "policy": "scripted", "variants": {},
                          "runs": {None: {a: str(out / "runs" / s / SCRIPTED / arm_folder(a)) for a in config.arms}}})
         for seed in seed_list(config.seeds):
             for m in config.codecs:
                 root = out / "runs" / s / method_folder(m)
                 jobs.append({**common, "key": [s, m, seed], "suite": s, "policy": str(_checkpoint(config, s, m, seed)),
-                             "runs": {d: {a: str(root / d / f"seed{seed}" / arm_folder(a)) for a in config.arms}
-                                      for d in config.decodings}})
+                             "variants": config.variants,
+                             "runs": {name: {a: str(root / variant_folder(*v) / f"seed{seed}" / arm_folder(a))
+                                             for a in config.arms} for name, v in config.variants.items()}})
     return jobs
 
 
@@ -198,8 +238,8 @@ def _records(config: RobustnessStudyConfig, jobs: list) -> dict:
     records: dict = {}
     for job in jobs:
         suite, method, seed = job["key"]
-        for decoding, arms in job["runs"].items():
-            name = SCRIPTED if decoding is None else label(method, decoding)
+        for variant, arms in job["runs"].items():
+            name = SCRIPTED if variant is None else label(method, variant)
             for arm, folder in arms.items():
                 if finished_run(folder, job["episodes"]):
                     by_arm = records.setdefault(suite, {}).setdefault(name, {}).setdefault(arm, {})
@@ -229,7 +269,8 @@ def run_robustness_study(config: RobustnessStudyConfig, out=None, *, progress: b
     def write() -> dict:
         doc = {"format": "dsd-bench-robustness-study", "version": 1, "command": command, "environment": environment(),
                "checkpoints": str(config.checkpoints), "suites": list(config.suites), "codecs": list(config.codecs),
-               "decodings": list(config.decodings), "seeds": seed_list(config.seeds), "axes": list(config.axes),
+               "decodings": list(config.decodings), "state_clips": list(config.state_clips),
+               "seeds": seed_list(config.seeds), "axes": list(config.axes),
                "levels": list(config.levels), "arms": config.arms, "states": int(config.states),
                "tasks": None if config.tasks is None else list(config.tasks), "scripted": config.scripted,
                "image": config.image, "env_overrides": dict(config.env_overrides), "reduction": config.reduction,
@@ -255,12 +296,16 @@ def run_robustness_study(config: RobustnessStudyConfig, out=None, *, progress: b
     return write()
 
 
+_CLIP_WORDS = {"none": "as the env gives it", "range": "clipped to the training demos' range ('state clipped')"}
+
+
 def _setup(config: RobustnessStudyConfig) -> str:
     trials = f"{config.states} fixed initial states x {'10' if config.tasks is None else len(config.tasks)} tasks"
     return (f"Policies: the LIBERO-style study's checkpoints in {config.checkpoints}/checkpoints/ (trained on "
             f"unperturbed scripted demos, {'camera images' if config.image else 'state observations'}), "
             f"{', '.join(config.codecs)} x {len(seed_list(config.seeds))} training seed(s), decodings "
-            f"{', '.join(config.decodings)}; the scripted expert as the reference"
+            f"{', '.join(config.decodings)}, state input {' and '.join(_CLIP_WORDS[c] for c in config.state_clips)}; "
+            f"the scripted expert as the reference"
             f"{'' if config.scripted else ' (not played)'}. Arms: the control and {len(config.arms) - 1} "
             f"perturbed arms ({', '.join(config.axes)} at levels {', '.join(map(str, config.levels))}), each on the "
             f"same trials: {trials} per suite ({', '.join(config.suites)}), episode e from initial state e and the "
@@ -280,7 +325,8 @@ def render_markdown(doc: dict) -> str:
               "`default_rng([PERTURB_SEED, episode seed, 0, axis])` (dsd_bench.envs.perturb).",
               "* Pooled scope: every suite's trials together, task ids kept distinct.",
               "* Holm family: every drop row (each suite's and the pooled ones); the DSD-minus-raw rows carry "
-              "intervals only.", f"* Observations: {'camera images' if doc['image'] else 'state'}; "
+              "intervals only.", state_input_line(doc),
+              f"* Observations: {'camera images' if doc['image'] else 'state'}; "
               f"env overrides: {doc['env_overrides'] or 'none'}.", ""]
     if doc.get("notes"):
         lines += ["## Notes", "", doc["notes"], ""]

@@ -31,13 +31,16 @@ import numpy as np
 from dsd_bench.studies.common import DESIGN_NOTE, design_cells, difference_stats, paired_rows, scaled
 from dsd_bench.studies.libero_tables import SUITE_COLUMNS, _cell, comparison_pairs
 
-__all__ = ["CONTROL", "SCRIPTED", "FEASIBLE", "robustness_table", "render_tables", "levels_lines", "render_analysis",
+__all__ = ["CONTROL", "SCRIPTED", "FEASIBLE", "FLOOR", "state_input_line", "robustness_table", "render_tables", "levels_lines", "render_analysis",
            "verdict"]
 
 CONTROL = "control"
 SCRIPTED = "scripted"
 #: The scripted expert must still solve a perturbed arm at levels 1-2 this often (%) for the arm to be feasible.
 FEASIBLE = 80.0
+#: A DSD-minus-raw setting whose two perturbed arms both succeed at most this often (%) is at the floor: each drop
+#: is then its control's success, and their difference only the difference of the controls.
+FLOOR = 5.0
 
 
 def _scopes(records: dict) -> list[str]:
@@ -170,6 +173,23 @@ def render_tables(table: dict, arms) -> list[str]:
     return lines + [""]
 
 
+def state_input_line(doc: dict) -> str:
+    """The choices line that says which state input the policies saw (``state_clips``)."""
+    clips = doc.get("state_clips") or ["none"]
+    words = {"none": "as the env gives it (unlabelled rows)",
+             "range": "each channel clipped to the training demos' [min, max] (rows labelled 'state clipped', "
+                      "dsd-bench run --state-clip range)"}
+    return ("* State input: " + "; ".join(words[c] for c in clips) + ". The policy standardizes its state by the "
+            "demos' std plus 1e-3: a channel the demos never vary (an empty object slot, a still quaternion) meets a "
+            "perturbation hundreds of standard deviations out unless clipped.")
+
+
+def _at_floor(table: dict, row: dict) -> bool:
+    cells = table["cells"].get(row["scope"], {})
+    rates = [(cells.get(n) or {}).get(row["arm"]) for n in (row["dsd"], row["raw"])]
+    return all(c is not None and c["rate"] <= FLOOR for c in rates)
+
+
 def verdict(row: dict) -> int:
     """+1: the interval of a DSD-minus-raw row lies above 0 (DSD loses less), -1: below (DSD loses more), 0: it
     covers 0 (no detectable difference).
@@ -225,23 +245,27 @@ def render_analysis(doc: dict) -> str:
                   "training runs, so a verdict here is about these checkpoints, not yet about the method.", ""]
     rows = table["dsd_vs_raw"]
     scopes = list(dict.fromkeys(r["scope"] for r in rows))
+    words["floor"] = f"both at the floor (<= {FLOOR:.0f} %)"
+    kind = lambda r: "floor" if _at_floor(table, r) else verdict(r)   # noqa: E731
     for scope in scopes:
         mine = [r for r in rows if r["scope"] == scope]
-        count = {v: sum(verdict(r) == v for r in mine) for v in (1, -1, 0)}
+        count = {v: sum(kind(r) == v for r in mine) for v in (1, -1, 0, "floor")}
         lines += [f"## {_scope_name(scope)}", "",
-                  f"Of {len(mine)} settings, DSD loses less in {count[1]}, loses more in {count[-1]}, and shows no "
-                  f"detectable difference in {count[0]}.", ""]
+                  f"Of {len(mine)} settings, DSD loses less in {count[1]}, loses more in {count[-1]}, shows no "
+                  f"detectable difference in {count[0]}, and {count['floor']} have both methods at the floor (both "
+                  f"perturbed arms at most {FLOOR:.0f} % success: each drop is then its control's success, so their "
+                  "difference is only the difference of the controls, and says nothing about robustness).", ""]
         by_axis = {}
         for r in mine:
             by_axis.setdefault(_axis(r["arm"]), []).append(r)
-        lines += ["| axis | settings | DSD loses less | DSD loses more | no detectable difference |",
-                  "|---|---|---|---|---|"]
-        lines += [f"| {ax} | {len(rs)} | {sum(verdict(r) == 1 for r in rs)} | {sum(verdict(r) == -1 for r in rs)} | "
-                  f"{sum(verdict(r) == 0 for r in rs)} |" for ax, rs in by_axis.items()]
+        lines += ["| axis | settings | DSD loses less | DSD loses more | no detectable difference | both at the floor |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {ax} | {len(rs)} | " + " | ".join(str(sum(kind(r) == v for r in rs)) for v in (1, -1, 0, "floor"))
+                  + " |" for ax, rs in by_axis.items()]
         lines += ["", "| DSD vs. raw | arm | difference of drops [95 % CI] | MDE (80 %) | verdict |",
                   "|---|---|---|---|---|"]
         lines += [f"| {r['dsd']} vs. {r['raw']} | {r['arm']} | {_interval(r)} | "
-                  f"{'-' if r.get('mde80') is None else format(r['mde80'], '.1f')} | {words[verdict(r)]} |" for r in mine]
+                  f"{'-' if r.get('mde80') is None else format(r['mde80'], '.1f')} | {words[kind(r)]} |" for r in mine]
         lines.append("")
     if not rows:
         lines += ["No DSD method and raw rival were both played in the control and a perturbed arm: nothing to "
@@ -263,6 +287,7 @@ def render_analysis(doc: dict) -> str:
               "* Rivals: each DSD codec against the raw codec of the same family and decoding "
               "(dsd_bench.studies.libero_tables.comparison_pairs).",
               "* Intervals: " + DESIGN_NOTE,
+              state_input_line(doc),
               "* No multiplicity correction on the DSD-minus-raw verdicts (an interval per setting): with many "
               "settings, expect about 1 in 20 to exclude 0 by chance.",
               f"* Observations: {'camera images' if doc.get('image') else 'state'}; env overrides: "

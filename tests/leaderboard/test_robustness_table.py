@@ -62,7 +62,8 @@ def test_a_real_toy_study_gives_one_row_per_method_and_its_drops(robustness_smok
     shutil.copytree(root / "out", board / "robustness_study")
     doc = json.loads((board / "robustness_study" / "study.json").read_text())
     parsed = _check_against_json(board, doc)
-    assert {m for m, _ in parsed} == {"BIN [argmax]", "DSD-BIN [argmax]", "scripted"}
+    assert {m for m, _ in parsed} == {"BIN [argmax]", "DSD-BIN [argmax]", "BIN [argmax, state clipped]",
+                                      "DSD-BIN [argmax, state clipped]", "scripted"}
     readme = (board / "README.md").read_text()
     _, text = _section(readme)
     assert f"Study: `{doc['command']}`; training seeds 0" in text and "2 fixed initial state(s) x 1 task(s)" in text

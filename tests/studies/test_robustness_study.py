@@ -91,13 +91,27 @@ def test_the_analysis_counts_every_verdict_by_its_interval():
     for scope, title in (("spatial", "Spatial"), ("all", "all suites")):
         mine = [r for r in t["dsd_vs_raw"] if r["scope"] == scope]
         n = {v: sum((r["low"] > 0) - (r["high"] < 0) == v for r in mine) for v in (1, -1, 0)}
-        assert (f"## {title}\n\nOf {len(mine)} settings, DSD loses less in {n[1]}, loses more in {n[-1]}, and shows "
-                f"no detectable difference in {n[0]}.") in md
+        assert (f"## {title}\n\nOf {len(mine)} settings, DSD loses less in {n[1]}, loses more in {n[-1]}, shows "
+                f"no detectable difference in {n[0]}, and 0 have both methods at the floor") in md
         for r in mine:
             assert f"| {r['dsd']} vs. {r['raw']} | {r['arm']} | {RT._interval(r)} |" in md
     hurt = sum(r["p_holm"] < 0.05 for r in t["drops"] if r["method"] != "scripted")
     assert f"{hurt} of {sum(r['method'] != 'scripted' for r in t['drops'])} policy drops differ" in md
     assert "One training seed" not in md and "* Trials: 6 fixed initial states per task" in md
+
+
+def test_a_setting_with_both_perturbed_arms_at_the_floor_gets_no_robustness_verdict():
+    # both collapse to 0 %: DSD's drop (-80) is larger only because its control is higher, a floor effect
+    rates = {"BIN [argmax]": (0.4, 0.0, 0.0), "DSD-BIN [argmax]": (0.8, 0.0, 0.5)}
+    rec = {"spatial": {n: {arm: {0: [{"task_id": t, "episode": e, "success": e < 10 * p} for t in range(4)
+                                     for e in range(10)]} for arm, p in zip(ARMS, r)} for n, r in rates.items()}}
+    t = RT.robustness_table(rec, n_boot=200)
+    md = RT.render_analysis(_doc(t, seeds=[0]))
+    row = next(r for r in t["dsd_vs_raw"] if r["arm"] == "layout:1")
+    assert row["difference"] == pytest.approx(-40.0) and RT.verdict(row) == -1
+    assert "| DSD-BIN [argmax] vs. BIN [argmax] | layout:1 | -40.0 [" in md
+    assert "| both at the floor (<= 5 %) |" in md and "and 1 have both methods at the floor" in md
+    assert "| layout | 1 | 0 | 0 | 0 | 1 |" in md
 
 
 @pytest.mark.parametrize("rates, flagged", [((1.0, 0.5, 1.0), "Below 80 % at level 1-2: layout:1 (Spatial: 50.0 %)"),
@@ -140,6 +154,8 @@ def test_arms_and_folders():
     ({"states": 51}, OutOfRangeError, r"^states: expected 1\.\.50, received 51$"),
     ({"suites": ["kitchen"]}, UnknownNameError, r"^suites: expected names among"),
     ({"codecs": ["BIM"]}, UnknownNameError, r"codecs: expected names among"),
+    ({"state_clips": ["clip"]}, UnknownNameError, r"^state_clip: expected one of \['none', 'range'\], received 'clip'$"),
+    ({"state_clips": []}, OutOfRangeError, r"^state_clips: expected distinct values, at least one, received \[\]$"),
 ])
 def test_bad_configs_are_refused(kwargs, error, match):
     with pytest.raises(error, match=match):
@@ -154,7 +170,10 @@ def test_defaults_and_the_command_line():
     assert c.axes == ("layout", "robot-init", "distractor", "language", "obs-noise", "dynamics", "action-noise")
     assert c.levels == (1, 2) and c.to_command() == "dsd-bench study robustness"
     assert RobustnessStudyConfig(image=True, axes=["camera"]).axes == ("camera",)
-    mine = RobustnessStudyConfig(axes=["layout", "dynamics"], levels=[1, 3], states=4, checkpoints="x/y", seeds=3)
+    assert c.state_clips == ("none",) and list(c.variants) == ["argmax", "median"]
+    mine = RobustnessStudyConfig(axes=["layout", "dynamics"], levels=[1, 3], states=4, checkpoints="x/y", seeds=3,
+                                 state_clips=["none", "range"])
+    assert list(mine.variants) == ["argmax", "median", "argmax, state clipped", "median, state clipped"]
     assert mine.levels == (1, 3)
     parsed = config_of(build_parser().parse_args(shlex.split(mine.to_command())[1:]))
     assert parsed == mine
@@ -183,7 +202,7 @@ def test_the_study_plays_every_arm_on_the_controls_trials(robustness_smoke):
     out = root / "out"
     assert doc["arms"] == ["control", "layout:1", "action-noise:1"]
     pair = lambda r: (r["task_id"], r["episode"], r["seed"], r["init_state"])  # noqa: E731
-    for method in ("BIN/argmax/seed0", "DSD-BIN/argmax/seed0", "scripted"):
+    for method in ("BIN/argmax/seed0", "DSD-BIN/argmax/seed0", "BIN/argmax-clipped/seed0", "scripted"):
         control = _read(out / "runs/goal" / method / "control")
         assert len(control) == 2 and all("perturb" not in r for r in control)
         for arm, folder in (("layout", "layout-L1"), ("action-noise", "action-noise-L1")):
@@ -191,15 +210,22 @@ def test_the_study_plays_every_arm_on_the_controls_trials(robustness_smoke):
             assert [pair(r) for r in recs] == [pair(r) for r in control] and all(r["perturb"] == {arm: 1} for r in recs)
     summary = json.loads((out / "runs/goal/DSD-BIN/argmax/seed0/layout-L1/summary.json").read_text())
     assert summary["settings"]["policy"].endswith("checkpoints/goal/DSD-BIN/seed0")
+    assert "state_clip" not in summary["settings"]
+    clipped = json.loads((out / "runs/goal/DSD-BIN/argmax-clipped/seed0/layout-L1/run.json").read_text())
+    assert clipped["state_clip"] == "range" and doc["state_clips"] == ["none", "range"]
     cells = doc["table"]["cells"]["goal"]
-    assert set(cells) == {"scripted", "BIN [argmax]", "DSD-BIN [argmax]"} and cells["scripted"]["control"]["n"] == 2
-    assert len(doc["table"]["drops"]) == 3 * 2 and len(doc["table"]["dsd_vs_raw"]) == 2
+    assert set(cells) == {"scripted", "BIN [argmax]", "DSD-BIN [argmax]", "BIN [argmax, state clipped]",
+                          "DSD-BIN [argmax, state clipped]"} and cells["scripted"]["control"]["n"] == 2
+    assert len(doc["table"]["drops"]) == 5 * 2 and len(doc["table"]["dsd_vs_raw"]) == 2 * 2
+    assert {(r["dsd"], r["raw"]) for r in doc["table"]["dsd_vs_raw"]} == {
+        ("DSD-BIN [argmax]", "BIN [argmax]"), ("DSD-BIN [argmax, state clipped]", "BIN [argmax, state clipped]")}
     md = (out / "study.md").read_text()
     for part in ("## Perturbation levels", "| layout:1 | each standing object moved 3 cm |", "## Drop against the control",
                  "## DSD minus raw", "## Choices this table rests on"):
         assert part in md, part
     analysis = (out / "analysis.md").read_text()
-    assert "Of 2 settings, DSD loses less in" in analysis and "**One training seed:**" in analysis
+    assert "Of 4 settings, DSD loses less in" in analysis and "**One training seed:**" in analysis
+    assert "* State input: as the env gives it (unlabelled rows); each channel clipped" in analysis
 
 
 def test_a_rerun_plays_only_what_is_unfinished(robustness_smoke, monkeypatch):

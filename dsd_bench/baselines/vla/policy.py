@@ -13,8 +13,9 @@ from dsd_bench._io import sha256_file
 from dsd_bench.baselines.vla.model import (INSTRUCTION_ENCODERS, OBS_MODES, TRUNKS, MissingDependencyError,  # noqa: F401
                                        ModelConfig, WordVocab, build_model, require_torch, weighted_token_loss)
 from dsd_bench.errors import DSDBenchError, ShapeError
+from dsd_bench.harness.policies import STATE_CLIPS, check_state_clip  # noqa: F401  (re-exported)
 
-__all__ = ["INFERENCE_ROWS", "VLAPolicy", "load_checkpoint_policy", "read_checkpoint", "CheckpointError", "CHECKPOINT_FORMAT",
+__all__ = ["INFERENCE_ROWS", "STATE_CLIPS", "check_state_clip", "training_state_range", "VLAPolicy", "load_checkpoint_policy", "read_checkpoint", "CheckpointError", "CHECKPOINT_FORMAT",
            "CHECKPOINT_FILES", "CHECKSUMS_KEY", "sha256_file", "config_sha256", "verify_checksums", "load_tensors", "ModelConfig", "WordVocab", "build_model", "require_torch", "OBS_MODES"]
 # --- checkpoints: reading (writing is in dsd_bench.baselines.vla.train) ----------------------------------------------
 
@@ -32,6 +33,22 @@ CHECKPOINT_FILES = (MODEL_FILE, CONFIG_FILE, CODEC_FILE, STATS_FILE)
 
 
 CHECKSUMS_KEY = "sha256"
+
+def training_state_range(path, state_dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(low, high)``: each state channel's [min, max] over the training demos of the checkpoint at ``path`` (every
+    dataset's ``proprio`` block of ``dataset_statistics.json`` together), as float32 ``(state_dim,)``."""
+    import json
+    from pathlib import Path
+
+    blocks = json.loads((Path(path) / STATS_FILE).read_text())
+    found = [b["proprio"] for b in blocks.values() if isinstance(b, dict) and isinstance(b.get("proprio"), dict)]
+    if not found or any(len(p.get("min", ())) != state_dim or len(p.get("max", ())) != state_dim for p in found):
+        raise CheckpointError(f"state_clip='range': checkpoint {str(path)!r}: {STATS_FILE} holds no proprio min/max "
+                              f"of {state_dim} channels (found {[len(p.get('min', ())) for p in found]}); expected the "
+                              "training demos' state range that `dsd-bench train` records")
+    low = np.min([np.asarray(p["min"], np.float32) for p in found], axis=0)
+    high = np.max([np.asarray(p["max"], np.float32) for p in found], axis=0)
+    return low, high
 
 
 class CheckpointError(DSDBenchError, ValueError):
@@ -172,12 +189,18 @@ class VLAPolicy:
 
     ``env_overrides`` asks the harness for the observations it was trained on
     (``{"obs_mode": "image", "width": s, "height": s}``, or ``{"obs_mode": "state"}``).
+
+    ``state_clip="range"`` (with ``state_range``, :func:`training_state_range`) clips every channel of the state input
+    to the training demos' [min, max] before the network sees it. A channel the demos never vary (an empty object
+    slot, a fixture's pose) then stays at its one value: the standardization divides it by its std plus 1e-3, so a
+    1 cm change would otherwise reach the network ten standard deviations out. ``"none"`` (the default) passes the
+    state as it arrives.
     """
 
     outputs = "actions"
 
     def __init__(self, model, codec, config: dict, horizon: int | None = None, decode: str = "argmax",
-                 temperature: float = 1.0):
+                 temperature: float = 1.0, state_clip: str = "none", state_range=None):
         from dsd_bench.tokenizers.decoding import check_decoding, check_temperature, is_ordinal
 
         self.model, self.codec, self.config = model, codec, config
@@ -194,6 +217,14 @@ class VLAPolicy:
         self.env_overrides = ({"obs_mode": "image", "width": mc.image_size, "height": mc.image_size}
                               if mc.uses_image else {"obs_mode": "state"})
         self.state_keys = tuple(config.get("state_keys", ("state",)))
+        self.state_clip = check_state_clip(state_clip)
+        if self.state_clip == "range" and not mc.uses_state:
+            raise ShapeError(f"state_clip='range': this policy sees {mc.obs!r} observations, no state input to clip; "
+                             "expected state_clip='none'")
+        if self.state_clip == "range" and (state_range is None or len(state_range) != 2):
+            raise ShapeError("state_clip='range': expected state_range=(low, high), the training demos' per-channel "
+                             f"state range (training_state_range), received {type(state_range).__name__}")
+        self._state_range = None if self.state_clip == "none" else tuple(np.asarray(v, np.float32) for v in state_range)
         # a co-trained codec holds every training dataset's statistics: decode with the target's
         self.target = config.get("dataset") if config.get("dataset") in codec.datasets else None
         self.decode_repairs = 0
@@ -229,6 +260,8 @@ class VLAPolicy:
                                  f"received keys {sorted(observations[0])}")
             batch["state"] = np.stack([np.concatenate([np.asarray(o[k], np.float32).ravel() for k in self.state_keys])
                                        for o in observations])
+            if self._state_range is not None:
+                batch["state"] = np.clip(batch["state"], *self._state_range)
         with torch.inference_mode():
             logits = self.model(self.model.prepare(batch))
         return logits.numpy()
@@ -309,15 +342,20 @@ class VLAPolicy:
 
 
 def load_checkpoint_policy(path, horizon: int | None = None, decode: str = "argmax",
-                           temperature: float = 1.0) -> VLAPolicy:
+                           temperature: float = 1.0, state_clip: str = "none") -> VLAPolicy:
     """A :class:`VLAPolicy` from a checkpoint directory (see :func:`read_checkpoint`).
 
     ``decode`` and ``temperature``: how tokens are read from the predicted
     distributions (see :class:`VLAPolicy`); an unknown or inapplicable decoding is
-    refused before the weights are read.
+    refused before the weights are read. ``state_clip="range"``: the state input clipped
+    to the training demos' range (:func:`training_state_range`).
     """
     from dsd_bench.tokenizers.decoding import check_decoding
 
     check_decoding(decode, temperature=temperature)
+    check_state_clip(state_clip)
     model, codec, config = read_checkpoint(path)
-    return VLAPolicy(model, codec, config, horizon=horizon, decode=decode, temperature=temperature)
+    state_range = training_state_range(path, config["state_dim"]) if state_clip == "range" and model.cfg.uses_state \
+        else None
+    return VLAPolicy(model, codec, config, horizon=horizon, decode=decode, temperature=temperature,
+                     state_clip=state_clip, state_range=state_range)

@@ -15,7 +15,9 @@ perturbed trial pairs with its control trial and the drop is a paired difference
 * DSD minus raw: for each DSD method and raw rival of the same decoding
   (:func:`~dsd_bench.studies.libero_tables.comparison_pairs`), the per-trial difference of the two drops,
   ``(P_dsd - C_dsd) - (P_raw - C_raw)``, over the trials all four runs share
-  (:func:`~dsd_bench.studies.common.difference_stats`: the same intervals); positive: DSD loses less.
+  (:func:`~dsd_bench.studies.common.difference_stats`: the same intervals); positive: DSD loses less. Beside it,
+  ``under``: ``P_dsd - P_raw``, the two methods in the perturbed arm on the same trials (which one holds up
+  better there, whatever its control); a method with the higher control can lose more and still be ahead.
 
 >>> rec = {"goal": {"BIN [argmax]": {arm: {0: [{"task_id": 0, "episode": e, "success": e < k} for e in range(4)]}
 ...                                  for arm, k in (("control", 3), ("layout:1", 1))}}}
@@ -66,11 +68,14 @@ def _flags(by_seed: dict) -> dict:
 
 
 def _drop_of_drops(runs_b: dict, runs_a: dict, arm: str):
-    """``(differences, seeds, tasks)`` of ``(P_b - C_b) - (P_a - C_a)`` over the trials all four runs share."""
+    """``(differences, under, seeds, tasks)`` over the trials all four runs share: ``(P_b - C_b) - (P_a - C_a)``
+    and ``P_b - P_a`` (the two methods in the perturbed arm)."""
     parts = [_flags(runs.get(x, {})) for runs in (runs_b, runs_a) for x in (arm, CONTROL)]
     keys = sorted(set(parts[0]).intersection(*parts[1:]), key=str)
     d = [(parts[0][k] - parts[1][k]) - (parts[2][k] - parts[3][k]) for k in keys]
-    return np.array(d, float), np.array([k[0] for k in keys]), np.array([str(k[1]) for k in keys])
+    under = [parts[0][k] - parts[2][k] for k in keys]
+    return (np.array(d, float), np.array(under, float), np.array([k[0] for k in keys]),
+            np.array([str(k[1]) for k in keys]))
 
 
 def robustness_table(records: dict, n_boot: int = 10000, seed: int = 0) -> dict:
@@ -94,10 +99,12 @@ def robustness_table(records: dict, n_boot: int = 10000, seed: int = 0) -> dict:
             if CONTROL not in runs[b] or CONTROL not in runs[a]:
                 continue
             for arm in [x for x in runs[b] if x != CONTROL and x in runs[a]]:
-                d, seeds, tasks = _drop_of_drops(runs[b], runs[a], arm)
+                d, under, seeds, tasks = _drop_of_drops(runs[b], runs[a], arm)
                 if len(d):
+                    stats = difference_stats(under, seeds, tasks, n_boot=n_boot, seed=seed)
                     dsd.append({**scaled(difference_stats(d, seeds, tasks, n_boot=n_boot, seed=seed), 100.0),
-                                "scope": scope, "dsd": b, "raw": a, "arm": arm})
+                                "scope": scope, "dsd": b, "raw": a, "arm": arm,
+                                "under": {k: 100.0 * stats[k] for k in ("difference", "low", "high")}})
     if drops:
         for row, p in zip(drops, holm([r["p"] for r in drops])):
             row["p_holm"] = float(p)
@@ -237,7 +244,9 @@ def render_analysis(doc: dict) -> str:
              "rival (same decoding) in one perturbed arm. Its statistic is, per trial, the DSD method's (perturbed - "
              "control) minus the raw rival's, in points; positive: DSD loses less. Its verdict is the 95 % interval: "
              "above 0 DSD loses less, below 0 it loses more, else no detectable difference (the MDE says how small a "
-             "difference the design could have seen).", ""]
+             "difference the design could have seen). The last column is the other question, which method is ahead "
+             "under the perturbation: per trial the DSD method's success minus the raw rival's in the perturbed arm; "
+             "a method with the higher control can lose more and still be ahead.", ""]
     if doc.get("reduction"):
         lines += [f"**Reduced run:** {doc['reduction']}", ""]
     if seeds == 1:
@@ -262,10 +271,11 @@ def render_analysis(doc: dict) -> str:
                   "|---|---|---|---|---|---|"]
         lines += [f"| {ax} | {len(rs)} | " + " | ".join(str(sum(kind(r) == v for r in rs)) for v in (1, -1, 0, "floor"))
                   + " |" for ax, rs in by_axis.items()]
-        lines += ["", "| DSD vs. raw | arm | difference of drops [95 % CI] | MDE (80 %) | verdict |",
-                  "|---|---|---|---|---|"]
+        lines += ["", "| DSD vs. raw | arm | difference of drops [95 % CI] | MDE (80 %) | verdict | DSD minus raw "
+                      "under the perturbation [95 % CI] |", "|---|---|---|---|---|---|"]
         lines += [f"| {r['dsd']} vs. {r['raw']} | {r['arm']} | {_interval(r)} | "
-                  f"{'-' if r.get('mde80') is None else format(r['mde80'], '.1f')} | {words[kind(r)]} |" for r in mine]
+                  f"{'-' if r.get('mde80') is None else format(r['mde80'], '.1f')} | {words[kind(r)]} | "
+                  f"{_interval(r['under']) if r.get('under') else '-'} |" for r in mine]
         lines.append("")
     if not rows:
         lines += ["No DSD method and raw rival were both played in the control and a perturbed arm: nothing to "

@@ -73,6 +73,9 @@ def test_dsd_minus_raw_is_the_mean_difference_of_the_paired_drops():
         f = {n: (_flags(rec, suites, n, row["arm"]) - _flags(rec, suites, n, "control"))
              for n in ("DSD-BIN [argmax]", "BIN [argmax]")}
         assert row["difference"] == pytest.approx(100 * (f["DSD-BIN [argmax]"] - f["BIN [argmax]"]).mean())
+        under = _flags(rec, suites, "DSD-BIN [argmax]", row["arm"]) - _flags(rec, suites, "BIN [argmax]", row["arm"])
+        assert row["under"]["difference"] == pytest.approx(100 * under.mean())
+        assert row["under"]["low"] <= row["under"]["difference"] <= row["under"]["high"]
         assert row["seeds"] == 2 and row["interval"] == "two-level" and row["low"] <= row["difference"] <= row["high"]
     md = "\n".join(RT.render_tables(t, list(ARMS)))
     assert "| DSD-BIN [argmax] vs. BIN [argmax] | all suites |" in md and "### Every drop" in md
@@ -95,6 +98,7 @@ def test_the_analysis_counts_every_verdict_by_its_interval():
                 f"no detectable difference in {n[0]}, and 0 have both methods at the floor") in md
         for r in mine:
             assert f"| {r['dsd']} vs. {r['raw']} | {r['arm']} | {RT._interval(r)} |" in md
+            assert f" | {RT._interval(r['under'])} |" in md
     hurt = sum(r["p_holm"] < 0.05 for r in t["drops"] if r["method"] != "scripted")
     assert f"{hurt} of {sum(r['method'] != 'scripted' for r in t['drops'])} policy drops differ" in md
     assert "One training seed" not in md and "* Trials: 6 fixed initial states per task" in md

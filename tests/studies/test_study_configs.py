@@ -14,10 +14,14 @@ from dsd_bench.studies.config import study_call
 from dsd_bench.studies.libero import LiberoStudyConfig
 from dsd_bench.studies.lighttrack import LighttrackStudyConfig
 from dsd_bench.studies.rl import RLStudyConfig
+from dsd_bench.studies.robustness import RobustnessStudyConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 SPATIAL = ("one suite (Spatial) of the default four, all four codecs, two training seeds, to fit the sessions; the "
            "rest is the same command without --suites and resumes from this one")
+ROBUSTNESS = ("Spatial only, and training seed 0 of the LIBERO-style study's 3 so far (its seeds 1-2 are still "
+              "training; this command with --seeds 3 resumes the folder and adds them); 4 fixed initial states per "
+              "task (40 trials per arm and seed), to fit the 150-minute budget at 3 seeds with both state inputs")
 #: study folder -> (config, --out, --quiet) its recorded command means (what the one flat parser read)
 COMMITTED = {
     "bridge_mix_study": (BridgeMixStudyConfig(codecs=("BIN", "DSD-BIN"), seeds=3), None, True),
@@ -38,6 +42,10 @@ COMMITTED = {
                          True),
     "lighttrack_study_v2": (LighttrackStudyConfig(), "leaderboard/lighttrack_study_v2", False),
     "rl_study": (RLStudyConfig(), None, False),
+    # issue 33: seed 0 of the v3 checkpoints, both state inputs (run in a worktree with the repository's paths)
+    "robustness_study": (RobustnessStudyConfig(suites=("spatial",), states=4, state_clips=("none", "range"),
+                                               reduction=ROBUSTNESS),
+                         "leaderboard/robustness_study", True),
 }
 
 

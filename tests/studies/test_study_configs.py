@@ -11,6 +11,7 @@ from dsd_bench.cli.study import config_of
 from dsd_bench.errors import ArgumentTypeError
 from dsd_bench.studies.bridge_mix import BridgeMixStudyConfig
 from dsd_bench.studies.config import study_call
+from dsd_bench.studies.latency import LatencyStudyConfig
 from dsd_bench.studies.libero import LiberoStudyConfig
 from dsd_bench.studies.lighttrack import LighttrackStudyConfig
 from dsd_bench.studies.rl import RLStudyConfig
@@ -42,6 +43,9 @@ COMMITTED = {
                          True),
     "lighttrack_study_v2": (LighttrackStudyConfig(), "leaderboard/lighttrack_study_v2", False),
     "rl_study": (RLStudyConfig(), None, False),
+    # issue 34: LightTrack policies trained here, Spatial seed 0 reused from the v3 study (its seed 1 trained here)
+    "latency_study": (LatencyStudyConfig(checkpoints=("leaderboard/libero_study_v3",), analysis=True),
+                      "leaderboard/latency_study", True),
     # issue 33: seed 0 of the v3 checkpoints, both state inputs (run in a worktree with the repository's paths)
     "robustness_study": (RobustnessStudyConfig(suites=("spatial",), states=4, state_clips=("none", "range"),
                                                reduction=ROBUSTNESS),

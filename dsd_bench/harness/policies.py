@@ -35,8 +35,8 @@ from dsd_bench.experts.protocol import TaskInfo
 from dsd_bench.registry import Registry
 
 __all__ = ["TaskInfo", "RandomPolicy", "load_policy", "STATE_CLIPS", "check_state_clip", "BUILTIN_POLICIES",
-           "register_checkpoint_format", "checkpoint_formats", "load_checkpoint", "CheckpointFormatError", "CHECKPOINT_FORMATS_GROUP",
-           "PolicyCallError", "is_remote", "CHECKPOINT_FORMATS", "REMOTE_CLIENTS", "REMOTE_CLIENTS_GROUP"]
+           "register_checkpoint_format", "checkpoint_formats", "load_checkpoint", "CheckpointFormatError",
+           "CHECKPOINT_FORMATS_GROUP", "PolicyCallError", "is_remote", "CHECKPOINT_FORMATS", "REMOTE_CLIENTS", "REMOTE_CLIENTS_GROUP"]
 
 BUILTIN_POLICIES = ("scripted", "random")
 REMOTE_SCHEMES = ("ws://", "wss://")

@@ -34,6 +34,7 @@ CHECKPOINT_FILES = (MODEL_FILE, CONFIG_FILE, CODEC_FILE, STATS_FILE)
 
 CHECKSUMS_KEY = "sha256"
 
+
 def training_state_range(path, state_dim: int) -> tuple[np.ndarray, np.ndarray]:
     """``(low, high)``: each state channel's [min, max] over the training demos of the checkpoint at ``path`` (every
     dataset's ``proprio`` block of ``dataset_statistics.json`` together), as float32 ``(state_dim,)``."""

@@ -215,10 +215,12 @@ def _find(claim: Claim, decoding: str, study: Study) -> dict | None:
         rows = (doc.get("table") or {}).get("comparisons") or []
         names = (f"{claim.b} @ {decoding}", f"{claim.a} @ {decoding}")
     elif fam == "libero":
-        if claim.scope == "all" and not set(SUITES) <= set(doc.get("suites") or ()):
-            return None
-        rows = [r for r in (doc.get("table") or {}).get("comparisons") or [] if r.get("scope") == claim.scope]
         names = (f"{claim.b} [{decoding}]", f"{claim.a} [{decoding}]")
+        every = [r for r in (doc.get("table") or {}).get("comparisons") or []
+                 if (r.get("b"), r.get("a")) == names and r.get("metric", claim.metric) == claim.metric]
+        if claim.scope == "all" and not set(SUITES) <= {r.get("scope") for r in every}:
+            return None          # an average of the suites measured so far is not the paper's four-suite average
+        rows = [r for r in every if r.get("scope") == claim.scope]
     else:
         table = ((doc.get("tables") or {}).get("by_decoding") or {}).get(decoding) or {}
         if claim.kind == "interaction":

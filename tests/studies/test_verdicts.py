@@ -115,11 +115,15 @@ def studies(tmp_path):
     _write(root, "libero_study", _libero(V.SUITES, [_cmp("DSD-BIN [argmax]", "BIN [argmax]", 4.2, 2.0, 6.3, 2000,
                                                          scope="all"),
                                                     _cmp("DSD-BIN [argmax]", "BIN [argmax]", 2.6, -2.6, 7.8, 500,
-                                                         scope="spatial")]))
+                                                         scope="spatial")]
+                                  + [_cmp("DSD-BIN [argmax]", "BIN [argmax]", 4.0, 0.5, 7.5, 500, scope=s)
+                                     for s in V.SUITES[1:]]))
     _write(root, "libero_study_v3", _libero(V.SUITES, [
         _cmp("DSD-BIN [argmax]", "BIN [argmax]", 12.0, 4.0, 20.0, 500, scope="spatial", seeds=[0, 1, 2],
              seed_sd=5.5, interval="two-level"),
-        _cmp("DSD-BIN [median]", "BIN[minmax] [median]", 1.0, -3.0, 5.0, 500, scope="spatial")], seeds=(0,)))
+        _cmp("DSD-BIN [median]", "BIN[minmax] [median]", 1.0, -3.0, 5.0, 500, scope="spatial"),
+        # a study still running: its pooled scope covers one suite of the four its study.json names
+        _cmp("DSD-BIN [argmax]", "BIN [argmax]", 12.0, 4.0, 20.0, 500, scope="all")], seeds=(0,)))
     _write(root, "libero_study_spatial_seeds", _libero(["spatial"], [
         _cmp("DSD-BIN [median]", "BIN [median]", 11.5, 8.5, 14.5, 1000, scope="spatial"),
         _cmp("DSD-BEAST [median]", "BEAST [median]", -13.1, -16.4, -9.9, 1000, scope="spatial", seeds=2,
@@ -148,7 +152,8 @@ def test_rows_read_each_study_newest_protocol_first(studies):
     # v1 holds the only DSD-BIN vs BIN[minmax] row: a claim falls back to an older folder, and says which
     bounds = rows[("LightTrack mean DTW, DSD-BIN vs BIN[minmax]", "argmax")]
     assert bounds["measurement"].study == "lighttrack_study" and bounds["verdict"] == "reversed"
-    # the average needs all four suites: the one-suite folder's "all" scope is not an average
+    # the average needs all four suites measured: neither the one-suite folder's "all" scope nor that of v3,
+    # which names four suites and has measured one so far, is an average
     avg = rows[("LIBERO average success, DSD-BIN vs BIN", "argmax")]
     assert (avg["measurement"].study, avg["measurement"].level, avg["verdict"]) == (
         "libero_study", "trial-level, 1 seed", "replicated")
@@ -162,6 +167,14 @@ def test_rows_read_each_study_newest_protocol_first(studies):
     assert (beast["measurement"].level, beast["verdict"]) == ("trial-level, 2 seeds pooled", "reversed")
     assert rows[("LIBERO Spatial success, DSD-BIN vs BIN[minmax]", "median")]["verdict"] == "not replicated"  # P=10.2
     assert rows[("LIBERO Spatial success, DSD-BIN vs BIN[minmax]", "argmax")]["verdict"] == NOT_MEASURED
+
+
+def test_average_comes_from_a_study_once_it_has_measured_every_suite(studies):
+    rows = [_cmp("DSD-BIN [argmax]", "BIN [argmax]", 5.0, 1.0, 9.0, 500, scope=s) for s in V.SUITES]
+    _write(studies, "libero_study_v3", _libero(V.SUITES, rows + [
+        _cmp("DSD-BIN [argmax]", "BIN [argmax]", 5.0, 3.0, 7.0, 2000, scope="all")]))
+    avg = _rows(studies)[("LIBERO average success, DSD-BIN vs BIN", "argmax")]["measurement"]
+    assert (avg.study, avg.trials, avg.low) == ("libero_study_v3", 2000, 3.0)
 
 
 def test_bridge_and_problems_rows(studies):

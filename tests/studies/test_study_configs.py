@@ -20,9 +20,8 @@ from dsd_bench.studies.robustness import RobustnessStudyConfig
 ROOT = Path(__file__).resolve().parents[2]
 SPATIAL = ("one suite (Spatial) of the default four, all four codecs, two training seeds, to fit the sessions; the "
            "rest is the same command without --suites and resumes from this one")
-ROBUSTNESS = ("Spatial only, and training seed 0 of the LIBERO-style study's 3 so far (its seeds 1-2 are still "
-              "training; this command with --seeds 3 resumes the folder and adds them); 4 fixed initial states per "
-              "task (40 trials per arm and seed), to fit the 150-minute budget at 3 seeds with both state inputs")
+ROBUSTNESS = ("Spatial only; 4 fixed initial states per task instead of 10 (40 trials per arm and training seed, 120 "
+              "over the LIBERO-style study's 3 seeds), to fit the 150-minute budget with both state inputs")
 #: study folder -> (config, --out, --quiet) its recorded command means (what the one flat parser read)
 COMMITTED = {
     "bridge_mix_study": (BridgeMixStudyConfig(codecs=("BIN", "DSD-BIN"), seeds=3), None, True),
@@ -46,8 +45,8 @@ COMMITTED = {
     # issue 34: LightTrack policies trained here, Spatial seed 0 reused from the v3 study (its seed 1 trained here)
     "latency_study": (LatencyStudyConfig(checkpoints=("leaderboard/libero_study_v3",), analysis=True),
                       "leaderboard/latency_study", True),
-    # issue 33: seed 0 of the v3 checkpoints, both state inputs (run in a worktree with the repository's paths)
-    "robustness_study": (RobustnessStudyConfig(suites=("spatial",), states=4, state_clips=("none", "range"),
+    # issue 33: the v3 checkpoints' 3 seeds, both state inputs (run in a worktree with the repository's paths)
+    "robustness_study": (RobustnessStudyConfig(suites=("spatial",), seeds=3, states=4, state_clips=("none", "range"),
                                                reduction=ROBUSTNESS),
                          "leaderboard/robustness_study", True),
 }

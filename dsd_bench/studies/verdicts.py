@@ -13,10 +13,15 @@ measured difference and interval, and applies the rule of :mod:`dsd_bench.studie
   LightTrack study from protocol v2 with more than one training seed (its two-level bootstrap: seeds, then
   starts), *trial-level* otherwise (matched trials resampled, training seeds pooled, not resampled).
 
+* The average (scope ``all``) is read only from a study that has measured every suite, not one that names them
+  in ``study.json`` while still running.
+
 >>> claim = Claim("b", "x", "libero", "DSD-BIN", "BIN", "success", 3.8, "Table 2", scope="all")
+>>> row = {"b": "DSD-BIN [argmax]", "a": "BIN [argmax]", "metric": "success", "n_pairs": 500}
+>>> rows = [{**row, "scope": s, "difference": 4.0, "low": -1.0, "high": 9.0} for s in SUITES]
+>>> rows.append({**row, "scope": "all", "difference": 4.2, "low": 2.0, "high": 6.3, "n_pairs": 2000})
 >>> doc = {"format": "dsd-bench-libero-study", "version": 1, "seeds": [0], "suites": list(SUITES),
-...        "table": {"comparisons": [{"b": "DSD-BIN [argmax]", "a": "BIN [argmax]", "metric": "success",
-...                                   "scope": "all", "difference": 4.2, "low": 2.0, "high": 6.3, "n_pairs": 2000}]}}
+...        "table": {"comparisons": rows}}
 >>> m = measure(claim, "argmax", [Study("libero_study", doc)])
 >>> m.study, m.difference, m.level, m.trials, verdict(m.low, m.high, claim.paper)
 ('libero_study', 4.2, 'trial-level, 1 seed', 2000, 'replicated')

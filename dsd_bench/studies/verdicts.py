@@ -13,8 +13,8 @@ measured difference and interval, and applies the rule of :mod:`dsd_bench.studie
   LightTrack study from protocol v2 with more than one training seed (its two-level bootstrap: seeds, then
   starts), *trial-level* otherwise (matched trials resampled, training seeds pooled, not resampled).
 
-* The average (scope ``all``) is read only from a study that has measured every suite, not one that names them
-  in ``study.json`` while still running.
+* The average (scope ``all``) is read only from a study that has measured every suite over the same training
+  seeds, not one that names them in ``study.json`` while still running.
 
 >>> claim = Claim("b", "x", "libero", "DSD-BIN", "BIN", "success", 3.8, "Table 2", scope="all")
 >>> row = {"b": "DSD-BIN [argmax]", "a": "BIN [argmax]", "metric": "success", "n_pairs": 500}
@@ -223,8 +223,10 @@ def _find(claim: Claim, decoding: str, study: Study) -> dict | None:
         names = (f"{claim.b} [{decoding}]", f"{claim.a} [{decoding}]")
         every = [r for r in (doc.get("table") or {}).get("comparisons") or []
                  if (r.get("b"), r.get("a")) == names and r.get("metric", claim.metric) == claim.metric]
-        if claim.scope == "all" and not set(SUITES) <= {r.get("scope") for r in every}:
-            return None          # an average of the suites measured so far is not the paper's four-suite average
+        per_suite = [r for r in every if r.get("scope") in SUITES]
+        if claim.scope == "all" and (not set(SUITES) <= {r.get("scope") for r in per_suite}
+                                     or len({str(r.get("seeds")) for r in per_suite}) > 1):
+            return None     # the suites measured so far, or over unequal seeds, are not the paper's 4-suite average
         rows = [r for r in every if r.get("scope") == claim.scope]
     else:
         table = ((doc.get("tables") or {}).get("by_decoding") or {}).get(decoding) or {}

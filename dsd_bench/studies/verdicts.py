@@ -225,7 +225,7 @@ def _find(claim: Claim, decoding: str, study: Study) -> dict | None:
                  if (r.get("b"), r.get("a")) == names and r.get("metric", claim.metric) == claim.metric]
         per_suite = [r for r in every if r.get("scope") in SUITES]
         if claim.scope == "all" and (not set(SUITES) <= {r.get("scope") for r in per_suite}
-                                     or len({str(r.get("seeds")) for r in per_suite}) > 1):
+                                     or len({_count(r.get("seeds"), study.seeds) for r in per_suite}) > 1):
             return None     # the suites measured so far, or over unequal seeds, are not the paper's 4-suite average
         rows = [r for r in every if r.get("scope") == claim.scope]
     else:

@@ -171,14 +171,13 @@ def test_rows_read_each_study_newest_protocol_first(studies):
 
 def test_average_comes_from_a_study_once_it_has_measured_every_suite(studies):
     rows = [_cmp("DSD-BIN [argmax]", "BIN [argmax]", 5.0, 1.0, 9.0, 500, scope=s) for s in V.SUITES]
-    _write(studies, "libero_study_v3", _libero(V.SUITES, rows + [
-        _cmp("DSD-BIN [argmax]", "BIN [argmax]", 5.0, 3.0, 7.0, 2000, scope="all")]))
+    average = _cmp("DSD-BIN [argmax]", "BIN [argmax]", 5.0, 3.0, 7.0, 2000, scope="all")
+    _write(studies, "libero_study_v3", _libero(V.SUITES, rows + [average]))
     avg = _rows(studies)[("LIBERO average success, DSD-BIN vs BIN", "argmax")]["measurement"]
     assert (avg.study, avg.trials, avg.low) == ("libero_study_v3", 2000, 3.0)
     # one suite ahead by two seeds: the pool is not the average yet, the older folder's is
     rows[0] = {**rows[0], "seeds": 3}
-    _write(studies, "libero_study_v3", _libero(V.SUITES, rows + [
-        _cmp("DSD-BIN [argmax]", "BIN [argmax]", 5.0, 3.0, 7.0, 2000, scope="all")]))
+    _write(studies, "libero_study_v3", _libero(V.SUITES, rows + [average]))
     avg = _rows(studies)[("LIBERO average success, DSD-BIN vs BIN", "argmax")]["measurement"]
     assert avg.study == "libero_study"
 

@@ -15,7 +15,7 @@ MAX_LINES = 450
 
 # the internal packages each layer may import (besides itself and the shared base modules)
 BASE = {"errors", "_io", "_threads", "_deprecated", "provenance", "_exact", "_libm", "_libm_kernels", "registry",
-        "_config_docs"}
+        "_config_docs", "_orphans"}
 ALLOWED = {
     "actions": set(),
     "tokenizers": {"actions"},

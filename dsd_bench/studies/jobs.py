@@ -2,7 +2,7 @@
 
 * :func:`seed_list`: the training seeds of a study (``0..N-1`` for a count);
 * :class:`JobPool`: jobs side by side in worker processes started with :data:`START_METHOD`
-  (in this process for ``jobs <= 1``);
+  (in this process for ``jobs <= 1``), which end with the process that started them;
 * :func:`finished_run`: the resume rule: a harness run is done when its summary is
   written and its episodes file holds every episode asked for; a rerun skips it.
 
@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
@@ -44,8 +45,19 @@ def seed_list(seeds) -> list[int]:
     return [int(s) for s in seeds]
 
 
+def _worker_start(parent_pid: int) -> None:
+    from dsd_bench._orphans import die_with_parent
+
+    if not die_with_parent(parent_pid):
+        os._exit(1)   # the study is gone already: start no job for it
+
+
 class JobPool:
-    """``jobs`` worker processes (:data:`START_METHOD`) as a context manager; ``jobs <= 1`` runs in this process."""
+    """``jobs`` worker processes (:data:`START_METHOD`) as a context manager; ``jobs <= 1`` runs in this process.
+
+    A killed study takes its workers with it (:func:`dsd_bench._orphans.die_with_parent`), so a resumed
+    one never races a leftover worker over the same run.
+    """
 
     def __init__(self, jobs: int):
         self.jobs = int(jobs)
@@ -53,7 +65,8 @@ class JobPool:
 
     def __enter__(self) -> "JobPool":
         if self.jobs > 1:
-            self._pool = ProcessPoolExecutor(self.jobs, mp_context=get_context(START_METHOD))
+            self._pool = ProcessPoolExecutor(self.jobs, mp_context=get_context(START_METHOD),
+                                             initializer=_worker_start, initargs=(os.getpid(),))
         return self
 
     def __exit__(self, *exc) -> None:

@@ -7,14 +7,14 @@ the harness starts episode ``e`` of every task from fixed initial state ``e``.
 
 * A cell is the success rate over the suite's trials (pooled over training seeds)
   with its Wilson 95 % interval; *Average* is the mean of the four suites' rates, as
-  the paper reports it.
+  the paper reports it (none for a method that has not run on every suite).
 * A comparison (:func:`comparison_pairs`, same decoding) is ``DSD-X`` against each raw
   rival: ``X`` and ``X[bounds]`` such as ``BIN[minmax]`` when they are run; and each
   training variant such as ``DSD-BIN/w_min=1`` against its default method
   (``DSD-BIN``). It is the paired difference over matched trials, per suite and,
-  when there is more than one suite, pooled over the suites (the pooled difference
-  equals the mean of the per-suite differences when every suite has the same
-  trials). With more than one training seed its interval is the two-level paired
+  when there is more than one suite, pooled over the suites and the training seeds
+  that every suite has (the pooled difference equals the mean of the per-suite
+  differences when every suite has the same trials). With more than one training seed its interval is the two-level paired
   bootstrap (training seeds, then matched trials within them); with one, the paired
   bootstrap over trials stratified by task. Each row also has the between-seed
   standard deviation of the per-seed differences, the minimum detectable difference
@@ -65,11 +65,18 @@ def _cell(flags) -> dict:
 
 
 def _pooled(records: dict, name: str) -> dict:
-    """One method's trials over every suite, task ids made distinct (``"spatial:3"``)."""
+    """One method's trials over every suite, task ids made distinct (``"spatial:3"``), over the training seeds
+    that every suite has; empty unless the method ran on every suite.
+
+    A pool over unequal seeds would not be the suites' average: a seed that only some suites have would weigh
+    those suites alone (a study that runs seed-major, or narrowed to one suite, passes through such states).
+    """
+    by_suite = [by_method.get(name, {}) for by_method in records.values()]
+    common = set.intersection(*(set(b) for b in by_suite)) if by_suite else set()
     out: dict = {}
-    for suite, by_method in records.items():
-        for s, recs in by_method.get(name, {}).items():
-            out.setdefault(s, []).extend({**r, "task_id": f"{suite}:{r['task_id']}"} for r in recs)
+    for suite, by_seed in zip(records, by_suite):
+        for s in sorted(common):
+            out.setdefault(s, []).extend({**r, "task_id": f"{suite}:{r['task_id']}"} for r in by_seed[s])
     return out
 
 
@@ -117,7 +124,8 @@ def libero_table(records: dict, n_boot: int = 10000, seed: int = 0) -> dict:
             ids = sorted({int(r["task_id"]) for r in trials})
             tasks[suite] = {t: 100.0 * np.mean([bool(r["success"]) for r in trials if r["task_id"] == t]) for t in ids}
         rates = [c["rate"] for c in suites.values()]
-        methods[n] = {"suites": suites, "tasks": tasks, "average": float(np.mean(rates)) if rates else None}
+        whole = len(suites) == len(records)   # an average over fewer suites would not be comparable with the others
+        methods[n] = {"suites": suites, "tasks": tasks, "average": float(np.mean(rates)) if whole else None}
     rows = []
     pairs = comparison_pairs(names)
     # the pooled scope only where there is something to pool: over one suite it repeats that suite's tests, and
@@ -150,7 +158,8 @@ def render_tables(table: dict, suites, show_paper: bool = True) -> list[str]:
               "DSD minus each raw rival (the raw codec and its other bounds), and each training variant minus its "
               "default method. Matched trials share training seed, task and initial state. " + DESIGN_NOTE +
               " With one training seed the trial-level bootstrap is stratified by task. p (Holm): adjusted over "
-              "every row of the study, each test counted once (a one-suite study has no pooled scope).", "",
+              "every row of the study, each test counted once (a one-suite study has no pooled scope). *All suites*: "
+              "the matched trials of every suite, over the training seeds that every suite has.", "",
               "| B vs. A | scope | Δ [95 % CI] | seeds x trials | seed SD | only B / only A | MDE | p | p (Holm) |",
               "|---|---|---|---|---|---|---|---|---|"]
     for c in table["comparisons"]:

@@ -68,6 +68,30 @@ def test_comparisons_pair_dsd_with_raw_per_decoding_suite_and_pooled_with_one_ho
     assert pooled["difference"] == pytest.approx(np.mean(per_suite))   # equal trials per suite
 
 
+def test_the_pooled_scope_takes_only_the_seeds_every_suite_has_and_the_average_needs_every_suite():
+    rec = _study_records()   # seeds 0 and 1 on both suites
+    rec["spatial"] = {n: {**by_seed, 2: by_seed[0]} for n, by_seed in rec["spatial"].items()}   # seed 2 on one
+    rec["goal"]["BEAST/degree=2 [argmax]"] = rec["goal"]["BEAST [argmax]"]                         # one suite only
+    t = LT.libero_table(rec, n_boot=200)
+    balanced = LT.libero_table({s: {n: {k: v for k, v in by_seed.items() if k in (0, 1)} for n, by_seed in m.items()
+                                    if "/" not in n} for s, m in rec.items()}, n_boot=200)
+    pooled = {(r["b"], r["a"]): r for r in t["comparisons"] if r["scope"] == "all"}
+    oracle = {(r["b"], r["a"]): r for r in balanced["comparisons"] if r["scope"] == "all"}
+    assert set(pooled) == set(oracle) and len(pooled) == 4
+    for key, row in pooled.items():
+        assert (row["seeds"], row["n_pairs"], row["difference"]) == (2, oracle[key]["n_pairs"],
+                                                                     pytest.approx(oracle[key]["difference"]))
+    spatial = next(r for r in t["comparisons"] if r["scope"] == "spatial" and r["b"] == "DSD-BIN [argmax]")
+    assert spatial["seeds"] == 3   # each suite's own rows keep all of its seeds
+    assert t["methods"]["BEAST/degree=2 [argmax]"]["average"] is None
+    assert t["methods"]["BEAST [argmax]"]["average"] is not None
+    variant = [r for r in t["comparisons"] if r["b"] == "BEAST/degree=2 [argmax]"]
+    assert [r["scope"] for r in variant] == ["goal"]   # no pool for a method that has not run on every suite
+    md = "\n".join(LT.render_tables(t, ["spatial", "goal"]))
+    assert "| BEAST/degree=2 [argmax] | - | " in md and md.split("| BEAST/degree=2 [argmax] |")[1].split("\n")[0] \
+        .rstrip().endswith("| - |")
+
+
 def test_pairs_only_matching_trials_and_skips_a_missing_raw_counterpart():
     rec = {"spatial": {"BIN [argmax]": {0: _records([[1, 0, 1]])}, "DSD-BIN [argmax]": {0: _records([[1, 1]])},
                        "DSD-BEAST [argmax]": {0: _records([[1, 1, 1]])}}}

@@ -8,6 +8,10 @@ training and writing into the study folder, and a resumed study then races them 
 within about a second and leaves no half-run behind it that the resume rule would trust
 (:func:`dsd_bench.studies.jobs.finished_run` needs the summary written last).
 
+The kernel's signal comes when the *thread* that started the worker ends. :class:`~dsd_bench.studies.jobs.JobPool`
+starts its workers as jobs are submitted, from the thread that submits them (a study's main thread), so the
+two lifetimes agree; a pool driven from a short-lived thread would lose its workers with that thread.
+
 >>> import subprocess, sys   # a worker calls it first thing; here, a child process of this one:
 >>> code = "from dsd_bench._orphans import die_with_parent; print(die_with_parent())"
 >>> subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip()

@@ -14,9 +14,9 @@ the harness starts episode ``e`` of every task from fixed initial state ``e``.
   (``DSD-BIN``). It is the paired difference over matched trials, per suite and,
   when there is more than one suite, pooled over the suites and the training seeds
   that every suite has (the pooled difference equals the mean of the per-suite
-  differences when every suite has the same trials). With more than one training seed its interval is the two-level paired
-  bootstrap (training seeds, then matched trials within them); with one, the paired
-  bootstrap over trials stratified by task. Each row also has the between-seed
+  differences when every suite has the same trials). With more than one training seed
+  its interval is the two-level paired bootstrap (training seeds, then matched trials
+  within them); with one, the paired bootstrap over trials stratified by task. Each row also has the between-seed
   standard deviation of the per-seed differences, the minimum detectable difference
   at 80 % power for the design as run (seeds x trials) and the exact McNemar
   p-value; every p-value of the study is Holm-adjusted in one family, each test

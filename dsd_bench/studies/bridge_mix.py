@@ -39,7 +39,11 @@ Layout of ``out`` (default ``leaderboard/bridge_mix_study_v2/``)::
 
 Resumable: finished mixtures, checkpoints and evaluations
 (:func:`~dsd_bench.studies.jobs.finished_run`) are kept, unfinished ones resume, and
-the tables are recomputed from every finished run, so the study grows by seeds.
+the tables are recomputed from every finished run, so the study grows by seeds and
+codecs. A policy whose every evaluation is finished is neither trained again nor needs
+its mixture (a folder of committed runs on a fresh machine trains only what is
+missing; its record keeps the training summary the earlier call wrote), and each
+policy is evaluated and written as soon as its training ends.
 
 Each training seed ``s`` varies what a rerun varies (:func:`seed_protocol`): the
 policy's training seed and the mixture's generation seed (``data_seed + s``).
@@ -187,6 +191,11 @@ def _mixture(root: Path, episodes: int, seed: int, progress: bool) -> list[dict]
     return out
 
 
+#: What a policy's record keeps of its training (:func:`_train_job`); a policy evaluated by an earlier call keeps
+#: what that call recorded.
+_STATE_KEYS = ("train_seconds", "metrics", "steps", "best")
+
+
 def _train_job(job: dict) -> dict:
     """One training (runs in a worker process): returns the trainer state's summary."""
     from dsd_bench.baselines.vla.mixture_samples import STATE_KEYS, load_mixture_samples
@@ -201,8 +210,8 @@ def _train_job(job: dict) -> dict:
         weights = {d: (job["bridge_weight"] if d == "bridge" else rest) for d in job["datasets"]}
     state = train(cfg, job["out"], demos=(samples, None), progress=False, log=lambda *a: None, target="bridge",
                   scale_factors=factors, state_keys=STATE_KEYS, dataset_weights=weights)
-    return {"train_seconds": state.get("train_seconds"), "metrics": state.get("metrics"), "steps": state.get("step"),
-            "best": state.get("best")}
+    return dict(zip(_STATE_KEYS, (state.get("train_seconds"), state.get("metrics"), state.get("step"),
+                                  state.get("best"))))
 
 
 def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str | None = None,
@@ -232,8 +241,11 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
     records: dict = {d: {} for d in decodings}
     policies: list = []
 
-    def write() -> dict:
-        tables = study_tables(records)
+    def write() -> dict:   # in the study's order of methods, seeds and decodings, whichever policy finished first
+        ordered = {d: {m: dict(sorted(records[d][m].items())) for m in methods if m in records[d]}
+                   for d in decodings}
+        policies.sort(key=lambda p: (p["seed"], methods.index(p["method"]), decodings.index(p["decoding"])))
+        tables = study_tables(ordered)
         doc = {"format": "dsd-bench-bridge-mix-study", "version": 2, "command": command,
                "environment": environment(), "codecs": list(codecs),
                "methods": methods, "decodings": decodings, "seeds": seeds_list, "config": preset, "configs": configs,
@@ -257,23 +269,16 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
                       title="Bridge-like success rate (Wilson 95 % intervals)")
         return doc
 
-    for seed in seeds_list:  # seed-major: a partial study already compares every method
-        data, t_data = out / demo_folder(seed), time.perf_counter()
-        rows = _mixture(data, episodes_per_dataset, data_seed + seed, progress)
-        data_info += [{"seed": seed, **d} for d in rows]
-        log(f"[{time.strftime('%H:%M:%S')}] seed {seed}: mixture ready in {data}: "
-            + ", ".join(f"{d['name']} {d['kept']}/{d['tried']}" for d in rows)
-            + f" ({time.perf_counter() - t_data:.0f} s)")
-        jobs_list = [{"method": method_name(c, t), "data": str(data), "datasets": datasets[t],
-                      "bridge_weight": bridge_weight, "out": str(out / "checkpoints" / method_name(c, t) / f"seed{seed}"),
-                      "config": default_train_config(c, seed, preset, **(train_overrides or {})).to_dict()}
-                     for c in codecs for t in TRAININGS]
-        t0 = time.perf_counter()
-        with JobPool(jobs) as pool:
-            trained = pool.map(_train_job, jobs_list)
-        log(f"[{time.strftime('%H:%M:%S')}] seed {seed}: trained {len(jobs_list)} policies in "
-            f"{time.perf_counter() - t0:.0f} s")
-        for (job, state), decoding in ((js, d) for js in zip(jobs_list, trained) for d in decodings):
+    prior = json.loads((out / "study.json").read_text()) if (out / "study.json").exists() else {}
+    prior_states = {(p["method"], p["seed"]): {"train_seconds": p.get("train_seconds"), "steps": p.get("steps"),
+                                               "best": p.get("best"), "metrics": p.get("final_metrics")}
+                    for p in prior.get("policies", [])}
+    prior_data: dict = {}
+    for row in prior.get("data", []):   # rows written before demo seeds have no "seed": seed 0's
+        prior_data.setdefault(int(row.get("seed", 0)), []).append({k: v for k, v in row.items() if k != "seed"})
+
+    def evaluate(job: dict, state: dict, seed: int) -> None:
+        for decoding in decodings:
             run_dir = out / "runs" / job["method"] / decoding / f"seed{seed}"
             if not finished_run(run_dir, configs * len(TASK_COLUMNS)):
                 run(RunConfig("bridge", job["out"], episodes=configs, seed=0, decode=decoding), run_dir, resume=True,
@@ -288,6 +293,40 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
                              "final_metrics": state["metrics"]})
             log(f"[{time.strftime('%H:%M:%S')}] {job['method']} seed {seed} {decoding}: {100 * rate:.1f} % of "
                 f"{len(recs)}")
+
+    def evaluated(job: dict, seed: int) -> bool:
+        return all(finished_run(out / "runs" / job["method"] / d / f"seed{seed}", configs * len(TASK_COLUMNS))
+                   for d in decodings)
+
+    for seed in seeds_list:  # seed-major: a partial study already compares every method
+        data = out / demo_folder(seed)
+        jobs_list = [{"method": method_name(c, t), "data": str(data), "datasets": datasets[t],
+                      "bridge_weight": bridge_weight, "out": str(out / "checkpoints" / method_name(c, t) / f"seed{seed}"),
+                      "config": default_train_config(c, seed, preset, **(train_overrides or {})).to_dict()}
+                     for c in codecs for t in TRAININGS]
+        # a policy whose every evaluation is finished needs neither its checkpoint nor its mixture (a study copied
+        # without them, e.g. its committed runs on a fresh machine, trains only the missing policies)
+        pending = [j for j in jobs_list if not evaluated(j, seed)]
+        if pending or seed not in prior_data:
+            t_data = time.perf_counter()
+            rows = _mixture(data, episodes_per_dataset, data_seed + seed, progress)
+            log(f"[{time.strftime('%H:%M:%S')}] seed {seed}: mixture ready in {data}: "
+                + ", ".join(f"{d['name']} {d['kept']}/{d['tried']}" for d in rows)
+                + f" ({time.perf_counter() - t_data:.0f} s)")
+        else:
+            rows = prior_data[seed]
+        data_info += [{"seed": seed, **d} for d in rows]
+        for job in jobs_list:
+            if job not in pending:
+                evaluate(job, prior_states.get((job["method"], seed)) or dict.fromkeys(_STATE_KEYS), seed)
+        t0 = time.perf_counter()
+        with JobPool(jobs) as pool:   # each policy is evaluated and written as soon as it is trained
+            for job, state in pool.as_completed(_train_job, pending):
+                evaluate(job, state, seed)
+                write()
+        if pending:
+            log(f"[{time.strftime('%H:%M:%S')}] seed {seed}: trained and evaluated {len(pending)} policies in "
+                f"{time.perf_counter() - t0:.0f} s")
         write()
     return write()
 

@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dsd_bench.studies.common import (DESIGN_NOTE, RAW_OF, design_cells, difference_stats, paired_rows, pct, scaled,
-                                      seed_protocol_lines, study_header, trial_key)
+from dsd_bench.studies.common import (DESIGN_NOTE, RAW_OF, design_cells, difference_stats, paired_rows, pct,
+                                      raw_rivals, scaled, seed_protocol_lines, study_header, trial_key)
 
 __all__ = ["TASK_COLUMNS", "PAPER", "method_name", "decoded", "comparisons", "bridge_mix_table", "study_tables",
            "render_markdown"]
@@ -46,11 +46,16 @@ def decoded(method: str, decoding: str) -> str:
 
 
 def comparisons(codecs) -> list[tuple[str, str]]:
-    """``(b, a)`` pairs compared (b minus a): DSD vs raw under mix then bridge, then mix vs bridge per codec."""
+    """``(b, a)`` pairs compared (b minus a): DSD vs each raw rival in ``codecs`` (its raw codec, then that codec
+    with other bounds such as ``BIN[minmax]``) under mix then bridge, then mix vs bridge per codec.
+
+    >>> comparisons(["BIN", "BIN[minmax]", "DSD-BIN"])[:2]
+    [('DSD-BIN-mix', 'BIN-mix'), ('DSD-BIN-mix', 'BIN[minmax]-mix')]
+    """
     out = []
     for training in ("mix", "bridge"):
-        out += [(method_name(c, training), method_name(RAW_OF[c], training)) for c in codecs
-                if c in RAW_OF and RAW_OF[c] in codecs]
+        out += [(method_name(c, training), method_name(raw, training)) for c in codecs if c in RAW_OF
+                for raw in raw_rivals(c, codecs)]
     out += [(method_name(c, "mix"), method_name(c, "bridge")) for c in codecs]
     return out
 
@@ -76,14 +81,14 @@ def bridge_mix_table(records: dict, n_tasks: int = 4, n_boot: int = 10000, seed:
 
 
 def _interactions(records: dict, codecs, n_boot: int, seed: int) -> list[dict]:
-    """What co-training does to a DSD codec minus what it does to its raw counterpart, per matched trial:
-    ``(dsd_mix - dsd_bridge) - (raw_mix - raw_bridge)`` (percentage points; the interval and design statistics of
-    :func:`~dsd_bench.studies.common.difference_stats`: two-level over seeds, or by task with one seed)."""
+    """What co-training does to a DSD codec minus what it does to each raw rival (:func:`comparisons`), per
+    matched trial: ``(dsd_mix - dsd_bridge) - (raw_mix - raw_bridge)`` (percentage points; the interval and design
+    statistics of :func:`~dsd_bench.studies.common.difference_stats`: two-level over seeds, or by task with one
+    seed)."""
     out = []
-    for dsd in codecs:
-        raw = RAW_OF.get(dsd)
+    for dsd, raw in ((d, r) for d in codecs if d in RAW_OF for r in raw_rivals(d, codecs)):
         names = [method_name(c, t) for c in (dsd, raw) for t in ("mix", "bridge")]
-        if raw not in codecs or any(m not in records for m in names):
+        if any(m not in records for m in names):
             continue
         values, strata, seeds = [], [], []
         for s in sorted(set.intersection(*(set(records[m]) for m in names))):

@@ -22,6 +22,25 @@ def test_comparisons_family_dsd_vs_raw_then_mix_vs_bridge():
     assert B.comparisons(["BIN"]) == [("BIN-mix", "BIN-bridge")]
 
 
+def test_dsd_is_compared_with_every_raw_rival_and_each_gets_its_interaction():
+    assert B.comparisons(["BIN", "BIN[minmax]", "DSD-BIN"]) == [
+        ("DSD-BIN-mix", "BIN-mix"), ("DSD-BIN-mix", "BIN[minmax]-mix"),
+        ("DSD-BIN-bridge", "BIN-bridge"), ("DSD-BIN-bridge", "BIN[minmax]-bridge"),
+        ("BIN-mix", "BIN-bridge"), ("BIN[minmax]-mix", "BIN[minmax]-bridge"), ("DSD-BIN-mix", "DSD-BIN-bridge")]
+    assert B.comparisons(["BIN[minmax]", "DSD-BIN"])[:2] == [("DSD-BIN-mix", "BIN[minmax]-mix"),
+                                                              ("DSD-BIN-bridge", "BIN[minmax]-bridge")]
+    rec = {"BIN-bridge": {0: _records([[1, 1, 0, 0]])}, "BIN-mix": {0: _records([[1, 0, 0, 0]])},
+           "BIN[minmax]-bridge": {0: _records([[0, 0, 0, 0]])}, "BIN[minmax]-mix": {0: _records([[1, 1, 1, 1]])},
+           "DSD-BIN-bridge": {0: _records([[0, 1, 0, 0]])}, "DSD-BIN-mix": {0: _records([[1, 1, 1, 0]])}}
+    table = B.bridge_mix_table(rec, n_tasks=1, n_boot=500)
+    by_pair = {(c["b"], c["a"]): c["difference"] for c in table["comparisons"]}
+    assert by_pair[("DSD-BIN-mix", "BIN[minmax]-mix")] == pytest.approx(-25.0)
+    assert by_pair[("DSD-BIN-bridge", "BIN[minmax]-bridge")] == pytest.approx(25.0)
+    # co-training: DSD +50 points, BIN -25, BIN[minmax] +100
+    assert [(i["dsd"], i["raw"], round(i["difference"], 6)) for i in table["interactions"]] == [
+        ("DSD-BIN", "BIN", 75.0), ("DSD-BIN", "BIN[minmax]", -50.0)]
+
+
 def test_table_rates_pairs_mcnemar_and_holm_against_brute_force():
     rng = np.random.default_rng(3)
     records = {}
@@ -249,6 +268,26 @@ def test_study_rerun_keeps_finished_work(smoke, monkeypatch):
     monkeypatch.setattr(runner, "run", no_eval)
     again = B.run_bridge_mix_study(_tiny_study(jobs=1), out, progress=False, log=lambda *a: None)
     assert again["tables"] == doc["tables"]
+
+
+def test_a_folder_of_finished_runs_alone_trains_nothing_and_keeps_the_training_records(smoke, tmp_path, monkeypatch):
+    """As the committed runs on a fresh machine: no checkpoints, no mixture."""
+    import shutil
+
+    doc, out = smoke
+    copy = tmp_path / "study"
+    shutil.copytree(out, copy, ignore=lambda d, names: [n for n in names if n in ("checkpoints", "data")])
+
+    def refuse(*a, **k):
+        raise AssertionError("a policy with finished evaluations was trained again, or its mixture generated")
+
+    monkeypatch.setattr(B, "_train_job", refuse)
+    monkeypatch.setattr(B, "_mixture", refuse)
+    again = B.run_bridge_mix_study(_tiny_study(jobs=1), copy, progress=False, log=lambda *a: None)
+    assert again["tables"] == doc["tables"] and again["data"] == doc["data"]
+    kept = ("method", "seed", "decoding", "n", "success_rate", "train_seconds", "steps", "best", "final_metrics")
+    assert [{k: p[k] for k in kept} for p in again["policies"]] == [{k: p[k] for k in kept} for p in doc["policies"]]
+    assert not (copy / "checkpoints").exists()
 
 
 def test_cotrained_policy_decodes_with_the_target_and_needs_its_state_keys(smoke):

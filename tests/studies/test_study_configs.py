@@ -25,9 +25,8 @@ ROBUSTNESS = ("Spatial only; 4 fixed initial states per task instead of 10 (40 t
 #: study folder -> (config, --out, --quiet) its recorded command means (what the one flat parser read)
 COMMITTED = {
     "bridge_mix_study": (BridgeMixStudyConfig(codecs=("BIN", "DSD-BIN"), seeds=3), None, True),
-    "bridge_mix_study_v2": (BridgeMixStudyConfig(seeds=1, reduction="one training seed (0) instead of the default "
-                                                 "3, to fit the session: 100 matched trials per task and method "
-                                                 "instead of 300"), None, True),
+    # grown from its seed-0 run by the bounds rival and seeds 1-2 (issue 31)
+    "bridge_mix_study_v2": (BridgeMixStudyConfig(codecs=("BIN", "BIN[minmax]", "DSD-BIN"), seeds=3), None, True),
     "libero_study": (LiberoStudyConfig(), None, True),
     # issue 31's powered study, seed-major (run in a worktree, its --out written as the folder it is committed in)
     "libero_study_v3": (LiberoStudyConfig(codecs=("BIN", "BIN[minmax]", "DSD-BIN", "BEAST", "DSD-BEAST",

@@ -191,11 +191,6 @@ def _mixture(root: Path, episodes: int, seed: int, progress: bool) -> list[dict]
     return out
 
 
-#: What a policy's record keeps of its training (:func:`_train_job`); a policy evaluated by an earlier call keeps
-#: what that call recorded.
-_STATE_KEYS = ("train_seconds", "metrics", "steps", "best")
-
-
 def _train_job(job: dict) -> dict:
     """One training (runs in a worker process): returns the trainer state's summary."""
     from dsd_bench.baselines.vla.mixture_samples import STATE_KEYS, load_mixture_samples
@@ -210,8 +205,14 @@ def _train_job(job: dict) -> dict:
         weights = {d: (job["bridge_weight"] if d == "bridge" else rest) for d in job["datasets"]}
     state = train(cfg, job["out"], demos=(samples, None), progress=False, log=lambda *a: None, target="bridge",
                   scale_factors=factors, state_keys=STATE_KEYS, dataset_weights=weights)
-    return dict(zip(_STATE_KEYS, (state.get("train_seconds"), state.get("metrics"), state.get("step"),
-                                  state.get("best"))))
+    return {"train_seconds": state.get("train_seconds"), "metrics": state.get("metrics"), "steps": state.get("step"),
+            "best": state.get("best")}
+
+
+def _recorded_state(policy: dict) -> dict:
+    """The training summary (as :func:`_train_job` returns it) that a policy record of an earlier call kept."""
+    return {"train_seconds": policy.get("train_seconds"), "metrics": policy.get("final_metrics"),
+            "steps": policy.get("steps"), "best": policy.get("best")}
 
 
 def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str | None = None,
@@ -270,33 +271,33 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
         return doc
 
     prior = json.loads((out / "study.json").read_text()) if (out / "study.json").exists() else {}
-    prior_states = {(p["method"], p["seed"]): {"train_seconds": p.get("train_seconds"), "steps": p.get("steps"),
-                                               "best": p.get("best"), "metrics": p.get("final_metrics")}
-                    for p in prior.get("policies", [])}
+    prior_states = {(p["method"], p["seed"]): _recorded_state(p) for p in prior.get("policies", [])}
     prior_data: dict = {}
     for row in prior.get("data", []):   # rows written before demo seeds have no "seed": seed 0's
         prior_data.setdefault(int(row.get("seed", 0)), []).append({k: v for k, v in row.items() if k != "seed"})
 
+    def run_dir(job: dict, decoding: str, seed: int) -> Path:
+        return out / "runs" / job["method"] / decoding / f"seed{seed}"
+
+    def evaluated(job: dict, seed: int) -> bool:
+        return all(finished_run(run_dir(job, d, seed), configs * len(TASK_COLUMNS)) for d in decodings)
+
     def evaluate(job: dict, state: dict, seed: int) -> None:
         for decoding in decodings:
-            run_dir = out / "runs" / job["method"] / decoding / f"seed{seed}"
-            if not finished_run(run_dir, configs * len(TASK_COLUMNS)):
-                run(RunConfig("bridge", job["out"], episodes=configs, seed=0, decode=decoding), run_dir, resume=True,
+            folder = run_dir(job, decoding, seed)
+            if not finished_run(folder, configs * len(TASK_COLUMNS)):
+                run(RunConfig("bridge", job["out"], episodes=configs, seed=0, decode=decoding), folder, resume=True,
                     execution=Execution(workers=workers, progress=progress, command=f"dsd-bench run --suite bridge "
                                         f"--policy {job['out']} --episodes {configs} --seed 0 --decode {decoding}"))
-            recs = read_records(run_dir / EPISODES_FILE)
+            recs = read_records(folder / EPISODES_FILE)
             records[decoding].setdefault(job["method"], {})[seed] = recs
             rate = float(np.mean([bool(r["success"]) for r in recs]))
             policies.append({"method": job["method"], "seed": seed, "decoding": decoding, "checkpoint": job["out"],
-                             "run": str(run_dir), "n": len(recs), "success_rate": rate,
+                             "run": str(folder), "n": len(recs), "success_rate": rate,
                              "train_seconds": state["train_seconds"], "steps": state["steps"], "best": state["best"],
                              "final_metrics": state["metrics"]})
             log(f"[{time.strftime('%H:%M:%S')}] {job['method']} seed {seed} {decoding}: {100 * rate:.1f} % of "
                 f"{len(recs)}")
-
-    def evaluated(job: dict, seed: int) -> bool:
-        return all(finished_run(out / "runs" / job["method"] / d / f"seed{seed}", configs * len(TASK_COLUMNS))
-                   for d in decodings)
 
     for seed in seeds_list:  # seed-major: a partial study already compares every method
         data = out / demo_folder(seed)
@@ -318,7 +319,7 @@ def run_bridge_mix_study(config=None, *args, progress: bool = True, command: str
         data_info += [{"seed": seed, **d} for d in rows]
         for job in jobs_list:
             if job not in pending:
-                evaluate(job, prior_states.get((job["method"], seed)) or dict.fromkeys(_STATE_KEYS), seed)
+                evaluate(job, prior_states.get((job["method"], seed)) or _recorded_state({}), seed)
         t0 = time.perf_counter()
         with JobPool(jobs) as pool:   # each policy is evaluated and written as soon as it is trained
             for job, state in pool.as_completed(_train_job, pending):

@@ -6,22 +6,27 @@ study, with both of its decodings:
 ``python leaderboard/bridge_mix_study/diagnose.py leaderboard/bridge_mix_study_v2 argmax median
 > leaderboard/bridge_mix_study_v2/diagnosis.txt``
 
-1. codec round trip of the bridge demo chunks (encode -> decode with the bridge statistics of a codec fitted
-   on bridge alone and of one fitted on the whole mixture);
-2. each trained policy on every bridge demo observation: error of the executed 5-step displacement (mm);
-   per step, the error of the translation's length (speed, mm per step) and its direction (deg), and the mean
-   predicted against the demo speed; gripper agreement; and how often it predicts a *stall* (the executed 5
-   steps move < 2 mm in all) where the demo moves > 10 mm (under argmax decoding a stall is absorbing in
-   closed loop: same observation -> same chunk).
+1. codec round trip of the bridge demo chunks, for each codec of the study's methods (encode -> decode with the
+   bridge statistics of a codec fitted on bridge alone and of one fitted on the whole mixture; demo set 0);
+2. each trained policy (every method of study.json x every seed with a checkpoint) on every bridge demo
+   observation of its own seed's demo set: error of the executed 5-step displacement (mm); per step, the error
+   of the translation's length (speed, mm per step) and its direction (deg), and the mean predicted against the
+   demo speed; gripper agreement; and how often it predicts a *stall* (the executed 5 steps move < 2 mm in all)
+   where the demo moves > 10 mm (under argmax decoding a stall is absorbing in closed loop: same observation ->
+   same chunk);
+3. the mean of section 2 over the seeds that have a checkpoint, per method and decoding.
 """
+import json
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from dsd_bench.baselines import load_checkpoint_policy
 from dsd_bench.studies.bridge_mix import STUDY_POLICY
+from dsd_bench.baselines.vla.checkpoints import TRAINER_FILE
 from dsd_bench.baselines.vla.mixture_samples import load_mixture_samples
 from dsd_bench.codecs import make_codec
 
@@ -29,10 +34,28 @@ torch.set_num_threads(1)
 ROOT = sys.argv[1] if len(sys.argv) > 1 else "leaderboard/bridge_mix_study"
 DECODINGS = sys.argv[2:] or ["argmax"]
 H, CHUNK = STUDY_POLICY["horizon"], STUDY_POLICY["chunk_len"]
-bridge, _ = load_mixture_samples(f"{ROOT}/data", ["bridge"], chunk_len=CHUNK)
-mix, factors = load_mixture_samples(f"{ROOT}/data", chunk_len=CHUNK)
-truth = bridge.chunks[:, :H]
-moving = np.linalg.norm(truth[..., :3].sum(1), axis=-1) > 0.010
+STUDY = json.loads(Path(f"{ROOT}/study.json").read_text())
+METHODS = STUDY.get("methods") or ["BIN-bridge", "BIN-mix", "DSD-BIN-bridge", "DSD-BIN-mix"]
+SEEDS = STUDY.get("seeds") or [0, 1, 2]
+if isinstance(SEEDS, int):
+    SEEDS = list(range(SEEDS))
+
+
+def data_root(seed):
+    """Seed s's mixture (each training seed has its own demo set; seed 0 keeps the first one's folder)."""
+    return f"{ROOT}/data" if seed == 0 else f"{ROOT}/data/seed{seed}"
+
+
+def demos(seed):
+    bridge, _ = load_mixture_samples(data_root(seed), ["bridge"], chunk_len=CHUNK)
+    truth = bridge.chunks[:, :H]
+    moving = np.linalg.norm(truth[..., :3].sum(1), axis=-1) > 0.010
+    obs = [{"state": s[:7], "objects": s[7:], "instruction": w} for s, w in zip(bridge.states, bridge.instructions)]
+    return bridge, truth, moving, obs
+
+
+bridge, truth, moving, obs = demos(0)
+mix, factors = load_mixture_samples(data_root(0), chunk_len=CHUNK)
 
 
 def decode(codec, tokens):
@@ -47,7 +70,7 @@ def displacement_mm(pred, true):
 
 print(f"bridge demo chunks: {len(bridge)} ({moving.mean():.0%} move > 10 mm within the executed {H} steps)\n")
 print("1. codec round trip of the bridge chunks (executed steps), displacement error mm: mean / p95")
-for name in ("BIN", "DSD-BIN"):
+for name in dict.fromkeys(m.rsplit("-", 1)[0] for m in METHODS):
     for fit in ("bridge", "mix"):
         data = bridge if fit == "bridge" else mix
         codec = make_codec(name, chunk_len=CHUNK).fit({d: data.chunks[i] for d, i in data.by_dataset().items()},
@@ -57,7 +80,7 @@ for name in ("BIN", "DSD-BIN"):
         print(f"   {name:8s} fitted on {fit:6s}: {e.mean():.2f} / {np.percentile(e, 95):.2f}")
 
 
-def report(method, seed, decoding, policy):
+def report(method, seed, decoding, policy, truth, moving, obs):
     pred = np.concatenate([decode(policy.codec, policy.predict_tokens(obs[i:i + 512]))
                            for i in range(0, len(obs), 512)])[:, :H]
     e = displacement_mm(pred, truth)
@@ -67,22 +90,43 @@ def report(method, seed, decoding, policy):
     ang = np.degrees(np.arccos(np.clip(cos, -1, 1)))
     grip = (np.sign(pred[..., 6]) == np.sign(truth[..., 6])).mean()
     stall = (np.linalg.norm(pred[..., :3].sum(1), axis=-1) < 0.002) & moving
-    print(f"   {method:15s} {seed}     {decoding:6s}  {e.mean():6.2f} / {np.median(e):6.2f}      {np.abs(pn - tn).mean():5.2f}    "
-          f"{pn.mean():5.1f} / {tn.mean():4.1f}      {np.median(ang):5.2f} / {ang.mean():5.2f}           "
-          f"{grip:.3f}    {stall.sum() / moving.sum():.1%}")
+    row = {"disp_mean": e.mean(), "disp_median": np.median(e), "speed_err": np.abs(pn - tn).mean(),
+           "speed_pred": pn.mean(), "speed_demo": tn.mean(), "dir_median": np.median(ang), "dir_mean": ang.mean(),
+           "gripper": grip, "stall": stall.sum() / moving.sum()}
+    print(f"   {method:19s} {seed}     {decoding:6s}  {row['disp_mean']:6.2f} / {row['disp_median']:6.2f}      "
+          f"{row['speed_err']:5.2f}    {row['speed_pred']:5.1f} / {row['speed_demo']:4.1f}      "
+          f"{row['dir_median']:5.2f} / {row['dir_mean']:5.2f}           {row['gripper']:.3f}    {row['stall']:.1%}")
+    return row
 
 
-print("\n2. policies on the bridge demo observations (teacher-forced)")
-print("   method          seed  decode  disp err mm mean/median  speed err  speed pred/demo  dir err deg median/mean"
-      "  gripper  stall")
-obs = [{"state": s[:7], "objects": s[7:], "instruction": w} for s, w in zip(bridge.states, bridge.instructions)]
-for method in ("BIN-bridge", "BIN-mix", "DSD-BIN-bridge", "DSD-BIN-mix"):
-    for seed in range(3):
+print("\n2. policies on the bridge demo observations of their own seed's demo set (teacher-forced)")
+print("   method              seed  decode  disp err mm mean/median  speed err  speed pred/demo  dir err deg "
+      "median/mean  gripper  stall")
+rows = {}
+for seed in SEEDS:
+    seed_demos = (truth, moving, obs) if seed == 0 else demos(seed)[1:]
+    for method in METHODS:
         path = f"{ROOT}/checkpoints/{method}/seed{seed}"
+        state = Path(path) / TRAINER_FILE
+        if state.exists() and not json.loads(state.read_text()).get("finished"):
+            print(f"   {method:19s} {seed}     (training not finished)")
+            continue
         try:
             policies = {d: load_checkpoint_policy(path, decode=d) for d in DECODINGS}
-        except Exception as exc:  # a seed the study has not reached yet
-            print(f"   {method:15s} {seed}     (no checkpoint: {type(exc).__name__})")
+        except Exception as exc:  # a seed the study has not reached yet, or a checkpoint not kept
+            print(f"   {method:19s} {seed}     (no checkpoint: {type(exc).__name__})")
             continue
         for decoding, policy in policies.items():
-            report(method, seed, decoding, policy)
+            rows[method, decoding, seed] = report(method, seed, decoding, policy, *seed_demos)
+
+print("\n3. the seeds' mean of section 2 (the seeds that have a checkpoint)")
+print("   method              decode  seeds  disp err mm mean/median  speed pred/demo  dir err deg median/mean")
+for method in METHODS:
+    for decoding in DECODINGS:
+        got = [rows[k] for k in sorted(rows) if k[:2] == (method, decoding)]
+        if not got:
+            continue
+        m = {k: float(np.mean([r[k] for r in got])) for k in got[0]}
+        seeds = ",".join(str(k[2]) for k in sorted(rows) if k[:2] == (method, decoding))
+        print(f"   {method:19s} {decoding:6s}  {seeds:5s}  {m['disp_mean']:6.2f} / {m['disp_median']:6.2f}      "
+              f"{m['speed_pred']:5.1f} / {m['speed_demo']:4.1f}      {m['dir_median']:5.2f} / {m['dir_mean']:5.2f}")

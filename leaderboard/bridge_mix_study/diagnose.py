@@ -42,8 +42,10 @@ if isinstance(SEEDS, int):
 
 
 def data_root(seed):
-    """Seed s's mixture (each training seed has its own demo set; seed 0 keeps the first one's folder)."""
-    return f"{ROOT}/data" if seed == 0 else f"{ROOT}/data/seed{seed}"
+    """Seed s's mixture: ``data/seed<s>`` where the study drew one per seed (protocol v2), else the one ``data/``
+    every seed trained on (seed 0, and protocol v1)."""
+    own = Path(f"{ROOT}/data/seed{seed}")
+    return str(own) if seed and own.is_dir() else f"{ROOT}/data"
 
 
 def demos(seed):
@@ -104,7 +106,7 @@ print("   method              seed  decode  disp err mm mean/median  speed err  
       "median/mean  gripper  stall")
 rows = {}
 for seed in SEEDS:
-    seed_demos = (truth, moving, obs) if seed == 0 else demos(seed)[1:]
+    seed_demos = None
     for method in METHODS:
         path = f"{ROOT}/checkpoints/{method}/seed{seed}"
         state = Path(path) / TRAINER_FILE
@@ -116,6 +118,8 @@ for seed in SEEDS:
         except Exception as exc:  # a seed the study has not reached yet, or a checkpoint not kept
             print(f"   {method:19s} {seed}     (no checkpoint: {type(exc).__name__})")
             continue
+        if seed_demos is None:
+            seed_demos = (truth, moving, obs) if data_root(seed) == data_root(0) else demos(seed)[1:]
         for decoding, policy in policies.items():
             rows[method, decoding, seed] = report(method, seed, decoding, policy, *seed_demos)
 

@@ -11,7 +11,9 @@ the harness starts episode ``e`` of every task from fixed initial state ``e``.
 * A comparison (:func:`comparison_pairs`, same decoding) is ``DSD-X`` against each raw
   rival: ``X`` and ``X[bounds]`` such as ``BIN[minmax]`` when they are run; and each
   training variant such as ``DSD-BIN/w_min=1`` against its default method
-  (``DSD-BIN``). It is the paired difference over matched trials, per suite and,
+  (``DSD-BIN``); a DSD variant that changes only the direction-loss weighting
+  (:data:`DSD_LOSS_OPTIONS`) also against the default's raw rivals, which train
+  with uniform weights whatever these options say. It is the paired difference over matched trials, per suite and,
   when there is more than one suite, pooled over the suites and the training seeds
   that every suite has (the pooled difference equals the mean of the per-suite
   differences when every suite has the same trials). With more than one training seed
@@ -35,16 +37,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from dsd_bench.studies.common import (DESIGN_NOTE, baseline_of, design_cells, paired_rows, pct, raw_counterpart,
-                                      raw_rivals, scaled)
+from dsd_bench.studies.common import (DESIGN_NOTE, baseline_of, design_cells, paired_rows, parse_method, pct,
+                                      raw_counterpart, raw_rivals, scaled)
 
-__all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "label", "libero_table", "render_tables", "render_markdown", "plot_success"]
+__all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "DSD_LOSS_OPTIONS", "label", "libero_table", "render_tables", "render_markdown", "plot_success"]
 
 SUITES = ("spatial", "object", "goal", "long")
 SUITE_COLUMNS = {"spatial": "Spatial", "object": "Object", "goal": "Goal", "long": "Long"}
 #: The paper's Table 2 (LIBERO, 500 trials per suite, one run per method): Spatial, Object, Goal, Long, Average.
 PAPER = {"BIN": (83.4, 93.4, 91.8, 85.2, 88.5), "DSD-BIN": (93.6, 96.8, 95.0, 83.8, 92.3),
          "BEAST": (88.4, 96.4, 88.6, 78.4, 88.0), "DSD-BEAST": (92.4, 97.2, 89.4, 88.6, 91.9)}
+
+
+#: Training options that only weight DSD codecs' direction tokens (:meth:`dsd_bench.codecs.Codec.loss_weights`;
+#: raw codecs' weights are all ones): ``DSD-BIN/w_min=1`` against BIN asks whether DSD's gain outlives the weighting.
+DSD_LOSS_OPTIONS = frozenset({"w_min", "tau"})
 
 
 def label(codec: str, decoding: str) -> str:
@@ -85,12 +92,15 @@ def comparison_pairs(names) -> list[tuple[str, str]]:
     (:func:`~dsd_bench.studies.common.raw_rivals`: its raw counterpart, then that codec with other bounds such as
     ``BIN[minmax]``, in the order given), then every training variant (``METHOD/field=value``) against its
     default method, and every DSD codec with options (``DSD-BEAST[hold,fitdir]``) against the DSD codec's default
-    as well. Names whose codec is unknown (a plugin's label) are not compared.
+    as well. A DSD variant of only :data:`DSD_LOSS_OPTIONS` (``DSD-BIN/w_min=1``: the direction weighting off) is
+    also compared with its default's raw rivals, which never had the weighting. Names whose codec is unknown (a
+    plugin's label) are not compared.
 
     >>> comparison_pairs(["BIN [argmax]", "DSD-BIN [argmax]", "BIN[minmax] [argmax]", "DSD-BIN [median]"])
     [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN [argmax]', 'BIN[minmax] [argmax]')]
-    >>> comparison_pairs(["DSD-BIN [argmax]", "DSD-BIN/w_min=1 [argmax]", "BIN [argmax]"])
-    [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN/w_min=1 [argmax]', 'DSD-BIN [argmax]')]
+    >>> comparison_pairs(["DSD-BIN [argmax]", "DSD-BIN/w_min=1 [argmax]", "BIN [argmax]"])  # doctest: +NORMALIZE_WHITESPACE
+    [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN/w_min=1 [argmax]', 'DSD-BIN [argmax]'),
+     ('DSD-BIN/w_min=1 [argmax]', 'BIN [argmax]')]
     >>> comparison_pairs(["BEAST [median]", "DSD-BEAST [median]", "DSD-BEAST[hold] [median]"])[1:]
     [('DSD-BEAST[hold] [median]', 'BEAST [median]'), ('DSD-BEAST[hold] [median]', 'DSD-BEAST [median]')]
     """
@@ -103,7 +113,10 @@ def comparison_pairs(names) -> list[tuple[str, str]]:
         methods = [x for x, e in known if e == d]
         dsd_options = "[" in m.split("/")[0] and raw_counterpart(m) is not None
         variant = [baseline_of(m)] if ("/" in m or dsd_options) and baseline_of(m) in methods else []
-        out += [(label(m, d), label(r, d)) for r in raw_rivals(m, methods) + variant]
+        codec, overrides = parse_method(m)
+        weighting_only = bool(overrides) and set(overrides) <= DSD_LOSS_OPTIONS and raw_counterpart(m) is not None
+        unweighted_rivals = raw_rivals(codec, methods) if weighting_only else []
+        out += [(label(m, d), label(r, d)) for r in raw_rivals(m, methods) + variant + unweighted_rivals]
     return list(dict.fromkeys(out))
 
 

@@ -118,17 +118,41 @@ def test_a_raw_rival_with_other_bounds_is_compared_too_and_joins_the_holm_family
     assert "| DSD-BIN [argmax] vs. BIN[minmax] [argmax] | Spatial | -25.0" in md
 
 
-def test_comparison_pairs_are_dsd_against_both_bounds_and_the_ablation_against_dsd_each_once():
+def test_comparison_pairs_are_dsd_against_both_bounds_and_the_ablation_against_dsd_and_raw_each_once():
     methods = ["BIN", "BIN[minmax]", "DSD-BIN", "DSD-BIN/w_min=1", "BEAST", "DSD-BEAST", "my-plugin"]
     names = [LT.label(m, d) for d in ("argmax", "median") for m in methods]
     pairs = LT.comparison_pairs(names + names[:3])          # a repeated name adds no test
     want = [(f"{b} [{d}]", f"{a} [{d}]") for d in ("argmax", "median")
             for b, a in (("DSD-BIN", "BIN"), ("DSD-BIN", "BIN[minmax]"), ("DSD-BIN/w_min=1", "DSD-BIN"),
-                         ("DSD-BEAST", "BEAST"))]
+                         ("DSD-BIN/w_min=1", "BIN"), ("DSD-BIN/w_min=1", "BIN[minmax]"), ("DSD-BEAST", "BEAST"))]
     assert pairs == want
-    # the ablation without its default, or across decodings, is not compared
+    # the ablation's default missing, it is still compared with the raw rivals; across decodings nothing is
     assert LT.comparison_pairs(["DSD-BIN/w_min=1 [argmax]", "DSD-BIN [median]", "BIN [median]"]) == [
         ("DSD-BIN [median]", "BIN [median]")]
+    assert LT.comparison_pairs(["DSD-BIN/w_min=1 [argmax]", "BIN [argmax]"]) == [
+        ("DSD-BIN/w_min=1 [argmax]", "BIN [argmax]")]
+    # a variant that changes more than the direction weighting is not compared with the default's raw rivals
+    assert LT.comparison_pairs(["DSD-BIN/w_min=1/pad=zero [argmax]", "BIN [argmax]", "BIN/pad=zero [argmax]"]) == [
+        ("BIN/pad=zero [argmax]", "BIN [argmax]")]
+
+
+def test_the_direction_weighting_options_leave_raw_codecs_uniform():
+    """Why DSD-BIN/w_min=1 is compared with BIN: a raw codec's token weights are all ones whatever w_min and tau
+    say, so the ablation and the raw rivals train with the same uniform loss (DSD-BIN's default does not)."""
+    from dsd_bench.codecs import make_codec
+
+    rng = np.random.default_rng(0)
+    chunks = rng.normal(0, 0.01, (64, 20, 7))
+    chunks[:8, :, :6] = 0.0                                   # still steps: the DSD direction tokens get w_min
+    assert LT.DSD_LOSS_OPTIONS == {"w_min", "tau"}
+    for name in ("BIN", "BIN[minmax]"):
+        raw = make_codec(name, chunk_len=20).fit({"d": chunks})
+        for tau, w_min in ((0.005, 0.1), (0.5, 0.0), (0.0, 1.0)):
+            assert np.array_equal(raw.loss_weights(chunks, tau, w_min, dataset="d"),
+                                  np.ones((64, raw.tokens_per_chunk)))
+    dsd = make_codec("DSD-BIN", chunk_len=20).fit({"d": chunks})
+    assert dsd.loss_weights(chunks, 0.005, 0.1, dataset="d").min() == pytest.approx(0.1)
+    assert np.array_equal(dsd.loss_weights(chunks, 0.005, 1.0, dataset="d"), np.ones((64, dsd.tokens_per_chunk)))
 
 
 def _seed_records(per_seed_rates, tasks=2, states=8, rng=None):
@@ -149,7 +173,8 @@ def test_three_seeds_use_the_two_level_interval_with_the_seed_spread_and_one_hol
     scopes = list(suites) + (["all"] if len(suites) > 1 else [])
     assert sorted((r["b"], r["a"], r["scope"]) for r in rows) == sorted(
         (f"{b} [argmax]", f"{a} [argmax]", sc) for sc in scopes
-        for b, a in (("DSD-BIN", "BIN"), ("DSD-BIN", "BIN[minmax]"), ("DSD-BIN/w_min=1", "DSD-BIN")))
+        for b, a in (("DSD-BIN", "BIN"), ("DSD-BIN", "BIN[minmax]"), ("DSD-BIN/w_min=1", "DSD-BIN"),
+                     ("DSD-BIN/w_min=1", "BIN"), ("DSD-BIN/w_min=1", "BIN[minmax]")))
     np.testing.assert_allclose([r["p_holm"] for r in rows], holm([r["p"] for r in rows]))   # each test once
     for row in rows:
         here = list(suites) if row["scope"] == "all" else [row["scope"]]
@@ -416,7 +441,7 @@ def test_a_study_grown_by_a_seed_and_a_method_reuses_every_finished_cell(libero_
             assert p["eval_seconds"] == first[p["suite"], p["codec"], p["seed"]]["eval_seconds"]
     rows = {(r["b"], r["a"]): r for r in grown["table"]["comparisons"]}
     assert set(rows) == {(f"{b} [{d}]", f"{a} [{d}]") for d in ("argmax", "median")
-                         for b, a in (("DSD-BIN", "BIN"), ("DSD-BIN/w_min=1", "DSD-BIN"))}
+                         for b, a in (("DSD-BIN", "BIN"), ("DSD-BIN/w_min=1", "DSD-BIN"), ("DSD-BIN/w_min=1", "BIN"))}
     assert all((r["seeds"], r["interval"], r["n_pairs"]) == (2, "two-level", 40) for r in rows.values())
     assert grown["seed_protocol"] == SEED_PROTOCOL and grown["seeds"] == [0, 1]
     md = (out / "study.md").read_text()

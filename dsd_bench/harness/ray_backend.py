@@ -72,6 +72,9 @@ WORKER_START_TIMEOUT_S = 300.0
 """how long the run waits for an actor to start while it has no live actor, before it stops"""
 SHOWN_EPISODES = 10
 """episodes named in a :class:`RayWorkersLostError` (the rest are counted)"""
+DEAD_ACTOR_REPLIES_S = 10.0
+"""how long a dead actor's other futures may take to resolve: one that finished is kept, and only the first
+that did not is blamed (on a loaded machine a finished reply can take over a second to arrive)"""
 _PASSED_ENV = ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DSD_BENCH_API_KEY")
 
 
@@ -231,7 +234,9 @@ class RayBackend:
         ray = self.ray
         held = [(ref, self.inflight[ref][1]) for ref in actor.held]
         refs = [ref for ref, _ in held]
-        ready = set(ray.wait(refs, num_returns=len(refs), timeout=1.0)[0]) if refs else set()
+        # the actor's death known from a future, Ray resolves the others soon; a dead node found by polling may not
+        wait_s = DEAD_ACTOR_REPLIES_S if exc is not None else 1.0
+        ready = set(ray.wait(refs, num_returns=len(refs), timeout=wait_s)[0]) if refs else set()
         finished, lost = [], []
         for ref, batch in held:
             if ref in ready:

@@ -40,7 +40,8 @@ import numpy as np
 from dsd_bench.studies.common import (DESIGN_NOTE, baseline_of, design_cells, paired_rows, parse_method, pct,
                                       raw_counterpart, raw_rivals, scaled)
 
-__all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "DSD_LOSS_OPTIONS", "label", "libero_table", "render_tables", "render_markdown", "plot_success"]
+__all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "DSD_LOSS_OPTIONS", "label", "libero_table", "render_tables",
+           "render_markdown", "plot_success"]
 
 SUITES = ("spatial", "object", "goal", "long")
 SUITE_COLUMNS = {"spatial": "Spatial", "object": "Object", "goal": "Goal", "long": "Long"}
@@ -98,7 +99,8 @@ def comparison_pairs(names) -> list[tuple[str, str]]:
 
     >>> comparison_pairs(["BIN [argmax]", "DSD-BIN [argmax]", "BIN[minmax] [argmax]", "DSD-BIN [median]"])
     [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN [argmax]', 'BIN[minmax] [argmax]')]
-    >>> comparison_pairs(["DSD-BIN [argmax]", "DSD-BIN/w_min=1 [argmax]", "BIN [argmax]"])  # doctest: +NORMALIZE_WHITESPACE
+    >>> comparison_pairs(["DSD-BIN [argmax]", "DSD-BIN/w_min=1 [argmax]",
+    ...                   "BIN [argmax]"])  # doctest: +NORMALIZE_WHITESPACE
     [('DSD-BIN [argmax]', 'BIN [argmax]'), ('DSD-BIN/w_min=1 [argmax]', 'DSD-BIN [argmax]'),
      ('DSD-BIN/w_min=1 [argmax]', 'BIN [argmax]')]
     >>> comparison_pairs(["BEAST [median]", "DSD-BEAST [median]", "DSD-BEAST[hold] [median]"])[1:]

@@ -157,8 +157,9 @@ def _comparable(env: dict) -> dict:
 def environment_differences(recorded, now: dict | None = None) -> list[str]:
     """One line per difference between a ``recorded`` environment and ``now`` (default: this process's), e.g.
     ``"numpy 1.26.4 (recorded) != 2.0.0 (now)"``: versions, then BLAS, platform and CPU, each on its own line.
-    A package recorded only when imported (torch, ...) is compared only where both sides have it; thread
-    counts are not compared. ``recorded=None`` (a result from before environments were recorded): no lines.
+    A package recorded only when imported (torch, ...) is compared only where both sides have it; likewise
+    BLAS libraries, where one side's are a part of the other's (scipy's loads on import); thread counts are
+    not compared. ``recorded=None`` (a result from before environments were recorded): no lines.
 
     >>> old = {"python": "3.11.9", "packages": {"numpy": "1.26.4"}, "cpu": "A"}
     >>> environment_differences(old, {**old, "packages": {"numpy": "2.0.0"}, "cpu": "B"})
@@ -174,9 +175,31 @@ def environment_differences(recorded, now: dict | None = None) -> list[str]:
             raise ArgumentTypeError(f"environment_differences: {name}: expected an environment dict (from "
                                     f"environment()), received {type(env).__name__}")
     old, new = _comparable(recorded), _comparable(now)
+    if _blas_loaded_by_import_order(recorded, now):
+        old["BLAS"] = new["BLAS"]
     return [f"{label} {old.get(label)} (recorded) != {new.get(label)} (now)"
             for label in dict.fromkeys([*old, *new]) if old.get(label) != new.get(label)
             and (label not in WHEN_IMPORTED or (label in old and label in new))]
+
+
+def _blas_loaded_by_import_order(recorded: dict, now: dict) -> bool:
+    """Whether one side's BLAS libraries are a part of the other's: each package loads its own BLAS when it is
+    imported (numpy's, then scipy's on the first ``scipy.linalg``), so two processes of one installation list
+    different libraries only by what they had imported, as with :data:`WHEN_IMPORTED` packages.
+
+    >>> a, b = {"library": "openblas", "version": "0.3.23"}, {"library": "openblas", "version": "0.3.30"}
+    >>> _blas_loaded_by_import_order({"blas": [a, b]}, {"blas": [a]}), _blas_loaded_by_import_order(
+    ...     {"blas": [b]}, {"blas": [a]})
+    (True, False)
+    """
+    from collections import Counter
+
+    def kinds(env):
+        return Counter(tuple(str(b.get(k)) for k in ("library", "version", "architecture"))
+                       for b in env.get("blas") or [])
+
+    old, new = kinds(recorded), kinds(now)
+    return bool(old) and bool(new) and (old <= new or new <= old)
 
 
 def source_fingerprint(*parts: str) -> str:

@@ -67,6 +67,19 @@ def test_thread_counts_and_unimported_optional_packages_are_not_differences():
     assert environment_differences(None, now) == []
 
 
+def test_a_blas_loaded_by_one_side_only_is_not_a_difference_but_a_changed_one_is():
+    numpy_blas = {"library": "openblas", "version": "0.3.23.dev", "architecture": "Cooperlake", "threads": 2}
+    scipy_blas = {"library": "openblas", "version": "0.3.30", "architecture": "SkylakeX", "threads": 2}
+    now = {**environment(), "blas": [numpy_blas]}
+    assert environment_differences({**now, "blas": [numpy_blas, scipy_blas]}, now) == []
+    assert environment_differences(now, {**now, "blas": [numpy_blas, scipy_blas]}) == []
+    upgraded = {**numpy_blas, "version": "0.3.27"}
+    assert environment_differences({**now, "blas": [upgraded, scipy_blas]}, now) == [
+        "BLAS openblas 0.3.27 Cooperlake, openblas 0.3.30 SkylakeX (recorded) != openblas 0.3.23.dev Cooperlake (now)"]
+    assert environment_differences({**now, "blas": []}, now) == ["BLAS none (recorded) != openblas 0.3.23.dev "
+                                                                  "Cooperlake (now)"]
+
+
 def test_a_recorded_environment_that_is_not_a_dict_is_refused():
     with pytest.raises(ArgumentTypeError, match="recorded: expected an environment dict .* received list"):
         environment_differences([1, 2])

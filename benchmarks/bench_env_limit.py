@@ -25,8 +25,10 @@ repeat steps the same trajectory and no policy time is counted. Per repeat, inte
 ``S`` = 10 for both (20 Hz control, 5 ms timestep: ``dsd_bench.envs.libero_scene._SUBSTEPS``,
 ``dsd_bench.envs.light_track._SUBSTEPS``). Printed: medians over repeats of each rate,
 and the median of the per-repeat ratio ``env / physics (free)`` beside the issue-30
-target (>= 0.8 LIBERO-style, >= 0.5 LightTrack). A noisy machine moves the rates, less
-so the ratios; never use these timings in a test.
+target (>= 0.8 LIBERO-style, >= 0.5 LightTrack), then, from an untimed pass, the mean
+contacts (``data.ncon``) and solver iterations (``data.solver_niter[0]``) per substep of
+the free run and of the replay, which say why the two physics rates differ. A noisy
+machine moves the rates, less so the ratios; never use these timings in a test.
 """
 
 from __future__ import annotations
@@ -125,6 +127,33 @@ def time_physics_replay(env, states, substeps: int) -> float:
     return len(states) / (time.perf_counter() - t0)
 
 
+def physics_load(env, kw, states, substeps: int) -> dict:
+    """Mean contacts and constraint-solver iterations per substep, free run vs replay (untimed pass).
+
+    Explains the gap between the two physics rates: the scripted trajectory grasps and carries
+    objects, so its substeps hold more contacts and need more solver iterations than the resting
+    scene that ``physics (free)`` steps.
+    """
+    m, d = env.unwrapped.model, env.unwrapped.data
+    out = {}
+    env.reset(**kw)
+    ncon, niter = [], []
+    for _ in range(substeps * len(states)):
+        mujoco.mj_step(m, d)
+        ncon.append(d.ncon)
+        niter.append(d.solver_niter[0])
+    out["free"] = (float(np.mean(ncon)), float(np.mean(niter)))
+    ncon, niter = [], []
+    for s in states:
+        mujoco.mj_setState(m, d, s, _SPEC)
+        for _ in range(substeps):
+            mujoco.mj_step(m, d)
+            ncon.append(d.ncon)
+            niter.append(d.solver_niter[0])
+    out["replay"] = (float(np.mean(ncon)), float(np.mean(niter)))
+    return out
+
+
 def bench(name: str, n_steps: int, repeats: int) -> dict:
     suite_name, substeps, target = ENVS[name]
     suite = get_suite(suite_name)
@@ -144,8 +173,9 @@ def bench(name: str, n_steps: int, repeats: int) -> dict:
         rates["physics (replay)"].append(time_physics_replay(env, states, substeps))
         ratios.append(rates["env"][-1] / rates["physics (free)"][-1])
         ratios_replay.append(rates["env"][-1] / rates["physics (replay)"][-1])
+    load = physics_load(env, episodes[0][0], states, substeps)
     env.close()
-    return {"name": f"{suite_name} task 0, obs_mode={u.obs_mode}", "substeps": substeps, "target": target,
+    return {"load": load, "name": f"{suite_name} task 0, obs_mode={u.obs_mode}", "substeps": substeps, "target": target,
             "episodes": len(episodes), "nv": u.model.nv, "ngeom": u.model.ngeom,
             "rates": {k: statistics.median(v) for k, v in rates.items()},
             "ratio": statistics.median(ratios), "ratio_replay": statistics.median(ratios_replay),
@@ -170,6 +200,10 @@ def main(argv=None) -> None:
         print(f"{r['name']:38s} {r['substeps']:2d} {q['env']:9.0f} {q['unwrapped']:9.0f} {q['physics (free)']:9.0f} "
               f"{q['physics (replay)']:11.0f} {r['ratio']:6.2f} {'>=' + str(r['target']):>6s} "
               f"{r['ratio_replay']:8.2f}")
+    for r in rows:
+        (fc, fi), (rc, ri) = r["load"]["free"], r["load"]["replay"]
+        print(f"{r['name']}: per substep, free {fc:.1f} contacts / {fi:.1f} solver iterations; "
+              f"replay {rc:.1f} / {ri:.1f}")
     print("physics = mj_step/s on the env's own model/data / S; ratio = env / physics (free), median of per-repeat "
           "ratios (range: " + ", ".join(f"{lo:.2f}-{hi:.2f}" for lo, hi in (r["ratio_range"] for r in rows)) + ")")
 

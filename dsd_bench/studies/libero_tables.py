@@ -41,7 +41,7 @@ from dsd_bench.studies.common import (DESIGN_NOTE, baseline_of, design_cells, pa
                                       raw_counterpart, raw_rivals, scaled)
 
 __all__ = ["SUITES", "SUITE_COLUMNS", "PAPER", "DSD_LOSS_OPTIONS", "label", "libero_table", "render_tables",
-           "render_markdown", "plot_success"]
+           "render_markdown", "plot_success", "seed_costs"]
 
 SUITES = ("spatial", "object", "goal", "long")
 SUITE_COLUMNS = {"spatial": "Spatial", "object": "Object", "goal": "Goal", "long": "Long"}
@@ -222,13 +222,60 @@ def _cpu_lines(policies) -> list[str]:
             f"{(sum(train) + sum(evals)) / 120:.1f} min of wall time.", ""]
 
 
+def seed_costs(doc: dict, codecs=None) -> dict[int, dict]:
+    """The cost of each training seed, demos to tables, from a study document's records: ``{seed: {"policies",
+    "train", "eval", "demos", "two_core_min"}}`` (seconds; ``two_core_min``: their sum over 2 cores, in minutes).
+    Only the methods in ``codecs`` (default: all) count, and only seeds where each such policy recorded its
+    training CPU time and the evaluation CPU time of every decoding (calls since 2026-12-23); ``demos`` are
+    the seed's demo sets' seconds.
+
+    >>> doc = {"suites": ["spatial"], "data": {"spatial": {"seconds": 60.0}, "spatial/seed1": {"seconds": 30.0}},
+    ...        "policies": [{"suite": "spatial", "codec": "BIN", "seed": 1, "train_cpu_seconds": 150.0,
+    ...                      "eval_cpu_seconds": {"argmax": 40.0, "median": 20.0}},
+    ...                     {"suite": "spatial", "codec": "BIN", "seed": 0, "train_cpu_seconds": None,
+    ...                      "eval_cpu_seconds": {}}]}
+    >>> seed_costs(doc)
+    {1: {'policies': 1, 'train': 150.0, 'eval': 60.0, 'demos': 30.0, 'two_core_min': 2.0}}
+    """
+    from dsd_bench.studies.libero import demo_folder
+
+    by_seed: dict[int, list] = {}
+    for p in doc["policies"]:
+        if codecs is None or p["codec"] in codecs:
+            by_seed.setdefault(p["seed"], []).append(p)
+    out = {}
+    for seed, policies in sorted(by_seed.items()):
+        evals = [p.get("eval_cpu_seconds") or {} for p in policies]
+        if any(p.get("train_cpu_seconds") is None or not e or None in e.values()
+               or not set(doc.get("decodings") or e) <= set(e) for p, e in zip(policies, evals)):
+            continue
+        train = sum(p["train_cpu_seconds"] for p in policies)
+        ev = sum(sum(e.values()) for e in evals)
+        demos = sum((doc.get("data") or {}).get(demo_folder(suite, seed), {}).get("seconds") or 0.0
+                    for suite in sorted({p["suite"] for p in policies}))
+        out[seed] = {"policies": len(policies), "train": round(train, 1), "eval": round(ev, 1),
+                     "demos": round(demos, 1), "two_core_min": round((train + ev + demos) / 120, 1)}
+    return out
+
+
+def _seed_cost_lines(doc: dict) -> list[str]:
+    costs = seed_costs(doc)
+    if not costs:
+        return []
+    lines = ["| training seed | policies | training CPU min | evaluation CPU min | demos min | on 2 cores, min |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {seed} | {c['policies']} | {c['train'] / 60:.1f} | {c['eval'] / 60:.1f} | {c['demos'] / 60:.1f} | "
+              f"{c['two_core_min']:.1f} |" for seed, c in costs.items()]
+    return lines + [""]
+
+
 def render_markdown(doc: dict) -> str:
     """The study page: setup, the paper's layout with our numbers and the paper's, comparisons, appendix."""
     from dsd_bench.studies.common import seed_protocol_lines, study_header
 
     lines = study_header("LIBERO-style representation study", doc)
     lines += [f"Wall time: {doc['wall_seconds'] / 60:.1f} min on this machine (every call of the command together).",
-              "", *_cpu_lines(doc["policies"])]
+              "", *_cpu_lines(doc["policies"]), *_seed_cost_lines(doc)]
     lines += render_tables(doc["table"], [s for s in doc["suites"]])
     lines += ["## Policies", "", "| suite | method | seed | steps (best) | train s | eval s | held-out token acc |",
               "|---|---|---|---|---|---|---|"]

@@ -200,6 +200,26 @@ def test_one_seed_says_so_in_the_table():
     assert "| one training seed x 4 | - |" in "\n".join(LT.render_tables(t, ["spatial"]))
 
 
+def test_seed_costs_sum_a_seed_only_when_every_policy_recorded_its_cpu_time():
+    def policy(suite, codec, seed, train, evals):
+        return {"suite": suite, "codec": codec, "seed": seed, "train_cpu_seconds": train, "eval_cpu_seconds": evals}
+
+    doc = {"suites": ["spatial", "goal"], "decodings": ["argmax", "median"],
+           "data": {"spatial/seed1": {"seconds": 10.0}, "goal/seed1": {"seconds": 20.0},
+                    "spatial/seed2": {"seconds": 5.0}},
+           "policies": [policy("spatial", "BIN", 1, 100.0, {"argmax": 30.0, "median": 40.0}),
+                        policy("goal", "BIN", 1, 200.0, {"argmax": 50.0, "median": 70.0}),
+                        policy("goal", "BEAST", 1, 60.0, {"argmax": 8.0, "median": 12.0}),
+                        policy("spatial", "BIN", 2, 100.0, {"argmax": 30.0}),  # median unrecorded
+                        policy("spatial", "BIN", 3, None, {"argmax": 30.0, "median": 40.0})]}
+    costs = LT.seed_costs(doc)
+    assert list(costs) == [1]
+    assert costs[1] == {"policies": 3, "train": 360.0, "eval": 210.0, "demos": 30.0, "two_core_min": 5.0}
+    assert LT.seed_costs(doc, codecs={"BEAST"}) == {
+        1: {"policies": 1, "train": 60.0, "eval": 20.0, "demos": 20.0, "two_core_min": 0.8}}
+    assert "| 1 | 3 | 6.0 | 3.5 | 0.5 | 5.0 |" in LT._seed_cost_lines(doc)
+
+
 def test_the_default_methods_and_the_direction_weighting_ablation():
     from dsd_bench.studies.libero import STUDY_PRESET, LiberoStudyConfig, _train_config, method_folder
 

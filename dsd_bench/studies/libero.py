@@ -229,6 +229,12 @@ def _keep_recorded_times(meta: dict, prior: dict | None) -> dict:
     return out
 
 
+def _recorded_cpu(state: dict):
+    """The training CPU seconds a checkpoint trained by an earlier call recorded (``None`` before they were)."""
+    cpu = state.get("train_cpu_seconds")
+    return None if cpu is None else round(cpu, 1)
+
+
 def _policy_job(job: dict) -> dict:
     """Train one (suite, codec, seed) and evaluate it with every decoding (one process, one torch thread)."""
     from dsd_bench.baselines.vla.config import TrainConfig
@@ -258,7 +264,8 @@ def _policy_job(job: dict) -> dict:
     return {"suite": job["suite"], "codec": job["codec"], "seed": job["seed"],
             "train_seconds": state.get("train_seconds"),
             "job_train_seconds": None if trained_before else round(t_train, 1),
-            "train_cpu_seconds": None if trained_before else round(c_train, 1), "eval_cpu_seconds": eval_cpu,
+            "train_cpu_seconds": _recorded_cpu(state) if trained_before else round(c_train, 1),
+            "eval_cpu_seconds": eval_cpu,
             "eval_seconds": eval_seconds, "steps": state.get("step"), "stopped_early": state.get("stopped_early"),
             "best": state.get("best"), "val_token_acc": (state.get("metrics") or {}).get("val_token_acc")}
 

@@ -401,6 +401,25 @@ def test_libero_study_rerun_keeps_finished_work(libero_smoke, monkeypatch):
     assert "every call of the command together" in (out / "study.md").read_text()
 
 
+def test_a_cell_trained_by_a_call_that_died_before_its_record_keeps_its_training_cpu_seconds(libero_smoke, tmp_path):
+    """A call stopped after a policy trained and before the study wrote its record (no study.json, no runs): the
+    next call trains nothing and takes the training CPU seconds from the checkpoint."""
+    import shutil
+
+    from dsd_bench.studies.libero import run_libero_study
+
+    doc, out = libero_smoke
+    copy = tmp_path / "stopped"
+    for part in ("checkpoints", "data"):
+        shutil.copytree(out / part, copy / part)
+    again = run_libero_study(_tiny_study(jobs=1), copy, progress=False, log=lambda *a: None)
+    for p in again["policies"]:
+        state = json.loads((copy / "checkpoints" / p["suite"] / p["codec"] / f"seed{p['seed']}" /
+                            "trainer_state.json").read_text())
+        assert p["job_train_seconds"] is None and p["train_cpu_seconds"] == round(state["train_cpu_seconds"], 1) > 0
+        assert set(p["eval_cpu_seconds"]) == {"argmax", "median"}
+
+
 def test_a_study_of_committed_runs_resumes_without_its_checkpoints_and_demos(libero_smoke, tmp_path, monkeypatch):
     """A study folder as git holds it (runs and study.json; checkpoints and demos are not committed): a rerun on
     a fresh machine trains nothing, generates nothing and plays nothing."""

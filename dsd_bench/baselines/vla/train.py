@@ -258,7 +258,8 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
                                         **{f"model.{k}": v for k, v in model.state_dict().items()}},
                      {"step": str(step)})
         state = {"step": step, "finished": finished, "config": cfg.to_dict(), "numpy_rng": rng.bit_generator.state,
-                 "metrics": metrics, "train_seconds": elapsed, "best": best, "stopped_early": stopped_early}
+                 "metrics": metrics, "train_seconds": elapsed, "train_cpu_seconds": cpu, "best": best,
+                 "stopped_early": stopped_early}
         write_json(trainer_path, state)  # last: a save is complete once this names its step
         if finished:
             write_loss_curves(out)
@@ -266,7 +267,9 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
 
     model.train()
     elapsed = float(resume.get("train_seconds", 0.0)) if resume else 0.0
-    t0 = time.perf_counter()
+    # CPU seconds over every call that trained it (None: resumed from a checkpoint saved before they were recorded)
+    cpu = resume.get("train_cpu_seconds") if resume else 0.0
+    t0, c0 = time.perf_counter(), time.process_time()
     metrics: dict = dict(resume.get("metrics", {})) if resume else {}
     best = dict(resume.get("best") or {}) if resume else {}
     stopped_early, interval_losses = False, []
@@ -316,6 +319,7 @@ def train(cfg: TrainConfig, out, demos=None, *, progress: bool = True, log=print
             if step % cfg.save_every == 0 or last or step == stop_after:
                 elapsed_now = elapsed + time.perf_counter() - t0
                 elapsed, t0 = elapsed_now, time.perf_counter()
+                cpu, c0 = None if cpu is None else round(cpu + time.process_time() - c0, 3), time.process_time()
                 state = save(last, metrics)
             if step == stop_after or stopped_early:
                 break

@@ -234,3 +234,24 @@ def test_a_run_written_before_a_config_field_existed_resumes_when_it_used_the_de
     with pytest.raises(T.CheckpointError, match="holds a run with other settings \\(\\['loss_kernel'\\]\\)"):
         T.train(C.TrainConfig(**TINY, loss_kernel="reference"), tmp_path, demos=data, progress=False,
                 log=lambda *a: 0)
+
+
+def test_the_trainer_state_keeps_the_cpu_seconds_of_every_call_that_trained_it(tmp_path):
+    import time
+
+    data = (S.samples_from_episodes(_episodes(), 4, need_images=False), None)
+    cfg = C.TrainConfig(**TINY)
+    c0 = time.process_time()
+    first = T.train(cfg, tmp_path / "a", demos=data, progress=False, log=lambda *a: 0, stop_after=4)
+    c1 = time.process_time()
+    done = T.train(cfg, tmp_path / "a", demos=data, progress=False, log=lambda *a: 0)
+    c2 = time.process_time()
+    assert 0 < first["train_cpu_seconds"] <= c1 - c0
+    assert first["train_cpu_seconds"] < done["train_cpu_seconds"] <= c2 - c0
+    assert T.train(cfg, tmp_path / "a", demos=data, progress=False, log=lambda *a: 0)["train_cpu_seconds"] == (
+        done["train_cpu_seconds"])
+    T.train(cfg, tmp_path / "b", demos=data, progress=False, log=lambda *a: 0, stop_after=4)
+    state = json.loads((tmp_path / "b" / K.TRAINER_FILE).read_text())
+    del state["train_cpu_seconds"]   # a checkpoint saved before the CPU seconds were recorded
+    (tmp_path / "b" / K.TRAINER_FILE).write_text(json.dumps(state))
+    assert T.train(cfg, tmp_path / "b", demos=data, progress=False, log=lambda *a: 0)["train_cpu_seconds"] is None

@@ -87,3 +87,27 @@ class MissingDependencyError(DSDBenchError, ImportError):
         """The error "``what`` needs ``package``: pip install 'dsd-bench[``extra``]'" (then ``(detail)``)."""
         message = f"{what} needs {package}: pip install 'dsd-bench[{extra}]'"
         return cls(message if detail is None else f"{message} ({detail})")
+
+
+def caused_by_ctrl_c(exc: BaseException) -> bool:
+    """Whether ``exc`` is Ctrl-C: a ``KeyboardInterrupt``, or an error chained from one (its ``__cause__`` or
+    ``__context__``). A compiled extension can turn the interrupt into another error: numba reports a
+    ``KeyboardInterrupt`` raised in a jitted call's Python callback as ``SystemError: CPUDispatcher(...)
+    returned a result with an exception set``, raised from it.
+
+    >>> try:
+    ...     try:
+    ...         raise KeyboardInterrupt
+    ...     except KeyboardInterrupt as interrupt:
+    ...         raise SystemError("returned a result with an exception set") from interrupt
+    ... except SystemError as wrapped:
+    ...     caused_by_ctrl_c(wrapped), caused_by_ctrl_c(SystemError("another"))
+    (True, False)
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False

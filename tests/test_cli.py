@@ -355,6 +355,23 @@ def test_ctrl_c_prints_one_line_and_exits_130(monkeypatch, capsys, argv, module,
     assert capsys.readouterr().err == line + "\n"
 
 
+def test_ctrl_c_wrapped_by_a_compiled_extension_still_exits_130(monkeypatch, capsys):
+    """numba turns a KeyboardInterrupt raised in a jitted call's Python callback into a chained SystemError."""
+    import dsd_bench.harness.runner as runner_module
+
+    def wrapped(*args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as interrupt:
+            raise SystemError("CPUDispatcher(<function track_update>) returned a result with an exception set") \
+                from interrupt
+
+    monkeypatch.setattr(runner_module, "run", wrapped)
+    monkeypatch.delenv("DSD_BENCH_DEBUG", raising=False)
+    assert main(["run", "--suite", "lighttrack", "--policy", "random", "--out", "x"]) == 130
+    assert capsys.readouterr().err == "interrupted; rerun with --resume to continue\n"
+
+
 def test_parser_errors_are_one_line(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["run", "--suite"])

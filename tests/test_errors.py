@@ -51,3 +51,31 @@ def test_missing_torch_and_sb3_raise_it(monkeypatch):
     with pytest.raises(MissingDependencyError, match=r"^dsd_bench.baselines.rl.train needs Stable-Baselines3: "
                                                      r"pip install 'dsd-bench\[rl\]'"):
         require_sb3()
+
+
+def test_caused_by_ctrl_c_follows_the_cause_and_the_context_chains_and_stops_on_a_cycle():
+    from dsd_bench.errors import caused_by_ctrl_c
+
+    def raised(make):
+        try:
+            make()
+        except BaseException as exc:   # noqa: BLE001 - the test inspects whatever came out
+            return exc
+
+    def during_interrupt_cleanup():
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise OSError("closing a worker failed")   # __context__: the interrupt
+
+    def chained_twice():
+        try:
+            during_interrupt_cleanup()
+        except OSError as exc:
+            raise RuntimeError("wrapped again") from exc
+
+    assert caused_by_ctrl_c(KeyboardInterrupt()) and caused_by_ctrl_c(raised(during_interrupt_cleanup))
+    assert caused_by_ctrl_c(raised(chained_twice))
+    a, b = ValueError("a"), ValueError("b")
+    a.__cause__, b.__cause__ = b, a
+    assert not caused_by_ctrl_c(a) and not caused_by_ctrl_c(ValueError("plain"))

@@ -106,6 +106,7 @@ def main(argv=None) -> int:
     sub-command's ``interrupted`` line (e.g. how to resume) and exits 130.
     """
     from dsd_bench.cli.common import debug_requested, error_line
+    from dsd_bench.errors import caused_by_ctrl_c
 
     args = None
     try:
@@ -120,11 +121,10 @@ def main(argv=None) -> int:
         sys.stderr.close()
         return 0
     except KeyboardInterrupt:
-        if debug_requested(args):
-            traceback.print_exc()
-        print(getattr(args, "interrupted", None) or "interrupted", file=sys.stderr)
-        return 130
+        return _interrupted(args)
     except Exception as exc:
+        if caused_by_ctrl_c(exc):   # an extension (numba) that wrapped the KeyboardInterrupt
+            return _interrupted(args)
         message = error_line(exc)
         if message is None:
             raise
@@ -134,5 +134,16 @@ def main(argv=None) -> int:
         return 2
 
 
+def _interrupted(args) -> int:
+    """Ctrl-C: the sub-command's ``interrupted`` line (the traceback too under ``--debug``); exit status 130."""
+    from dsd_bench.cli.common import debug_requested
+
+    if debug_requested(args):
+        traceback.print_exc()
+    print(getattr(args, "interrupted", None) or "interrupted", file=sys.stderr)
+    return 130
+
+
 if __name__ == "__main__":
     sys.exit(main())
+

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from dsd_bench._deprecated import removal
-from dsd_bench.errors import ArgumentTypeError
+from dsd_bench.errors import ArgumentTypeError, caused_by_ctrl_c
 from dsd_bench.harness.config import BACKENDS, Execution, RunConfig  # noqa: F401  (BACKENDS re-exported)
 from dsd_bench.harness.policies import PolicyCallError, is_remote
 from dsd_bench.harness.process_backend import ProcessBackend
@@ -268,10 +268,14 @@ def _execute(plan: _Plan, pending: list, execution: Execution, writer: RecordWri
                 record["video"] = write_video(writer.path.parent, item, res["video_mp4"])
             writer.write(record)
             bar.update(1)
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        if not caused_by_ctrl_c(exc):
+            raise
         runner.close(terminate=True)
         runner = None
-        raise
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        raise KeyboardInterrupt from exc
     finally:
         if runner is not None:
             runner.close()

@@ -68,6 +68,30 @@ def test_resume_after_a_crash_loses_nothing_and_duplicates_nothing(tmp_path, mon
     assert summary["overall"]["n"] == 4 and summary["schema_version"] == 1
 
 
+def test_an_interrupt_wrapped_by_a_compiled_extension_stops_the_run_as_ctrl_c_does(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    calls = {"n": 0}
+    real = runner.make_record
+
+    def numba_wrapped_interrupt_at_three(**kw):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as interrupt:
+                raise SystemError("returned a result with an exception set") from interrupt
+        return real(**kw)
+
+    monkeypatch.setattr(runner, "make_record", numba_wrapped_interrupt_at_three)
+    with pytest.raises(KeyboardInterrupt) as stopped:
+        run(RunConfig("lighttrack", "random", episodes=4, env_options=STEPS), out, execution=QUIET)
+    assert isinstance(stopped.value.__cause__, SystemError)
+    assert len(read_records(out / "episodes.jsonl")) == 2
+    monkeypatch.setattr(runner, "make_record", real)
+    run(RunConfig("lighttrack", "random", episodes=4, env_options=STEPS), out, resume=True, execution=QUIET)
+    assert len({runner.episode_key(r) for r in read_records(out / "episodes.jsonl")}) == 4
+
+
 def test_resume_with_other_settings_is_refused(tmp_path):
     run(RunConfig("lighttrack", "random", episodes=1, env_options=STEPS), tmp_path, execution=QUIET)
     with pytest.raises(RunConfigError, match=r"--resume with different settings \['seed'\]"):

@@ -262,7 +262,10 @@ def _seed_cost_lines(doc: dict) -> list[str]:
     costs = seed_costs(doc)
     if not costs:
         return []
-    lines = ["| training seed | policies | training CPU min | evaluation CPU min | demos min | on 2 cores, min |",
+    lines = ["One training seed, demos to tables, for every method it trained (a seed is listed once each of its "
+             "policies recorded the CPU time of its training and of every decoding's evaluation; "
+             "`benchmarks/study_cost.py` narrows it to some methods):", "",
+             "| training seed | policies | training CPU min | evaluation CPU min | demos min | on 2 cores, min |",
              "|---|---|---|---|---|---|"]
     lines += [f"| {seed} | {c['policies']} | {c['train'] / 60:.1f} | {c['eval'] / 60:.1f} | {c['demos'] / 60:.1f} | "
               f"{c['two_core_min']:.1f} |" for seed, c in costs.items()]
